@@ -1,0 +1,407 @@
+"""The inD adapter: find, parse, validate and cache inD-format recordings.
+
+Parsing uses pyarrow's multi-threaded CSV reader. Every check is vectorised over the rows; a row
+number is only searched for once a check has failed. A validated recording is cached as Parquet
+in the workspace, keyed by the source files' size and modification time, so a reload skips both
+parsing and validation.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import ClassVar, Final, Literal
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.csv as pa_csv
+import pyarrow.parquet as pq
+
+from intent_core.data.adapter import DatasetAdapter, RecordingSource
+from intent_core.data.recording import Recording, RecordingMeta
+from intent_core.errors import DataFormatError, DatasetFolderError
+
+ColumnKind = Literal["int", "float", "str"]
+
+
+@dataclass(frozen=True)
+class ColumnSpec:
+    """One column of an inD file: its kind and whether every value must be present and finite."""
+
+    name: str
+    kind: ColumnKind
+    required_finite: bool = True
+
+
+TRACKS_COLUMNS: Final[tuple[ColumnSpec, ...]] = (
+    ColumnSpec("recordingId", "int"),
+    ColumnSpec("trackId", "int"),
+    ColumnSpec("frame", "int"),
+    ColumnSpec("trackLifetime", "int"),
+    ColumnSpec("xCenter", "float"),
+    ColumnSpec("yCenter", "float"),
+    ColumnSpec("heading", "float"),
+    ColumnSpec("width", "float"),
+    ColumnSpec("length", "float"),
+    ColumnSpec("xVelocity", "float"),
+    ColumnSpec("yVelocity", "float"),
+    ColumnSpec("xAcceleration", "float"),
+    ColumnSpec("yAcceleration", "float"),
+    ColumnSpec("lonVelocity", "float"),
+    ColumnSpec("latVelocity", "float"),
+    ColumnSpec("lonAcceleration", "float"),
+    ColumnSpec("latAcceleration", "float"),
+)
+
+TRACKS_META_COLUMNS: Final[tuple[ColumnSpec, ...]] = (
+    ColumnSpec("recordingId", "int"),
+    ColumnSpec("trackId", "int"),
+    ColumnSpec("initialFrame", "int"),
+    ColumnSpec("finalFrame", "int"),
+    ColumnSpec("numFrames", "int"),
+    ColumnSpec("width", "float"),
+    ColumnSpec("length", "float"),
+    ColumnSpec("class", "str"),
+)
+
+RECORDING_META_COLUMNS: Final[tuple[ColumnSpec, ...]] = (
+    ColumnSpec("recordingId", "int"),
+    ColumnSpec("locationId", "int"),
+    ColumnSpec("frameRate", "float"),
+    ColumnSpec("speedLimit", "float", required_finite=False),
+    ColumnSpec("weekday", "str", required_finite=False),
+    ColumnSpec("startTime", "str", required_finite=False),
+    ColumnSpec("duration", "float", required_finite=False),
+    ColumnSpec("numTracks", "int", required_finite=False),
+    ColumnSpec("numVehicles", "int", required_finite=False),
+    ColumnSpec("numVRUs", "int", required_finite=False),
+    ColumnSpec("latLocation", "float", required_finite=False),
+    ColumnSpec("lonLocation", "float", required_finite=False),
+    ColumnSpec("xUtmOrigin", "float", required_finite=False),
+    ColumnSpec("yUtmOrigin", "float", required_finite=False),
+    ColumnSpec("orthoPxToMeter", "float"),
+)
+
+FILE_KINDS: Final[tuple[str, ...]] = ("recordingMeta", "tracksMeta", "tracks")
+BACKGROUND_KIND: Final[str] = "background"
+_FILE_PATTERN: Final[re.Pattern[str]] = re.compile(
+    r"^(\d{2})_(recordingMeta|tracksMeta|tracks)\.csv$"
+)
+_CACHE_FORMAT_VERSION: Final[int] = 1
+_FIRST_DATA_LINE: Final[int] = 2  # line 1 is the header
+
+
+def _line_of(row_index: int) -> int:
+    return row_index + _FIRST_DATA_LINE
+
+
+def _read_csv_table(path: Path) -> pa.Table:
+    """Parse a CSV with pyarrow, turning every failure into one DataFormatError."""
+    if not path.is_file():
+        raise DataFormatError(path, f"file not found in {path.parent} (expected it beside the other files of the recording)")
+    with path.open("rb") as handle:
+        head = handle.read(4096)
+    if not head.strip():
+        raise DataFormatError(path, "the file is empty (expected a header line and data rows)")
+    try:
+        # Strings stay strings here; each column's kind is checked below so that a bad value can
+        # be reported with its line instead of pyarrow's generic conversion error.
+        return pa_csv.read_csv(
+            path,
+            read_options=pa_csv.ReadOptions(use_threads=True, block_size=1 << 24),
+            convert_options=pa_csv.ConvertOptions(strings_can_be_null=True),
+        )
+    except (pa.ArrowInvalid, pa.ArrowTypeError, UnicodeDecodeError) as error:
+        detail = str(error).strip().splitlines()[0]
+        raise DataFormatError(path, f"not a readable CSV file ({detail})") from None
+
+
+def _first_index(mask: np.ndarray) -> int:
+    return int(np.flatnonzero(mask)[0])
+
+
+def _coerce_column(path: Path, table: pa.Table, spec: ColumnSpec) -> np.ndarray:
+    """One column as a numpy array of its kind, or a DataFormatError naming the first bad line."""
+    column = table.column(spec.name)
+    if spec.kind == "str":
+        values = column.cast(pa.string()).to_numpy(zero_copy_only=False)
+        if spec.required_finite:
+            missing = pd.isna(values) | (pd.Series(values, dtype=object).astype(str).str.strip() == "").to_numpy()
+            if missing.any():
+                raise DataFormatError(
+                    path, "empty value (expected text)", column=spec.name, line=_line_of(_first_index(missing))
+                )
+        return np.where(pd.isna(values), "", values).astype(object)
+
+    if pa.types.is_string(column.type) or pa.types.is_large_string(column.type):
+        text = pd.Series(column.to_numpy(zero_copy_only=False), dtype=object)
+        numbers = pd.to_numeric(text, errors="coerce")
+        bad = (numbers.isna() & text.notna()).to_numpy()
+        if bad.any():
+            index = _first_index(bad)
+            raise DataFormatError(
+                path,
+                f"expected a number, found {text.iloc[index]!r}",
+                column=spec.name,
+                line=_line_of(index),
+            )
+        values = numbers.to_numpy(dtype=float)
+    elif pa.types.is_null(column.type):
+        values = np.full(len(column), np.nan)
+    elif pa.types.is_integer(column.type) or pa.types.is_floating(column.type) or pa.types.is_boolean(column.type):
+        values = column.to_numpy(zero_copy_only=False).astype(float)
+    else:
+        raise DataFormatError(path, f"expected numbers, found values of type {column.type}", column=spec.name)
+
+    if spec.required_finite:
+        non_finite = ~np.isfinite(values)
+        if non_finite.any():
+            index = _first_index(non_finite)
+            found = "an empty or NaN value" if np.isnan(values[index]) else f"{values[index]}"
+            raise DataFormatError(
+                path, f"expected a finite number, found {found}", column=spec.name, line=_line_of(index)
+            )
+    if spec.kind == "int":
+        finite = np.isfinite(values)
+        fractional = finite & (values != np.round(values))
+        if fractional.any():
+            index = _first_index(fractional)
+            raise DataFormatError(
+                path, f"expected an integer, found {values[index]}", column=spec.name, line=_line_of(index)
+            )
+        if spec.required_finite:
+            return values.astype(np.int64)
+    return values
+
+
+def _parse_file(path: Path, specs: tuple[ColumnSpec, ...]) -> pd.DataFrame:
+    """Read a CSV, check its schema and return it typed, extra columns kept after the known ones."""
+    table = _read_csv_table(path)
+    names = table.column_names
+    missing = [spec.name for spec in specs if spec.name not in names]
+    if missing:
+        expected = ", ".join(spec.name for spec in specs)
+        raise DataFormatError(
+            path,
+            f"missing column{'s' if len(missing) > 1 else ''} {', '.join(repr(m) for m in missing)} "
+            f"(expected the inD columns {expected})",
+        )
+    columns: dict[str, np.ndarray] = {spec.name: _coerce_column(path, table, spec) for spec in specs}
+    known = {spec.name for spec in specs}
+    extra = [name for name in names if name not in known]
+    frame = pd.DataFrame(columns)
+    if extra:
+        frame = pd.concat([frame, table.select(extra).to_pandas()], axis=1)
+    return frame
+
+
+def _check_single_recording_id(path: Path, frame: pd.DataFrame, expected: int, meta_path: Path) -> None:
+    ids = frame["recordingId"].to_numpy()
+    differs = ids != expected
+    if differs.any():
+        index = _first_index(differs)
+        raise DataFormatError(
+            path,
+            f"recordingId {ids[index]} differs from recordingId {expected} in {meta_path.name}",
+            column="recordingId",
+            line=_line_of(index),
+        )
+
+
+def _parse_recording_meta(path: Path) -> RecordingMeta:
+    frame = _parse_file(path, RECORDING_META_COLUMNS)
+    if len(frame) == 0:
+        raise DataFormatError(path, "no data row (expected one row describing the recording)")
+    if len(frame) > 1:
+        raise DataFormatError(path, f"{len(frame)} data rows (expected exactly one)", line=_line_of(1))
+    row = frame.iloc[0]
+    for column in ("frameRate", "orthoPxToMeter"):
+        if not row[column] > 0:
+            raise DataFormatError(path, f"expected a positive number, found {row[column]}", column=column, line=2)
+    known = {spec.name for spec in RECORDING_META_COLUMNS}
+
+    def _int_or_zero(value: object) -> int:
+        number = float(value)  # type: ignore[arg-type]
+        return int(number) if np.isfinite(number) else 0
+
+    return RecordingMeta(
+        recording_id=int(row["recordingId"]),
+        location_id=int(row["locationId"]),
+        frame_rate_hz=float(row["frameRate"]),
+        speed_limit_mps=float(row["speedLimit"]),
+        weekday=str(row["weekday"]),
+        start_time=str(row["startTime"]),
+        duration_s=float(row["duration"]),
+        num_tracks=_int_or_zero(row["numTracks"]),
+        num_vehicles=_int_or_zero(row["numVehicles"]),
+        num_vrus=_int_or_zero(row["numVRUs"]),
+        lat_location=float(row["latLocation"]),
+        lon_location=float(row["lonLocation"]),
+        x_utm_origin=float(row["xUtmOrigin"]),
+        y_utm_origin=float(row["yUtmOrigin"]),
+        ortho_px_to_meter=float(row["orthoPxToMeter"]),
+        extra={key: row[key] for key in frame.columns if key not in known},
+    )
+
+
+def _parse_tracks_meta(path: Path, meta: RecordingMeta, meta_path: Path) -> pd.DataFrame:
+    frame = _parse_file(path, TRACKS_META_COLUMNS)
+    _check_single_recording_id(path, frame, meta.recording_id, meta_path)
+    track_ids = frame["trackId"].to_numpy()
+    order = np.argsort(track_ids, kind="stable")
+    duplicated = np.zeros(len(frame), dtype=bool)
+    duplicated[order[1:]] = track_ids[order[1:]] == track_ids[order[:-1]]
+    if duplicated.any():
+        index = _first_index(duplicated)
+        raise DataFormatError(
+            path, f"trackId {track_ids[index]} appears twice (expected one row per track)", column="trackId", line=_line_of(index)
+        )
+    return frame.iloc[order].reset_index(drop=True)
+
+
+def _parse_tracks(path: Path, meta: RecordingMeta, meta_path: Path, tracks_meta: pd.DataFrame, tracks_meta_path: Path) -> pd.DataFrame:
+    frame = _parse_file(path, TRACKS_COLUMNS)
+    _check_single_recording_id(path, frame, meta.recording_id, meta_path)
+    track_ids = frame["trackId"].to_numpy()
+    frames = frame["frame"].to_numpy()
+
+    negative = frames < 0
+    if negative.any():
+        index = _first_index(negative)
+        raise DataFormatError(path, f"frame {frames[index]} is negative (frames are 0-based)", column="frame", line=_line_of(index))
+
+    known_ids = tracks_meta["trackId"].to_numpy()
+    unknown = ~np.isin(track_ids, known_ids)
+    if unknown.any():
+        index = _first_index(unknown)
+        raise DataFormatError(
+            path,
+            f"trackId {track_ids[index]} is not listed in {tracks_meta_path.name}",
+            column="trackId",
+            line=_line_of(index),
+        )
+
+    already_sorted = len(frame) < 2 or bool(
+        np.all((track_ids[1:] > track_ids[:-1]) | ((track_ids[1:] == track_ids[:-1]) & (frames[1:] >= frames[:-1])))
+    )
+    order = np.arange(len(frame)) if already_sorted else np.lexsort((frames, track_ids))
+    sorted_ids, sorted_frames = track_ids[order], frames[order]
+    same = (sorted_ids[1:] == sorted_ids[:-1]) & (sorted_frames[1:] == sorted_frames[:-1])
+    if same.any():
+        # Report the later of the two rows in file order: that is the duplicate.
+        pair = _first_index(same)
+        index = int(max(order[pair], order[pair + 1]))
+        raise DataFormatError(
+            path,
+            f"trackId {track_ids[index]} has frame {frames[index]} twice (expected one row per track and frame)",
+            column="frame",
+            line=_line_of(index),
+        )
+    if not already_sorted:
+        frame = frame.iloc[order].reset_index(drop=True)
+    return frame
+
+
+def _fingerprint(files: dict[str, Path]) -> dict[str, list[int]]:
+    fingerprint = {}
+    for kind in FILE_KINDS:
+        stat = files[kind].stat()
+        fingerprint[kind] = [stat.st_size, stat.st_mtime_ns]
+    return fingerprint
+
+
+def _atomic_write_bytes(path: Path, writer: object) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(handle)
+    try:
+        writer(temp_name)  # type: ignore[operator]
+        os.replace(temp_name, path)
+    finally:
+        if os.path.exists(temp_name):
+            os.unlink(temp_name)
+
+
+class IndAdapter(DatasetAdapter):
+    """Reads the inD format (and levelXdata files with extra columns)."""
+
+    name: ClassVar[str] = "ind"
+
+    def find_recordings(self, folder: Path) -> list[RecordingSource]:
+        folder = Path(folder)
+        if not folder.exists():
+            raise DatasetFolderError(f"Data folder {folder} does not exist (expected a folder of inD recordings such as 07_tracks.csv).")
+        if not folder.is_dir():
+            raise DatasetFolderError(f"Data path {folder} is a file, not a folder of inD recordings.")
+        found: dict[str, dict[str, Path]] = {}
+        for entry in folder.iterdir():
+            match = _FILE_PATTERN.match(entry.name)
+            if match:
+                found.setdefault(match.group(1), {})[match.group(2)] = entry
+        if not found:
+            raise DatasetFolderError(
+                f"No inD recording in {folder} (expected files named like 07_recordingMeta.csv, 07_tracksMeta.csv, 07_tracks.csv)."
+            )
+        sources = []
+        for key in sorted(found):
+            files = {kind: found[key].get(kind, folder / f"{key}_{kind}.csv") for kind in FILE_KINDS}
+            background = folder / f"{key}_background.png"
+            if background.is_file():
+                files[BACKGROUND_KIND] = background
+            sources.append(RecordingSource(dataset=self.name, key=key, folder=folder, files=files))
+        return sources
+
+    def _cache_paths(self, source: RecordingSource, cache_dir: Path) -> tuple[Path, Path, Path]:
+        folder_hash = hashlib.sha1(str(source.folder.resolve()).encode()).hexdigest()[:16]
+        base = cache_dir / self.name / folder_hash
+        return base / f"{source.key}_tracks.parquet", base / f"{source.key}_tracksMeta.parquet", base / f"{source.key}.json"
+
+    def load(self, source: RecordingSource, cache_dir: Path | None = None) -> Recording:
+        files = source.files
+        meta_path, tracks_meta_path, tracks_path = (files[kind] for kind in FILE_KINDS)
+        meta = _parse_recording_meta(meta_path)
+        for kind in ("tracksMeta", "tracks"):
+            if not files[kind].is_file():
+                raise DataFormatError(files[kind], f"file not found in {source.folder} (expected it beside {meta_path.name})")
+
+        tracks_meta = tracks = None
+        cache_files = self._cache_paths(source, cache_dir) if cache_dir is not None else None
+        fingerprint = {"version": _CACHE_FORMAT_VERSION, "files": _fingerprint(files)}
+        if cache_files is not None and cache_files[2].is_file():
+            try:
+                if json.loads(cache_files[2].read_text()) == fingerprint:
+                    tracks = pq.read_table(cache_files[0]).to_pandas()
+                    tracks_meta = pq.read_table(cache_files[1]).to_pandas()
+            except (OSError, ValueError, pa.ArrowException):
+                tracks_meta = tracks = None  # a damaged cache is rebuilt from the source
+
+        if tracks is None or tracks_meta is None:
+            tracks_meta = _parse_tracks_meta(tracks_meta_path, meta, meta_path)
+            tracks = _parse_tracks(tracks_path, meta, meta_path, tracks_meta, tracks_meta_path)
+            if cache_files is not None:
+                self._write_cache(cache_files, tracks, tracks_meta, fingerprint)
+
+        return Recording(
+            meta=meta,
+            tracks_meta=tracks_meta,
+            tracks=tracks,
+            background_path=files.get(BACKGROUND_KIND),
+            source_dir=source.folder,
+        )
+
+    @staticmethod
+    def _write_cache(cache_files: tuple[Path, Path, Path], tracks: pd.DataFrame, tracks_meta: pd.DataFrame, fingerprint: dict) -> None:
+        tracks_file, tracks_meta_file, fingerprint_file = cache_files
+        try:
+            _atomic_write_bytes(tracks_file, lambda name: pq.write_table(pa.Table.from_pandas(tracks, preserve_index=False), name))
+            _atomic_write_bytes(tracks_meta_file, lambda name: pq.write_table(pa.Table.from_pandas(tracks_meta, preserve_index=False), name))
+            # The fingerprint goes last: a crash before this line leaves no valid-looking cache.
+            _atomic_write_bytes(fingerprint_file, lambda name: Path(name).write_text(json.dumps(fingerprint)))
+        except OSError:
+            pass  # a read-only workspace only costs speed, never correctness

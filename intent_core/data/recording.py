@@ -1,0 +1,123 @@
+"""Dataset-independent in-memory form of one recording."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from intent_core.constants import IND_BACKGROUND_SCALE_DOWN, VRU_CLASSES
+
+
+@dataclass(frozen=True)
+class RecordingMeta:
+    """The one-row ``recordingMeta`` file, typed.
+
+    ``extra`` keeps the columns this project does not use, so nothing in the source is dropped.
+    """
+
+    recording_id: int
+    location_id: int
+    frame_rate_hz: float
+    speed_limit_mps: float
+    weekday: str
+    start_time: str
+    duration_s: float
+    num_tracks: int
+    num_vehicles: int
+    num_vrus: int
+    lat_location: float
+    lon_location: float
+    x_utm_origin: float
+    y_utm_origin: float
+    ortho_px_to_meter: float
+    extra: dict[str, object] = field(default_factory=dict)
+
+    @property
+    def background_m_per_px(self) -> float:
+        """Metres per pixel of the downscaled background image."""
+        return self.ortho_px_to_meter * IND_BACKGROUND_SCALE_DOWN
+
+
+def meters_to_background_px(
+    x_m: np.ndarray | float, y_m: np.ndarray | float, ortho_px_to_meter: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Map dataset metres to background-image pixels.
+
+    Args:
+        x_m, y_m: positions in the frame of ``xCenter``/``yCenter``, any shape (y grows upward).
+        ortho_px_to_meter: the recording's ``orthoPxToMeter``.
+
+    Returns:
+        (u_px, v_px), same shape as the input; v grows downward as in image rows.
+    """
+    m_per_px = ortho_px_to_meter * IND_BACKGROUND_SCALE_DOWN
+    return np.asarray(x_m, dtype=float) / m_per_px, -np.asarray(y_m, dtype=float) / m_per_px
+
+
+def background_px_to_meters(
+    u_px: np.ndarray | float, v_px: np.ndarray | float, ortho_px_to_meter: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse of :func:`meters_to_background_px`."""
+    m_per_px = ortho_px_to_meter * IND_BACKGROUND_SCALE_DOWN
+    return np.asarray(u_px, dtype=float) * m_per_px, -np.asarray(v_px, dtype=float) * m_per_px
+
+
+@dataclass
+class Recording:
+    """One recording: its meta, the per-track meta, the per-frame tracks and the background.
+
+    ``tracks`` has one row per (trackId, frame), sorted by trackId then frame, with the inD column
+    names (xCenter, yCenter, heading, ...). ``tracks_meta`` has one row per trackId, sorted.
+    """
+
+    meta: RecordingMeta
+    tracks_meta: pd.DataFrame
+    tracks: pd.DataFrame
+    background_path: Path | None = None
+    source_dir: Path | None = None
+
+    @property
+    def recording_id(self) -> int:
+        return self.meta.recording_id
+
+    @property
+    def location_id(self) -> int:
+        return self.meta.location_id
+
+    @property
+    def num_frames(self) -> int:
+        """Frames spanned by the tracks (last frame + 1, since frames are 0-based)."""
+        if self.tracks.empty:
+            return 0
+        return int(self.tracks["frame"].max()) + 1
+
+    @property
+    def duration_s(self) -> float:
+        return self.num_frames / self.meta.frame_rate_hz
+
+    def class_counts(self) -> dict[str, int]:
+        """Number of tracks per class, most frequent first."""
+        counts = self.tracks_meta["class"].value_counts()
+        return {str(name): int(n) for name, n in counts.items()}
+
+    @property
+    def num_vrus(self) -> int:
+        return int(self.tracks_meta["class"].isin(VRU_CLASSES).sum())
+
+    @cached_property
+    def background_image(self) -> np.ndarray | None:
+        """The background as an (H, W, 3) uint8 array, or None when the recording has none."""
+        if self.background_path is None:
+            return None
+        from PIL import Image
+
+        with Image.open(self.background_path) as image:
+            return np.asarray(image.convert("RGB"))
+
+    def to_background_px(self, x_m: np.ndarray, y_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel position on this recording's background of dataset positions (metres)."""
+        return meters_to_background_px(x_m, y_m, self.meta.ortho_px_to_meter)

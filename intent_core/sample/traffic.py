@@ -1,0 +1,379 @@
+"""Traffic simulation for the generated sample recordings.
+
+Vehicles follow their path with the Intelligent Driver Model: they keep their distance to the
+vehicle ahead on the same lane, slow down for curves (a speed profile bounded by a lateral
+acceleration, with a braking look-ahead), and some stop at the line to yield for a while.
+Lateral wander is a slow sinusoid along the path, so a stopped car does not drift. The simulation
+steps all agents at once, vectorised; its only loop is over time steps.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Final
+
+import numpy as np
+
+from intent_core.constants import CLASS_BICYCLE, CLASS_CAR, CLASS_PEDESTRIAN, CLASS_TRUCK_BUS
+from intent_core.sample.geometry import Arm, Location, Path, polyline_path, unit, vehicle_path
+
+IDM_TIME_HEADWAY_S: Final[float] = 1.2
+IDM_MIN_GAP_M: Final[float] = 2.0
+IDM_COMFORT_DECEL_MPS2: Final[float] = 2.0
+PROFILE_BRAKING_DECEL_MPS2: Final[float] = 1.4
+MAX_DECEL_MPS2: Final[float] = 7.0
+STOPPED_SPEED_MPS: Final[float] = 0.3
+WARMUP_S: Final[float] = 40.0
+NO_LANE: Final[int] = -1
+
+
+@dataclass
+class AgentPlan:
+    """Everything the simulation needs to move one agent, plus the truth it will be scored on."""
+
+    agent_class: str
+    path: Path
+    length_m: float
+    width_m: float
+    spawn_time_s: float
+    cruise_mps: float
+    lateral_accel_mps2: float
+    accel_mps2: float
+    stop_at_line: bool = False
+    dwell_s: float = 0.0
+    entry_lane: int = NO_LANE
+    exit_lane: int = NO_LANE
+    wander_amplitude_m: float = 0.0
+    wander_wavelength_m: float = 80.0
+    wander_phase_rad: float = 0.0
+    entry_arm: str = ""
+    exit_arm: str = ""
+    maneuver: str = ""
+    speed_profile_mps: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        curvature = np.abs(self.path.curvature_per_m)
+        limit = np.minimum(self.cruise_mps, np.sqrt(self.lateral_accel_mps2 / np.maximum(curvature, 1e-6)))
+        # Brake in time: v(s)^2 <= min over s' >= s of v_lim(s')^2 + 2 b (s' - s).
+        arc = self.path.arc_m
+        reach = limit**2 + 2 * PROFILE_BRAKING_DECEL_MPS2 * arc
+        ahead_min = np.minimum.accumulate(reach[::-1])[::-1]
+        self.speed_profile_mps = np.sqrt(np.maximum(ahead_min - 2 * PROFILE_BRAKING_DECEL_MPS2 * arc, 0.25))
+
+    def offset_m(self, arc_m: np.ndarray) -> np.ndarray:
+        return self.wander_amplitude_m * np.sin(2 * math.pi * arc_m / self.wander_wavelength_m + self.wander_phase_rad)
+
+    def pose(self, arc_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Positions (N, 2) and heading in degrees (N,) at arc lengths (N,), wander included."""
+        point, _, right = self.path.at(arc_m)
+        position = point + self.offset_m(arc_m)[:, None] * right
+        # Heading from the displaced path itself, so it agrees with the direction of motion.
+        step = 0.05
+        ahead, _, right_ahead = self.path.at(arc_m + step)
+        behind, _, right_behind = self.path.at(arc_m - step)
+        ahead = ahead + self.offset_m(arc_m + step)[:, None] * right_ahead
+        behind = behind + self.offset_m(arc_m - step)[:, None] * right_behind
+        delta = ahead - behind
+        heading = np.degrees(np.arctan2(delta[:, 1], delta[:, 0])) % 360.0
+        return position, heading
+
+
+@dataclass
+class SimulationResult:
+    """Arc length of every agent at every step. Shapes: ``arc_m`` and ``active`` (T, A)."""
+
+    times_s: np.ndarray
+    arc_m: np.ndarray
+    active: np.ndarray
+    waited_s: np.ndarray
+    """Longest time each agent stood still, shape (A,)."""
+
+
+def simulate(plans: list[AgentPlan], start_s: float, end_s: float, dt_s: float) -> SimulationResult:
+    """Step all agents from ``start_s`` to ``end_s`` (exclusive)."""
+    count = len(plans)
+    times = start_s + dt_s * np.arange(int(round((end_s - start_s) / dt_s)))
+    arc_history = np.zeros((len(times), count), dtype=np.float64)
+    active_history = np.zeros((len(times), count), dtype=bool)
+
+    spawn = np.array([p.spawn_time_s for p in plans])
+    length = np.array([p.length_m for p in plans])
+    path_length = np.array([p.path.length_m for p in plans])
+    accel = np.array([p.accel_mps2 for p in plans])
+    entry_lane = np.array([p.entry_lane for p in plans])
+    exit_lane = np.array([p.exit_lane for p in plans])
+    entry_end = np.array([p.path.entry_end_m for p in plans])
+    exit_start = np.array([p.path.exit_start_m for p in plans])
+    must_stop = np.array([p.stop_at_line for p in plans])
+    dwell = np.array([p.dwell_s for p in plans])
+    cruise = np.array([p.cruise_mps for p in plans])
+    # Speed profiles on a common uniform arc grid, so the step can look them up without a loop.
+    grid_step_m = 0.25
+    grid_size = int(path_length.max(initial=0.0) / grid_step_m) + 2
+    grid = np.arange(grid_size) * grid_step_m
+    profiles = np.stack([np.interp(grid, p.path.arc_m, p.speed_profile_mps) for p in plans]) if plans else np.zeros((0, grid_size))
+
+    arc = np.zeros(count)
+    speed = np.zeros(count)
+    active = np.zeros(count, dtype=bool)
+    spawned = np.zeros(count, dtype=bool)
+    finished = np.zeros(count, dtype=bool)
+    released = ~must_stop
+    stopped_for = np.zeros(count)
+    waited = np.zeros(count)
+    order = np.argsort(spawn, kind="stable")
+
+    for step, now in enumerate(times):
+        # Spawn whoever is due, one per lane per step, and only when the lane entrance is clear.
+        due = order[(spawn[order] <= now) & ~spawned[order]]
+        blocked_lanes: set[int] = set()
+        for index in due:
+            lane = entry_lane[index]
+            if lane != NO_LANE:
+                if lane in blocked_lanes:
+                    continue
+                same_lane = active & (entry_lane == lane) & (arc < entry_end + 2.0)
+                if np.any(arc[same_lane] - (length[same_lane] + length[index]) / 2 < 8.0):
+                    blocked_lanes.add(lane)
+                    continue
+                blocked_lanes.add(lane)
+            spawned[index] = active[index] = True
+            arc[index] = 0.0
+            speed[index] = min(cruise[index], plans[index].speed_profile_mps[0])
+
+        idx = np.flatnonzero(active)
+        if idx.size:
+            gap = np.full(idx.size, np.inf)
+            leader_speed = np.zeros(idx.size)
+            # Lanes: until the junction is cleared, an agent belongs to its entry lane (coordinate:
+            # arc length); afterwards to its exit lane (coordinate: distance past the lane start).
+            on_exit = arc[idx] >= exit_start[idx]
+            lane_key = np.where(on_exit, 1000 + exit_lane[idx], entry_lane[idx])
+            laneless = (on_exit & (exit_lane[idx] == NO_LANE)) | (~on_exit & (entry_lane[idx] == NO_LANE))
+            lane_key = np.where(laneless, NO_LANE, lane_key)
+            coord = np.where(on_exit, arc[idx] - exit_start[idx], arc[idx])
+            ranked = np.lexsort((coord, lane_key))
+            follower, leader = ranked[:-1], ranked[1:]
+            pair = (lane_key[follower] == lane_key[leader]) & (lane_key[follower] != NO_LANE)
+            follower, leader = follower[pair], leader[pair]
+            gap[follower] = coord[leader] - coord[follower] - (length[idx[leader]] + length[idx[follower]]) / 2
+            leader_speed[follower] = speed[idx[leader]]
+
+            waiting = ~released[idx]
+            line_gap = entry_end[idx] - arc[idx] - length[idx] / 2 - 0.3
+            use_line = waiting & (line_gap < gap)
+            gap = np.where(use_line, line_gap, gap)
+            leader_speed = np.where(use_line, 0.0, leader_speed)
+
+            v = speed[idx]
+            desired = profiles[idx, np.minimum((arc[idx] / grid_step_m).astype(int), grid_size - 1)]
+            a_max = accel[idx]
+            closing = v - leader_speed
+            braking_term = v * closing / (2 * np.sqrt(a_max * IDM_COMFORT_DECEL_MPS2))
+            wanted_gap = IDM_MIN_GAP_M + np.maximum(0.0, v * IDM_TIME_HEADWAY_S + braking_term)
+            interaction = np.where(np.isfinite(gap), (wanted_gap / np.maximum(gap, 0.1)) ** 2, 0.0)
+            acceleration = a_max * (1 - (v / np.maximum(desired, 0.1)) ** 4 - interaction)
+            acceleration = np.clip(acceleration, -MAX_DECEL_MPS2, a_max)
+            new_speed = np.maximum(0.0, v + acceleration * dt_s)
+            speed[idx] = new_speed
+            arc[idx] += new_speed * dt_s
+
+            standing = new_speed < STOPPED_SPEED_MPS
+            stopped_for[idx] = np.where(standing, stopped_for[idx] + dt_s, 0.0)
+            waited[idx] = np.maximum(waited[idx], stopped_for[idx])
+            at_line = waiting & standing & (line_gap < 2.5)
+            done_waiting = at_line & (stopped_for[idx] >= dwell[idx])
+            released[idx[done_waiting | (arc[idx] > entry_end[idx])]] = True
+
+            gone = arc[idx] >= path_length[idx]
+            finished[idx[gone]] = True
+            active[idx[gone]] = False
+
+        arc_history[step] = arc
+        active_history[step] = active
+    return SimulationResult(times_s=times, arc_m=arc_history, active=active_history, waited_s=waited)
+
+
+@dataclass(frozen=True)
+class TrafficSettings:
+    """Demand of one recording; ``scale`` multiplies every arrival rate."""
+
+    major_rate_per_s: float = 0.105
+    minor_rate_per_s: float = 0.065
+    pedestrian_rate_per_s: float = 0.05
+    bicycle_rate_per_s: float = 0.012
+    truck_share: float = 0.1
+    scale: float = 1.0
+
+
+def _turn_probabilities(location: Location, entry: Arm) -> list[tuple[Arm, float]]:
+    weights = {"straight": 0.5, "left": 0.25, "right": 0.25}
+    options = [(exit_, weights.get(location.true_maneuver(entry, exit_), 0.0)) for exit_ in location.arms if exit_ is not entry]
+    total = sum(weight for _, weight in options)
+    return [(exit_, weight / total) for exit_, weight in options]
+
+
+def _poisson_times(rng: np.random.Generator, rate_per_s: float, start_s: float, end_s: float) -> np.ndarray:
+    if rate_per_s <= 0:
+        return np.zeros(0)
+    expected = int((end_s - start_s) * rate_per_s * 1.5) + 10
+    times = start_s + np.cumsum(rng.exponential(1.0 / rate_per_s, expected))
+    return times[times < end_s]
+
+
+def plan_vehicles(location: Location, rng: np.random.Generator, settings: TrafficSettings, duration_s: float) -> list[AgentPlan]:
+    plans: list[AgentPlan] = []
+    long_wait_assigned = False
+    for arm_index, entry in enumerate(location.arms):
+        rate = (settings.minor_rate_per_s if entry.minor else settings.major_rate_per_s) * settings.scale
+        options = _turn_probabilities(location, entry)
+        for spawn_time in _poisson_times(rng, rate, -WARMUP_S, duration_s):
+            exit_ = options[rng.choice(len(options), p=[p for _, p in options])][0]
+            maneuver = location.true_maneuver(entry, exit_)
+            is_truck = rng.random() < settings.truck_share
+            if is_truck:
+                length, width = rng.uniform(7.5, 12.0), rng.uniform(2.4, 2.6)
+                cruise, lateral, accel = np.clip(rng.normal(9.5, 1.0), 7.0, 12.0), rng.uniform(1.3, 1.8), rng.uniform(0.8, 1.1)
+            else:
+                length, width = rng.uniform(3.9, 5.1), rng.uniform(1.7, 2.0)
+                cruise, lateral, accel = np.clip(rng.normal(11.5, 1.5), 8.0, 14.5), rng.uniform(2.0, 3.0), rng.uniform(1.2, 2.0)
+            if entry.minor:
+                stop, dwell = rng.random() < 0.75, rng.uniform(0.5, 6.0)
+                if stop and not long_wait_assigned and 15.0 < spawn_time < duration_s - 60.0:
+                    # One driver per recording waits half a minute: a long wait must not look parked.
+                    dwell, long_wait_assigned = rng.uniform(28.0, 32.0), True
+            elif maneuver == "left":
+                stop, dwell = rng.random() < 0.35, rng.uniform(1.0, 5.0)
+            else:
+                stop, dwell = False, 0.0
+            plans.append(
+                AgentPlan(
+                    agent_class=CLASS_TRUCK_BUS if is_truck else CLASS_CAR,
+                    path=vehicle_path(location, entry, exit_),
+                    length_m=float(length),
+                    width_m=float(width),
+                    spawn_time_s=float(spawn_time),
+                    cruise_mps=float(cruise),
+                    lateral_accel_mps2=float(lateral),
+                    accel_mps2=float(accel),
+                    stop_at_line=bool(stop),
+                    dwell_s=float(dwell),
+                    entry_lane=arm_index,
+                    exit_lane=location.arm_index(exit_.name),
+                    wander_amplitude_m=float(rng.uniform(0.05, 0.3)),
+                    wander_wavelength_m=float(rng.uniform(40.0, 120.0)),
+                    wander_phase_rad=float(rng.uniform(0, 2 * math.pi)),
+                    entry_arm=entry.name,
+                    exit_arm=exit_.name,
+                    maneuver=maneuver,
+                )
+            )
+    return plans
+
+
+def plan_bicycles(location: Location, rng: np.random.Generator, settings: TrafficSettings, duration_s: float) -> list[AgentPlan]:
+    plans = []
+    routes = location.routes()
+    for spawn_time in _poisson_times(rng, settings.bicycle_rate_per_s * settings.scale, -WARMUP_S, duration_s):
+        entry, exit_ = routes[rng.integers(len(routes))]
+        plans.append(
+            AgentPlan(
+                agent_class=CLASS_BICYCLE,
+                path=vehicle_path(location, entry, exit_, lateral_m=1.1),
+                length_m=0.0,
+                width_m=0.0,
+                spawn_time_s=float(spawn_time),
+                cruise_mps=float(rng.uniform(3.5, 6.5)),
+                lateral_accel_mps2=1.5,
+                accel_mps2=0.8,
+                wander_amplitude_m=float(rng.uniform(0.05, 0.25)),
+                wander_wavelength_m=float(rng.uniform(20.0, 50.0)),
+                wander_phase_rad=float(rng.uniform(0, 2 * math.pi)),
+                entry_arm=entry.name,
+                exit_arm=exit_.name,
+                maneuver=location.true_maneuver(entry, exit_),
+            )
+        )
+    return plans
+
+
+def sidewalk_lateral_m(location: Location) -> float:
+    """Sidewalk centre line, measured from the lane centre outwards."""
+    return location.lane_width_m / 2 + 2.0
+
+
+def plan_pedestrians(location: Location, rng: np.random.Generator, settings: TrafficSettings, duration_s: float) -> list[AgentPlan]:
+    """Pedestrians walk a sidewalk towards the junction, cross the arm on the crosswalk, walk away."""
+    plans = []
+    side = sidewalk_lateral_m(location)
+    crossing = location.crosswalk_m
+    for spawn_time in _poisson_times(rng, settings.pedestrian_rate_per_s * settings.scale, -WARMUP_S, duration_s):
+        arm = location.arms[rng.integers(len(location.arms))]
+        inbound_first = rng.random() < 0.5
+        start_distance = crossing + rng.uniform(8.0, 28.0)
+        end_distance = crossing + rng.uniform(8.0, 28.0)
+        first = location.lane_point(arm, start_distance, inbound_first, side)
+        kerb_a = location.lane_point(arm, crossing, inbound_first, side)
+        kerb_b = location.lane_point(arm, crossing, not inbound_first, side)
+        last = location.lane_point(arm, end_distance, not inbound_first, side)
+        jitter = unit(arm.angle_deg) * rng.uniform(-0.6, 0.6)
+        path = polyline_path([first, kerb_a + jitter, kerb_b + jitter, last])
+        kerb_arc = float(np.linalg.norm(kerb_a + jitter - first))
+        path = Path(points_m=path.points_m, entry_end_m=kerb_arc, exit_start_m=float("inf"))
+        plans.append(
+            AgentPlan(
+                agent_class=CLASS_PEDESTRIAN,
+                path=path,
+                length_m=0.0,
+                width_m=0.0,
+                spawn_time_s=float(spawn_time),
+                cruise_mps=float(rng.uniform(1.0, 1.7)),
+                lateral_accel_mps2=1.0,
+                accel_mps2=0.8,
+                stop_at_line=bool(rng.random() < 0.4),
+                dwell_s=float(rng.uniform(1.0, 6.0)),
+                wander_amplitude_m=float(rng.uniform(0.02, 0.15)),
+                wander_wavelength_m=float(rng.uniform(6.0, 15.0)),
+                wander_phase_rad=float(rng.uniform(0, 2 * math.pi)),
+                entry_arm=arm.name,
+                exit_arm=arm.name,
+            )
+        )
+    return plans
+
+
+@dataclass(frozen=True)
+class ParkedCar:
+    position_m: np.ndarray
+    heading_deg: float
+    length_m: float
+    width_m: float
+
+
+def parking_spots(location: Location) -> list[tuple[Arm, float]]:
+    """(arm, distance from centre) of the kerbside parking bays, on the outbound side."""
+    arm = max(location.arms, key=location.arm_length_m)
+    first = location.junction_radius_m + 14.0
+    return [(arm, first + 6.5 * k) for k in range(4)]
+
+
+def parking_lateral_m(location: Location) -> float:
+    return location.lane_width_m / 2 + 1.3
+
+
+def plan_parked(location: Location, rng: np.random.Generator) -> list[ParkedCar]:
+    spots = parking_spots(location)
+    chosen = rng.choice(len(spots), size=int(rng.integers(1, 3)), replace=False)
+    cars = []
+    for spot in sorted(chosen):
+        arm, distance = spots[spot]
+        cars.append(
+            ParkedCar(
+                position_m=location.lane_point(arm, distance, False, parking_lateral_m(location)),
+                heading_deg=location.outbound_heading_deg(arm),
+                length_m=float(rng.uniform(4.0, 4.8)),
+                width_m=float(rng.uniform(1.75, 1.95)),
+            )
+        )
+    return cars

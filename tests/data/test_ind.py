@@ -1,0 +1,223 @@
+"""The inD adapter: discovery, loading, caching, and one clear error per corruption."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from intent_core.data import find_recordings, load_recording
+from intent_core.data.ind import TRACKS_COLUMNS
+from intent_core.errors import DataFormatError, DatasetFolderError
+from intent_core.workspace import REPO_ROOT
+
+
+def _rewrite(path: Path, transform) -> None:
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join(transform(lines)) + "\n")
+
+
+def _set_cell(path: Path, line: int, column: str, value: str) -> None:
+    """Replace one cell; ``line`` counts the header as line 1."""
+    def transform(lines: list[str]) -> list[str]:
+        index = lines[0].split(",").index(column)
+        cells = lines[line - 1].split(",")
+        cells[index] = value
+        lines[line - 1] = ",".join(cells)
+        return lines
+    _rewrite(path, transform)
+
+
+def test_find_recordings_ignores_other_files(recording_copy: Path) -> None:
+    (recording_copy / "notes.txt").write_text("not a recording")
+    (recording_copy / "7_tracks.csv").write_text("one digit: not inD")
+    sources = find_recordings(recording_copy)
+    assert [source.key for source in sources] == ["07"]
+    assert set(sources[0].files) == {"recordingMeta", "tracksMeta", "tracks", "background"}
+
+
+def test_missing_or_empty_folder_gives_clear_error(tmp_path: Path) -> None:
+    with pytest.raises(DatasetFolderError, match="does not exist"):
+        find_recordings(tmp_path / "nowhere")
+    with pytest.raises(DatasetFolderError, match="No inD recording"):
+        find_recordings(tmp_path)
+
+
+def test_load_round_trip_matches_csv(small_dataset_dir: Path) -> None:
+    recording = load_recording(small_dataset_dir, 7, use_cache=False)
+    raw = pd.read_csv(small_dataset_dir / "07_tracks.csv")
+    assert len(recording.tracks) == len(raw) > 1000
+    assert list(recording.tracks.columns) == [spec.name for spec in TRACKS_COLUMNS]
+    np.testing.assert_array_equal(recording.tracks["xCenter"].to_numpy(), raw["xCenter"].to_numpy())
+    assert recording.tracks["trackId"].dtype == np.int64
+    assert recording.meta.recording_id == 7
+    assert recording.meta.location_id == 101
+    assert recording.meta.frame_rate_hz == 25.0
+    assert recording.num_frames == 750
+    assert recording.duration_s == pytest.approx(30.0)
+    assert set(recording.tracks_meta["trackId"]) == set(raw["trackId"])
+    image = recording.background_image
+    assert image is not None and image.ndim == 3 and image.shape[2] == 3
+
+
+def test_cache_is_used_and_invalidated_when_source_changes(recording_copy: Path, workspace: Path) -> None:
+    first = load_recording(recording_copy, 7, workspace=workspace)
+    cached = list((workspace / "cache").rglob("*.parquet"))
+    assert len(cached) == 2
+    second = load_recording(recording_copy, 7, workspace=workspace)
+    pd.testing.assert_frame_equal(first.tracks, second.tracks)
+    pd.testing.assert_frame_equal(first.tracks_meta, second.tracks_meta)
+
+    tracks_path = recording_copy / "07_tracks.csv"
+    _set_cell(tracks_path, 2, "xCenter", "12.345")
+    stat = tracks_path.stat()
+    os.utime(tracks_path, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10_000_000))
+    third = load_recording(recording_copy, 7, workspace=workspace)
+    assert third.tracks["xCenter"].iloc[0] == 12.345
+    assert first.tracks["xCenter"].iloc[0] != 12.345
+
+
+def test_damaged_cache_is_rebuilt(recording_copy: Path, workspace: Path) -> None:
+    reference = load_recording(recording_copy, 7, workspace=workspace)
+    for parquet in (workspace / "cache").rglob("*.parquet"):
+        parquet.write_bytes(b"garbage")
+    again = load_recording(recording_copy, 7, workspace=workspace)
+    pd.testing.assert_frame_equal(reference.tracks, again.tracks)
+
+
+def test_extra_columns_other_order_and_crlf_are_accepted(recording_copy: Path) -> None:
+    """A file written by another tool: shuffled columns, an extra column, CRLF, scientific notation."""
+    tracks_path = recording_copy / "07_tracks.csv"
+    original = pd.read_csv(tracks_path)
+    shuffled = original[list(reversed(original.columns))].copy()
+    shuffled["laneId"] = 3
+    text = shuffled.to_csv(index=False, lineterminator="\r\n", float_format="%.6e")
+    tracks_path.write_text(text)
+    meta_path = recording_copy / "07_tracksMeta.csv"
+    meta = pd.read_csv(meta_path)
+    meta["extraInfo"] = "x"
+    meta.to_csv(meta_path, index=False)
+
+    recording = load_recording(recording_copy, 7, use_cache=False)
+    assert list(recording.tracks.columns)[: len(TRACKS_COLUMNS)] == [spec.name for spec in TRACKS_COLUMNS]
+    assert "laneId" in recording.tracks.columns
+    np.testing.assert_allclose(recording.tracks["xCenter"].to_numpy(), original["xCenter"].to_numpy(), rtol=1e-6)
+    assert "extraInfo" in recording.tracks_meta.columns
+
+
+def test_unsorted_rows_are_sorted(recording_copy: Path) -> None:
+    tracks_path = recording_copy / "07_tracks.csv"
+    original = pd.read_csv(tracks_path)
+    original.sample(frac=1.0, random_state=1).to_csv(tracks_path, index=False)
+    recording = load_recording(recording_copy, 7, use_cache=False)
+    tracks = recording.tracks
+    assert tracks["trackId"].is_monotonic_increasing
+    assert (tracks.groupby("trackId")["frame"].diff().dropna() == 1).all()
+
+
+CORRUPTIONS = {
+    "missing file": (
+        lambda d: (d / "07_tracksMeta.csv").unlink(),
+        ["07_tracksMeta.csv", "file not found"],
+    ),
+    "empty file": (
+        lambda d: (d / "07_tracks.csv").write_text(""),
+        ["07_tracks.csv", "empty"],
+    ),
+    "missing column": (
+        lambda d: _rewrite(d / "07_tracks.csv", lambda lines: [",".join(c for i, c in enumerate(line.split(",")) if i != 5) for line in lines]),
+        ["07_tracks.csv", "missing column 'yCenter'"],
+    ),
+    "text in numeric column": (
+        lambda d: _set_cell(d / "07_tracks.csv", 13, "xCenter", "abc"),
+        ["07_tracks.csv", "column 'xCenter'", "line 13", "expected a number, found 'abc'"],
+    ),
+    "NaN in required column": (
+        lambda d: _set_cell(d / "07_tracks.csv", 40, "heading", "NaN"),
+        ["07_tracks.csv", "column 'heading'", "line 40", "expected a finite number"],
+    ),
+    "empty cell in required column": (
+        lambda d: _set_cell(d / "07_tracks.csv", 41, "yVelocity", ""),
+        ["07_tracks.csv", "column 'yVelocity'", "line 41", "expected a finite number"],
+    ),
+    "inf in required column": (
+        lambda d: _set_cell(d / "07_tracks.csv", 7, "xVelocity", "inf"),
+        ["07_tracks.csv", "column 'xVelocity'", "line 7", "found inf"],
+    ),
+    "duplicate trackId and frame": (
+        lambda d: _rewrite(d / "07_tracks.csv", lambda lines: lines[:20] + [lines[5]] + lines[20:]),
+        ["07_tracks.csv", "column 'frame'", "line 21", "twice"],
+    ),
+    "trackId missing from tracksMeta": (
+        lambda d: _set_cell(d / "07_tracks.csv", 30, "trackId", "999"),
+        ["07_tracks.csv", "column 'trackId'", "line 30", "trackId 999 is not listed in 07_tracksMeta.csv"],
+    ),
+    "recordingId differs between files": (
+        lambda d: _set_cell(d / "07_tracksMeta.csv", 3, "recordingId", "8"),
+        ["07_tracksMeta.csv", "column 'recordingId'", "line 3", "differs from recordingId 7 in 07_recordingMeta.csv"],
+    ),
+    "frameRate not positive": (
+        lambda d: _set_cell(d / "07_recordingMeta.csv", 2, "frameRate", "0"),
+        ["07_recordingMeta.csv", "column 'frameRate'", "expected a positive number"],
+    ),
+    "integer column with a fraction": (
+        lambda d: _set_cell(d / "07_tracks.csv", 9, "frame", "8.5"),
+        ["07_tracks.csv", "column 'frame'", "line 9", "expected an integer"],
+    ),
+    "ragged row": (
+        lambda d: _rewrite(d / "07_tracks.csv", lambda lines: lines[:4] + [lines[4] + ",1"] + lines[5:]),
+        ["07_tracks.csv", "not a readable CSV file"],
+    ),
+}
+
+
+@pytest.mark.parametrize("corruption", sorted(CORRUPTIONS))
+def test_each_corruption_gives_one_clear_error(recording_copy: Path, corruption: str) -> None:
+    corrupt, expected_parts = CORRUPTIONS[corruption]
+    corrupt(recording_copy)
+    with pytest.raises(DataFormatError) as caught:
+        load_recording(recording_copy, 7, use_cache=False)
+    message = str(caught.value)
+    assert "\n" not in message
+    for part in expected_parts:
+        assert part in message, f"{part!r} not in {message!r}"
+
+
+def _run_cli(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "intent_core", *args], cwd=REPO_ROOT, capture_output=True, text=True, timeout=120
+    )
+
+
+def test_cli_validate_passes_on_bundled_sample(sample_dir: Path) -> None:
+    result = _run_cli("validate", str(sample_dir))
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.strip().splitlines()
+    assert len(lines) == 7
+    assert lines[0].startswith("01  location 101  tracks ")
+    assert "frames 3750  duration 150.0 s" in lines[0]
+    assert "car " in lines[0] and "pedestrian " in lines[0]
+
+
+@pytest.mark.parametrize("corruption", ["text in numeric column", "duplicate trackId and frame", "missing file", "frameRate not positive"])
+def test_cli_validate_reports_corruption_without_traceback(recording_copy: Path, corruption: str) -> None:
+    CORRUPTIONS[corruption][0](recording_copy)
+    result = _run_cli("validate", str(recording_copy))
+    assert result.returncode == 1
+    assert "Traceback" not in result.stdout + result.stderr
+    invalid_lines = [line for line in result.stdout.splitlines() if "INVALID" in line]
+    assert len(invalid_lines) == 1
+    for part in CORRUPTIONS[corruption][1]:
+        assert part in invalid_lines[0]
+
+
+def test_cli_validate_missing_folder(tmp_path: Path) -> None:
+    result = _run_cli("validate", str(tmp_path / "absent"))
+    assert result.returncode == 1
+    assert result.stderr.strip().count("\n") == 0
+    assert "does not exist" in result.stderr and "Traceback" not in result.stderr

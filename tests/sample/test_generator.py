@@ -1,0 +1,159 @@
+"""The sample generator: determinism, consistent derived columns, inD-like behaviour."""
+
+from __future__ import annotations
+
+import filecmp
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from intent_core.data import load_recording
+from intent_core.sample import generate_recording, generate_sample, grouped_gradient, load_truth
+from intent_core.sample.geometry import CROSSING_101, SAMPLE_LOCATIONS, T_JUNCTION_102
+
+FRAME_RATE_HZ = 25.0
+# Positions are written with 3 decimals: a central difference of rounded values is off by at most
+# 2 * 0.0005 m / (2 / 25 s) = 0.0125 m/s, plus 0.0005 for the rounding of the velocity itself; a
+# one-sided difference at a track's ends by twice that.
+VELOCITY_TOLERANCE_MPS = 0.0135
+END_VELOCITY_TOLERANCE_MPS = 0.0255
+
+
+def test_same_seed_same_output_other_seed_other_output() -> None:
+    first = generate_recording(CROSSING_101, 1, seed=7, duration_s=20.0)
+    second = generate_recording(CROSSING_101, 1, seed=7, duration_s=20.0)
+    other = generate_recording(CROSSING_101, 1, seed=8, duration_s=20.0)
+    pd.testing.assert_frame_equal(first.tracks, second.tracks)
+    pd.testing.assert_frame_equal(first.truth, second.truth)
+    assert not first.tracks["xCenter"].equals(other.tracks["xCenter"])
+
+
+def test_bundled_sample_is_the_generators_output(sample_dir: Path, tmp_path: Path) -> None:
+    """``python -m intent_core sample --out data/sample`` reproduces the committed files exactly."""
+    generate_sample(tmp_path)
+    committed = sorted(path.name for path in sample_dir.iterdir() if path.is_file() and path.name != "README.md")
+    fresh = sorted(path.name for path in tmp_path.iterdir())
+    assert committed == fresh
+    mismatched = [name for name in fresh if not filecmp.cmp(sample_dir / name, tmp_path / name, shallow=False)]
+    assert mismatched == []
+
+
+def test_sample_layout_and_size(sample_dir: Path) -> None:
+    splits = json.loads((sample_dir / "splits.json").read_text())
+    assert splits == {"train": [1, 2, 4, 5], "test": [3, 6]}
+    total_bytes = sum(path.stat().st_size for path in sample_dir.iterdir())
+    assert total_bytes < 25 * 1024 * 1024
+    locations = {load_recording(sample_dir, rid, use_cache=False).location_id for rid in (1, 3, 4, 6)}
+    assert locations == {101, 102}
+
+
+@pytest.fixture(scope="module")
+def crossing_recording():
+    return load_recording(Path(__file__).resolve().parents[2] / "data" / "sample", 1, use_cache=False)
+
+
+def test_velocities_and_accelerations_are_derivatives_of_positions(crossing_recording) -> None:
+    tracks = crossing_recording.tracks
+    group = tracks["trackId"].to_numpy()
+    interior = np.zeros(len(group), dtype=bool)
+    interior[1:-1] = (group[1:-1] == group[:-2]) & (group[1:-1] == group[2:])
+    for position, velocity in (("xCenter", "xVelocity"), ("yCenter", "yVelocity")):
+        derived = grouped_gradient(tracks[position].to_numpy(), group) * FRAME_RATE_HZ
+        error = np.abs(derived - tracks[velocity].to_numpy())
+        assert error[interior].max() < VELOCITY_TOLERANCE_MPS
+        assert error.max() < END_VELOCITY_TOLERANCE_MPS
+    for velocity, acceleration in (("xVelocity", "xAcceleration"), ("yVelocity", "yAcceleration")):
+        derived = grouped_gradient(tracks[velocity].to_numpy(), group) * FRAME_RATE_HZ
+        # Velocities are rounded to 1 mm/s, so their derivative carries up to 0.0125 m/s^2 of noise.
+        assert np.abs(derived - tracks[acceleration].to_numpy())[interior].max() < 0.0135
+
+
+def test_lon_lat_components_agree_with_heading(crossing_recording) -> None:
+    tracks = crossing_recording.tracks
+    heading = np.radians(tracks["heading"].to_numpy())
+    vx, vy = tracks["xVelocity"].to_numpy(), tracks["yVelocity"].to_numpy()
+    np.testing.assert_allclose(tracks["lonVelocity"], vx * np.cos(heading) + vy * np.sin(heading), atol=0.002)
+    np.testing.assert_allclose(tracks["latVelocity"], -vx * np.sin(heading) + vy * np.cos(heading), atol=0.002)
+    ax, ay = tracks["xAcceleration"].to_numpy(), tracks["yAcceleration"].to_numpy()
+    np.testing.assert_allclose(tracks["lonAcceleration"], ax * np.cos(heading) + ay * np.sin(heading), atol=0.002)
+    # Moving vehicles head where they go: the lateral velocity is small against the speed.
+    speed = np.hypot(vx, vy)
+    moving = speed > 2.0
+    assert np.abs(tracks["latVelocity"].to_numpy()[moving] / speed[moving]).max() < 0.1
+
+
+def test_track_lifetime_and_tracks_meta_match_tracks(crossing_recording) -> None:
+    tracks, meta = crossing_recording.tracks, crossing_recording.tracks_meta
+    grouped = tracks.groupby("trackId")["frame"]
+    np.testing.assert_array_equal(grouped.min().to_numpy(), meta["initialFrame"].to_numpy())
+    np.testing.assert_array_equal(grouped.max().to_numpy(), meta["finalFrame"].to_numpy())
+    np.testing.assert_array_equal(grouped.size().to_numpy(), meta["numFrames"].to_numpy())
+    assert (grouped.diff().dropna() == 1).all(), "each track's frames are consecutive"
+    lifetime = tracks["frame"] - tracks["trackId"].map(meta.set_index("trackId")["initialFrame"])
+    np.testing.assert_array_equal(tracks["trackLifetime"].to_numpy(), lifetime.to_numpy())
+    vru = meta["class"].isin(["pedestrian", "bicycle"])
+    assert (meta.loc[vru, ["width", "length"]] == 0).all().all()
+    assert (meta.loc[~vru, "length"] > 3.5).all()
+    rec_meta = crossing_recording.meta
+    assert rec_meta.num_tracks == len(meta)
+    assert rec_meta.num_vrus == int(vru.sum())
+
+
+def _truth_with_tracks(recording, data_dir: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+    truth = load_truth(data_dir, recording.recording_id)
+    return truth, recording.tracks.merge(truth[["trackId", "class", "maneuver", "parked"]], on="trackId")
+
+
+def test_traffic_behaves_like_ind(sample_dir: Path) -> None:
+    all_truth = []
+    slow_turn_checks = []
+    for recording_id in range(1, 7):
+        recording = load_recording(sample_dir, recording_id, use_cache=False)
+        truth, rows = _truth_with_tracks(recording, sample_dir)
+        all_truth.append(truth)
+        location = next(loc for loc in SAMPLE_LOCATIONS if loc.location_id == recording.location_id)
+        centre = location.center
+        distance = np.hypot(rows["xCenter"] - centre[0], rows["yCenter"] - centre[1])
+        speed = np.hypot(rows["xVelocity"], rows["yVelocity"])
+        in_junction = (distance < location.junction_radius_m) & rows["class"].isin(["car"])
+        by_maneuver = speed[in_junction].groupby(rows.loc[in_junction, "maneuver"]).median()
+        slow_turn_checks.append(by_maneuver)
+        # Tracks begin at the edge of the view: most vehicles' first position is near the border.
+        firsts = rows[rows["class"] == "car"].groupby("trackId").first()
+        near_border = (
+            (firsts["xCenter"] < 3)
+            | (firsts["xCenter"] > location.view_width_m - 3)
+            | (firsts["yCenter"] > -3)
+            | (firsts["yCenter"] < -location.view_height_m + 3)
+        )
+        assert near_border.mean() > 0.7
+    truth = pd.concat(all_truth)
+    vehicles = truth[truth["class"].isin(["car", "truck_bus"]) & (truth["parked"] == 0)]
+    assert set(vehicles["maneuver"]) == {"straight", "left", "right"}
+    assert (vehicles["maneuver"].value_counts() > 40).all()
+    assert set(truth["class"]) == {"car", "truck_bus", "pedestrian", "bicycle"}
+    assert (truth.groupby("recordingId")["parked"].sum() >= 1).all()
+    # Drivers stop to yield; one per recording waits about half a minute.
+    assert (vehicles["maxWaitS"] > 1.0).mean() > 0.2
+    assert (vehicles.groupby("recordingId")["maxWaitS"].max() >= 27.0).all()
+    for medians in slow_turn_checks:
+        # Right turns are tight and slow, left turns wider, straight fastest.
+        assert medians["right"] < medians["straight"]
+        assert medians["left"] < medians["straight"]
+
+
+def test_locations_are_not_axis_aligned() -> None:
+    for location in (CROSSING_101, T_JUNCTION_102):
+        assert all(arm.angle_deg % 90 > 5 and arm.angle_deg % 90 < 85 for arm in location.arms)
+    assert len(CROSSING_101.arms) == 4 and len(T_JUNCTION_102.arms) == 3
+
+
+def test_speeds_vary_between_drivers(crossing_recording) -> None:
+    tracks = crossing_recording.tracks.merge(crossing_recording.tracks_meta[["trackId", "class"]], on="trackId")
+    cars = tracks[tracks["class"] == "car"]
+    top_speed = np.hypot(cars["xVelocity"], cars["yVelocity"]).groupby(cars["trackId"]).max()
+    assert top_speed.std() > 0.8
+    assert 7.0 < top_speed.median() < 15.0

@@ -1,0 +1,13 @@
+"""The code base stays lint-clean (ruff, configured in pyproject.toml)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from intent_core.workspace import REPO_ROOT
+
+
+def test_ruff_check_passes() -> None:
+    result = subprocess.run([sys.executable, "-m", "ruff", "check", "."], cwd=REPO_ROOT, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr

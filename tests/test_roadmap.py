@@ -1,0 +1,146 @@
+"""The roadmap contract: parsing errors, maneuver geometry, overrides, round trips, atomic save."""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from intent_core.errors import RoadmapError
+from intent_core.roadmap import HeadingRange, Roadmap, maneuver_from_turn, wrap_deg_signed
+from intent_core.sample import roadmap_filename
+
+SQUARE = [[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]]
+
+
+def _roadmap_dict() -> dict:
+    return {
+        "format": "intent-roadmap/1",
+        "locationId": 7,
+        "drawnBy": "tester",
+        "roads": [
+            {"id": "S_in", "polygon": SQUARE, "heading": [45, 135], "color": "#ff0000"},
+            {"id": "E_out", "polygon": SQUARE, "heading": [342, 52]},
+            {"id": "W_out", "polygon": SQUARE, "heading": [150, 210]},
+            {"id": "N_out", "polygon": SQUARE, "heading": [60, 120]},
+        ],
+        "transitions": [{"from": "S_in", "to": "W_out", "maneuver": "left", "reason": "legal"}],
+    }
+
+
+def test_heading_range_wraps_through_zero() -> None:
+    heading = HeadingRange(342.0, 52.0)
+    assert heading.width_deg == pytest.approx(70.0)
+    assert heading.mid_deg == pytest.approx(17.0)
+    inside = heading.contains(np.array([342.0, 350.0, 0.0, 359.99, 52.0, 360.0, -5.0, 53.0, 341.0, 180.0]))
+    assert inside.tolist() == [True, True, True, True, True, True, True, False, False, False]
+    assert HeadingRange(0.0, 360.0).contains(np.array([0.0, 123.0, 359.0])).all()
+    assert HeadingRange(10.0, 20.0).contains(np.array([9.9, 10.0, 20.0, 20.1])).tolist() == [False, True, True, False]
+
+
+@pytest.mark.parametrize(
+    ("turn_deg", "maneuver"),
+    [
+        (0, "straight"),
+        (45, "straight"),
+        (-45, "straight"),
+        (45.1, "left"),
+        (134.9, "left"),
+        (135, "u_turn"),
+        (-134.9, "right"),
+        (-45.1, "right"),
+        (-135, "u_turn"),
+        (180, "u_turn"),
+    ],
+)
+def test_maneuver_thresholds(turn_deg: float, maneuver: str) -> None:
+    assert maneuver_from_turn(turn_deg) == maneuver
+
+
+def test_wrap_is_half_open() -> None:
+    np.testing.assert_allclose(wrap_deg_signed(np.array([180.0, -180.0, 190.0, -190.0, 360.0])), [180, 180, -170, 170, 0])
+
+
+def test_maneuver_table_uses_geometry_and_overrides() -> None:
+    roadmap = Roadmap.from_dict(_roadmap_dict())
+    # S_in mid 90 -> E_out mid 17: -73 right; -> N_out mid 90: straight; -> W_out mid 180: +90 left (also overridden)
+    assert roadmap.geometric_maneuver("S_in", "E_out") == "right"
+    assert roadmap.maneuver("S_in", "N_out") == "straight"
+    assert roadmap.maneuver("S_in", "W_out") == "left"
+    assert roadmap.maneuver("E_out", "W_out") == "u_turn"  # 17 -> 180: 163 degrees
+    assert roadmap.maneuver("S_in", "S_in") == "unknown"
+    table = roadmap.maneuver_table()
+    assert table.shape == (4, 4)
+    assert table.loc["S_in", "E_out"] == "right"
+
+    overridden = _roadmap_dict()
+    overridden["transitions"] = [{"from": "S_in", "to": "N_out", "maneuver": "left"}]
+    assert Roadmap.from_dict(overridden).maneuver_table().loc["S_in", "N_out"] == "left"
+
+
+def test_round_trip_keeps_unknown_keys(tmp_path: Path) -> None:
+    data = _roadmap_dict()
+    path = tmp_path / "map.json"
+    Roadmap.from_dict(copy.deepcopy(data)).save(path)
+    reloaded = json.loads(path.read_text())
+    assert reloaded["drawnBy"] == "tester"
+    assert reloaded["roads"][0]["color"] == "#ff0000"
+    assert reloaded["transitions"][0]["reason"] == "legal"
+    assert Roadmap.load(path).to_dict() == reloaded
+    assert [p.name for p in tmp_path.iterdir()] == ["map.json"], "no temporary file left behind"
+
+
+def _broken(mutate) -> dict:
+    data = _roadmap_dict()
+    mutate(data)
+    return data
+
+
+BROKEN = {
+    "too few points": (lambda d: d["roads"][1].update(polygon=[[0, 0], [1, 1]]), ["'E_out'", "2 points", "at least 3"]),
+    "non-finite coordinate": (lambda d: d["roads"][0].update(polygon=[[0, 0], [float("nan"), 1], [1, 0]]), ["'S_in'", "non-finite"]),
+    "text coordinate": (lambda d: d["roads"][0].update(polygon=[[0, 0], ["a", 1], [1, 0]]), ["'S_in'", "non-finite or non-numeric"]),
+    "heading above 360": (lambda d: d["roads"][2].update(heading=[10, 400]), ["'W_out'", "400", "[0, 360]"]),
+    "negative heading": (lambda d: d["roads"][2].update(heading=[-10, 40]), ["'W_out'", "-10", "[0, 360]"]),
+    "heading not a pair": (lambda d: d["roads"][2].update(heading=[10]), ["'W_out'", "[lo, hi]"]),
+    "duplicate id": (lambda d: d["roads"][3].update(id="S_in"), ["'S_in'", "twice"]),
+    "unknown format": (lambda d: d.update(format="intent-roadmap/9"), ["unknown format 'intent-roadmap/9'"]),
+    "unknown road in transition": (
+        lambda d: d["transitions"].append({"from": "S_in", "to": "X", "maneuver": "left"}),
+        ["unknown road 'X'"],
+    ),
+    "unknown maneuver": (lambda d: d["transitions"][0].update(maneuver="sideways"), ["unknown maneuver 'sideways'"]),
+    "self-crossing polygon": (lambda d: d["roads"][0].update(polygon=[[0, 0], [10, 10], [10, 0], [0, 10]]), ["'S_in'", "crosses itself"]),
+    "zero area": (lambda d: d["roads"][0].update(polygon=[[0, 0], [1, 1], [2, 2]]), ["'S_in'", "zero area"]),
+    "reserved id": (lambda d: d["roads"][0].update(id="a|b"), ["'a|b'", "may not"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BROKEN))
+def test_broken_roadmaps_name_the_problem(case: str) -> None:
+    mutate, parts = BROKEN[case]
+    with pytest.raises(RoadmapError) as caught:
+        Roadmap.from_dict(_broken(mutate), source="map.json")
+    message = str(caught.value)
+    assert message.startswith("map.json")
+    for part in parts:
+        assert part in message, f"{part!r} not in {message!r}"
+
+
+def test_load_reports_bad_json_and_missing_file(tmp_path: Path) -> None:
+    path = tmp_path / "bad.json"
+    path.write_text('{"format": "intent-roadmap/1", ')
+    with pytest.raises(RoadmapError, match=r"bad.json: not valid JSON \(line 1"):
+        Roadmap.load(path)
+    with pytest.raises(RoadmapError, match="does not exist"):
+        Roadmap.load(tmp_path / "absent.json")
+
+
+def test_shipped_roadmaps_cover_every_arm(sample_dir: Path) -> None:
+    for location_id, arms in ((101, "NWSE"), (102, "ABC")):
+        roadmap = Roadmap.load(sample_dir / roadmap_filename(location_id))
+        assert roadmap.location_id == location_id
+        assert sorted(roadmap.road_ids) == sorted(f"{arm}_{side}" for arm in arms for side in ("in", "out"))
