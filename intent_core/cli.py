@@ -105,6 +105,45 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _resolve_roadmap(args: argparse.Namespace, location_id: int) -> Path:
+    from intent_core.roadmap import find_roadmap_path, roadmap_filename
+    from intent_core.workspace import workspace_dir
+
+    if args.roadmap is not None:
+        return args.roadmap
+    found = find_roadmap_path(location_id, args.data, workspace_dir(args.workspace))
+    if found is None:
+        raise IntentError(
+            f"No roadmap for location {location_id}: pass --roadmap FILE or put {roadmap_filename(location_id)} in {args.data} "
+            "(the Roads page draws one)."
+        )
+    return found
+
+
+def _cmd_label(args: argparse.Namespace) -> int:
+    from intent_core.data import load_recording
+    from intent_core.labelling import label_recording, write_frames_csv, write_labels_csv
+    from intent_core.roadmap import Roadmap
+
+    started = time.perf_counter()
+    recording = load_recording(args.data, args.recording, workspace=args.workspace)
+    roadmap_path = _resolve_roadmap(args, recording.location_id)
+    result = label_recording(recording, Roadmap.load(roadmap_path))
+    write_labels_csv(result.labels, args.out)
+    if args.frames_out is not None:
+        write_frames_csv(result.frames, args.frames_out)
+    counts = result.summary()
+    maneuvers = ", ".join(f"{name.split('.', 1)[1]} {n}" for name, n in counts.items() if name.startswith("maneuver."))
+    excluded = ", ".join(f"{name.split('.', 1)[1]} {n}" for name, n in counts.items() if name.startswith("excluded.")) or "none"
+    print(
+        f"recording {recording.recording_id:02d} (location {recording.location_id}, roadmap {roadmap_path.name}): "
+        f"{counts['tracks']} tracks; {counts['kept']} kept ({maneuvers or 'none'}); excluded: {excluded}"
+    )
+    written = f"{args.out}" + (f" and {args.frames_out}" if args.frames_out is not None else "")
+    print(f"wrote {written} in {time.perf_counter() - started:.2f} s")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m intent_core", description="INTENT Studio command line.")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -123,6 +162,15 @@ def build_parser() -> argparse.ArgumentParser:
     validate = commands.add_parser("validate", help="check every recording in a folder")
     validate.add_argument("dir", type=Path, help="folder of inD recordings")
     validate.set_defaults(handler=_cmd_validate)
+
+    label = commands.add_parser("label", help="label one recording automatically (RLA, GTL, VFA)")
+    label.add_argument("--data", type=Path, required=True, help="folder of inD recordings")
+    label.add_argument("--recording", type=int, required=True, help="recording id, e.g. 7")
+    label.add_argument("--roadmap", type=Path, default=None, help="roadmap JSON (default: the location's, workspace first)")
+    label.add_argument("--out", type=Path, required=True, help="labels CSV to write (one row per track)")
+    label.add_argument("--frames-out", type=Path, default=None, help="also write the per-frame CSV (tracks + road, maneuver, ...)")
+    label.add_argument("--workspace", type=Path, default=None, help="workspace folder (default: data/workspace or $INTENT_WORKSPACE)")
+    label.set_defaults(handler=_cmd_label)
     return parser
 
 

@@ -36,6 +36,23 @@ from intent_core.errors import RoadmapError
 
 ROADMAP_FORMAT: Final[str] = "intent-roadmap/1"
 FULL_CIRCLE_DEG: Final[float] = 360.0
+WORKSPACE_ROADMAPS_DIR: Final[str] = "roadmaps"
+
+
+def roadmap_filename(location_id: int) -> str:
+    """Name of a location's roadmap file, in a data folder or in the workspace's roadmaps folder."""
+    return f"location_{location_id}.roadmap.json"
+
+
+def find_roadmap_path(location_id: int, data_dir: Path | str, workspace: Path | str) -> Path | None:
+    """The roadmap to use for a location: an edited one in the workspace wins over the data folder's."""
+    for candidate in (
+        Path(workspace) / WORKSPACE_ROADMAPS_DIR / roadmap_filename(location_id),
+        Path(data_dir) / roadmap_filename(location_id),
+    ):
+        if candidate.is_file():
+            return candidate
+    return None
 
 
 def wrap_deg_signed(angle_deg: np.ndarray | float) -> np.ndarray | float:

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from intent_core.sample import generate_recording, roadmap_filename, write_recording
+from intent_core.roadmap import roadmap_filename
+from intent_core.sample import generate_recording, write_recording
 from intent_core.sample.geometry import CROSSING_101, T_JUNCTION_102
 from intent_core.sample.render import write_background
 from intent_core.workspace import SAMPLE_DATA_DIR

@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 
 from intent_core.errors import RoadmapError
-from intent_core.roadmap import HeadingRange, Roadmap, maneuver_from_turn, wrap_deg_signed
-from intent_core.sample import roadmap_filename
+from intent_core.roadmap import HeadingRange, Roadmap, maneuver_from_turn, roadmap_filename, wrap_deg_signed
 
 SQUARE = [[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]]
 

@@ -17,7 +17,7 @@ import pandas as pd
 
 from intent_core.constants import CLASS_CAR, IND_FRAME_RATE_HZ, VRU_CLASSES
 from intent_core.data.ind import RECORDING_META_COLUMNS, TRACKS_COLUMNS, TRACKS_META_COLUMNS
-from intent_core.roadmap import Roadmap
+from intent_core.roadmap import Roadmap, roadmap_filename
 from intent_core.sample.geometry import SAMPLE_LOCATIONS, Location
 from intent_core.sample.render import write_background
 from intent_core.sample.traffic import (
@@ -48,11 +48,6 @@ TRUTH_COLUMNS: Final[tuple[str, ...]] = (
     "crossesJunction",
     "maxWaitS",
 )
-
-
-def roadmap_filename(location_id: int) -> str:
-    """Name of a location's roadmap file, in a data folder or in the workspace."""
-    return f"location_{location_id}.roadmap.json"
 
 
 def truth_filename(recording_key: str) -> str:

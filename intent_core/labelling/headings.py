@@ -1,0 +1,105 @@
+"""Heading-range suggestions for a drawn road region (used by the road editor).
+
+The headings of moving vehicles inside the polygon are split into modes at circular gaps wider
+than ``min_gap_deg`` (a two-way road gives two modes about 180 degrees apart). For each mode the
+suggestion is the shortest circular range that covers ``coverage`` of that mode's headings.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Final
+
+import numpy as np
+import pandas as pd
+import shapely
+
+from intent_core.constants import VRU_CLASSES
+from intent_core.roadmap import HeadingRange
+
+DEFAULT_COVERAGE: Final[float] = 0.95
+MOVING_MIN_SPEED_MPS: Final[float] = 1.0
+MIN_GAP_DEG: Final[float] = 30.0
+MIN_MODE_SHARE: Final[float] = 0.1
+MAX_MODES: Final[int] = 2
+
+
+@dataclass(frozen=True)
+class HeadingSuggestion:
+    """A proposed range, with the share of the polygon's moving headings in its mode."""
+
+    heading: HeadingRange
+    share: float
+    samples: int
+
+
+def moving_vehicle_headings(
+    polygon: Sequence[tuple[float, float]] | shapely.Polygon,
+    tracks: pd.DataFrame,
+    tracks_meta: pd.DataFrame | None = None,
+    min_speed_mps: float = MOVING_MIN_SPEED_MPS,
+) -> np.ndarray:
+    """Headings (deg, shape (M,)) of the rows inside ``polygon`` of vehicles moving faster than ``min_speed_mps``."""
+    shape = polygon if isinstance(polygon, shapely.Polygon) else shapely.Polygon(polygon)
+    speed = np.hypot(tracks["xVelocity"].to_numpy(), tracks["yVelocity"].to_numpy())
+    keep = speed > min_speed_mps
+    if tracks_meta is not None:
+        vru_ids = tracks_meta.loc[tracks_meta["class"].isin(VRU_CLASSES), "trackId"].to_numpy()
+        keep &= ~np.isin(tracks["trackId"].to_numpy(), vru_ids)
+    x, y = tracks["xCenter"].to_numpy(), tracks["yCenter"].to_numpy()
+    min_x, min_y, max_x, max_y = shape.bounds
+    keep &= (x >= min_x) & (x <= max_x) & (y >= min_y) & (y <= max_y)
+    rows = np.flatnonzero(keep)
+    shapely.prepare(shape)
+    inside = rows[shapely.contains_xy(shape, x[rows], y[rows])]
+    return np.mod(tracks["heading"].to_numpy()[inside], 360.0)
+
+
+def _shortest_cover(unwrapped_deg: np.ndarray, coverage: float) -> tuple[float, float]:
+    """Shortest window of sorted, unwrapped headings holding ``coverage`` of them: (lo, hi) in [0, 360)."""
+    count = len(unwrapped_deg)
+    keep = max(1, min(count, math.ceil(coverage * count - 1e-9)))
+    spans = unwrapped_deg[keep - 1 :] - unwrapped_deg[: count - keep + 1]
+    start = int(np.argmin(spans))
+    return float(unwrapped_deg[start] % 360.0), float(unwrapped_deg[start + keep - 1] % 360.0)
+
+
+def suggest_heading_ranges(
+    headings_deg: np.ndarray,
+    coverage: float = DEFAULT_COVERAGE,
+    min_gap_deg: float = MIN_GAP_DEG,
+    min_mode_share: float = MIN_MODE_SHARE,
+) -> list[HeadingSuggestion]:
+    """One suggestion per heading mode (at most two), largest mode first; [] without headings."""
+    if not 0.0 < coverage <= 1.0:
+        raise ValueError(f"coverage must be in (0, 1], got {coverage}")
+    headings = np.sort(np.mod(np.asarray(headings_deg, dtype=float), 360.0))
+    total = len(headings)
+    if total == 0:
+        return []
+    gaps = np.diff(np.concatenate([headings, [headings[0] + 360.0]]))
+    # Start the circle just after its widest gap, so no mode is split by the 0/360 seam.
+    first = (int(np.argmax(gaps)) + 1) % total
+    unwrapped = np.concatenate([headings[first:], headings[:first] + 360.0])
+    cuts = np.flatnonzero(np.diff(unwrapped) > min_gap_deg) + 1
+    modes = [mode for mode in np.split(unwrapped, cuts) if len(mode) / total >= min_mode_share]
+    if not modes:
+        modes = [unwrapped]
+    modes = sorted(modes, key=len, reverse=True)[:MAX_MODES]
+    suggestions = []
+    for mode in modes:
+        lo, hi = _shortest_cover(mode, coverage)
+        suggestions.append(HeadingSuggestion(HeadingRange(round(lo, 1), round(hi, 1)), share=len(mode) / total, samples=len(mode)))
+    return suggestions
+
+
+def suggest_for_polygon(
+    polygon: Sequence[tuple[float, float]] | shapely.Polygon,
+    tracks: pd.DataFrame,
+    tracks_meta: pd.DataFrame | None = None,
+    coverage: float = DEFAULT_COVERAGE,
+) -> list[HeadingSuggestion]:
+    """The road editor's call: suggestions from the moving vehicles inside a drawn polygon."""
+    return suggest_heading_ranges(moving_vehicle_headings(polygon, tracks, tracks_meta), coverage=coverage)

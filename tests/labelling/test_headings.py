@@ -1,0 +1,65 @@
+"""Heading-range suggestions: shortest 95% cover, wrap through 0, two modes on two-way roads."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from intent_core.data import load_recording
+from intent_core.labelling import suggest_for_polygon, suggest_heading_ranges
+from intent_core.roadmap import Roadmap, roadmap_filename
+from intent_core.sample.geometry import CROSSING_101
+
+
+def test_single_mode_across_zero() -> None:
+    rng = np.random.default_rng(3)
+    headings = np.mod(rng.normal(0.0, 5.0, 2000), 360.0)
+    (suggestion,) = suggest_heading_ranges(headings)
+    heading = suggestion.heading
+    assert heading.lo_deg > 340 and heading.hi_deg < 20, "the range wraps through 0"
+    assert heading.width_deg == pytest.approx(2 * 1.96 * 5.0, abs=2.0)
+    assert heading.contains(headings).mean() == pytest.approx(0.95, abs=0.002)
+    assert suggestion.share == 1.0 and suggestion.samples == 2000
+
+
+def test_two_way_road_gives_two_ranges() -> None:
+    rng = np.random.default_rng(4)
+    east = rng.normal(30.0, 4.0, 600)
+    west = rng.normal(210.0, 4.0, 400)
+    first, second = suggest_heading_ranges(np.concatenate([east, west]))
+    assert first.heading.mid_deg == pytest.approx(30.0, abs=1.5)
+    assert second.heading.mid_deg == pytest.approx(210.0, abs=1.5)
+    assert first.share == pytest.approx(0.6) and second.share == pytest.approx(0.4)
+    assert first.heading.contains(east).mean() == pytest.approx(0.95, abs=0.01)
+
+
+def test_noise_mode_is_dropped_and_empty_input_gives_nothing() -> None:
+    rng = np.random.default_rng(5)
+    headings = np.concatenate([rng.normal(100.0, 3.0, 980), [250.0] * 20])
+    suggestions = suggest_heading_ranges(headings)
+    assert len(suggestions) == 1 and suggestions[0].heading.mid_deg == pytest.approx(100.0, abs=1.0)
+    assert suggest_heading_ranges(np.array([])) == []
+    with pytest.raises(ValueError, match="coverage"):
+        suggest_heading_ranges(headings, coverage=1.5)
+
+
+def test_suggestion_for_a_sample_arm_matches_its_lanes(sample_dir: Path) -> None:
+    """A polygon over both lanes of an arm yields the inbound and the outbound lane headings."""
+    recording = load_recording(sample_dir, 1, use_cache=False)
+    roadmap = Roadmap.load(sample_dir / roadmap_filename(101))
+    inbound, outbound = roadmap.road("E_in"), roadmap.road("E_out")
+    arm = CROSSING_101.arms[CROSSING_101.arm_index("E")]
+    near, far = CROSSING_101.stop_line_m + 2.0, CROSSING_101.arm_length_m(arm)
+    # Both lanes of the arm, from just outside the junction to the edge of the view.
+    both_lanes = [
+        tuple(CROSSING_101.lane_point(arm, d, inbound_side, lateral))
+        for d, inbound_side, lateral in ((near, True, 2.0), (far, True, 2.0), (far, False, 2.0), (near, False, 2.0))
+    ]
+    suggestions = suggest_for_polygon(both_lanes, recording.tracks, recording.tracks_meta)
+    assert len(suggestions) == 2
+    mids = sorted(s.heading.mid_deg for s in suggestions)
+    expected = sorted([inbound.heading.mid_deg, outbound.heading.mid_deg])
+    np.testing.assert_allclose(mids, expected, atol=3.0)
+    assert all(s.heading.width_deg < 2 * 35 for s in suggestions), "narrower than the shipped ranges"
