@@ -1,23 +1,17 @@
 """Labelling speed on a 1M-row recording: RLA and the whole label step, against a per-row loop.
 
-Run: ``.venv/bin/python benchmarks/bench_labelling.py [--rows N]``. Targets (2 cores): RLA at least
+Run: ``.venv/bin/python -m benchmarks.bench_labelling [--rows N]``. Targets (2 cores): RLA at least
 3M rows/s, and at least 50x a plain per-row Python loop of the same rule.
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from _tiled import tiled_recording
-
+from benchmarks._tiled import tiled_recording
 from intent_core.constants import ROAD_OVERLAP_SEPARATOR, ROAD_UNKNOWN
 from intent_core.labelling import label_recording, label_roads
 from intent_core.labelling.rla import CompiledRoadmap

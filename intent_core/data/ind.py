@@ -114,7 +114,7 @@ def _read_csv_table(path: Path) -> pa.Table:
         # be reported with its line instead of pyarrow's generic conversion error.
         return pa_csv.read_csv(
             path,
-            read_options=pa_csv.ReadOptions(use_threads=True, block_size=1 << 24),
+            read_options=pa_csv.ReadOptions(use_threads=True, block_size=1 << 22),
             convert_options=pa_csv.ConvertOptions(strings_can_be_null=True),
         )
     except (pa.ArrowInvalid, pa.ArrowTypeError, UnicodeDecodeError) as error:
@@ -139,7 +139,13 @@ def _coerce_column(path: Path, table: pa.Table, spec: ColumnSpec) -> np.ndarray:
                 )
         return np.where(pd.isna(values), "", values).astype(object)
 
-    if pa.types.is_string(column.type) or pa.types.is_large_string(column.type):
+    if (pa.types.is_integer(column.type) or pa.types.is_floating(column.type)) and column.null_count == 0:
+        values = column.to_numpy()
+        if pa.types.is_integer(column.type):
+            # Integers are finite and integral by construction: nothing left to check.
+            return values.astype(np.int64, copy=False) if spec.kind == "int" else values.astype(np.float64)
+        values = values.astype(np.float64, copy=False)
+    elif pa.types.is_string(column.type) or pa.types.is_large_string(column.type):
         text = pd.Series(column.to_numpy(zero_copy_only=False), dtype=object)
         numbers = pd.to_numeric(text, errors="coerce")
         bad = (numbers.isna() & text.notna()).to_numpy()
@@ -164,17 +170,12 @@ def _coerce_column(path: Path, table: pa.Table, spec: ColumnSpec) -> np.ndarray:
         if non_finite.any():
             index = _first_index(non_finite)
             found = "an empty or NaN value" if np.isnan(values[index]) else f"{values[index]}"
-            raise DataFormatError(
-                path, f"expected a finite number, found {found}", column=spec.name, line=_line_of(index)
-            )
+            raise DataFormatError(path, f"expected a finite number, found {found}", column=spec.name, line=_line_of(index))
     if spec.kind == "int":
-        finite = np.isfinite(values)
-        fractional = finite & (values != np.round(values))
+        fractional = np.isfinite(values) & (values != np.round(values))
         if fractional.any():
             index = _first_index(fractional)
-            raise DataFormatError(
-                path, f"expected an integer, found {values[index]}", column=spec.name, line=_line_of(index)
-            )
+            raise DataFormatError(path, f"expected an integer, found {values[index]}", column=spec.name, line=_line_of(index))
         if spec.required_finite:
             return values.astype(np.int64)
     return values
@@ -192,13 +193,13 @@ def _parse_file(path: Path, specs: tuple[ColumnSpec, ...]) -> pd.DataFrame:
             f"missing column{'s' if len(missing) > 1 else ''} {', '.join(repr(m) for m in missing)} "
             f"(expected the inD columns {expected})",
         )
-    columns: dict[str, np.ndarray] = {spec.name: _coerce_column(path, table, spec) for spec in specs}
+    columns = {spec.name: _coerce_column(path, table, spec) for spec in specs}
     known = {spec.name for spec in specs}
     extra = [name for name in names if name not in known]
-    frame = pd.DataFrame(columns)
-    if extra:
-        frame = pd.concat([frame, table.select(extra).to_pandas()], axis=1)
-    return frame
+    arrays = [pa.array(values, type=pa.string()) if values.dtype == object else pa.array(values) for values in columns.values()]
+    typed = pa.Table.from_arrays(arrays + [table.column(name) for name in extra], names=[*columns, *extra])
+    # One block per column: pandas then wraps the arrays instead of copying them into 2-D blocks.
+    return typed.to_pandas(split_blocks=True)
 
 
 def _check_single_recording_id(path: Path, frame: pd.DataFrame, expected: int, meta_path: Path) -> None:
