@@ -144,6 +144,162 @@ def _cmd_label(args: argparse.Namespace) -> int:
     return 0
 
 
+def _data_spec(args: argparse.Namespace):
+    from intent_core.experiments import DataSpec
+
+    return DataSpec(args.data, list(args.roadmap or []), list(args.labels or []), args.workspace)
+
+
+def _progress_bar(done: int, total: int, width: int = 24) -> str:
+    filled = int(round(width * done / max(total, 1)))
+    return "#" * filled + "." * (width - filled)
+
+
+class _TrainingProgress:
+    """Epoch lines on stderr, plus a live batch bar when stderr is a terminal."""
+
+    def __init__(self, prefix: str = "") -> None:
+        self.prefix = prefix
+        self.live = sys.stderr.isatty()
+
+    def on_batch(self, epoch: int, batch: int, batches: int) -> None:
+        if self.live and (batch % 5 == 0 or batch == batches):
+            print(f"\r{self.prefix}epoch {epoch} [{_progress_bar(batch, batches)}] {batch}/{batches}", end="", file=sys.stderr, flush=True)
+
+    def on_epoch(self, record, total: int) -> None:
+        val = f" | val loss {record.val_loss:.4f} acc {record.val_accuracy:.4f}" if record.val_loss is not None else ""
+        end = "\r" if self.live else ""
+        print(
+            f"{end}{self.prefix}epoch {record.epoch:>3}/{total} [{_progress_bar(record.epoch, total)}] "
+            f"train loss {record.train_loss:.4f} acc {record.train_accuracy:.4f}{val} | {record.seconds:.1f} s",
+            file=sys.stderr,
+            flush=True,
+        )
+
+
+def _print_metrics(title: str, metrics: dict) -> None:
+    print(
+        f"{title}: {metrics['n']} windows, accuracy {metrics['accuracy']:.4f}, macro-F1 {metrics['macro_f1']:.4f}, "
+        f"precision {metrics['precision']:.4f}, recall {metrics['recall']:.4f}, loss {metrics['loss']:.4f}"
+    )
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from intent_core.experiments import train_and_evaluate
+    from intent_core.training import TrainConfig
+    from intent_core.windows import WindowConfig
+
+    try:
+        window = WindowConfig(feature_set=args.features, window_frames=args.window, stride_frames=args.stride, horizon_s=args.horizon_s)
+        training = TrainConfig(
+            epochs=args.epochs,
+            batch_size=args.batch_size,
+            learning_rate=args.lr,
+            seed=args.seed,
+            val_fraction=args.val_fraction,
+            split=args.split,
+            balance=not args.no_balance,
+            patience=args.patience,
+            device=args.device,
+        )
+        architecture = {
+            "layers": args.layers,
+            "units": args.units,
+            "activation": args.activation,
+            "bidirectional_first": args.bidirectional,
+            "dropout": args.dropout,
+            "l2": args.l2,
+        }
+    except ValueError as error:
+        raise IntentError(f"Invalid training setting: {error}.") from None
+    progress = _TrainingProgress()
+    result = train_and_evaluate(
+        _data_spec(args),
+        args.train,
+        args.test,
+        window,
+        architecture,
+        training,
+        out_dir=args.out,
+        on_epoch=progress.on_epoch,
+        on_batch=progress.on_batch,
+    )
+    metrics = result.metrics
+    _print_metrics("validation", metrics["val"])
+    _print_metrics("test", metrics["test"])
+    for name, baseline in metrics["baselines"]["test"].items():
+        print(f"baseline {name}: accuracy {baseline['accuracy']:.4f}, macro-F1 {baseline['macro_f1']:.4f}")
+    print(f"model saved to {args.out} ({result.seconds:.0f} s)")
+    return 0
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from intent_core.experiments import evaluate_saved
+
+    metrics = evaluate_saved(args.model, _data_spec(args), args.test, write=not args.no_write)
+    test = metrics["test"]
+    _print_metrics("test", test)
+    confusion = test["confusion"]
+    print("confusion (rows true, columns predicted; straight, left, right): " + "; ".join(" ".join(map(str, row)) for row in confusion))
+    print(
+        "earliness: "
+        + ", ".join(
+            f"{b['from_s']:g}-{b['to_s']:g} s: {b['accuracy']:.3f} (n={b['n']})"
+            if b["to_s"] is not None
+            else f">{b['from_s']:g} s: {b['accuracy']:.3f} (n={b['n']})"
+            for b in test["earliness"]
+            if b["n"]
+        )
+    )
+    return 0
+
+
+def _cmd_ablate(args: argparse.Namespace) -> int:
+    from intent_core.ablation import run_ablation
+
+    only = [name.strip() for name in args.only.split(",")] if args.only else None
+
+    def done(row: dict, finished: int, total: int) -> None:
+        print(
+            f"[{finished}/{total}] {row['variant']} seed {row['seed']}: test accuracy {row['test_accuracy']:.4f}, "
+            f"macro-F1 {row['test_macro_f1']:.4f} ({row['seconds']:.0f} s)",
+            flush=True,
+        )
+
+    try:
+        run_ablation(
+            args.data,
+            args.train,
+            args.test,
+            args.out,
+            roadmaps=args.roadmap or [],
+            labels_csvs=args.labels or [],
+            workspace=args.workspace,
+            epochs=args.epochs,
+            seeds=args.seeds,
+            only=only,
+            jobs=args.jobs,
+            patience=args.patience,
+            on_done=done,
+        )
+    except ValueError as error:
+        raise IntentError(str(error)) from None
+    print(f"results written to {args.out}/results.csv and {args.out}/results.md")
+    return 0
+
+
+def _add_data_arguments(command: argparse.ArgumentParser, with_train: bool = True) -> None:
+    command.add_argument("--data", type=Path, required=True, help="folder of inD recordings")
+    command.add_argument(
+        "--roadmap", type=Path, action="append", help="roadmap JSON; repeat for several locations (default: each location's)"
+    )
+    command.add_argument("--labels", type=Path, action="append", help="labels CSV to use instead of automatic labels (repeatable)")
+    command.add_argument("--workspace", type=Path, default=None, help="workspace folder (default: data/workspace or $INTENT_WORKSPACE)")
+    if with_train:
+        command.add_argument("--train", type=_parse_ids, required=True, help="training recording ids, e.g. 1,2,4,5")
+    command.add_argument("--test", type=_parse_ids, required=True, help="held-out test recording ids, e.g. 3,6")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m intent_core", description="INTENT Studio command line.")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -171,6 +327,49 @@ def build_parser() -> argparse.ArgumentParser:
     label.add_argument("--frames-out", type=Path, default=None, help="also write the per-frame CSV (tracks + road, maneuver, ...)")
     label.add_argument("--workspace", type=Path, default=None, help="workspace folder (default: data/workspace or $INTENT_WORKSPACE)")
     label.set_defaults(handler=_cmd_label)
+
+    from intent_core.model import ACTIVATIONS
+    from intent_core.windows import SPLITS
+
+    train = commands.add_parser("train", help="train an intention model and evaluate it on held-out recordings")
+    _add_data_arguments(train)
+    train.add_argument("--out", type=Path, required=True, help="model folder to write")
+    train.add_argument("--epochs", type=_positive_int, default=50)
+    train.add_argument("--features", choices=("5", "7", "11", "13"), default="11", help="feature set (default 11)")
+    train.add_argument("--window", type=_positive_int, default=20, help="window length in frames")
+    train.add_argument("--stride", type=_positive_int, default=12, help="stride between windows in frames")
+    train.add_argument("--horizon-s", type=float, default=2.0, help="windows end at least this long before the event")
+    train.add_argument("--layers", type=_positive_int, default=3)
+    train.add_argument("--units", type=_positive_int, default=128)
+    train.add_argument("--activation", choices=ACTIVATIONS, default="relu")
+    train.add_argument("--bidirectional", action="store_true", help="bidirectional first layer")
+    train.add_argument("--dropout", type=float, default=0.0)
+    train.add_argument("--l2", type=float, default=0.0, help="L2 regularisation factor on the kernels")
+    train.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate")
+    train.add_argument("--batch-size", type=_positive_int, default=32)
+    train.add_argument("--split", choices=SPLITS, default="track", help="train/val split: by track (default) or the paper's random windows")
+    train.add_argument("--val-fraction", type=float, default=0.2)
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--patience", type=_positive_int, default=None, help="early stopping after N epochs without a better val loss")
+    train.add_argument("--no-balance", action="store_true", help="keep the majority class whole (no undersampling)")
+    train.add_argument("--device", default="auto", help="auto (CUDA when present), cpu or cuda")
+    train.set_defaults(handler=_cmd_train)
+
+    evaluate = commands.add_parser("evaluate", help="evaluate a saved model on recordings")
+    evaluate.add_argument("--model", type=Path, required=True, help="model folder")
+    _add_data_arguments(evaluate, with_train=False)
+    evaluate.add_argument("--no-write", action="store_true", help="do not update the model's metrics.json")
+    evaluate.set_defaults(handler=_cmd_evaluate)
+
+    ablate = commands.add_parser("ablate", help="run the paper's experiments 1 and 2 on the same data and seeds")
+    _add_data_arguments(ablate)
+    ablate.add_argument("--out", type=Path, required=True, help="results folder")
+    ablate.add_argument("--epochs", type=_positive_int, default=50)
+    ablate.add_argument("--seeds", type=_positive_int, default=1, help="seeds per variant (mean and std reported)")
+    ablate.add_argument("--only", default=None, help="comma-separated variants, e.g. base,tanh,features_5")
+    ablate.add_argument("--jobs", type=_positive_int, default=None, help="parallel processes (default: one per core)")
+    ablate.add_argument("--patience", type=_positive_int, default=None, help="early stopping patience")
+    ablate.set_defaults(handler=_cmd_ablate)
     return parser
 
 

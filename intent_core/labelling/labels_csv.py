@@ -22,9 +22,21 @@ from intent_core.constants import (
 from intent_core.errors import DataFormatError
 
 LABEL_COLUMNS: Final[tuple[str, ...]] = (
-    "recordingId", "trackId", "class", "excluded", "entryRoad", "exitRoad", "maneuver", "eventFrame",
-    "autoManeuver", "autoEventFrame", "status", "annotator", "updatedAt", "note",
-)  # fmt: skip
+    "recordingId",
+    "trackId",
+    "class",
+    "excluded",
+    "entryRoad",
+    "exitRoad",
+    "maneuver",
+    "eventFrame",
+    "autoManeuver",
+    "autoEventFrame",
+    "status",
+    "annotator",
+    "updatedAt",
+    "note",
+)
 STATUS_AUTO: Final[str] = "auto"
 STATUSES: Final[tuple[str, ...]] = (STATUS_AUTO, "accepted", "corrected", "rejected")
 EXCLUDED_REASONS: Final[tuple[str, ...]] = (EXCLUDED_NONE, EXCLUDED_PEDESTRIAN, EXCLUDED_BICYCLE, EXCLUDED_STATIONARY)

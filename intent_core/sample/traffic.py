@@ -25,6 +25,7 @@ PROFILE_BRAKING_DECEL_MPS2: Final[float] = 1.4
 MAX_DECEL_MPS2: Final[float] = 7.0
 STOPPED_SPEED_MPS: Final[float] = 0.3
 WARMUP_S: Final[float] = 40.0
+TURN_BIAS_RAMP_M: Final[float] = 35.0
 NO_LANE: Final[int] = -1
 
 
@@ -47,6 +48,8 @@ class AgentPlan:
     wander_amplitude_m: float = 0.0
     wander_wavelength_m: float = 80.0
     wander_phase_rad: float = 0.0
+    turn_bias_m: float = 0.0
+    """Drivers about to turn edge towards the turn side of their lane (+ right, - left)."""
     entry_arm: str = ""
     exit_arm: str = ""
     maneuver: str = ""
@@ -62,7 +65,18 @@ class AgentPlan:
         self.speed_profile_mps = np.sqrt(np.maximum(ahead_min - 2 * PROFILE_BRAKING_DECEL_MPS2 * arc, 0.25))
 
     def offset_m(self, arc_m: np.ndarray) -> np.ndarray:
-        return self.wander_amplitude_m * np.sin(2 * math.pi * arc_m / self.wander_wavelength_m + self.wander_phase_rad)
+        """Lateral offset to the right of the path (m) at arc lengths ``arc_m``."""
+        wander = self.wander_amplitude_m * np.sin(2 * math.pi * arc_m / self.wander_wavelength_m + self.wander_phase_rad)
+        if self.turn_bias_m == 0.0:
+            return wander
+        stop, junction = self.path.entry_end_m, max(self.path.exit_start_m - self.path.entry_end_m, 1.0)
+        # Ramp in over the last TURN_BIAS_RAMP_M before the stop line, fade out through the junction.
+        ramp = np.where(
+            arc_m <= stop,
+            np.clip((arc_m - (stop - TURN_BIAS_RAMP_M)) / TURN_BIAS_RAMP_M, 0.0, 1.0),
+            np.clip(1.0 - (arc_m - stop) / junction, 0.0, 1.0),
+        )
+        return wander + self.turn_bias_m * ramp
 
     def pose(self, arc_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Positions (N, 2) and heading in degrees (N,) at arc lengths (N,), wander included."""
@@ -264,6 +278,7 @@ def plan_vehicles(location: Location, rng: np.random.Generator, settings: Traffi
                     wander_amplitude_m=float(rng.uniform(0.05, 0.3)),
                     wander_wavelength_m=float(rng.uniform(40.0, 120.0)),
                     wander_phase_rad=float(rng.uniform(0, 2 * math.pi)),
+                    turn_bias_m=float({"left": -1.0, "right": 1.0}.get(maneuver, 0.0) * rng.uniform(0.25, 0.6)),
                     entry_arm=entry.name,
                     exit_arm=exit_.name,
                     maneuver=maneuver,

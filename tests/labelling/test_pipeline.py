@@ -128,9 +128,18 @@ def _cli(*args: str) -> subprocess.CompletedProcess[str]:
 def test_cli_label_writes_labels_and_frames(small_dataset_dir: Path, tmp_path: Path) -> None:
     out, frames_out = tmp_path / "labels.csv", tmp_path / "frames.csv"
     result = _cli(
-        "label", "--data", str(small_dataset_dir), "--recording", "7",
-        "--roadmap", str(small_dataset_dir / roadmap_filename(101)), "--out", str(out), "--frames-out", str(frames_out),
-    )  # fmt: skip
+        "label",
+        "--data",
+        str(small_dataset_dir),
+        "--recording",
+        "7",
+        "--roadmap",
+        str(small_dataset_dir / roadmap_filename(101)),
+        "--out",
+        str(out),
+        "--frames-out",
+        str(frames_out),
+    )
     assert result.returncode == 0, result.stderr
     assert "recording 07 (location 101" in result.stdout
     labels = read_labels_csv(out)

@@ -1,0 +1,215 @@
+"""Train, evaluate and ablate on labelled inD recordings: what the CLI and the Models page run.
+
+Labels come from the automatic pipeline with each location's roadmap, or from labels CSV files
+(for example corrected ones exported from the Review page), per recording.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from intent_core.data import Recording, load_recording
+from intent_core.errors import IntentError
+from intent_core.features import CLASS_NAMES
+from intent_core.intent_model import IntentModel
+from intent_core.labelling import label_recording, read_labels_csv
+from intent_core.metrics import KinematicBaseline, MajorityBaseline, classification_metrics, one_hot
+from intent_core.model import ModelConfig
+from intent_core.roadmap import Roadmap, find_roadmap_path, roadmap_filename
+from intent_core.training import BatchCallback, EpochCallback, TrainConfig, train_model
+from intent_core.windows import WindowConfig, WindowSet, build_windows, split_train_val, undersample_majority
+from intent_core.workspace import workspace_dir
+
+
+@dataclass
+class DataSpec:
+    """Where recordings and their labels come from."""
+
+    data_dir: Path
+    roadmaps: list[Path] = field(default_factory=list)
+    labels_csvs: list[Path] = field(default_factory=list)
+    workspace: Path | None = None
+
+    def roadmap_for(self, location_id: int) -> Roadmap:
+        for path in self.roadmaps:
+            roadmap = Roadmap.load(path)
+            if roadmap.location_id == location_id:
+                return roadmap
+        found = find_roadmap_path(location_id, self.data_dir, workspace_dir(self.workspace))
+        if found is None:
+            given = f" (given: {', '.join(str(p) for p in self.roadmaps)})" if self.roadmaps else ""
+            raise IntentError(
+                f"No roadmap for location {location_id}{given}: pass --roadmap FILE or add {roadmap_filename(location_id)} to {self.data_dir}."
+            )
+        return Roadmap.load(found)
+
+    def csv_labels(self) -> pd.DataFrame | None:
+        if not self.labels_csvs:
+            return None
+        return pd.concat([read_labels_csv(path) for path in self.labels_csvs], ignore_index=True)
+
+    def labelled(self, recording_ids: Sequence[int]) -> list[tuple[Recording, pd.DataFrame]]:
+        """Each recording with its labels table (from a labels CSV when one covers it)."""
+        from_csv = self.csv_labels()
+        result = []
+        for recording_id in recording_ids:
+            recording = load_recording(self.data_dir, recording_id, workspace=self.workspace)
+            if from_csv is not None and (from_csv["recordingId"] == recording.recording_id).any():
+                labels = from_csv[from_csv["recordingId"] == recording.recording_id].reset_index(drop=True)
+            else:
+                labels = label_recording(recording, self.roadmap_for(recording.location_id)).labels
+            result.append((recording, labels))
+        return result
+
+
+def windows_of(labelled: list[tuple[Recording, pd.DataFrame]], window: WindowConfig) -> WindowSet:
+    return WindowSet.concat(
+        [build_windows(recording, labels, window) for recording, labels in labelled], window.columns, window.window_frames
+    )
+
+
+@dataclass
+class RunResult:
+    model: IntentModel
+    metrics: dict[str, Any]
+    history: list[dict[str, Any]]
+    seconds: float
+    cancelled: bool = False
+
+
+def _evaluation(model: IntentModel, windows: WindowSet) -> dict[str, Any]:
+    return classification_metrics(windows.label, model.predict_raw(windows.features), windows.time_to_event_s)
+
+
+def baseline_metrics(train: WindowSet, test: WindowSet) -> dict[str, Any]:
+    majority = MajorityBaseline.fit(train.label)
+    kinematic = KinematicBaseline.fit(train.features, train.label, train.columns)
+    return {
+        "majority": {
+            **classification_metrics(test.label, one_hot(majority.predict(len(test))), test.time_to_event_s),
+            "class": CLASS_NAMES[majority.majority],
+        },
+        "kinematic": {
+            **classification_metrics(test.label, one_hot(kinematic.predict(test.features, test.columns)), test.time_to_event_s),
+            "threshold_deg": kinematic.threshold_deg,
+        },
+    }
+
+
+def train_and_evaluate(
+    spec: DataSpec,
+    train_ids: Sequence[int],
+    test_ids: Sequence[int],
+    window: WindowConfig,
+    architecture: dict[str, Any],
+    training: TrainConfig,
+    out_dir: Path | None = None,
+    on_epoch: EpochCallback | None = None,
+    on_batch: BatchCallback | None = None,
+    prepared: tuple[list, list] | None = None,
+) -> RunResult:
+    """Windows from the training recordings (split into train/val), training, then metrics on the
+    validation split and on the held-out test recordings, with the baselines. Saves to ``out_dir``."""
+    started = time.perf_counter()
+    train_labelled, test_labelled = prepared if prepared is not None else (spec.labelled(train_ids), spec.labelled(test_ids))
+    all_train = windows_of(train_labelled, window)
+    test = windows_of(test_labelled, window)
+    if len(all_train) == 0:
+        raise IntentError(
+            f"Recordings {', '.join(map(str, train_ids))} give no training windows (no straight/left/right track with an event frame)."
+        )
+    train_index, val_index = split_train_val(all_train, training.val_fraction, training.seed, training.split)
+    train, val = all_train.subset(train_index), all_train.subset(val_index)
+    if training.balance:
+        train = train.subset(undersample_majority(train.label, training.seed))
+    model_config = ModelConfig(input_size=len(window.columns), **architecture)
+    trained = train_model(train, val, model_config, training, on_epoch=on_epoch, on_batch=on_batch)
+    info = {
+        "data": {
+            "dataset": "ind",
+            "data_dir": str(spec.data_dir),
+            "train_recordings": list(map(int, train_ids)),
+            "test_recordings": list(map(int, test_ids)),
+            "windows": {"train": len(train), "val": len(val), "test": len(test)},
+            "train_classes": train.class_counts(),
+        }
+    }
+    model = IntentModel(network=trained.model, window=window, standardiser=trained.standardiser, training=training, info=info)
+    metrics = {
+        "test": _evaluation(model, test),
+        "val": _evaluation(model, val),
+        "train": {key: value for key, value in _evaluation(model, train).items() if key in ("n", "accuracy", "macro_f1", "loss")},
+        "baselines": {"test": baseline_metrics(train, test)},
+        "epochs_run": len(trained.history),
+        "stopped_early": trained.stopped_early,
+        "cancelled": trained.cancelled,
+    }
+    history = [vars(record) for record in trained.history]
+    if out_dir is not None:
+        model.save(out_dir, metrics=metrics, history=history)
+        plot_history(history, Path(out_dir) / "curves.png")
+    return RunResult(model=model, metrics=metrics, history=history, seconds=time.perf_counter() - started, cancelled=trained.cancelled)
+
+
+def evaluate_saved(model_dir: Path, spec: DataSpec, test_ids: Sequence[int], write: bool = True) -> dict[str, Any]:
+    """Metrics of a saved model on ``test_ids``; written into its metrics.json's test section."""
+    from intent_core.intent_model import read_metrics
+
+    model = IntentModel.load(model_dir)
+    test = windows_of(spec.labelled(test_ids), model.window)
+    metrics = read_metrics(model_dir) or {}
+    metrics["test"] = _evaluation(model, test)
+    metrics["test"]["recordings"] = list(map(int, test_ids))
+    if write:
+        import json
+
+        (Path(model_dir) / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    return metrics
+
+
+def plot_history(history: list[dict[str, Any]], path: Path, title: str | None = None) -> None:
+    """Training curves (loss and accuracy, train and validation) as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    epochs = [record["epoch"] for record in history]
+    figure, (loss_axis, accuracy_axis) = plt.subplots(1, 2, figsize=(9, 3.4))
+    for key, label in (("train_loss", "train"), ("val_loss", "validation")):
+        values = [record[key] for record in history]
+        if any(v is not None for v in values):
+            loss_axis.plot(epochs, [np.nan if v is None else v for v in values], label=label)
+    for key, label in (("train_accuracy", "train"), ("val_accuracy", "validation")):
+        values = [record[key] for record in history]
+        if any(v is not None for v in values):
+            accuracy_axis.plot(epochs, [np.nan if v is None else v for v in values], label=label)
+    loss_axis.set(xlabel="epoch", ylabel="loss", title="loss")
+    accuracy_axis.set(xlabel="epoch", ylabel="accuracy", title="accuracy", ylim=(0, 1.02))
+    loss_axis.legend()
+    accuracy_axis.legend()
+    if title:
+        figure.suptitle(title)
+    figure.tight_layout()
+    figure.savefig(path, dpi=90)
+    plt.close(figure)
+
+
+def with_overrides(
+    window: WindowConfig, architecture: dict[str, Any], training: TrainConfig, overrides: dict[str, Any]
+) -> tuple[WindowConfig, dict[str, Any], TrainConfig]:
+    """Apply a variant's overrides to the three config parts, by field name."""
+    window_fields = {k: v for k, v in overrides.items() if k in WindowConfig.__dataclass_fields__}
+    training_fields = {k: v for k, v in overrides.items() if k in TrainConfig.__dataclass_fields__}
+    model_fields = {k: v for k, v in overrides.items() if k in ModelConfig.__dataclass_fields__}
+    unknown = set(overrides) - set(window_fields) - set(training_fields) - set(model_fields)
+    if unknown:
+        raise ValueError(f"Unknown setting(s) {', '.join(sorted(unknown))}.")
+    return replace(window, **window_fields), {**architecture, **model_fields}, replace(training, **training_fields)

@@ -1,0 +1,177 @@
+"""A trained intention model as one object: network, window settings, standardiser; its folder on
+disk; and the inference API the app uses (per-frame probabilities, per-track timelines)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any, Final
+
+import numpy as np
+import pandas as pd
+import torch
+
+from intent_core.constants import EXCLUDED_NONE
+from intent_core.data.recording import Recording
+from intent_core.features import CLASS_NAMES
+from intent_core.labelling.vfa import exclusion_reasons
+from intent_core.model import (
+    CONFIG_FILE,
+    HISTORY_FILE,
+    METRICS_FILE,
+    MODEL_FORMAT,
+    WEIGHTS_FILE,
+    IntentLSTM,
+    ModelConfig,
+    ModelFileError,
+    load_weights,
+    read_json,
+    save_weights,
+)
+from intent_core.training import TrainConfig, predict_proba
+from intent_core.windows import Standardiser, WindowConfig, window_row_index
+
+PROBABILITY_COLUMNS: Final[tuple[str, ...]] = tuple(f"p_{name}" for name in CLASS_NAMES)
+
+
+@dataclass
+class IntentModel:
+    network: IntentLSTM
+    window: WindowConfig
+    standardiser: Standardiser
+    training: TrainConfig | None = None
+    info: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def architecture(self) -> ModelConfig:
+        return self.network.config
+
+    def predict_raw(self, features: np.ndarray) -> np.ndarray:
+        """Probabilities (N, classes) of raw windows (N, W, F) in dataset units."""
+        return predict_proba(self.network, self.standardiser.transform(features))
+
+    def config_dict(self) -> dict[str, Any]:
+        return {
+            "format": MODEL_FORMAT,
+            "classes": list(CLASS_NAMES),
+            "features": list(self.window.columns),
+            "window": self.window.to_dict(),
+            "architecture": self.architecture.to_dict(),
+            "normalisation": self.standardiser.to_dict(),
+            "training": self.training.to_dict() if self.training else None,
+            **self.info,
+        }
+
+    def save(self, folder: Path | str, metrics: dict[str, Any] | None = None, history: list[dict[str, Any]] | None = None) -> Path:
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        save_weights(self.network, folder / WEIGHTS_FILE)
+        info = {**self.config_dict(), "saved": datetime.now(UTC).isoformat(timespec="seconds")}
+        (folder / CONFIG_FILE).write_text(json.dumps(info, indent=2) + "\n")
+        if metrics is not None:
+            (folder / METRICS_FILE).write_text(json.dumps(metrics, indent=2) + "\n")
+        if history is not None:
+            (folder / HISTORY_FILE).write_text(json.dumps(history, indent=2) + "\n")
+        return folder
+
+    @classmethod
+    def load(cls, folder: Path | str) -> IntentModel:
+        """Load a model folder; every problem is one ModelFileError sentence."""
+        folder = Path(folder)
+        if not folder.is_dir():
+            raise ModelFileError(f"Model folder {folder} does not exist (expected {CONFIG_FILE} and {WEIGHTS_FILE} in it).")
+        config = read_json(folder / CONFIG_FILE, "Model config")
+        if config.get("format") != MODEL_FORMAT:
+            raise ModelFileError(f"Model config {folder / CONFIG_FILE} has format {config.get('format')!r} (expected {MODEL_FORMAT!r}).")
+        if tuple(config.get("classes", ())) != CLASS_NAMES:
+            raise ModelFileError(f"Model config {folder / CONFIG_FILE} has classes {config.get('classes')} (expected {list(CLASS_NAMES)}).")
+        try:
+            window = WindowConfig.from_dict(config["window"])
+            architecture = ModelConfig.from_dict(config["architecture"])
+            standardiser = Standardiser.from_dict(config["normalisation"])
+            training = TrainConfig.from_dict(config["training"]) if config.get("training") else None
+        except (KeyError, TypeError, ValueError) as error:
+            raise ModelFileError(
+                f"Model config {folder / CONFIG_FILE} is incomplete or invalid ({type(error).__name__}: {error})."
+            ) from None
+        if len(standardiser.mean) != architecture.input_size or len(window.columns) != architecture.input_size:
+            raise ModelFileError(
+                f"Model config {folder / CONFIG_FILE} is inconsistent: {len(window.columns)} features, "
+                f"{len(standardiser.mean)} normalisation values, input size {architecture.input_size}."
+            )
+        network = IntentLSTM(architecture)
+        load_weights(network, folder / WEIGHTS_FILE)
+        network.eval()
+        known = {"format", "classes", "features", "window", "architecture", "normalisation", "training", "saved"}
+        return cls(
+            network=network,
+            window=window,
+            standardiser=standardiser,
+            training=training,
+            info={k: v for k, v in config.items() if k not in known},
+        )
+
+    def predictor(self, recording: Recording, excluded: pd.Series | None = None) -> RecordingPredictor:
+        return RecordingPredictor(self, recording, excluded)
+
+
+def read_metrics(folder: Path | str) -> dict[str, Any] | None:
+    path = Path(folder) / METRICS_FILE
+    return read_json(path, "Metrics") if path.is_file() else None
+
+
+class RecordingPredictor:
+    """Batched predictions over one recording. Standardised features are computed once."""
+
+    def __init__(self, model: IntentModel, recording: Recording, excluded: pd.Series | None = None) -> None:
+        self.model = model
+        self.recording = recording
+        tracks = recording.tracks
+        self.inputs = model.standardiser.transform(tracks[list(model.window.columns)].to_numpy(dtype=np.float32))
+        track_ids = tracks["trackId"].to_numpy()
+        frames = tracks["frame"].to_numpy()
+        starts = np.flatnonzero(np.concatenate([[True], track_ids[1:] != track_ids[:-1]])) if len(tracks) else np.zeros(0, dtype=np.int64)
+        ends = np.concatenate([starts[1:], [len(tracks)]]) - 1 if len(tracks) else starts
+        reasons = exclusion_reasons(tracks, recording.tracks_meta) if excluded is None else excluded
+        eligible = reasons.reindex(track_ids[starts]).fillna(EXCLUDED_NONE).to_numpy() == EXCLUDED_NONE
+        self.track_ids = track_ids[starts][eligible]
+        self.start_rows = starts[eligible]
+        self.first_frames = frames[starts][eligible]
+        self.last_frames = frames[ends][eligible]
+
+    def _probabilities(self, positions: np.ndarray, end_frames: np.ndarray) -> np.ndarray:
+        rows, _ = window_row_index(self.start_rows[positions], self.first_frames[positions], end_frames, self.model.window.window_frames)
+        batch = torch.from_numpy(self.inputs[rows])
+        with torch.no_grad():
+            return torch.softmax(self.model.network(batch), dim=1).numpy()
+
+    def visible_at(self, frame: int) -> np.ndarray:
+        """Positions (into the eligible tracks) of the vehicles present at ``frame``."""
+        return np.flatnonzero((self.first_frames <= frame) & (self.last_frames >= frame))
+
+    def frame_probabilities(self, frame: int) -> pd.DataFrame:
+        """trackId and p_straight/p_left/p_right of every eligible vehicle visible at ``frame``,
+        each from its last W frames (edge-padded when it has fewer)."""
+        positions = self.visible_at(frame)
+        probabilities = (
+            self._probabilities(positions, np.full(len(positions), frame)) if len(positions) else np.zeros((0, len(CLASS_NAMES)))
+        )
+        result = pd.DataFrame(probabilities, columns=list(PROBABILITY_COLUMNS))
+        result.insert(0, "trackId", self.track_ids[positions])
+        return result
+
+    def track_timeline(self, track_id: int, stride_frames: int = 5) -> pd.DataFrame:
+        """Probabilities over a track's life every ``stride_frames`` frames (and at its last frame)."""
+        matches = np.flatnonzero(self.track_ids == track_id)
+        if len(matches) == 0:
+            return pd.DataFrame(columns=["frame", *PROBABILITY_COLUMNS])
+        position = int(matches[0])
+        frames = np.arange(self.first_frames[position], self.last_frames[position] + 1, stride_frames)
+        if frames[-1] != self.last_frames[position]:
+            frames = np.append(frames, self.last_frames[position])
+        probabilities = self._probabilities(np.full(len(frames), position), frames)
+        result = pd.DataFrame(probabilities, columns=list(PROBABILITY_COLUMNS))
+        result.insert(0, "frame", frames)
+        return result

@@ -1,0 +1,234 @@
+"""The intention LSTM (paper II-D and III) and its checkpoints.
+
+Stacked LSTM layers with batch normalisation between them and a softmax head over straight, left,
+right. ``activation`` follows Keras: it replaces tanh on the cell candidate and on the cell output,
+while the input, forget and output gates stay sigmoid. For tanh that is exactly torch's fused
+``nn.LSTM``, which is then used; relu and sigmoid use :class:`KerasLSTMLayer`.
+
+Checkpoints are safetensors files (no code is executed on load) next to a config.json.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Final
+
+import torch
+from torch import nn
+
+from intent_core.errors import IntentError
+from intent_core.features import CLASS_NAMES
+
+ACTIVATIONS: Final[tuple[str, ...]] = ("relu", "tanh", "sigmoid")
+MODEL_FORMAT: Final[str] = "intent-model/1"
+WEIGHTS_FILE: Final[str] = "weights.safetensors"
+CONFIG_FILE: Final[str] = "config.json"
+METRICS_FILE: Final[str] = "metrics.json"
+HISTORY_FILE: Final[str] = "history.json"
+
+
+class ModelFileError(IntentError, ValueError):
+    """A model folder or checkpoint is missing, corrupt or does not match its config."""
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Architecture of the intention LSTM."""
+
+    input_size: int
+    layers: int = 3
+    units: int = 128
+    activation: str = "relu"
+    bidirectional_first: bool = False
+    dropout: float = 0.0
+    l2: float = 0.0
+    num_classes: int = len(CLASS_NAMES)
+
+    def __post_init__(self) -> None:
+        if self.activation not in ACTIVATIONS:
+            raise ValueError(f"activation must be one of {', '.join(ACTIVATIONS)}, got {self.activation!r}")
+        if self.layers < 1 or self.units < 1 or self.input_size < 1:
+            raise ValueError(f"layers, units and input_size must be positive, got {self.layers}, {self.units}, {self.input_size}")
+        if not 0.0 <= self.dropout < 1.0:
+            raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
+        if self.l2 < 0:
+            raise ValueError(f"l2 must not be negative, got {self.l2}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> ModelConfig:
+        return cls(**{key: data[key] for key in cls.__dataclass_fields__ if key in data})
+
+
+_ACTIVATION_FUNCTIONS = {"relu": torch.relu, "tanh": torch.tanh, "sigmoid": torch.sigmoid}
+
+
+class KerasLSTMLayer(nn.Module):
+    """One LSTM layer with a configurable activation (Keras semantics), batch first.
+
+    Parameters use nn.LSTM's layout (gates i, f, g, o stacked), so weights copy across.
+    """
+
+    def __init__(self, input_size: int, hidden_size: int, activation: str) -> None:
+        super().__init__()
+        self.hidden_size = hidden_size
+        self.activation = activation
+        self.weight_ih = nn.Parameter(torch.empty(4 * hidden_size, input_size))
+        self.weight_hh = nn.Parameter(torch.empty(4 * hidden_size, hidden_size))
+        self.bias = nn.Parameter(torch.zeros(4 * hidden_size))
+
+    def forward(self, inputs: torch.Tensor) -> torch.Tensor:
+        """(N, T, I) -> (N, T, H)."""
+        act = _ACTIVATION_FUNCTIONS[self.activation]
+        batch, steps, _ = inputs.shape
+        projected = torch.nn.functional.linear(inputs, self.weight_ih, self.bias)  # (N, T, 4H), all steps at once
+        hidden = inputs.new_zeros(batch, self.hidden_size)
+        cell = inputs.new_zeros(batch, self.hidden_size)
+        outputs = []
+        for step in range(steps):
+            gates = projected[:, step] + hidden @ self.weight_hh.T
+            i, f, g, o = gates.chunk(4, dim=1)
+            cell = torch.sigmoid(f) * cell + torch.sigmoid(i) * act(g)
+            hidden = torch.sigmoid(o) * act(cell)
+            outputs.append(hidden)
+        return torch.stack(outputs, dim=1)
+
+
+class FusedLSTMLayer(nn.Module):
+    """nn.LSTM (tanh) behind the same interface, with one combined bias like KerasLSTMLayer."""
+
+    def __init__(self, input_size: int, hidden_size: int) -> None:
+        super().__init__()
+        self.lstm = nn.LSTM(input_size, hidden_size, batch_first=True)
+
+    def forward(self, inputs: torch.Tensor) -> torch.Tensor:
+        return self.lstm(inputs)[0]
+
+
+def _make_layer(input_size: int, hidden_size: int, activation: str) -> nn.Module:
+    return FusedLSTMLayer(input_size, hidden_size) if activation == "tanh" else KerasLSTMLayer(input_size, hidden_size, activation)
+
+
+class BidirectionalLayer(nn.Module):
+    def __init__(self, input_size: int, hidden_size: int, activation: str) -> None:
+        super().__init__()
+        self.forward_layer = _make_layer(input_size, hidden_size, activation)
+        self.backward_layer = _make_layer(input_size, hidden_size, activation)
+
+    def forward(self, inputs: torch.Tensor) -> torch.Tensor:
+        ahead = self.forward_layer(inputs)
+        behind = self.backward_layer(torch.flip(inputs, dims=[1])).flip(dims=[1])
+        return torch.cat([ahead, behind], dim=2)
+
+
+def _keras_init(model: nn.Module) -> None:
+    """Keras defaults: Glorot-uniform kernels, orthogonal recurrent kernels, zero biases except a
+    forget-gate bias of 1, Glorot-uniform head."""
+    for module in model.modules():
+        if isinstance(module, KerasLSTMLayer):
+            kernels, biases = [(module.weight_ih, module.weight_hh)], [module.bias]
+        elif isinstance(module, nn.LSTM):
+            kernels, biases = [(module.weight_ih_l0, module.weight_hh_l0)], [module.bias_ih_l0, module.bias_hh_l0]
+        elif isinstance(module, nn.Linear):
+            nn.init.xavier_uniform_(module.weight)
+            nn.init.zeros_(module.bias)
+            continue
+        else:
+            continue
+        for weight_ih, weight_hh in kernels:
+            nn.init.xavier_uniform_(weight_ih)
+            nn.init.orthogonal_(weight_hh)
+        for bias in biases:
+            nn.init.zeros_(bias)
+        hidden = biases[0].numel() // 4
+        with torch.no_grad():
+            biases[0][hidden : 2 * hidden] = 1.0
+
+
+class IntentLSTM(nn.Module):
+    """LSTM stack -> last step -> linear head (logits over CLASS_NAMES)."""
+
+    def __init__(self, config: ModelConfig) -> None:
+        super().__init__()
+        self.config = config
+        self.layers = nn.ModuleList()
+        self.norms = nn.ModuleList()
+        size = config.input_size
+        for index in range(config.layers):
+            if index == 0 and config.bidirectional_first:
+                self.layers.append(BidirectionalLayer(size, config.units, config.activation))
+                size = 2 * config.units
+            else:
+                self.layers.append(_make_layer(size, config.units, config.activation))
+                size = config.units
+            if index < config.layers - 1:
+                self.norms.append(nn.BatchNorm1d(size))
+        self.dropout = nn.Dropout(config.dropout)
+        self.head = nn.Linear(size, config.num_classes)
+        _keras_init(self)
+
+    def forward(self, inputs: torch.Tensor) -> torch.Tensor:
+        """(N, T, F) standardised windows -> (N, classes) logits."""
+        hidden = inputs
+        for index, layer in enumerate(self.layers):
+            hidden = layer(hidden)
+            if index < len(self.norms):
+                hidden = self.norms[index](hidden.transpose(1, 2)).transpose(1, 2)
+            hidden = self.dropout(hidden)
+        return self.head(hidden[:, -1])
+
+    def l2_penalty(self) -> torch.Tensor:
+        """Keras-style L2 on the kernels: l2 * sum of squared weights (biases and norms excluded)."""
+        total = torch.zeros(())
+        for name, parameter in self.named_parameters():
+            if "weight" in name and "norms" not in name:
+                total = total + parameter.pow(2).sum()
+        return self.config.l2 * total
+
+
+def save_weights(model: IntentLSTM, path: Path) -> None:
+    from safetensors.torch import save_file
+
+    save_file({name: tensor.detach().cpu().contiguous() for name, tensor in model.state_dict().items()}, str(path))
+
+
+def load_weights(model: IntentLSTM, path: Path) -> None:
+    """Load safetensors weights into ``model``; a clear ModelFileError on any mismatch."""
+    from safetensors import SafetensorError
+    from safetensors.torch import load_file
+
+    if not path.is_file():
+        raise ModelFileError(f"Model weights {path} are missing (expected {WEIGHTS_FILE} beside {CONFIG_FILE}).")
+    try:
+        state = load_file(str(path))
+    except (SafetensorError, OSError, ValueError) as error:
+        raise ModelFileError(f"Model weights {path} are corrupt or not a safetensors file ({error}).") from None
+    expected = model.state_dict()
+    missing = sorted(set(expected) - set(state))
+    unexpected = sorted(set(state) - set(expected))
+    if missing or unexpected:
+        raise ModelFileError(
+            f"Model weights {path} do not match {CONFIG_FILE}: missing {missing[:3] or 'none'}, unexpected {unexpected[:3] or 'none'}."
+        )
+    for name, tensor in state.items():
+        if tuple(tensor.shape) != tuple(expected[name].shape):
+            raise ModelFileError(
+                f"Model weights {path} do not match {CONFIG_FILE}: {name} has shape {tuple(tensor.shape)}, expected {tuple(expected[name].shape)}."
+            )
+    model.load_state_dict(state)
+
+
+def read_json(path: Path, what: str) -> dict[str, Any]:
+    if not path.is_file():
+        raise ModelFileError(f"{what} {path} is missing.")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise ModelFileError(f"{what} {path} is not valid JSON ({error}).") from None
+    if not isinstance(data, dict):
+        raise ModelFileError(f"{what} {path} must hold a JSON object.")
+    return data
