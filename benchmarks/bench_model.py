@@ -1,0 +1,95 @@
+"""Model speed on the CPU: training throughput, per-frame inference latency, timeline throughput.
+
+Run: ``.venv/bin/python -m benchmarks.bench_model [--model DIR]``. Target: at most 10 ms median to
+predict 50 vehicles at one frame on 2 cores. Baseline in the same run: one window at a time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from benchmarks._tiled import tiled_recording
+from intent_core.intent_model import IntentModel
+from intent_core.model import IntentLSTM, ModelConfig
+from intent_core.training import TrainConfig, train_model
+from intent_core.windows import Standardiser, WindowConfig, WindowSet
+from intent_core.workspace import SHIPPED_MODELS_DIR
+
+
+def _random_windows(count: int, window: int = 20, features: int = 11) -> WindowSet:
+    rng = np.random.default_rng(0)
+    zeros = np.zeros(count, dtype=np.int64)
+    return WindowSet(
+        rng.normal(size=(count, window, features)).astype(np.float32),
+        rng.integers(0, 3, count),
+        zeros,
+        np.arange(count),
+        zeros,
+        np.full(count, 3.0),
+        zeros,
+        tuple("abcdefghijk"),
+    )
+
+
+def training_throughput(activation: str, count: int = 1024) -> float:
+    windows = _random_windows(count)
+    started = time.perf_counter()
+    train_model(windows, windows.subset(np.arange(0)), ModelConfig(input_size=11, activation=activation), TrainConfig(epochs=1, seed=0))
+    return count / (time.perf_counter() - started)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--model", type=Path, default=SHIPPED_MODELS_DIR / "intent-base")
+    args = parser.parse_args()
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads")
+    for activation in ("relu", "tanh"):
+        print(f"training throughput, base model ({activation}): {training_throughput(activation):7.0f} windows/s")
+
+    if (args.model / "config.json").is_file():
+        model = IntentModel.load(args.model)
+        print(f"model: {args.model}")
+    else:
+        window = WindowConfig()
+        network = IntentLSTM(ModelConfig(input_size=len(window.columns)))
+        network.eval()
+        model = IntentModel(network=network, window=window, standardiser=Standardiser((0.0,) * 11, (1.0,) * 11))
+        print("model: untrained base architecture (no shipped model found)")
+
+    recording = tiled_recording(600_000)
+    predictor = model.predictor(recording)
+    counts = np.array([len(predictor.visible_at(f)) for f in range(0, recording.num_frames, 25)])
+    busy_frames = np.arange(0, recording.num_frames, 25)[counts >= 50][:200]
+    print(f"recording: {len(recording.tracks):,} rows; frames with >= 50 eligible vehicles: {len(busy_frames)} (max {counts.max()})")
+    latencies, vehicles = [], []
+    for frame in busy_frames:
+        started = time.perf_counter()
+        result = predictor.frame_probabilities(int(frame))
+        latencies.append(time.perf_counter() - started)
+        vehicles.append(len(result))
+    median_ms = statistics.median(latencies) * 1000
+    print(f"per-frame inference, {int(np.median(vehicles))} vehicles (median): {median_ms:6.2f} ms  (target <= 10 ms)")
+
+    frame = int(busy_frames[0])
+    positions = predictor.visible_at(frame)[:50]
+    started = time.perf_counter()
+    for position in positions:
+        predictor._probabilities(np.array([position]), np.array([frame]))
+    one_by_one_ms = (time.perf_counter() - started) * 1000
+    print(f"baseline, the same 50 vehicles one window at a time: {one_by_one_ms:6.2f} ms  ({one_by_one_ms / median_ms:.1f}x slower)")
+
+    track_ids = predictor.track_ids[:40]
+    started = time.perf_counter()
+    frames_done = sum(len(predictor.track_timeline(int(track), stride_frames=5)) for track in track_ids)
+    seconds = time.perf_counter() - started
+    print(f"timelines: {frames_done / seconds:8.0f} predicted frames/s ({len(track_ids)} tracks, stride 5)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,103 @@
+"""train / evaluate / ablate from the command line, end to end on small generated recordings."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from intent_core.workspace import REPO_ROOT
+
+
+def _cli(*args: str, timeout: int = 300) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "intent_core", *args], cwd=REPO_ROOT, capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def trained_model(small_dataset_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, subprocess.CompletedProcess[str]]:
+    out = tmp_path_factory.mktemp("models") / "tiny"
+    result = _cli(
+        "train", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(out),
+        "--epochs", "2", "--layers", "1", "--units", "8", "--features", "7",
+    )
+    return out, result
+
+
+def test_train_writes_a_complete_model_folder(trained_model) -> None:
+    out, result = trained_model
+    assert result.returncode == 0, result.stderr
+    assert "epoch   2/2" in result.stderr and "Traceback" not in result.stderr
+    assert "baseline majority" in result.stdout and "baseline kinematic" in result.stdout
+    assert {p.name for p in out.iterdir()} >= {"weights.safetensors", "config.json", "metrics.json", "history.json", "curves.png"}
+    config = json.loads((out / "config.json").read_text())
+    assert config["window"] == {"feature_set": "7", "window_frames": 20, "stride_frames": 12, "horizon_s": 2.0}
+    assert config["architecture"]["layers"] == 1 and config["architecture"]["activation"] == "relu"
+    assert len(config["normalisation"]["mean"]) == 7
+    assert config["data"]["train_recordings"] == [7] and config["data"]["test_recordings"] == [8]
+    metrics = json.loads((out / "metrics.json").read_text())
+    test = metrics["test"]
+    for key in ("accuracy", "macro_f1", "precision", "recall", "loss", "per_class", "confusion", "earliness"):
+        assert key in test
+    assert sum(map(sum, test["confusion"])) == test["n"] > 0
+    assert [b["to_s"] for b in test["earliness"]][-1] is None
+    assert sum(b["n"] for b in test["earliness"]) == test["n"]
+    assert set(metrics["baselines"]["test"]) == {"majority", "kinematic"}
+    assert len(json.loads((out / "history.json").read_text())) == 2
+
+
+def test_evaluate_rewrites_test_metrics(trained_model, small_dataset_dir: Path) -> None:
+    out, _ = trained_model
+    before = json.loads((out / "metrics.json").read_text())
+    result = _cli("evaluate", "--model", str(out), "--data", str(small_dataset_dir), "--test", "8")
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith("test: ")
+    after = json.loads((out / "metrics.json").read_text())
+    assert after["test"]["accuracy"] == pytest.approx(before["test"]["accuracy"])
+    assert after["test"]["recordings"] == [8]
+
+
+def test_evaluate_reports_a_corrupt_model_in_one_line(trained_model, small_dataset_dir: Path, tmp_path: Path) -> None:
+    out, _ = trained_model
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    for path in out.iterdir():
+        (broken / path.name).write_bytes(path.read_bytes())
+    (broken / "weights.safetensors").write_bytes(b"not weights")
+    result = _cli("evaluate", "--model", str(broken), "--data", str(small_dataset_dir), "--test", "8")
+    assert result.returncode == 1
+    assert result.stderr.count("\n") == 1 and "corrupt" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_train_rejects_bad_settings_and_missing_roadmaps(small_dataset_dir: Path, tmp_path: Path) -> None:
+    result = _cli("train", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(tmp_path / "m"), "--dropout", "2")
+    assert result.returncode == 1 and "dropout must be in [0, 1), got 2.0" in result.stderr
+    result = _cli("train", "--data", str(small_dataset_dir), "--train", "7,x", "--test", "8", "--out", str(tmp_path / "m"))
+    assert result.returncode == 2 and "expected comma-separated recording ids" in result.stderr
+    (tmp_path / "data").mkdir()
+    for path in small_dataset_dir.glob("07_*"):
+        (tmp_path / "data" / path.name).write_bytes(path.read_bytes())
+    result = _cli("train", "--data", str(tmp_path / "data"), "--train", "7", "--test", "7", "--out", str(tmp_path / "m"))
+    assert result.returncode == 1 and "No roadmap for location 101" in result.stderr
+
+
+def test_ablate_runs_chosen_variants_and_writes_tables(small_dataset_dir: Path, tmp_path: Path) -> None:
+    out = tmp_path / "ablation"
+    result = _cli(
+        "ablate", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(out),
+        "--epochs", "1", "--only", "base,features_11,tanh,random_window_split", "--jobs", "2",
+    )
+    assert result.returncode == 0, result.stderr
+    results = pd.read_csv(out / "results.csv")
+    assert results["variant"].tolist() == ["features_11", "base", "tanh", "random_window_split"]
+    base = results.set_index("variant")
+    assert base.loc["features_11", "test_accuracy"] == base.loc["base", "test_accuracy"], "features_11 is the base model"
+    markdown = (out / "results.md").read_text()
+    assert "| Test Accuracy |" in markdown and "Published in the paper" in markdown and "0.9151" in markdown
+    assert "random windows" in markdown
+    assert (out / "runs" / "tanh_s0" / "curves.png").is_file()
+    bad = _cli("ablate", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(out), "--only", "bogus")
+    assert bad.returncode == 1 and "Unknown variant(s) bogus" in bad.stderr
