@@ -162,6 +162,19 @@ class RecordingPredictor:
         result.insert(0, "trackId", self.track_ids[positions])
         return result
 
+    def frames_probabilities(self, frames: np.ndarray) -> pd.DataFrame:
+        """frame, trackId and probabilities for every eligible vehicle visible at each of ``frames``,
+        in one batch (playback predicts a block of frames at once)."""
+        frames = np.asarray(frames, dtype=np.int64)
+        visible = (self.first_frames[None, :] <= frames[:, None]) & (self.last_frames[None, :] >= frames[:, None])
+        frame_index, positions = np.nonzero(visible)
+        end_frames = frames[frame_index]
+        probabilities = self._probabilities(positions, end_frames) if len(positions) else np.zeros((0, len(CLASS_NAMES)))
+        result = pd.DataFrame(probabilities, columns=list(PROBABILITY_COLUMNS))
+        result.insert(0, "trackId", self.track_ids[positions])
+        result.insert(0, "frame", end_frames)
+        return result
+
     def track_timeline(self, track_id: int, stride_frames: int = 5) -> pd.DataFrame:
         """Probabilities over a track's life every ``stride_frames`` frames (and at its last frame)."""
         matches = np.flatnonzero(self.track_ids == track_id)

@@ -1,4 +1,4 @@
-"""AppTest smoke tests of the Streamlit entry point."""
+"""AppTest smoke tests of every page (widgets that AppTest can drive)."""
 
 from __future__ import annotations
 
@@ -11,18 +11,64 @@ from intent_core.workspace import REPO_ROOT
 APP = str(REPO_ROOT / "app.py")
 
 
-def test_app_lists_the_bundled_recordings() -> None:
-    app = AppTest.from_file(APP, default_timeout=60).run()
+def _app() -> AppTest:
+    return AppTest.from_file(APP, default_timeout=120)
+
+
+def _caption_with(app: AppTest, text: str) -> str:
+    return next(caption.value for caption in app.caption if caption.value.startswith(text))
+
+
+def test_playback_page_opens_on_the_sample_and_steps() -> None:
+    app = _app().run()
     assert not app.exception
+    assert app.title[0].value == "Playback"
+    assert _caption_with(app, "frame ").startswith("frame 0 / 3749")
+    app.button(key="pb_step_25").click().run()
+    assert _caption_with(app, "frame ").startswith("frame 25 / 3749")
+    app.button(key="pb_step_-1").click().run()
+    assert _caption_with(app, "frame ").startswith("frame 24 / 3749")
+    app.button(key="pb_play").click().run()
+    assert not app.exception
+    assert [b.label for b in app.button if b.key == "pb_play"] == ["Pause"]
+
+
+def test_playback_shows_a_picked_tracks_details() -> None:
+    app = _app().run()
+    app.selectbox(key="pb_track_picker").set_value(3).run()
+    assert not app.exception
+    assert any(markdown.value.startswith("**Track 3**") for markdown in app.markdown)
+
+
+def test_recordings_page_lists_the_sample_and_keeps_the_sidebar() -> None:
+    app = _app().run()
+    app.sidebar.selectbox(key="recording_key").select("04").run()
+    app.switch_page("pages/recordings.py").run()
+    assert not app.exception
+    assert app.title[0].value == "Recordings"
     table = app.dataframe[0].value
     assert table["recording"].tolist() == ["01", "02", "03", "04", "05", "06"]
-    assert set(table["location"]) == {101, 102}
+    assert set(table["roadmap"]) == {"yes"}
+    assert app.sidebar.selectbox(key="recording_key").value == "04", "the chosen recording survives a page switch"
 
 
-def test_app_shows_a_clear_error_for_a_missing_folder(tmp_path: Path) -> None:
-    app = AppTest.from_file(APP, default_timeout=60)
-    app.session_state["data_dir"] = str(tmp_path / "missing")
+def test_a_missing_folder_is_one_clear_message(tmp_path: Path) -> None:
+    app = _app()
+    app.session_state["_kept_data_dir"] = str(tmp_path / "missing")
     app.run()
     assert not app.exception
-    assert len(app.error) == 1
-    assert "does not exist" in app.error[0].value
+    assert any("does not exist" in error.value for error in app.error)
+    assert any("No recording to play" in info.value for info in app.info)
+
+
+def test_a_folder_without_roadmap_still_plays(small_dataset_dir: Path, tmp_path: Path) -> None:
+    folder = tmp_path / "no_roadmap"
+    folder.mkdir()
+    for path in small_dataset_dir.glob("07_*"):
+        (folder / path.name).write_bytes(path.read_bytes())
+    app = _app()
+    app.session_state["_kept_data_dir"] = str(folder)
+    app.run()
+    assert not app.exception
+    assert any("No roadmap for location 101" in warning.value for warning in app.warning)
+    assert _caption_with(app, "frame ").startswith("frame 0 / 749")

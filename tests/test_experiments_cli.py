@@ -21,8 +21,23 @@ def _cli(*args: str, timeout: int = 300) -> subprocess.CompletedProcess[str]:
 def trained_model(small_dataset_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, subprocess.CompletedProcess[str]]:
     out = tmp_path_factory.mktemp("models") / "tiny"
     result = _cli(
-        "train", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(out),
-        "--epochs", "2", "--layers", "1", "--units", "8", "--features", "7",
+        "train",
+        "--data",
+        str(small_dataset_dir),
+        "--train",
+        "7",
+        "--test",
+        "8",
+        "--out",
+        str(out),
+        "--epochs",
+        "2",
+        "--layers",
+        "1",
+        "--units",
+        "8",
+        "--features",
+        "7",
     )
     return out, result
 
@@ -87,8 +102,21 @@ def test_train_rejects_bad_settings_and_missing_roadmaps(small_dataset_dir: Path
 def test_ablate_runs_chosen_variants_and_writes_tables(small_dataset_dir: Path, tmp_path: Path) -> None:
     out = tmp_path / "ablation"
     result = _cli(
-        "ablate", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(out),
-        "--epochs", "1", "--only", "base,features_11,tanh,random_window_split", "--jobs", "2",
+        "ablate",
+        "--data",
+        str(small_dataset_dir),
+        "--train",
+        "7",
+        "--test",
+        "8",
+        "--out",
+        str(out),
+        "--epochs",
+        "1",
+        "--only",
+        "base,features_11,tanh,random_window_split",
+        "--jobs",
+        "2",
     )
     assert result.returncode == 0, result.stderr
     results = pd.read_csv(out / "results.csv")

@@ -53,3 +53,13 @@ def test_track_timeline(model: IntentModel, small_dataset_dir: Path) -> None:
     assert (np.diff(timeline["frame"].to_numpy())[:-1] == 10).all()
     np.testing.assert_allclose(timeline[list(PROBABILITY_COLUMNS)].sum(axis=1), 1.0, atol=1e-5)
     assert predictor.track_timeline(999_999).empty
+
+
+def test_block_of_frames_equals_frame_by_frame(model: IntentModel, small_dataset_dir: Path) -> None:
+    recording = load_recording(small_dataset_dir, 7, use_cache=False)
+    predictor = model.predictor(recording)
+    block = predictor.frames_probabilities(np.arange(400, 410))
+    for frame in (400, 405, 409):
+        single = predictor.frame_probabilities(frame)
+        part = block[block["frame"] == frame].drop(columns="frame").reset_index(drop=True)
+        np.testing.assert_allclose(part.to_numpy(dtype=float), single.to_numpy(dtype=float), atol=1e-5)

@@ -60,11 +60,13 @@ def test_windows_shapes_stride_and_horizon() -> None:
 
 def test_short_history_is_edge_padded_and_hopeless_tracks_give_nothing() -> None:
     recording = _recording({1: (100, 180), 2: (0, 200), 3: (0, 80)})
-    labels = _labels([
-        (1, "", "right", 170),  # last end 120: only 21 frames of history -> one full window
-        (2, "", "straight", 60),  # last end 10: 11 frames -> one padded window
-        (3, "", "left", 30),  # last end -20: before the track -> none
-    ])
+    labels = _labels(
+        [
+            (1, "", "right", 170),  # last end 120: only 21 frames of history -> one full window
+            (2, "", "straight", 60),  # last end 10: 11 frames -> one padded window
+            (3, "", "left", 30),  # last end -20: before the track -> none
+        ]
+    )
     windows = build_windows(recording, labels, WindowConfig(window_frames=25))
     by_track = {int(t): i for i, t in enumerate(windows.track_id)}
     assert set(by_track) == {1, 2}

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar
 
-from intent_core.data.recording import Recording
+from intent_core.data.recording import Recording, RecordingMeta
 
 
 @dataclass(frozen=True)
@@ -36,6 +36,10 @@ class DatasetAdapter(ABC):
     @abstractmethod
     def find_recordings(self, folder: Path) -> list[RecordingSource]:
         """The recordings in ``folder``, sorted by key. Raises DatasetFolderError if none."""
+
+    @abstractmethod
+    def read_meta(self, source: RecordingSource) -> RecordingMeta:
+        """Only the recording's meta (cheap: no tracks are read); raises DataFormatError."""
 
     @abstractmethod
     def load(self, source: RecordingSource, cache_dir: Path | None = None) -> Recording:

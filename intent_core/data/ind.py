@@ -358,6 +358,9 @@ class IndAdapter(DatasetAdapter):
             sources.append(RecordingSource(dataset=self.name, key=key, folder=folder, files=files))
         return sources
 
+    def read_meta(self, source: RecordingSource) -> RecordingMeta:
+        return _parse_recording_meta(source.files["recordingMeta"])
+
     def _cache_paths(self, source: RecordingSource, cache_dir: Path) -> tuple[Path, Path, Path]:
         folder_hash = hashlib.sha1(str(source.folder.resolve()).encode()).hexdigest()[:16]
         base = cache_dir / self.name / folder_hash

@@ -1,0 +1,153 @@
+"""Per-frame arrays for playback, computed once per recording.
+
+Rows are ordered by frame once; a frame's agents are then one slice, and a trail of the last N
+seconds is one contiguous range. Nothing filters the whole recording per frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+import pandas as pd
+
+from intent_core.constants import ROAD_UNKNOWN, VRU_CLASSES
+from intent_core.data.recording import Recording
+
+
+@dataclass(frozen=True)
+class FrameAgents:
+    """The agents of one frame; every array has shape (A,)."""
+
+    frame: int
+    track_id: np.ndarray
+    x_m: np.ndarray
+    y_m: np.ndarray
+    heading_deg: np.ndarray
+    length_m: np.ndarray
+    width_m: np.ndarray
+    speed_mps: np.ndarray
+    agent_class: np.ndarray
+    road: np.ndarray
+    excluded: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.track_id)
+
+    def subset(self, mask: np.ndarray) -> FrameAgents:
+        return FrameAgents(self.frame, *(getattr(self, name)[mask] for name in _ARRAY_FIELDS))
+
+    @property
+    def is_vru(self) -> np.ndarray:
+        return np.isin(self.agent_class, list(VRU_CLASSES))
+
+
+_ARRAY_FIELDS = ("track_id", "x_m", "y_m", "heading_deg", "length_m", "width_m", "speed_mps", "agent_class", "road", "excluded")
+
+
+class PlaybackScene:
+    """A recording prepared for playback. ``roads`` (per tracks row) and ``excluded`` (per track)
+    are optional; without them every road is ``unknown`` and nothing is excluded."""
+
+    def __init__(self, recording: Recording, roads: pd.Series | np.ndarray | None = None, excluded: pd.Series | None = None) -> None:
+        tracks = recording.tracks
+        self.recording = recording
+        self.num_frames = recording.num_frames
+        frames = tracks["frame"].to_numpy()
+        order = np.argsort(frames, kind="stable")
+        self._frame_starts = np.searchsorted(frames[order], np.arange(self.num_frames + 1))
+        classes = tracks["trackId"].map(recording.tracks_meta.set_index("trackId")["class"]).astype(str).to_numpy()
+        road = np.asarray(roads, dtype=object) if roads is not None else np.full(len(tracks), ROAD_UNKNOWN, dtype=object)
+        excluded_rows = (
+            tracks["trackId"].map(excluded).fillna("").astype(str).to_numpy(dtype=object)
+            if excluded is not None
+            else np.full(len(tracks), "", dtype=object)
+        )
+        self._road_by_row = road
+        self._rows = {
+            "track_id": tracks["trackId"].to_numpy()[order],
+            "frame": frames[order],
+            "x_m": tracks["xCenter"].to_numpy()[order],
+            "y_m": tracks["yCenter"].to_numpy()[order],
+            "heading_deg": tracks["heading"].to_numpy()[order],
+            "length_m": tracks["length"].to_numpy()[order],
+            "width_m": tracks["width"].to_numpy()[order],
+            "speed_mps": np.hypot(tracks["xVelocity"].to_numpy(), tracks["yVelocity"].to_numpy())[order],
+            "agent_class": classes[order],
+            "road": road[order],
+            "excluded": excluded_rows[order],
+        }
+
+    def road_of_rows(self, rows: np.ndarray) -> np.ndarray:
+        """Road labels of tracks rows by their position in ``recording.tracks``."""
+        return self._road_by_row[rows]
+
+    def agents_at(self, frame: int) -> FrameAgents:
+        frame = int(np.clip(frame, 0, max(self.num_frames - 1, 0)))
+        start, stop = self._frame_starts[frame], self._frame_starts[frame + 1]
+        return FrameAgents(frame, *(self._rows[name][start:stop] for name in _ARRAY_FIELDS))
+
+    def trails(self, frame: int, frames_back: int, track_ids: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Polylines of every agent's last ``frames_back`` frames: x and y with NaN between tracks."""
+        if frames_back <= 0:
+            return np.zeros(0), np.zeros(0)
+        frame = int(np.clip(frame, 0, max(self.num_frames - 1, 0)))
+        start, stop = self._frame_starts[max(frame - frames_back, 0)], self._frame_starts[frame + 1]
+        track = self._rows["track_id"][start:stop]
+        x, y = self._rows["x_m"][start:stop], self._rows["y_m"][start:stop]
+        if track_ids is not None:
+            keep = np.isin(track, track_ids)
+            track, x, y = track[keep], x[keep], y[keep]
+        order = np.argsort(track, kind="stable")  # frames stay ascending within each track
+        track, x, y = track[order], x[order], y[order]
+        breaks = np.flatnonzero(track[1:] != track[:-1]) + 1
+        return np.insert(x, breaks, np.nan), np.insert(y, breaks, np.nan)
+
+    @cached_property
+    def frame_rate_hz(self) -> float:
+        return self.recording.meta.frame_rate_hz
+
+
+def box_outlines(agents: FrameAgents) -> tuple[np.ndarray, np.ndarray]:
+    """Closed rectangles of the oriented vehicle boxes, as x and y with NaN between boxes.
+
+    Returns arrays of length 6 * A (four corners, the first again, a NaN).
+    """
+    count = len(agents)
+    if count == 0:
+        return np.zeros(0), np.zeros(0)
+    heading = np.radians(agents.heading_deg)
+    forward = np.stack([np.cos(heading), np.sin(heading)], axis=1)
+    left = np.stack([-forward[:, 1], forward[:, 0]], axis=1)
+    half_length = np.maximum(agents.length_m, 0.5)[:, None] / 2
+    half_width = np.maximum(agents.width_m, 0.5)[:, None] / 2
+    centre = np.stack([agents.x_m, agents.y_m], axis=1)
+    corners = np.stack(
+        [
+            centre + half_length * forward + half_width * left,
+            centre - half_length * forward + half_width * left,
+            centre - half_length * forward - half_width * left,
+            centre + half_length * forward - half_width * left,
+            centre + half_length * forward + half_width * left,
+            np.full((count, 2), np.nan),
+        ],
+        axis=1,
+    )
+    return corners[:, :, 0].ravel(), corners[:, :, 1].ravel()
+
+
+def intention_arrows(agents: FrameAgents, turn_deg: np.ndarray, length_m: float = 7.0) -> tuple[np.ndarray, np.ndarray]:
+    """Segments from each vehicle's front along its heading turned by ``turn_deg`` (left positive),
+    as x and y with NaN between segments (length 3 * A)."""
+    count = len(agents)
+    if count == 0:
+        return np.zeros(0), np.zeros(0)
+    heading = np.radians(agents.heading_deg)
+    start = np.stack([agents.x_m, agents.y_m], axis=1) + (np.maximum(agents.length_m, 1.0) / 2)[:, None] * np.stack(
+        [np.cos(heading), np.sin(heading)], axis=1
+    )
+    direction = heading + np.radians(turn_deg)
+    end = start + length_m * np.stack([np.cos(direction), np.sin(direction)], axis=1)
+    points = np.stack([start, end, np.full((count, 2), np.nan)], axis=1)
+    return points[:, :, 0].ravel(), points[:, :, 1].ravel()

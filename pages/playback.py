@@ -1,0 +1,292 @@
+"""Playback: a recording over its map, with road labels and live intention probabilities."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pandas as pd
+import streamlit as st
+
+from intent_core.errors import IntentError
+from intent_core.intent_model import PROBABILITY_COLUMNS
+from intent_core.roadmap import roadmap_filename
+from studio import context
+from studio.figures import background_data_uri, map_figure, probability_timeline_figure, track_series_figure
+from studio.keyboard import keyboard_shortcuts
+from studio.playback_state import SPEEDS, TICK_S, PlaybackState, advance, format_time, jump_to_time, step, toggle_play, unanchored
+from studio.raster import MapRenderer, timeline_strip
+from studio.selection import clicked_track
+
+st.title("Playback")
+ctx = context.sidebar()
+if ctx.source is None:
+    st.info(f"No recording to play in `{ctx.data_dir}`. Choose a folder of inD recordings in the sidebar.")
+    st.stop()
+
+try:
+    recording = context.load_recording_cached(ctx.source)
+except IntentError as error:
+    st.error(str(error))
+    st.stop()
+
+roadmap_path = context.roadmap_path_for(recording.location_id, ctx.data_dir)
+labels = None
+if roadmap_path is None:
+    st.warning(
+        f"No roadmap for location {recording.location_id} ({roadmap_filename(recording.location_id)}): "
+        "the recording plays without road labels, exclusions or predictions. Draw one on the Roads page."
+    )
+else:
+    try:
+        labels = context.labels_cached(ctx.source, roadmap_path)
+    except IntentError as error:
+        st.error(f"Road labels are off: {error}")
+scene = context.scene_cached(recording, labels, roadmap_path)
+
+# Options above the map: they change what is drawn, not the playback position.
+models = context.model_dirs()
+option_columns = st.columns([2, 2, 1.2, 1.2, 1.2])
+classes_present = sorted(recording.tracks_meta["class"].astype(str).unique())
+shown_classes = option_columns[0].multiselect("Classes", classes_present, default=classes_present, key="pb_classes")
+model_choice = option_columns[1].selectbox(
+    "Intention model",
+    ["none", *[str(path) for path in models]],
+    index=1 if models and labels is not None else 0,
+    format_func=lambda value: "no predictions" if value == "none" else value.rsplit("/", 2)[-1],
+    key="pb_model",
+)
+trail_s = option_columns[2].slider("Trails (s)", 0.0, 5.0, 2.0, 0.5, key="pb_trails")
+show_excluded = option_columns[3].toggle("Show excluded", value=True, key="pb_excluded")
+show_ids = option_columns[4].toggle("Track ids", value=True, key="pb_ids")
+
+predictor = None
+if model_choice != "none":
+    if labels is None:
+        st.info("Predictions need the location's roadmap (to know which vehicles are eligible).")
+    else:
+        try:
+            model_dir = next(path for path in models if str(path) == model_choice)
+            predictor = context.predictor_cached(context.load_model_cached(model_dir), model_dir, recording, labels)
+        except IntentError as error:
+            st.error(f"The model cannot be used: {error}")
+elif not models:
+    st.caption("No model found in data/models or the workspace: train one on the Models page or with `python -m intent_core train`.")
+
+state_key = f"pb_state_{ctx.source.folder}_{ctx.source.key}"
+if state_key not in st.session_state:
+    st.session_state[state_key] = PlaybackState()
+background = background_data_uri(recording) if recording.background_path else None
+renderer = MapRenderer(recording)
+frame_rate = recording.meta.frame_rate_hz
+num_frames = recording.num_frames
+track_labels = labels.labels.set_index("trackId") if labels is not None else None
+
+
+def _set_state(new_state: PlaybackState) -> None:
+    st.session_state[state_key] = new_state
+
+
+def _on_speed() -> None:
+    if st.session_state["pb_speed"] is not None:
+        _set_state(unanchored(st.session_state[state_key], speed=float(st.session_state["pb_speed"])))
+
+
+def _toggle() -> None:
+    _set_state(toggle_play(st.session_state[state_key], num_frames))
+
+
+def _step(frames: int) -> None:
+    _set_state(step(st.session_state[state_key], frames, num_frames))
+
+
+def _jump() -> None:
+    if st.session_state["pb_jump"] is not None:
+        _set_state(jump_to_time(st.session_state[state_key], st.session_state["pb_jump"], frame_rate, num_frames))
+
+
+def _drag() -> None:
+    _set_state(unanchored(st.session_state[state_key], frame=int(st.session_state["pb_frame"])))
+
+
+# The controls sit outside the map fragment: while playing, the fragment holds only what changes
+# (progress, frame, caption), because every element it re-creates costs the browser time.
+state_now = st.session_state[state_key]
+controls = st.columns([1.0, 0.6, 0.6, 0.6, 0.6, 2.3, 1.3])
+controls[0].button("Pause" if state_now.playing else "Play", key="pb_play", type="primary", width="stretch", on_click=_toggle)
+for column, frames, label in zip(controls[1:5], (-25, -1, 1, 25), ("−25", "−1", "+1", "+25"), strict=True):
+    column.button(label, key=f"pb_step_{frames}", width="stretch", help=f"{frames:+d} frames", on_click=_step, args=(frames,))
+st.session_state.setdefault("pb_speed", state_now.speed)
+controls[5].segmented_control(
+    "Speed", SPEEDS, key="pb_speed", format_func=lambda s: f"×{s:g}", on_change=_on_speed, label_visibility="collapsed"
+)
+controls[6].number_input(
+    "Jump to (s)",
+    0.0,
+    num_frames / frame_rate,
+    value=None,
+    step=1.0,
+    key="pb_jump",
+    placeholder="jump to s",
+    label_visibility="collapsed",
+    on_change=_jump,
+)
+if not state_now.playing:
+    st.session_state["pb_frame"] = state_now.frame
+    st.slider("Frame", 0, max(num_frames - 1, 0), key="pb_frame", label_visibility="collapsed", on_change=_drag)
+playing = state_now.playing
+
+
+@st.fragment(run_every=TICK_S if playing else None)
+def player() -> None:
+    started = time.perf_counter()
+    st.session_state["pb_updates"] = st.session_state.get("pb_updates", 0) + 1
+    state = advance(st.session_state[state_key], time.monotonic(), frame_rate, num_frames)
+    _set_state(state)
+    if state.playing != playing:  # reached the end: stop the timer, bring the controls back
+        st.rerun()
+    if state.playing:
+        st.progress(state.frame / max(num_frames - 1, 1))
+
+    agents = scene.agents_at(state.frame)
+    keep = np.isin(agents.agent_class, shown_classes)
+    if not show_excluded:
+        keep &= agents.excluded == ""
+    agents = agents.subset(keep)
+    trails = scene.trails(state.frame, int(trail_s * frame_rate), agents.track_id) if trail_s > 0 else None
+    predictions = frame_predictions(state.frame) if predictor is not None else None
+    selected = st.session_state.get("pb_selected_track")
+    if state.playing:
+        # While playing, stream server-drawn frames: the browser swaps images far faster than it
+        # redraws an interactive chart. Pausing brings the interactive map back.
+        st.image(
+            renderer.render(agents, trails=trails, predictions=predictions, selected_track=selected, show_ids=show_ids), width="stretch"
+        )
+    else:
+        figure = map_figure(
+            recording, agents, background=background, trails=trails, predictions=predictions, selected_track=selected, show_ids=show_ids
+        )
+        event = st.plotly_chart(
+            figure, key="pb_map", on_select="rerun", selection_mode="points", config={"displaylogo": False, "scrollZoom": True}
+        )
+        clicked = clicked_track(event)
+        if clicked is not None and clicked != selected:
+            st.session_state["pb_selected_track"] = clicked
+    server_ms = (time.perf_counter() - started) * 1000
+    st.caption(
+        f"frame {state.frame} / {num_frames - 1} · {format_time(state.frame, frame_rate)} · {len(agents)} agents · "
+        f"{'playing' if state.playing else 'paused'} ×{state.speed:g} · update {st.session_state['pb_updates']} · server {server_ms:.0f} ms",
+        help="Updates count the map redraws of this session; server time is what the last one took to compute.",
+    )
+    track_details(state.frame, state.playing)
+
+
+def _on_pick() -> None:
+    st.session_state["pb_selected_track"] = st.session_state["pb_track_picker"]
+
+
+def track_details(frame: int, playing: bool) -> None:
+    """Time series of the selected track, below the map."""
+    tracks = recording.tracks
+    ids = [int(t) for t in recording.tracks_meta["trackId"]]
+    selected = st.session_state.get("pb_selected_track")
+    if selected not in ids:
+        selected = None
+    if not playing:
+        st.session_state["pb_track_picker"] = selected
+        st.selectbox(
+            "Selected track (or click a vehicle on the map)",
+            [None, *ids],
+            key="pb_track_picker",
+            format_func=lambda t: "none" if t is None else f"track {t}",
+            on_change=_on_pick,
+        )
+    if selected is None:
+        return
+    rows = tracks[tracks["trackId"] == selected]
+    series = pd.DataFrame(
+        {
+            "frame": rows["frame"].to_numpy(),
+            "speed": np.hypot(rows["xVelocity"], rows["yVelocity"]).to_numpy(),
+            "heading": rows["heading"].to_numpy(),
+            "road": scene.road_of_rows(rows.index.to_numpy()),
+        }
+    )
+    event_frame = truth = None
+    if track_labels is not None and selected in track_labels.index:
+        row = track_labels.loc[selected]
+        event_frame = None if pd.isna(row["eventFrame"]) else int(row["eventFrame"])
+        truth = row["maneuver"] or None
+        st.markdown(
+            f"**Track {selected}** · {row['class']} · entry `{row['entryRoad'] or '–'}` → exit `{row['exitRoad'] or '–'}` · "
+            f"maneuver **{row['maneuver'] or '–'}**{' · excluded: ' + row['excluded'] if row['excluded'] else ''}"
+            f"{f' · event at frame {event_frame}' if event_frame is not None else ''}"
+        )
+    has_timeline = predictor is not None and selected in set(predictor.track_ids.tolist())
+    timeline = timeline_cached(selected) if has_timeline else None
+    if playing:
+        st.image(
+            timeline_strip(
+                series["frame"].to_numpy(),
+                {"speed": series["speed"].to_numpy(), "heading": series["heading"].to_numpy()},
+                frame=frame,
+                event_frame=event_frame,
+            ),
+            caption="speed (grey) and heading (purple); red: event, black: now",
+        )
+        if timeline is not None:
+            probabilities = {column: timeline[column].to_numpy() for column in PROBABILITY_COLUMNS}
+            st.image(
+                timeline_strip(timeline["frame"].to_numpy(), probabilities, frame=frame, event_frame=event_frame),
+                caption=f"p(straight) blue, p(left) pink, p(right) yellow; labelled maneuver: {truth or '–'}",
+            )
+        return
+    left, right = st.columns(2)
+    left.plotly_chart(track_series_figure(series, frame=frame, event_frame=event_frame, frame_rate_hz=frame_rate), key="pb_series")
+    if timeline is not None:
+        right.plotly_chart(
+            probability_timeline_figure(timeline, frame=frame, event_frame=event_frame, truth=truth, frame_rate_hz=frame_rate),
+            key="pb_timeline",
+        )
+        current = timeline.iloc[int(np.argmin(np.abs(timeline["frame"].to_numpy() - frame)))]
+        right.caption(" · ".join(f"{column[2:]} {current[column]:.0%}" for column in PROBABILITY_COLUMNS))
+    elif predictor is not None:
+        right.info("This track is excluded from prediction (pedestrian, bicycle or parked).")
+
+
+PREDICTION_BLOCK_FRAMES = 25
+
+
+def frame_predictions(frame: int) -> pd.DataFrame:
+    """Predictions of one frame, computed a block of frames at a time (one batch per second of
+    playback instead of one per update)."""
+    cache = st.session_state.setdefault("pb_prediction_blocks", {})
+    key = (state_key, model_choice, frame // PREDICTION_BLOCK_FRAMES)
+    if key not in cache:
+        if len(cache) > 8:
+            cache.clear()
+        first = key[2] * PREDICTION_BLOCK_FRAMES
+        cache[key] = predictor.frames_probabilities(np.arange(first, min(first + PREDICTION_BLOCK_FRAMES, num_frames)))
+    block = cache[key]
+    return block[block["frame"].to_numpy() == frame].drop(columns="frame")
+
+
+def timeline_cached(track_id: int) -> pd.DataFrame:
+    cache = st.session_state.setdefault("pb_timelines", {})
+    key = (state_key, model_choice, track_id)
+    if key not in cache:
+        cache[key] = predictor.track_timeline(track_id, stride_frames=5)
+    return cache[key]
+
+
+keyboard_shortcuts(
+    {
+        "Space": ["Play", "Pause"],
+        "ArrowLeft": ["−1"],
+        "ArrowRight": ["+1"],
+        "Shift+ArrowLeft": ["−25"],
+        "Shift+ArrowRight": ["+25"],
+    }
+)
+st.caption("Keys: space play/pause · ← → one frame · shift+← → 25 frames · click a vehicle to follow it")
+player()

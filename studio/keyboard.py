@@ -1,0 +1,36 @@
+"""Keyboard shortcuts: a key press clicks the page button with the given label.
+
+Streamlit has no key bindings of its own; a tiny script in a zero-height component listens on
+the app's document and clicks the matching button, so a shortcut does exactly what the click does.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+
+import streamlit.components.v1 as components
+
+_SCRIPT = """
+<script>
+const bindings = %s;
+const doc = window.parent.document;
+if (doc.__intentKeys) { doc.removeEventListener('keydown', doc.__intentKeys); }
+doc.__intentKeys = (event) => {
+  const target = event.target;
+  if (target && (['INPUT', 'TEXTAREA', 'SELECT'].includes(target.tagName) || target.isContentEditable)) { return; }
+  const key = (event.shiftKey ? 'Shift+' : '') + (event.code === 'Space' ? 'Space' : event.key);
+  const labels = bindings[key];
+  if (!labels) { return; }
+  const buttons = [...doc.querySelectorAll('button')];
+  const button = buttons.find(b => labels.includes(b.innerText.trim()) && !b.disabled);
+  if (button) { event.preventDefault(); button.click(); }
+};
+doc.addEventListener('keydown', doc.__intentKeys);
+</script>
+"""
+
+
+def keyboard_shortcuts(bindings: Mapping[str, list[str]]) -> None:
+    """``bindings`` maps a key ("Space", "ArrowLeft", "Shift+ArrowRight", "a") to button labels."""
+    components.html(_SCRIPT % json.dumps(dict(bindings)), height=0)
