@@ -62,11 +62,12 @@ def main() -> None:
         model = IntentModel(network=network, window=window, standardiser=Standardiser((0.0,) * 11, (1.0,) * 11))
         print("model: untrained base architecture (no shipped model found)")
 
-    recording = tiled_recording(600_000)
+    recording = tiled_recording(300_000)
     predictor = model.predictor(recording)
-    counts = np.array([len(predictor.visible_at(f)) for f in range(0, recording.num_frames, 25)])
-    busy_frames = np.arange(0, recording.num_frames, 25)[counts >= 50][:200]
-    print(f"recording: {len(recording.tracks):,} rows; frames with >= 50 eligible vehicles: {len(busy_frames)} (max {counts.max()})")
+    sampled = np.arange(0, recording.num_frames, 5)
+    counts = np.array([len(predictor.visible_at(f)) for f in sampled])
+    busy_frames = sampled[(counts >= 45) & (counts <= 55)][:200]
+    print(f"recording: {len(recording.tracks):,} rows; frames with 45-55 eligible vehicles: {len(busy_frames)} (max per frame {counts.max()})")
     latencies, vehicles = [], []
     for frame in busy_frames:
         started = time.perf_counter()

@@ -144,7 +144,7 @@ class RecordingPredictor:
     def _probabilities(self, positions: np.ndarray, end_frames: np.ndarray) -> np.ndarray:
         rows, _ = window_row_index(self.start_rows[positions], self.first_frames[positions], end_frames, self.model.window.window_frames)
         batch = torch.from_numpy(self.inputs[rows])
-        with torch.no_grad():
+        with torch.inference_mode():
             return torch.softmax(self.model.network(batch), dim=1).numpy()
 
     def visible_at(self, frame: int) -> np.ndarray:

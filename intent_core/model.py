@@ -85,15 +85,18 @@ class KerasLSTMLayer(nn.Module):
         """(N, T, I) -> (N, T, H)."""
         act = _ACTIVATION_FUNCTIONS[self.activation]
         batch, steps, _ = inputs.shape
+        size = self.hidden_size
         projected = torch.nn.functional.linear(inputs, self.weight_ih, self.bias)  # (N, T, 4H), all steps at once
-        hidden = inputs.new_zeros(batch, self.hidden_size)
-        cell = inputs.new_zeros(batch, self.hidden_size)
+        recurrent = self.weight_hh.t()
+        hidden = inputs.new_zeros(batch, size)
+        cell = inputs.new_zeros(batch, size)
         outputs = []
         for step in range(steps):
-            gates = projected[:, step] + hidden @ self.weight_hh.T
-            i, f, g, o = gates.chunk(4, dim=1)
-            cell = torch.sigmoid(f) * cell + torch.sigmoid(i) * act(g)
-            hidden = torch.sigmoid(o) * act(cell)
+            gates = torch.addmm(projected[:, step], hidden, recurrent)
+            # One sigmoid over all gates is cheaper than three calls; the candidate slice is unused.
+            sigmoid = torch.sigmoid(gates)
+            cell = sigmoid[:, size : 2 * size] * cell + sigmoid[:, :size] * act(gates[:, 2 * size : 3 * size])
+            hidden = sigmoid[:, 3 * size :] * act(cell)
             outputs.append(hidden)
         return torch.stack(outputs, dim=1)
 
