@@ -16,6 +16,7 @@ st.set_page_config(page_title="INTENT Studio", layout="wide")
 navigation = st.navigation(
     [
         st.Page("pages/playback.py", title="Playback", default=True),
+        st.Page("pages/models.py", title="Models"),
         st.Page("pages/recordings.py", title="Recordings"),
     ]
 )

@@ -67,7 +67,9 @@ def main() -> None:
     sampled = np.arange(0, recording.num_frames, 5)
     counts = np.array([len(predictor.visible_at(f)) for f in sampled])
     busy_frames = sampled[(counts >= 45) & (counts <= 55)][:200]
-    print(f"recording: {len(recording.tracks):,} rows; frames with 45-55 eligible vehicles: {len(busy_frames)} (max per frame {counts.max()})")
+    print(
+        f"recording: {len(recording.tracks):,} rows; frames with 45-55 eligible vehicles: {len(busy_frames)} (max per frame {counts.max()})"
+    )
     latencies, vehicles = [], []
     for frame in busy_frames:
         started = time.perf_counter()

@@ -158,18 +158,34 @@ def train_and_evaluate(
     return RunResult(model=model, metrics=metrics, history=history, seconds=time.perf_counter() - started, cancelled=trained.cancelled)
 
 
+def evaluate_model(model: IntentModel, spec: DataSpec, test_ids: Sequence[int]) -> dict[str, Any]:
+    """Test metrics of ``model`` on ``test_ids``, with the baselines fitted on the model's own
+    training recordings when they can still be found (they are named in its config)."""
+    test = windows_of(spec.labelled(test_ids), model.window)
+    result: dict[str, Any] = {"test": {**_evaluation(model, test), "recordings": list(map(int, test_ids))}}
+    data = model.info.get("data", {})
+    train_ids, train_dir = data.get("train_recordings"), data.get("data_dir")
+    if train_ids and train_dir and Path(train_dir).is_dir():
+        try:
+            train_spec = DataSpec(Path(train_dir), spec.roadmaps, spec.labels_csvs, spec.workspace)
+            train = windows_of(train_spec.labelled(train_ids), model.window)
+            if len(train) and len(test):
+                result["baselines"] = {"test": baseline_metrics(train, test)}
+        except IntentError:
+            pass  # the baselines are context; the model's own metrics stand without them
+    return result
+
+
 def evaluate_saved(model_dir: Path, spec: DataSpec, test_ids: Sequence[int], write: bool = True) -> dict[str, Any]:
-    """Metrics of a saved model on ``test_ids``; written into its metrics.json's test section."""
+    """Metrics of a saved model on ``test_ids``; written into its metrics.json (test, baselines)."""
+    import json
+
     from intent_core.intent_model import read_metrics
 
     model = IntentModel.load(model_dir)
-    test = windows_of(spec.labelled(test_ids), model.window)
     metrics = read_metrics(model_dir) or {}
-    metrics["test"] = _evaluation(model, test)
-    metrics["test"]["recordings"] = list(map(int, test_ids))
+    metrics.update(evaluate_model(model, spec, test_ids))
     if write:
-        import json
-
         (Path(model_dir) / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     return metrics
 

@@ -18,6 +18,7 @@ from studio.playback_state import SPEEDS, TICK_S, PlaybackState, advance, format
 from studio.raster import MapRenderer, timeline_strip
 from studio.selection import clicked_track
 
+context.ensure_app_navigation()
 st.title("Playback")
 ctx = context.sidebar()
 if ctx.source is None:

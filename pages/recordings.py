@@ -8,6 +8,7 @@ import streamlit as st
 from intent_core.errors import IntentError
 from studio import context
 
+context.ensure_app_navigation()
 st.title("Recordings")
 ctx = context.sidebar()
 st.caption(f"Data folder: `{ctx.data_dir}`")

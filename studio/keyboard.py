@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 from collections.abc import Mapping
 
-import streamlit.components.v1 as components
+import streamlit as st
 
 _SCRIPT = """
 <script>
@@ -33,4 +33,5 @@ doc.addEventListener('keydown', doc.__intentKeys);
 
 def keyboard_shortcuts(bindings: Mapping[str, list[str]]) -> None:
     """``bindings`` maps a key ("Space", "ArrowLeft", "Shift+ArrowRight", "a") to button labels."""
-    components.html(_SCRIPT % json.dumps(dict(bindings)), height=0)
+    # The HTML is ours (no user input): st.iframe runs it with same-origin access to the app.
+    st.iframe(_SCRIPT % json.dumps(dict(bindings)), height=1)

@@ -72,3 +72,36 @@ def test_a_folder_without_roadmap_still_plays(small_dataset_dir: Path, tmp_path:
     assert not app.exception
     assert any("No roadmap for location 101" in warning.value for warning in app.warning)
     assert _caption_with(app, "frame ").startswith("frame 0 / 749")
+
+
+def test_models_page_trains_a_tiny_model_and_lists_it(tmp_path: Path, monkeypatch) -> None:
+    import time
+
+    from intent_core.jobs import JobManager
+
+    monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
+    app = _app().run()
+    app.switch_page("pages/models.py").run()
+    assert not app.exception
+    assert [tab.label for tab in app.tabs] == ["Train", "Evaluate", "Ablation", "Saved models"]
+    form_inputs = {widget.label: widget for widget in app.number_input}
+    app.text_input[0].set_value("apptest-tiny")
+    form_inputs["Epochs"].set_value(1)
+    form_inputs["LSTM layers"].set_value(1)
+    form_inputs["Units"].set_value(8)
+    app.button[[b.label for b in app.button].index("Start training")].click().run()
+    assert not app.exception and not app.error
+    manager = JobManager(tmp_path / "ws")
+    job = manager.jobs()[0]
+    deadline = time.monotonic() + 180
+    while not manager.get(job.job_id).finished and time.monotonic() < deadline:
+        time.sleep(0.5)
+    assert manager.get(job.job_id).state == "done", manager.get(job.job_id).error
+    app.run()
+    saved = app.dataframe[-1].value
+    assert "apptest-tiny" in saved["model"].tolist()
+
+    # The same name again is refused with one sentence.
+    app.text_input[0].set_value("apptest-tiny")
+    app.button[[b.label for b in app.button].index("Start training")].click().run()
+    assert any("exists already" in error.value for error in app.error)

@@ -36,6 +36,7 @@ def test_play_advances_and_a_clicked_vehicle_shows_its_timeline(page, app_url: s
     wait_for_app(page)
     page.locator('[data-testid="stPlotlyChart"]').first.wait_for(timeout=60_000)
     start = _current_frame(page)
+    page.wait_for_function("() => typeof document.__intentKeys === 'function'", timeout=30_000)
     page.keyboard.press("ArrowRight")
     page.wait_for_function(
         "() => [...document.querySelectorAll('[data-testid=\"stCaptionContainer\"]')].some(e => e.innerText.startsWith('frame 1 /'))"
@@ -72,3 +73,21 @@ def test_play_advances_and_a_clicked_vehicle_shows_its_timeline(page, app_url: s
     assert page.locator('[data-testid="stPlotlyChart"]').count() >= 2, "the selected track's time series is shown"
     assert_no_exception(page)
     screenshot(page, "playback-selected-track")
+
+
+def test_a_page_url_opened_first_goes_through_the_app_navigation(browser, tmp_path) -> None:
+    """Right after a server start, /recordings must still get the app's navigation and layout."""
+    from tests.browser.conftest import start_streamlit
+
+    process, url = start_streamlit(tmp_path)
+    try:
+        page = browser.new_page(viewport={"width": 1500, "height": 1100})
+        page.goto(f"{url}/recordings")
+        wait_for_app(page)
+        page.get_by_role("heading", name="Recordings").wait_for(timeout=60_000)
+        navigation = page.locator('[data-testid="stSidebarNav"]').inner_text().split()
+        assert navigation == ["Playback", "Models", "Recordings"]
+        assert_no_exception(page)
+        page.close()
+    finally:
+        process.terminate()

@@ -1,0 +1,283 @@
+"""Long jobs (training, ablation) in a background worker process, one at a time.
+
+Each job is a folder ``<workspace>/jobs/<job id>/`` holding ``spec.json`` (what to run),
+``status.json`` (state, progress, epoch history, result or error; rewritten atomically by the
+worker) and ``worker.log``. A ``cancel`` file asks the worker to stop after the current batch.
+Because all state is on disk, a page rerun, a browser refresh or a restart of the app loses
+nothing, and a worker that died is detected through its process id.
+
+Run a job by hand: ``python -m intent_core.jobs JOB_DIR``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+import traceback
+import uuid
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any, Final
+
+from intent_core.errors import IntentError
+
+JOBS_DIR: Final[str] = "jobs"
+STATE_QUEUED: Final[str] = "queued"
+STATE_RUNNING: Final[str] = "running"
+STATE_DONE: Final[str] = "done"
+STATE_FAILED: Final[str] = "failed"
+STATE_CANCELLED: Final[str] = "cancelled"
+FINISHED_STATES: Final[frozenset[str]] = frozenset({STATE_DONE, STATE_FAILED, STATE_CANCELLED})
+JOB_KINDS: Final[tuple[str, ...]] = ("train", "ablate")
+
+
+class JobBusyError(IntentError):
+    """Another job is still running."""
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    handle, temp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(handle, "w", encoding="utf-8") as stream:
+        json.dump(data, stream, indent=2)
+    os.replace(temp_name, path)
+
+
+def _pid_alive(pid: int | None) -> bool:
+    if not pid:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    # A finished child that was not reaped yet is a zombie: not alive for our purposes.
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii") as stat:
+            return stat.read().split(") ", 1)[1][0] != "Z"
+    except (OSError, IndexError):
+        return True
+
+
+@dataclass
+class JobStatus:
+    job_id: str
+    folder: Path
+    kind: str
+    state: str
+    name: str = ""
+    created: str = ""
+    updated: str = ""
+    pid: int | None = None
+    progress: float = 0.0
+    message: str = ""
+    history: list[dict[str, Any]] = field(default_factory=list)
+    result: dict[str, Any] | None = None
+    error: str | None = None
+
+    @property
+    def finished(self) -> bool:
+        return self.state in FINISHED_STATES
+
+    def to_dict(self) -> dict[str, Any]:
+        data = dict(vars(self))
+        data["folder"] = str(self.folder)
+        return data
+
+    @classmethod
+    def read(cls, folder: Path) -> JobStatus:
+        data = json.loads((folder / "status.json").read_text(encoding="utf-8"))
+        data["folder"] = folder
+        status = cls(**{key: data[key] for key in cls.__dataclass_fields__ if key in data})
+        if not status.finished and not _pid_alive(status.pid):
+            # The worker is gone without a final word: it crashed or was killed.
+            status.state = STATE_FAILED
+            status.error = status.error or f"The worker stopped unexpectedly (see {folder / 'worker.log'})."
+        return status
+
+    def write(self) -> None:
+        self.updated = _now()
+        _write_json(self.folder / "status.json", self.to_dict())
+
+
+class JobManager:
+    """Starts, watches and cancels the jobs of one workspace."""
+
+    def __init__(self, workspace: Path | str) -> None:
+        self.root = Path(workspace) / JOBS_DIR
+        self.root.mkdir(parents=True, exist_ok=True)
+
+    def jobs(self) -> list[JobStatus]:
+        """All jobs, newest first."""
+        statuses = []
+        for folder in self.root.iterdir():
+            if (folder / "status.json").is_file():
+                try:
+                    statuses.append(JobStatus.read(folder))
+                except (OSError, ValueError, TypeError):
+                    continue
+        return sorted(statuses, key=lambda status: status.created, reverse=True)
+
+    def active(self) -> JobStatus | None:
+        return next((job for job in self.jobs() if not job.finished), None)
+
+    def get(self, job_id: str) -> JobStatus:
+        folder = self.root / job_id
+        if not (folder / "status.json").is_file():
+            raise IntentError(f"No job {job_id!r} in {self.root}.")
+        return JobStatus.read(folder)
+
+    def start(self, kind: str, spec: dict[str, Any], name: str = "") -> JobStatus:
+        """Start a job in a new worker process; JobBusyError while another one runs."""
+        if kind not in JOB_KINDS:
+            raise ValueError(f"Unknown job kind {kind!r} (expected one of {', '.join(JOB_KINDS)}).")
+        running = self.active()
+        if running is not None:
+            raise JobBusyError(f"Job {running.name or running.job_id} ({running.kind}) is still running: wait for it or cancel it first.")
+        job_id = datetime.now(UTC).strftime("%Y%m%d-%H%M%S-") + uuid.uuid4().hex[:6]
+        folder = self.root / job_id
+        folder.mkdir()
+        _write_json(folder / "spec.json", {"kind": kind, **spec})
+        status = JobStatus(job_id=job_id, folder=folder, kind=kind, state=STATE_QUEUED, name=name or job_id, created=_now())
+        log = open(folder / "worker.log", "w")  # noqa: SIM115 - handed to the child
+        process = subprocess.Popen(
+            [sys.executable, "-m", "intent_core.jobs", str(folder)],
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,  # survives a restart of the app's server
+        )
+        log.close()
+        status.pid = process.pid
+        status.write()
+        return status
+
+    def cancel(self, job_id: str) -> None:
+        """Training stops after the current batch (the model so far is kept); an ablation's
+        worker processes are stopped at once."""
+        folder = self.root / job_id
+        (folder / "cancel").touch()
+        status = JobStatus.read(folder)
+        if status.kind == "ablate" and not status.finished and _pid_alive(status.pid):
+            import signal
+
+            os.killpg(status.pid, signal.SIGTERM)
+            status.state, status.message = STATE_CANCELLED, "cancelled"
+            status.write()
+
+
+# ------------------------------------------------------------------------------------------
+# The worker side
+
+
+def _train(spec: dict[str, Any], status: JobStatus, cancelled) -> dict[str, Any]:
+    from intent_core.experiments import DataSpec, train_and_evaluate
+    from intent_core.training import TrainConfig
+    from intent_core.windows import WindowConfig
+
+    data = DataSpec(
+        Path(spec["data_dir"]),
+        [Path(p) for p in spec.get("roadmaps", [])],
+        [Path(p) for p in spec.get("labels_csvs", [])],
+        spec.get("workspace"),
+    )
+    window = WindowConfig.from_dict(spec["window"])
+    training = TrainConfig.from_dict(spec["training"])
+    last_write = [0.0]
+
+    def on_epoch(record, total: int) -> bool:
+        status.history.append(vars(record))
+        status.progress = record.epoch / total
+        status.message = f"epoch {record.epoch}/{total}"
+        status.write()
+        return not cancelled()
+
+    def on_batch(epoch: int, batch: int, batches: int) -> None:
+        if time.monotonic() - last_write[0] > 1.0:
+            last_write[0] = time.monotonic()
+            status.progress = ((epoch - 1) + batch / batches) / training.epochs
+            status.message = f"epoch {epoch}/{training.epochs}, batch {batch}/{batches}"
+            status.write()
+
+    status.message = "labelling and cutting windows"
+    status.write()
+    result = train_and_evaluate(
+        data,
+        spec["train_ids"],
+        spec["test_ids"],
+        window,
+        spec["architecture"],
+        training,
+        out_dir=Path(spec["out_dir"]),
+        on_epoch=on_epoch,
+        on_batch=on_batch,
+    )
+    test = result.metrics["test"]
+    return {
+        "model_dir": spec["out_dir"],
+        "test_accuracy": test["accuracy"],
+        "test_macro_f1": test["macro_f1"],
+        "cancelled": result.cancelled,
+    }
+
+
+def _ablate(spec: dict[str, Any], status: JobStatus, cancelled) -> dict[str, Any]:
+    from intent_core.ablation import run_ablation
+
+    def done(row: dict[str, Any], finished: int, total: int) -> None:
+        status.history.append(row)
+        status.progress = finished / total
+        status.message = f"{finished}/{total} runs done"
+        status.write()
+
+    run_ablation(
+        Path(spec["data_dir"]),
+        spec["train_ids"],
+        spec["test_ids"],
+        Path(spec["out_dir"]),
+        roadmaps=[Path(p) for p in spec.get("roadmaps", [])],
+        epochs=spec["epochs"],
+        seeds=spec.get("seeds", 1),
+        only=spec.get("only"),
+        jobs=spec.get("jobs"),
+        on_done=done,
+    )
+    return {"results_dir": spec["out_dir"]}
+
+
+def run_job(folder: Path) -> int:
+    """Run the job in ``folder`` (the worker's entry point); the status file tells the outcome."""
+    status = JobStatus.read(folder)
+    spec = json.loads((folder / "spec.json").read_text(encoding="utf-8"))
+    status.state, status.pid = STATE_RUNNING, os.getpid()
+    status.write()
+
+    def cancelled() -> bool:
+        return (folder / "cancel").exists()
+
+    try:
+        result = (_train if spec["kind"] == "train" else _ablate)(spec, status, cancelled)
+    except IntentError as error:
+        status.state, status.error = STATE_FAILED, str(error)
+    except Exception as error:
+        traceback.print_exc()
+        status.state, status.error = STATE_FAILED, f"Unexpected {type(error).__name__}: {error} (details in {folder / 'worker.log'})."
+    else:
+        status.result = result
+        status.state = STATE_CANCELLED if result.get("cancelled") or cancelled() else STATE_DONE
+        status.progress = 1.0 if status.state == STATE_DONE else status.progress
+        status.message = "cancelled" if status.state == STATE_CANCELLED else "finished"
+    status.write()
+    return 0 if status.state == STATE_DONE else 1
+
+
+if __name__ == "__main__":
+    sys.exit(run_job(Path(sys.argv[1])))

@@ -1,0 +1,82 @@
+"""The background job runner: start, progress, cancel, failure, one job at a time."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import pytest
+
+from intent_core.jobs import STATE_CANCELLED, STATE_DONE, STATE_FAILED, JobBusyError, JobManager, JobStatus
+from intent_core.training import TrainConfig
+from intent_core.windows import WindowConfig
+
+
+def _train_spec(data_dir: Path, out_dir: Path, epochs: int) -> dict:
+    return {
+        "data_dir": str(data_dir),
+        "train_ids": [7],
+        "test_ids": [8],
+        "out_dir": str(out_dir),
+        "window": WindowConfig(feature_set="5").to_dict(),
+        "training": TrainConfig(epochs=epochs, batch_size=8).to_dict(),
+        "architecture": {"layers": 1, "units": 8},
+    }
+
+
+def _wait(manager: JobManager, job_id: str, timeout_s: float = 180.0) -> JobStatus:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        status = manager.get(job_id)
+        if status.finished:
+            return status
+        time.sleep(0.3)
+    raise AssertionError(f"job {job_id} did not finish in {timeout_s} s: {manager.get(job_id)}")
+
+
+def test_training_job_reports_progress_and_saves_the_model(small_dataset_dir: Path, workspace: Path) -> None:
+    manager = JobManager(workspace)
+    out = workspace / "models" / "tiny"
+    started = manager.start("train", _train_spec(small_dataset_dir, out, epochs=2), name="tiny")
+    assert manager.active() is not None and manager.active().job_id == started.job_id
+    status = _wait(manager, started.job_id)
+    assert status.state == STATE_DONE, status.error
+    assert [record["epoch"] for record in status.history] == [1, 2]
+    assert status.progress == 1.0 and status.result["model_dir"] == str(out)
+    assert (out / "weights.safetensors").is_file() and (out / "metrics.json").is_file()
+    assert manager.active() is None
+
+
+def test_one_job_at_a_time_and_cancel(small_dataset_dir: Path, workspace: Path) -> None:
+    manager = JobManager(workspace)
+    long_job = manager.start("train", _train_spec(small_dataset_dir, workspace / "models" / "long", epochs=400), name="long")
+    with pytest.raises(JobBusyError, match="long \\(train\\) is still running"):
+        manager.start("train", _train_spec(small_dataset_dir, workspace / "models" / "other", epochs=1))
+    deadline = time.monotonic() + 120
+    while not manager.get(long_job.job_id).history and time.monotonic() < deadline:
+        time.sleep(0.3)
+    manager.cancel(long_job.job_id)
+    status = _wait(manager, long_job.job_id)
+    assert status.state == STATE_CANCELLED
+    assert 1 <= len(status.history) < 400
+    assert manager.active() is None
+
+
+def test_a_failing_job_reports_one_sentence(workspace: Path, tmp_path: Path) -> None:
+    manager = JobManager(workspace)
+    job = manager.start("train", _train_spec(tmp_path / "missing", workspace / "models" / "x", epochs=1))
+    status = _wait(manager, job.job_id)
+    assert status.state == STATE_FAILED
+    assert "does not exist" in status.error and "\n" not in status.error
+
+
+def test_a_dead_worker_is_reported_as_failed(workspace: Path) -> None:
+    manager = JobManager(workspace)
+    folder = manager.root / "dead"
+    folder.mkdir()
+    JobStatus(job_id="dead", folder=folder, kind="train", state="running", pid=2**22 + 12345, created="2026-01-01T00:00:00+00:00").write()
+    status = manager.get("dead")
+    assert status.state == STATE_FAILED and "stopped unexpectedly" in status.error
+    assert manager.active() is None
+    with pytest.raises(ValueError, match="Unknown job kind 'bake'"):
+        manager.start("bake", {})
