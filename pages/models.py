@@ -19,8 +19,9 @@ from intent_core.training import TrainConfig
 from intent_core.windows import SPLITS, WindowConfig
 from studio import context
 from studio.model_views import confusion_figure, earliness_figure, history_figure, metrics_table, paper_layout_tables, per_class_table
+from studio.navigation import ensure_app_navigation
 
-context.ensure_app_navigation()
+ensure_app_navigation()
 st.title("Models")
 ctx = context.sidebar()
 manager = JobManager(ctx.workspace)
@@ -79,7 +80,10 @@ with train_tab:
             train_ids = left.multiselect("Training recordings", recording_ids, default=default_train, format_func=lambda i: f"{i:02d}")
             test_ids = right.multiselect("Held-out test recordings", recording_ids, default=default_test, format_func=lambda i: f"{i:02d}")
             name = st.text_input(
-                "Model name", value="my-model", help="Letters, digits, '-' and '_'; saved under the workspace's models folder."
+                "Model name",
+                value="my-model",
+                key="train_name",
+                help="Letters, digits, '-' and '_'; saved under the workspace's models folder.",
             )
             columns = st.columns(4)
             feature_set = columns[0].selectbox("Feature set", list(FEATURE_SETS), index=2)

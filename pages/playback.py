@@ -14,11 +14,12 @@ from intent_core.roadmap import roadmap_filename
 from studio import context
 from studio.figures import background_data_uri, map_figure, probability_timeline_figure, track_series_figure
 from studio.keyboard import keyboard_shortcuts
+from studio.navigation import ensure_app_navigation
 from studio.playback_state import SPEEDS, TICK_S, PlaybackState, advance, format_time, jump_to_time, step, toggle_play, unanchored
 from studio.raster import MapRenderer, timeline_strip
 from studio.selection import clicked_track
 
-context.ensure_app_navigation()
+ensure_app_navigation()
 st.title("Playback")
 ctx = context.sidebar()
 if ctx.source is None:

@@ -7,8 +7,9 @@ import streamlit as st
 
 from intent_core.errors import IntentError
 from studio import context
+from studio.navigation import ensure_app_navigation
 
-context.ensure_app_navigation()
+ensure_app_navigation()
 st.title("Recordings")
 ctx = context.sidebar()
 st.caption(f"Data folder: `{ctx.data_dir}`")

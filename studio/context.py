@@ -22,21 +22,6 @@ from intent_core.workspace import SAMPLE_DATA_DIR, SHIPPED_MODELS_DIR, cache_dir
 MODELS_SUBDIR = "models"
 
 
-def ensure_app_navigation() -> None:
-    """Run every page through app.py.
-
-    A ``pages/`` folder beside app.py makes Streamlit, until ``st.navigation`` has run once in the
-    server process, execute a page's URL directly (multipage "v1"), skipping app.py: a refresh
-    of /models right after a restart would lose the navigation and page settings. Switching that
-    mode off and rerunning sends the request through app.py's navigation instead.
-    """
-    from streamlit.runtime.pages_manager import PagesManager
-
-    if PagesManager.uses_pages_directory:
-        PagesManager.uses_pages_directory = False
-        st.rerun()
-
-
 def data_dir_from_argv(argv: list[str]) -> Path:
     """The ``--data DIR`` given after ``--`` to ``streamlit run``; the bundled sample otherwise."""
     parser = argparse.ArgumentParser(add_help=False)

@@ -85,7 +85,7 @@ def test_models_page_trains_a_tiny_model_and_lists_it(tmp_path: Path, monkeypatc
     assert not app.exception
     assert [tab.label for tab in app.tabs] == ["Train", "Evaluate", "Ablation", "Saved models"]
     form_inputs = {widget.label: widget for widget in app.number_input}
-    app.text_input[0].set_value("apptest-tiny")
+    app.text_input(key="train_name").set_value("apptest-tiny")
     form_inputs["Epochs"].set_value(1)
     form_inputs["LSTM layers"].set_value(1)
     form_inputs["Units"].set_value(8)
@@ -102,6 +102,6 @@ def test_models_page_trains_a_tiny_model_and_lists_it(tmp_path: Path, monkeypatc
     assert "apptest-tiny" in saved["model"].tolist()
 
     # The same name again is refused with one sentence.
-    app.text_input[0].set_value("apptest-tiny")
+    app.text_input(key="train_name").set_value("apptest-tiny")
     app.button[[b.label for b in app.button].index("Start training")].click().run()
     assert any("exists already" in error.value for error in app.error)
