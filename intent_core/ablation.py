@@ -53,6 +53,14 @@ VARIANT_NAMES: Final[tuple[str, ...]] = tuple(v.name for v in VARIANTS)
 BASE_ARCHITECTURE: Final[dict[str, Any]] = {"layers": 3, "units": 128, "activation": "relu"}
 # features_11 is the base model (paper: "the 11 feature model as our base model"): run once.
 SAME_AS: Final[dict[str, str]] = {"features_11": "base"}
+PAPER_TABLE_ROWS: Final[tuple[tuple[str, str, str], ...]] = (
+    ("Test Accuracy", "test_accuracy", "accuracy"),
+    ("Test Precision", "test_precision", "precision"),
+    ("Test Recall", "test_recall", "recall"),
+    ("Test F1 Score", "test_macro_f1", "f1"),
+    ("Test Loss", "test_loss", "loss"),
+)
+"""Rows of the paper's tables: label, our results column, the paper's metric key."""
 RESULT_COLUMNS: Final[tuple[str, ...]] = (
     "variant",
     "experiment",
@@ -206,13 +214,7 @@ def _cell(values: pd.Series) -> str:
 def results_markdown(results: pd.DataFrame, *, epochs: int, seeds: int) -> str:
     """Tables 1 and 2 in the paper's layout (metrics as rows, variants as columns), ours first and
     the paper's published numbers below, plus the split comparison."""
-    metric_rows = (
-        ("Test Accuracy", "test_accuracy", "accuracy"),
-        ("Test Precision", "test_precision", "precision"),
-        ("Test Recall", "test_recall", "recall"),
-        ("Test F1 Score", "test_macro_f1", "f1"),
-        ("Test Loss", "test_loss", "loss"),
-    )
+    metric_rows = PAPER_TABLE_ROWS
     lines = [f"# Ablation ({epochs} epochs, {seeds} seed{'s' if seeds > 1 else ''}; mean ± std over seeds)", ""]
     for experiment, caption, paper in (
         ("1", "Experiment 1: feature sets", PAPER_EXPERIMENT_1),

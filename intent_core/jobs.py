@@ -15,7 +15,6 @@ import json
 import os
 import subprocess
 import sys
-import tempfile
 import time
 import traceback
 import uuid
@@ -25,6 +24,7 @@ from pathlib import Path
 from typing import Any, Final
 
 from intent_core.errors import IntentError
+from intent_core.fileio import atomic_write_text
 
 JOBS_DIR: Final[str] = "jobs"
 STATE_QUEUED: Final[str] = "queued"
@@ -45,10 +45,7 @@ def _now() -> str:
 
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:
-    handle, temp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(handle, "w", encoding="utf-8") as stream:
-        json.dump(data, stream, indent=2)
-    os.replace(temp_name, path)
+    atomic_write_text(path, json.dumps(data, indent=2))
 
 
 def _pid_alive(pid: int | None) -> bool:

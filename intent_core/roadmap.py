@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
@@ -33,6 +31,7 @@ from intent_core.constants import (
     U_TURN_MIN_ABS_TURN_DEG,
 )
 from intent_core.errors import RoadmapError
+from intent_core.fileio import atomic_write_text
 
 ROADMAP_FORMAT: Final[str] = "intent-roadmap/1"
 FULL_CIRCLE_DEG: Final[float] = 360.0
@@ -249,22 +248,7 @@ class Roadmap:
 
     def save(self, path: Path | str) -> None:
         """Write atomically: a crash mid-write leaves the previous file intact."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        handle, temp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(handle, "w", encoding="utf-8") as stream:
-                stream.write(self.dumps())
-                stream.flush()
-                os.fsync(stream.fileno())
-            # mkstemp creates the file private; give it the permissions of a normally written file.
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(temp_name, 0o666 & ~umask)
-            os.replace(temp_name, path)
-        finally:
-            if os.path.exists(temp_name):
-                os.unlink(temp_name)
+        atomic_write_text(path, self.dumps())
 
 
 def _finite_number(value: Any) -> bool:

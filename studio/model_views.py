@@ -6,7 +6,7 @@ from typing import Any
 
 import pandas as pd
 
-from intent_core.ablation import VARIANTS
+from intent_core.ablation import PAPER_TABLE_ROWS, VARIANTS
 from intent_core.features import CLASS_NAMES
 from intent_core.paper_results import PAPER_EXPERIMENT_1, PAPER_EXPERIMENT_2
 
@@ -101,15 +101,6 @@ def earliness_figure(curves: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
             "legend": {"orientation": "h", "y": -0.35},
         },
     }
-
-
-PAPER_TABLE_ROWS = (
-    ("Test Accuracy", "test_accuracy", "accuracy"),
-    ("Test Precision", "test_precision", "precision"),
-    ("Test Recall", "test_recall", "recall"),
-    ("Test F1 Score", "test_macro_f1", "f1"),
-    ("Test Loss", "test_loss", "loss"),
-)
 
 
 def paper_layout_tables(results: pd.DataFrame, experiment: str) -> tuple[pd.DataFrame, pd.DataFrame]:

@@ -10,9 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import re
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar, Final, Literal
@@ -26,6 +24,7 @@ import pyarrow.parquet as pq
 from intent_core.data.adapter import DatasetAdapter, RecordingSource
 from intent_core.data.recording import Recording, RecordingMeta
 from intent_core.errors import DataFormatError, DatasetFolderError
+from intent_core.fileio import atomic_write, atomic_write_text
 
 ColumnKind = Literal["int", "float", "str"]
 
@@ -317,18 +316,6 @@ def _fingerprint(files: dict[str, Path]) -> dict[str, list[int]]:
     return fingerprint
 
 
-def _atomic_write_bytes(path: Path, writer: object) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(handle)
-    try:
-        writer(temp_name)  # type: ignore[operator]
-        os.replace(temp_name, path)
-    finally:
-        if os.path.exists(temp_name):
-            os.unlink(temp_name)
-
-
 class IndAdapter(DatasetAdapter):
     """Reads the inD format (and levelXdata files with extra columns)."""
 
@@ -403,9 +390,9 @@ class IndAdapter(DatasetAdapter):
     def _write_cache(cache_files: tuple[Path, Path, Path], tracks: pd.DataFrame, tracks_meta: pd.DataFrame, fingerprint: dict) -> None:
         tracks_file, tracks_meta_file, fingerprint_file = cache_files
         try:
-            _atomic_write_bytes(tracks_file, lambda name: pq.write_table(pa.Table.from_pandas(tracks, preserve_index=False), name))
-            _atomic_write_bytes(tracks_meta_file, lambda name: pq.write_table(pa.Table.from_pandas(tracks_meta, preserve_index=False), name))
+            atomic_write(tracks_file, lambda name: pq.write_table(pa.Table.from_pandas(tracks, preserve_index=False), name))
+            atomic_write(tracks_meta_file, lambda name: pq.write_table(pa.Table.from_pandas(tracks_meta, preserve_index=False), name))
             # The fingerprint goes last: a crash before this line leaves no valid-looking cache.
-            _atomic_write_bytes(fingerprint_file, lambda name: Path(name).write_text(json.dumps(fingerprint)))
+            atomic_write_text(fingerprint_file, json.dumps(fingerprint))
         except OSError:
             pass  # a read-only workspace only costs speed, never correctness

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from typing import Final
 
@@ -20,6 +18,7 @@ from intent_core.constants import (
     MANEUVERS,
 )
 from intent_core.errors import DataFormatError
+from intent_core.fileio import atomic_write
 
 LABEL_COLUMNS: Final[tuple[str, ...]] = (
     "recordingId",
@@ -55,26 +54,10 @@ _TEXT_COLUMNS: Final[tuple[str, ...]] = (
 )
 
 
-def _atomic_write(path: Path, write) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(handle)
-    try:
-        write(temp_name)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(temp_name, 0o666 & ~umask)
-        os.replace(temp_name, path)
-    finally:
-        if os.path.exists(temp_name):
-            os.unlink(temp_name)
-
-
 def write_labels_csv(labels: pd.DataFrame, path: Path | str) -> None:
     """Write labels in the contract's column order; missing event frames are empty cells."""
     frame = labels[list(LABEL_COLUMNS)]
-    _atomic_write(Path(path), lambda name: frame.to_csv(name, index=False))
+    atomic_write(Path(path), lambda name: frame.to_csv(name, index=False))
 
 
 def read_labels_csv(path: Path | str) -> pd.DataFrame:
@@ -137,4 +120,4 @@ def write_frames_csv(frames: pd.DataFrame, path: Path | str) -> None:
             except pa.ArrowInvalid:
                 continue
 
-    _atomic_write(Path(path), write)
+    atomic_write(Path(path), write)
