@@ -144,6 +144,48 @@ def _cmd_label(args: argparse.Namespace) -> int:
     return 0
 
 
+def _store(args: argparse.Namespace):
+    from intent_core.store import STORE_FILE, LabelStore
+    from intent_core.workspace import workspace_dir
+
+    return LabelStore(args.store if args.store is not None else workspace_dir(args.workspace) / STORE_FILE)
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    from intent_core.data import find_recordings, load_recording
+    from intent_core.labelling import label_recording, write_frames_csv, write_labels_csv
+    from intent_core.labelling.pipeline import frames_table
+    from intent_core.roadmap import Roadmap
+
+    store = _store(args)
+    ids = [source.recording_id for source in find_recordings(args.data)] if args.all else [args.recording]
+    if args.frames_out is not None and len(ids) != 1:
+        raise IntentError("--frames-out writes one recording's frames: use it with --recording, not --all.")
+    results = {}
+    for recording_id in ids:
+        recording = load_recording(args.data, recording_id, workspace=args.workspace)
+        result = label_recording(recording, Roadmap.load(_resolve_roadmap(args, recording.location_id)))
+        store.import_auto(result.labels)  # keeps every human decision
+        results[recording_id] = result
+    labels = store.labels() if args.all else store.labels(args.recording)
+    labels = labels[labels["recordingId"].isin(ids)]
+    write_labels_csv(labels, args.out)
+    if args.frames_out is not None:
+        result = results[ids[0]]
+        write_frames_csv(frames_table(result.recording, result.roads, labels), args.frames_out)
+    decided = int((labels["status"] != "auto").sum())
+    print(f"exported {len(labels)} tracks of {len(ids)} recording(s), {decided} with a human decision, to {args.out}")
+    return 0
+
+
+def _cmd_import(args: argparse.Namespace) -> int:
+    from intent_core.labelling import read_labels_csv
+
+    count = _store(args).import_csv(read_labels_csv(args.labels))
+    print(f"imported {count} tracks from {args.labels} into {_store(args).path}")
+    return 0
+
+
 def _data_spec(args: argparse.Namespace):
     from intent_core.experiments import DataSpec
 
@@ -327,6 +369,24 @@ def build_parser() -> argparse.ArgumentParser:
     label.add_argument("--frames-out", type=Path, default=None, help="also write the per-frame CSV (tracks + road, maneuver, ...)")
     label.add_argument("--workspace", type=Path, default=None, help="workspace folder (default: data/workspace or $INTENT_WORKSPACE)")
     label.set_defaults(handler=_cmd_label)
+
+    export = commands.add_parser("export", help="export labels (with every review decision) as a labels CSV")
+    export.add_argument("--data", type=Path, required=True, help="folder of inD recordings")
+    which = export.add_mutually_exclusive_group(required=True)
+    which.add_argument("--recording", type=int, help="one recording id")
+    which.add_argument("--all", action="store_true", help="every recording in the folder")
+    export.add_argument("--out", type=Path, required=True, help="labels CSV to write")
+    export.add_argument("--frames-out", type=Path, default=None, help="also the per-frame CSV with the corrected labels (one recording)")
+    export.add_argument("--roadmap", type=Path, default=None, help="roadmap JSON (default: the location's)")
+    export.add_argument("--store", type=Path, default=None, help="label store (default: <workspace>/labels.sqlite)")
+    export.add_argument("--workspace", type=Path, default=None, help="workspace folder")
+    export.set_defaults(handler=_cmd_export)
+
+    import_ = commands.add_parser("import", help="load a labels CSV into the label store (the inverse of export)")
+    import_.add_argument("--labels", type=Path, required=True, help="labels CSV")
+    import_.add_argument("--store", type=Path, default=None, help="label store (default: <workspace>/labels.sqlite)")
+    import_.add_argument("--workspace", type=Path, default=None, help="workspace folder")
+    import_.set_defaults(handler=_cmd_import)
 
     from intent_core.model import ACTIVATIONS
     from intent_core.windows import SPLITS

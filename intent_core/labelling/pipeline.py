@@ -32,15 +32,8 @@ class LabelResult:
 
     @cached_property
     def frames(self) -> pd.DataFrame:
-        """The paper's "filtered csv": every tracks row plus road, maneuver, eventFrame, excluded."""
-        per_track = self.labels.set_index("trackId")
-        track = self.recording.tracks["trackId"]
-        frames = self.recording.tracks.copy()
-        frames["road"] = self.roads.road.astype(str).to_numpy()
-        frames["maneuver"] = track.map(per_track["maneuver"]).to_numpy()
-        frames["eventFrame"] = track.map(per_track["eventFrame"]).astype("Int64").to_numpy()
-        frames["excluded"] = track.map(per_track["excluded"]).to_numpy()
-        return frames
+        """The paper's "filtered csv" with the automatic labels."""
+        return frames_table(self.recording, self.roads, self.labels)
 
     def summary(self) -> dict[str, int]:
         """Counts per maneuver among kept tracks, and per exclusion reason."""
@@ -51,6 +44,19 @@ class LabelResult:
         counts["tracks"] = len(self.labels)
         counts["kept"] = len(kept)
         return counts
+
+
+def frames_table(recording: Recording, roads: RoadLabels, labels: pd.DataFrame) -> pd.DataFrame:
+    """Every tracks row plus road, maneuver, eventFrame and excluded, taken from ``labels`` (the
+    automatic ones or corrected ones from the label store)."""
+    per_track = labels.set_index("trackId")
+    track = recording.tracks["trackId"]
+    frames = recording.tracks.copy()
+    frames["road"] = roads.road.astype(str).to_numpy()
+    frames["maneuver"] = track.map(per_track["maneuver"]).to_numpy()
+    frames["eventFrame"] = track.map(per_track["eventFrame"]).astype("Int64").to_numpy()
+    frames["excluded"] = track.map(per_track["excluded"]).to_numpy()
+    return frames
 
 
 def label_recording(recording: Recording, roadmap: Roadmap, *, check_location: bool = True) -> LabelResult:

@@ -1,0 +1,371 @@
+"""The label store: every review decision on disk (SQLite, WAL) the moment it is made.
+
+One row per (recordingId, trackId) with the pipeline's values (auto*), the current values, status,
+annotator, updatedAt, note and a version; an append-only audit table records who changed which
+field when, from what to what. Saves use optimistic locking: a save names the version it was
+based on and is refused when someone saved the track in between (StaleEditError, with the
+current values). Re-importing automatic labels never overwrites a human decision; when the
+pipeline's answer changes under a decided track, the track is flagged for re-review.
+"""
+
+from __future__ import annotations
+
+import sqlite3
+import uuid
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any, Final
+
+import numpy as np
+import pandas as pd
+
+from intent_core.constants import MANEUVERS
+from intent_core.errors import IntentError
+from intent_core.labelling.labels_csv import LABEL_COLUMNS, STATUS_AUTO, STATUSES
+
+STORE_FILE: Final[str] = "labels.sqlite"
+STATUS_ACCEPTED: Final[str] = "accepted"
+STATUS_CORRECTED: Final[str] = "corrected"
+STATUS_REJECTED: Final[str] = "rejected"
+_SCHEMA: Final[str] = """
+CREATE TABLE IF NOT EXISTS labels (
+    recording_id INTEGER NOT NULL, track_id INTEGER NOT NULL, class TEXT NOT NULL DEFAULT '',
+    excluded TEXT NOT NULL DEFAULT '', entry_road TEXT NOT NULL DEFAULT '', exit_road TEXT NOT NULL DEFAULT '',
+    maneuver TEXT NOT NULL DEFAULT '', event_frame INTEGER, auto_maneuver TEXT NOT NULL DEFAULT '', auto_event_frame INTEGER,
+    status TEXT NOT NULL DEFAULT 'auto', annotator TEXT NOT NULL DEFAULT '', updated_at TEXT NOT NULL DEFAULT '',
+    note TEXT NOT NULL DEFAULT '', version INTEGER NOT NULL DEFAULT 0, needs_review INTEGER NOT NULL DEFAULT 0,
+    PRIMARY KEY (recording_id, track_id)
+);
+CREATE TABLE IF NOT EXISTS audit (
+    id INTEGER PRIMARY KEY AUTOINCREMENT, decision TEXT NOT NULL, recording_id INTEGER NOT NULL, track_id INTEGER NOT NULL,
+    at TEXT NOT NULL, annotator TEXT NOT NULL, field TEXT NOT NULL, old TEXT, new TEXT
+);
+CREATE INDEX IF NOT EXISTS audit_track ON audit (recording_id, track_id);
+"""
+# Store columns in the order of the labels CSV contract.
+_CSV_TO_DB: Final[dict[str, str]] = {
+    "recordingId": "recording_id", "trackId": "track_id", "class": "class", "excluded": "excluded",
+    "entryRoad": "entry_road", "exitRoad": "exit_road", "maneuver": "maneuver", "eventFrame": "event_frame",
+    "autoManeuver": "auto_maneuver", "autoEventFrame": "auto_event_frame", "status": "status",
+    "annotator": "annotator", "updatedAt": "updated_at", "note": "note",
+}  # fmt: skip
+_UNSET: Final[object] = object()
+
+
+class StaleEditError(IntentError):
+    """Someone saved the track after the version this edit was based on."""
+
+    def __init__(self, recording_id: int, track_id: int, current: dict[str, Any]) -> None:
+        self.current = current
+        who = current.get("annotator") or "someone"
+        super().__init__(
+            f"Track {track_id} of recording {recording_id:02d} was changed by {who} at {current.get('updated_at') or 'an unknown time'} "
+            f"(now {current.get('status')}, maneuver {current.get('maneuver') or '–'}): your change was not saved; review the current value."
+        )
+
+
+@dataclass(frozen=True)
+class TrackLabel:
+    recording_id: int
+    track_id: int
+    values: dict[str, Any]
+
+    @property
+    def version(self) -> int:
+        return int(self.values["version"])
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+def _plain(value: Any) -> Any:
+    """Python scalars for SQLite: NaN/NA become NULL, numpy ints become int."""
+    if value is None or value is pd.NA or (isinstance(value, float) and np.isnan(value)):
+        return None
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
+class LabelStore:
+    """Labels of any number of recordings in one SQLite file. Safe for several processes."""
+
+    def __init__(self, path: Path | str) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            with self._connect() as connection:
+                connection.execute("PRAGMA journal_mode=WAL")
+                connection.executescript(_SCHEMA)
+        except sqlite3.DatabaseError as error:
+            raise IntentError(f"Label store {self.path} is not a readable SQLite database ({error}).") from None
+
+    @contextmanager
+    def _connect(self) -> Iterator[sqlite3.Connection]:
+        connection = sqlite3.connect(self.path, timeout=10.0, isolation_level=None)
+        connection.row_factory = sqlite3.Row
+        try:
+            yield connection
+        finally:
+            connection.close()
+
+    # Reading ---------------------------------------------------------------------------------
+
+    def get(self, recording_id: int, track_id: int) -> TrackLabel:
+        with self._connect() as connection:
+            row = connection.execute("SELECT * FROM labels WHERE recording_id=? AND track_id=?", (recording_id, track_id)).fetchone()
+        if row is None:
+            raise IntentError(f"Track {track_id} of recording {recording_id:02d} is not in the label store {self.path}.")
+        return TrackLabel(recording_id, track_id, dict(row))
+
+    def table(self, recording_id: int | None = None) -> pd.DataFrame:
+        """All store columns (snake_case) plus version and needs_review, sorted."""
+        query = "SELECT * FROM labels" + (" WHERE recording_id=?" if recording_id is not None else "") + " ORDER BY recording_id, track_id"
+        with self._connect() as connection:
+            frame = pd.read_sql_query(query, connection, params=(recording_id,) if recording_id is not None else ())
+        for column in ("event_frame", "auto_event_frame"):
+            frame[column] = frame[column].astype("Int64")
+        return frame
+
+    def labels(self, recording_id: int | None = None) -> pd.DataFrame:
+        """The labels CSV table (contract columns) of one recording or of all."""
+        frame = self.table(recording_id)
+        labels = frame.rename(columns={db: csv for csv, db in _CSV_TO_DB.items()})[list(LABEL_COLUMNS)]
+        for column in ("eventFrame", "autoEventFrame"):
+            labels[column] = labels[column].astype("Int64")
+        return labels
+
+    def audit(self, recording_id: int | None = None, track_id: int | None = None) -> pd.DataFrame:
+        clauses, params = [], []
+        if recording_id is not None:
+            clauses.append("recording_id=?")
+            params.append(recording_id)
+        if track_id is not None:
+            clauses.append("track_id=?")
+            params.append(track_id)
+        where = f" WHERE {' AND '.join(clauses)}" if clauses else ""
+        with self._connect() as connection:
+            return pd.read_sql_query(f"SELECT * FROM audit{where} ORDER BY id", connection, params=params)
+
+    def progress(self, recording_id: int | None = None) -> pd.DataFrame:
+        """Per recording: tracks to review (not excluded), reviewed (status not auto), flagged."""
+        frame = self.table(recording_id)
+        frame = frame[frame["excluded"] == ""]
+        grouped = frame.groupby("recording_id")
+        return pd.DataFrame(
+            {
+                "total": grouped.size(),
+                "reviewed": grouped["status"].apply(lambda s: int((s != STATUS_AUTO).sum())),
+                "needs_review": grouped["needs_review"].sum(),
+            }
+        )
+
+    # Writing ---------------------------------------------------------------------------------
+
+    def import_auto(self, labels: pd.DataFrame) -> dict[str, int]:
+        """Take the pipeline's labels (LABEL_COLUMNS, status auto) without overwriting human
+        decisions. Returns counts of inserted, updated and flagged tracks."""
+        counts = {"inserted": 0, "updated": 0, "flagged": 0}
+        now = _now()
+        with self._connect() as connection:
+            connection.execute("BEGIN IMMEDIATE")
+            existing = (
+                {
+                    (row["recording_id"], row["track_id"]): dict(row)
+                    for row in connection.execute(
+                        f"SELECT * FROM labels WHERE recording_id IN ({','.join('?' * labels['recordingId'].nunique())})",
+                        [int(r) for r in labels["recordingId"].unique()],
+                    )
+                }
+                if len(labels)
+                else {}
+            )
+            for record in labels.to_dict("records"):
+                key = (int(record["recordingId"]), int(record["trackId"]))
+                auto_maneuver, auto_event = record["autoManeuver"], _plain(record["autoEventFrame"])
+                structural = {
+                    "class": record["class"],
+                    "excluded": record["excluded"],
+                    "entry_road": record["entryRoad"],
+                    "exit_road": record["exitRoad"],
+                }
+                old = existing.get(key)
+                if old is None:
+                    connection.execute(
+                        "INSERT INTO labels (recording_id, track_id, class, excluded, entry_road, exit_road, maneuver, event_frame,"
+                        " auto_maneuver, auto_event_frame, status) VALUES (?,?,?,?,?,?,?,?,?,?,?)",
+                        (*key, *structural.values(), auto_maneuver, auto_event, auto_maneuver, auto_event, STATUS_AUTO),
+                    )
+                    counts["inserted"] += 1
+                    continue
+                changed_auto = old["auto_maneuver"] != auto_maneuver or old["auto_event_frame"] != auto_event
+                if not changed_auto and all(old[k] == v for k, v in structural.items()):
+                    continue
+                if old["status"] == STATUS_AUTO:
+                    connection.execute(
+                        "UPDATE labels SET class=?, excluded=?, entry_road=?, exit_road=?, maneuver=?, event_frame=?, auto_maneuver=?,"
+                        " auto_event_frame=?, version=version+1 WHERE recording_id=? AND track_id=?",
+                        (*structural.values(), auto_maneuver, auto_event, auto_maneuver, auto_event, *key),
+                    )
+                else:
+                    flag = 1 if changed_auto else old["needs_review"]
+                    connection.execute(
+                        "UPDATE labels SET class=?, excluded=?, entry_road=?, exit_road=?, auto_maneuver=?, auto_event_frame=?,"
+                        " needs_review=?, version=version+1 WHERE recording_id=? AND track_id=?",
+                        (*structural.values(), auto_maneuver, auto_event, flag, *key),
+                    )
+                    counts["flagged"] += int(changed_auto)
+                if changed_auto:
+                    decision = uuid.uuid4().hex
+                    for field, before, after in (
+                        ("auto_maneuver", old["auto_maneuver"], auto_maneuver),
+                        ("auto_event_frame", old["auto_event_frame"], auto_event),
+                    ):
+                        if before != after:
+                            connection.execute(
+                                "INSERT INTO audit (decision, recording_id, track_id, at, annotator, field, old, new) VALUES (?,?,?,?,?,?,?,?)",
+                                (
+                                    decision,
+                                    *key,
+                                    now,
+                                    "pipeline",
+                                    field,
+                                    None if before is None else str(before),
+                                    None if after is None else str(after),
+                                ),
+                            )
+                counts["updated"] += 1
+            connection.execute("COMMIT")
+        return counts
+
+    def decide(
+        self,
+        recording_id: int,
+        track_id: int,
+        *,
+        expected_version: int,
+        annotator: str,
+        status: str | None = None,
+        maneuver: str | None = None,
+        event_frame: object = _UNSET,
+        note: str | None = None,
+    ) -> TrackLabel:
+        """Save a decision on one track, based on ``expected_version`` (optimistic locking).
+
+        ``status`` accepted keeps the current maneuver; corrected needs ``maneuver``; a note alone
+        keeps the status. Every changed field goes to the audit with one decision id.
+        """
+        if status is not None and status not in STATUSES:
+            raise ValueError(f"status must be one of {', '.join(STATUSES)}, got {status!r}")
+        if maneuver is not None and maneuver not in MANEUVERS:
+            raise ValueError(f"maneuver must be one of {', '.join(MANEUVERS)}, got {maneuver!r}")
+        if not annotator.strip():
+            raise IntentError("Enter your annotator name in the sidebar first: every decision is stored with it.")
+        now = _now()
+        with self._connect() as connection:
+            connection.execute("BEGIN IMMEDIATE")
+            row = connection.execute("SELECT * FROM labels WHERE recording_id=? AND track_id=?", (recording_id, track_id)).fetchone()
+            if row is None:
+                connection.execute("ROLLBACK")
+                raise IntentError(f"Track {track_id} of recording {recording_id:02d} is not in the label store {self.path}.")
+            current = dict(row)
+            if current["version"] != expected_version:
+                connection.execute("ROLLBACK")
+                raise StaleEditError(recording_id, track_id, current)
+            new = dict(current)
+            if maneuver is not None:
+                new["maneuver"] = maneuver
+            if event_frame is not _UNSET:
+                new["event_frame"] = _plain(event_frame)
+            if note is not None:
+                new["note"] = note
+            if status is not None:
+                new["status"] = status
+            elif maneuver is not None or event_frame is not _UNSET:
+                new["status"] = STATUS_CORRECTED
+            if new["status"] == STATUS_AUTO:
+                new["annotator"], new["updated_at"] = "", ""
+            else:
+                new["annotator"], new["updated_at"] = annotator.strip(), now
+            new["needs_review"] = 0
+            new["version"] = current["version"] + 1
+            fields = ("maneuver", "event_frame", "status", "note", "annotator", "updated_at", "needs_review", "version")
+            connection.execute(
+                f"UPDATE labels SET {', '.join(f'{f}=?' for f in fields)} WHERE recording_id=? AND track_id=?",
+                (*(new[f] for f in fields), recording_id, track_id),
+            )
+            decision = uuid.uuid4().hex
+            for field in ("maneuver", "event_frame", "status", "note"):
+                if current[field] != new[field]:
+                    connection.execute(
+                        "INSERT INTO audit (decision, recording_id, track_id, at, annotator, field, old, new) VALUES (?,?,?,?,?,?,?,?)",
+                        (
+                            decision,
+                            recording_id,
+                            track_id,
+                            now,
+                            annotator.strip(),
+                            field,
+                            None if current[field] is None else str(current[field]),
+                            None if new[field] is None else str(new[field]),
+                        ),
+                    )
+            connection.execute("COMMIT")
+        return TrackLabel(recording_id, track_id, {**new, "decision": decision})
+
+    def undo_last(self, annotator: str) -> TrackLabel | None:
+        """Revert ``annotator``'s most recent decision (its audit rows), as a new decision."""
+        with self._connect() as connection:
+            last = connection.execute(
+                "SELECT decision, recording_id, track_id FROM audit WHERE annotator=? AND field IN ('maneuver','event_frame','status','note')"
+                " AND decision NOT IN (SELECT new FROM audit WHERE field='undo') AND decision NOT IN (SELECT old FROM audit WHERE field='undo')"
+                " ORDER BY id DESC LIMIT 1",
+                (annotator.strip(),),
+            ).fetchone()
+            if last is None:
+                return None
+            rows = connection.execute("SELECT field, old FROM audit WHERE decision=?", (last["decision"],)).fetchall()
+        current = self.get(last["recording_id"], last["track_id"])
+        old = {row["field"]: row["old"] for row in rows}
+        result = self.decide(
+            last["recording_id"], last["track_id"], expected_version=current.version, annotator=annotator,
+            status=old.get("status", current.values["status"]),
+            maneuver=old.get("maneuver"),
+            event_frame=(int(old["event_frame"]) if old["event_frame"] not in (None, "") else None) if "event_frame" in old else _UNSET,
+            note=old.get("note"),
+        )  # fmt: skip
+        with self._connect() as connection:
+            connection.execute(
+                "INSERT INTO audit (decision, recording_id, track_id, at, annotator, field, old, new) VALUES (?,?,?,?,?,?,?,?)",
+                (
+                    uuid.uuid4().hex,
+                    last["recording_id"],
+                    last["track_id"],
+                    _now(),
+                    annotator.strip(),
+                    "undo",
+                    result.values["decision"],
+                    last["decision"],
+                ),
+            )
+        return result
+
+    def import_csv(self, labels: pd.DataFrame) -> int:
+        """Make the store hold exactly these rows' values (e.g. an exported CSV); returns rows written."""
+        with self._connect() as connection:
+            connection.execute("BEGIN IMMEDIATE")
+            for record in labels.to_dict("records"):
+                values = {db: _plain(record[csv]) for csv, db in _CSV_TO_DB.items()}
+                columns = list(values)
+                connection.execute(
+                    f"INSERT INTO labels ({', '.join(columns)}) VALUES ({', '.join('?' * len(columns))})"
+                    f" ON CONFLICT(recording_id, track_id) DO UPDATE SET {', '.join(f'{c}=excluded.{c}' for c in columns[2:])},"
+                    " version=labels.version+1, needs_review=0",
+                    [values[c] for c in columns],
+                )
+            connection.execute("COMMIT")
+        return len(labels)
