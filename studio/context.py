@@ -20,6 +20,7 @@ from intent_core.roadmap import Roadmap, find_roadmap_path
 from intent_core.workspace import SAMPLE_DATA_DIR, SHIPPED_MODELS_DIR, cache_dir, workspace_dir
 
 MODELS_SUBDIR = "models"
+PLAYBACK_PAGE = "pages/playback.py"
 
 
 def data_dir_from_argv(argv: list[str]) -> Path:

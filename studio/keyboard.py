@@ -22,8 +22,9 @@ doc.__intentKeys = (event) => {
   const key = (event.shiftKey ? 'Shift+' : '') + (event.code === 'Space' ? 'Space' : event.key);
   const labels = bindings[key];
   if (!labels) { return; }
-  const buttons = [...doc.querySelectorAll('button')];
-  const button = buttons.find(b => labels.includes(b.innerText.trim()) && !b.disabled);
+  // Streamlit's own buttons only, visible and enabled (it also renders hidden copies).
+  const buttons = [...doc.querySelectorAll('button[data-testid^="stBaseButton"]')];
+  const button = buttons.find(b => labels.includes(b.innerText.trim()) && !b.disabled && b.offsetParent !== null);
   if (button) { event.preventDefault(); button.click(); }
 };
 doc.addEventListener('keydown', doc.__intentKeys);

@@ -105,3 +105,31 @@ def test_models_page_trains_a_tiny_model_and_lists_it(tmp_path: Path, monkeypatc
     app.text_input(key="train_name").set_value("apptest-tiny")
     app.button[[b.label for b in app.button].index("Start training")].click().run()
     assert any("exists already" in error.value for error in app.error)
+
+
+def test_review_page_stores_decisions_and_survives_a_new_session(tmp_path: Path, monkeypatch) -> None:
+    from intent_core.store import LabelStore
+
+    monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
+    app = _app().run()
+    app.switch_page("pages/review.py").run()
+    assert not app.exception
+    assert app.button(key="rv_accept").disabled, "no decision without an annotator name"
+    app.sidebar.text_input(key="annotator").set_value("ana").run()
+    first = next(m.value for m in app.markdown if m.value.startswith("### Track"))
+    app.button(key="rv_accept").click().run()
+    app.button(key="rv_left").click().run()
+    assert not app.exception and not app.error
+    store = LabelStore(tmp_path / "ws" / "labels.sqlite")
+    decided = store.table(1).query("status != 'auto'")
+    assert decided["status"].tolist() == ["accepted", "corrected"] and decided["annotator"].eq("ana").all()
+    assert decided["maneuver"].iloc[1] == "left"
+    assert first.startswith(f"### Track {int(decided['track_id'].iloc[0])} ")
+
+    # A new browser session sees the same decisions; undo reverts the last one.
+    again = _app().run()
+    again.switch_page("pages/review.py").run()
+    assert not again.exception
+    again.sidebar.text_input(key="annotator").set_value("ana").run()
+    again.button(key="rv_undo").click().run()
+    assert store.table(1).query("status != 'auto'")["status"].tolist() == ["accepted"]

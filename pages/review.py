@@ -1,0 +1,317 @@
+"""Review: check and correct the automatic labels track by track; every decision is stored at once."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import streamlit as st
+
+from intent_core.constants import MANEUVERS
+from intent_core.errors import IntentError
+from intent_core.labelling import write_frames_csv
+from intent_core.labelling.labels_csv import STATUSES
+from intent_core.labelling.pipeline import frames_table
+from intent_core.metrics import classification_metrics
+from intent_core.roadmap import roadmap_filename
+from intent_core.store import STORE_FILE, LabelStore, StaleEditError
+from intent_core.windows import build_windows
+from studio import context
+from studio.keyboard import keyboard_shortcuts
+from studio.model_views import confusion_figure
+from studio.navigation import ensure_app_navigation
+from studio.playback_state import PlaybackState
+from studio.raster import MapRenderer
+from studio.review import filter_queue, mispredicted_windows, road_runs, table_edits, track_predictions
+
+ensure_app_navigation()
+st.title("Review")
+ctx = context.sidebar()
+if ctx.source is None:
+    st.info(f"No recording to review in `{ctx.data_dir}`.")
+    st.stop()
+try:
+    recording = context.load_recording_cached(ctx.source)
+except IntentError as error:
+    st.error(str(error))
+    st.stop()
+roadmap_path = context.roadmap_path_for(recording.location_id, ctx.data_dir)
+if roadmap_path is None:
+    st.warning(
+        f"No roadmap for location {recording.location_id} ({roadmap_filename(recording.location_id)}): draw one on the Roads page first."
+    )
+    st.stop()
+try:
+    result = context.labels_cached(ctx.source, roadmap_path)
+except IntentError as error:
+    st.error(str(error))
+    st.stop()
+
+store = LabelStore(ctx.workspace / STORE_FILE)
+import_key = ("rv_imported", str(ctx.source.folder), ctx.source.key, str(roadmap_path), roadmap_path.stat().st_mtime)
+if not st.session_state.get(str(import_key)):
+    counts = store.import_auto(result.labels)
+    st.session_state[str(import_key)] = True
+    if counts["flagged"]:
+        st.warning(f"The automatic labels changed under {counts['flagged']} track(s) you had decided: they are flagged for re-review.")
+rid = recording.recording_id
+table = store.table(rid)
+annotator = ctx.annotator
+if not annotator:
+    st.info("Enter your annotator name in the sidebar: every decision is stored with it.")
+
+progress = store.progress(rid)
+reviewed, total = (int(progress.loc[rid, "reviewed"]), int(progress.loc[rid, "total"])) if rid in progress.index else (0, 0)
+st.progress(reviewed / max(total, 1), text=f"recording {rid:02d}: {reviewed} / {total} tracks reviewed")
+
+models = context.model_dirs()
+review_tab, table_tab, export_tab, mistakes_tab = st.tabs(["Review", "Table", "Export", "Mispredictions"])
+
+
+def _predictions(model_choice: str | None) -> tuple[pd.DataFrame | None, object, np.ndarray | None]:
+    """Per-track predictions (last window before the horizon) of the chosen model on the current labels."""
+    if not model_choice:
+        return None, None, None
+    model = context.load_model_cached(Path(model_choice))
+    windows = build_windows(recording, store.labels(rid), model.window)
+    if len(windows) == 0:
+        return None, windows, np.zeros((0, 3))
+    probabilities = model.predict_raw(windows.features)
+    return track_predictions(probabilities, windows.track_id, windows.end_frame), windows, probabilities
+
+
+with review_tab:
+    columns = st.columns([1.3, 1.3, 1.3, 1.0, 1.6])
+    statuses = columns[0].multiselect("Status", STATUSES, default=["auto", "accepted", "corrected", "rejected"], key="rv_status")
+    maneuvers = columns[1].multiselect("Maneuver", MANEUVERS, default=list(MANEUVERS), key="rv_maneuvers")
+    class_options = sorted(table["class"].unique())
+    classes = columns[2].multiselect("Class", class_options, default=class_options, key="rv_classes")
+    flagged_only = columns[3].toggle("Flagged only", key="rv_flagged")
+    model_choice = columns[4].selectbox(
+        "Model", [None, *[str(m) for m in models]], format_func=lambda p: "no model" if p is None else Path(p).name, key="rv_model"
+    )
+    disagree_only, max_confidence = False, 1.0
+    predictions = None
+    if model_choice:
+        predictions, _, _ = _predictions(model_choice)
+        left, right = st.columns(2)
+        disagree_only = left.toggle("Only where the model disagrees", key="rv_disagree")
+        max_confidence = right.slider("Model confidence at most", 0.34, 1.0, 1.0, 0.01, key="rv_confidence")
+    queue = filter_queue(
+        table, statuses=statuses, maneuvers=maneuvers, classes=classes, flagged_only=flagged_only,
+        predictions=predictions, disagree_only=disagree_only, max_confidence=max_confidence,
+    )  # fmt: skip
+    if not queue:
+        st.info("No track matches these filters.")
+    else:
+        position = int(st.session_state.get("rv_position", 0)) % len(queue)
+        track_id = queue[position]
+        row = table.set_index("track_id").loc[track_id]
+
+        def decide(**change) -> None:
+            try:
+                store.decide(rid, track_id, expected_version=int(row["version"]), annotator=annotator, **change)
+                what = change.get("status") or "saved"
+                if change.get("maneuver"):
+                    what += f" as {change['maneuver']}"
+                st.session_state["rv_message"] = ("success", f"Track {track_id}: {what}")
+                if "note" not in change and "event_frame" not in change:
+                    st.session_state["rv_position"] = position + 1
+            except StaleEditError as error:
+                st.session_state["rv_message"] = ("error", str(error))
+            except IntentError as error:
+                st.session_state["rv_message"] = ("error", str(error))
+
+        def move(step: int) -> None:
+            st.session_state["rv_position"] = position + step
+
+        def undo() -> None:
+            undone = store.undo_last(annotator) if annotator else None
+            st.session_state["rv_message"] = (
+                ("success", f"Undid the last decision on track {undone.track_id}.") if undone else ("info", "Nothing to undo.")
+            )
+
+        message = st.session_state.pop("rv_message", None)
+        if message:
+            getattr(st, message[0])(message[1])
+
+        st.markdown(
+            f"### Track {track_id} · {row['class']} · {position + 1} of {len(queue)}\n"
+            f"status **{row['status']}**{' · ⚑ flagged: the automatic label changed' if row['needs_review'] else ''} · "
+            f"automatic: **{row['auto_maneuver'] or '–'}** (event {row['auto_event_frame'] if pd.notna(row['auto_event_frame']) else '–'}) · "
+            f"current: **{row['maneuver'] or '–'}** (event {row['event_frame'] if pd.notna(row['event_frame']) else '–'})"
+            f"{' · by ' + row['annotator'] if row['annotator'] else ''}{' · excluded: ' + row['excluded'] if row['excluded'] else ''}"
+        )
+        rows = recording.tracks.index[recording.tracks["trackId"] == track_id].to_numpy()
+        frames = recording.tracks["frame"].to_numpy()[rows]
+        roads = result.roads.road.astype(str).to_numpy()[rows]
+        st.caption("Roads: " + " → ".join(f"{label} ({last - first + 1} frames)" for label, first, last in road_runs(roads, frames)))
+        if predictions is not None and track_id in set(predictions["trackId"]):
+            prediction = predictions.set_index("trackId").loc[track_id]
+            st.caption(f"Model: **{prediction['predicted']}** ({prediction['confidence']:.0%}) on the last window before the horizon")
+
+        actions = st.columns(10)
+        actions[0].button(
+            "Accept", key="rv_accept", type="primary", on_click=decide, kwargs={"status": "accepted"}, disabled=not annotator, help="a"
+        )
+        for column, maneuver, label, key in zip(
+            actions[1:6],
+            ("straight", "left", "right", "u_turn", "unknown"),
+            ("Straight", "Left", "Right", "U-turn", "Unknown"),
+            ("s", "l", "r", "t", "k"),
+            strict=True,
+        ):
+            column.button(
+                label,
+                key=f"rv_{maneuver}",
+                on_click=decide,
+                kwargs={"maneuver": maneuver, "status": "corrected"},
+                disabled=not annotator,
+                help=key,
+            )
+        actions[6].button("Reject", key="rv_reject", on_click=decide, kwargs={"status": "rejected"}, disabled=not annotator, help="x")
+        actions[7].button("Previous", key="rv_prev", on_click=move, args=(-1,), help="p or ←")
+        actions[8].button("Next", key="rv_next", on_click=move, args=(1,), help="n or →")
+        actions[9].button("Undo", key="rv_undo", on_click=undo, disabled=not annotator, help="u")
+        keyboard_shortcuts(
+            {
+                "a": ["Accept"],
+                "s": ["Straight"],
+                "l": ["Left"],
+                "r": ["Right"],
+                "t": ["U-turn"],
+                "k": ["Unknown"],
+                "x": ["Reject"],
+                "p": ["Previous"],
+                "ArrowLeft": ["Previous"],
+                "n": ["Next"],
+                "ArrowRight": ["Next"],
+                "u": ["Undo"],
+            }
+        )
+        st.caption("Keys: a accept · s/l/r straight/left/right · t u-turn · k unknown · x reject · n/→ next · p/← previous · u undo")
+
+        renderer = MapRenderer(recording, width_px=900)
+        scene = context.scene_cached(recording, result, roadmap_path)
+        first, last = int(frames.min()), int(frames.max())
+
+        @st.fragment(run_every=0.12 if st.session_state.get("rv_loop", True) else None)
+        def loop_view() -> None:
+            """The track from entry to exit as a short loop (about 6 s), or one frame when paused."""
+            looping = st.session_state.get("rv_loop", True)
+            if looping:
+                span = max(last - first, 1)
+                step = max(1, span // 50)
+                frame = first + (int(time.monotonic() / 0.12) * step) % (span + 1)
+                st.session_state["rv_frame"] = frame
+            else:
+                frame = int(st.session_state.get("rv_frame", first))
+            agents = scene.agents_at(frame)
+            st.image(
+                renderer.render(agents, trails=scene.trails(frame, 50, np.array([track_id])), selected_track=track_id), width="stretch"
+            )
+            st.caption(f"frame {frame} ({first}–{last})")
+
+        left, right = st.columns([3, 1])
+        with left:
+            loop_view()
+        with right:
+            st.toggle("Loop", value=True, key="rv_loop")
+            if not st.session_state.get("rv_loop", True):
+                st.slider("Frame", first, max(last, first + 1), key="rv_frame")
+            chosen_frame = int(st.session_state.get("rv_frame", first))
+            st.button(
+                f"Set event frame to {chosen_frame}",
+                key="rv_set_event",
+                on_click=decide,
+                kwargs={"event_frame": chosen_frame},
+                disabled=not annotator,
+            )
+            note = st.text_area("Note", value=row["note"], key=f"rv_note_{track_id}")
+            st.button("Save note", key="rv_save_note", on_click=decide, kwargs={"note": note}, disabled=not annotator)
+
+with table_tab:
+    st.caption("Edit maneuver, status or note in place: each change is saved through the label store, with the audit, at once.")
+    editor_key = f"rv_editor_{rid}_{st.session_state.get('rv_editor_round', 0)}"
+    shown = table[["track_id", "class", "excluded", "auto_maneuver", "maneuver", "status", "note", "annotator", "updated_at", "version"]]
+    edited = st.data_editor(
+        shown, key=editor_key, hide_index=True, width="stretch", disabled=["track_id", "class", "excluded", "auto_maneuver", "annotator", "updated_at", "version"],
+        column_config={
+            "maneuver": st.column_config.SelectboxColumn("maneuver", options=list(MANEUVERS)),
+            "status": st.column_config.SelectboxColumn("status", options=list(STATUSES)),
+            "version": None,
+        },
+    )  # fmt: skip
+    changes = table_edits(shown, edited)
+    if changes:
+        problems = []
+        for change in changes:
+            values = {key: change[key] for key in ("maneuver", "status", "note") if key in change}
+            try:
+                store.decide(rid, change["track_id"], expected_version=change["version"], annotator=annotator, **values)
+            except IntentError as error:
+                problems.append(str(error))
+        st.session_state["rv_editor_round"] = st.session_state.get("rv_editor_round", 0) + 1
+        st.session_state["rv_table_problems"] = problems
+        st.rerun()
+    for problem in st.session_state.pop("rv_table_problems", []):
+        st.error(problem)
+
+with export_tab:
+    this_csv = store.labels(rid).to_csv(index=False).encode()
+    all_labels = store.labels()
+    st.download_button(f"Labels CSV of recording {rid:02d}", this_csv, file_name=f"{rid:02d}_labels.csv", mime="text/csv", key="rv_dl_one")
+    st.download_button(
+        f"Labels CSV of all {all_labels['recordingId'].nunique()} recordings in the store",
+        all_labels.to_csv(index=False).encode(),
+        file_name="labels.csv",
+        mime="text/csv",
+        key="rv_dl_all",
+    )
+    if st.button("Prepare the per-frame CSV of this recording", key="rv_frames"):
+        path = ctx.workspace / "exports" / f"{rid:02d}_frames.csv"
+        write_frames_csv(frames_table(recording, result.roads, store.labels(rid)), path)
+        st.session_state["rv_frames_path"] = str(path)
+    frames_path = st.session_state.get("rv_frames_path")
+    if frames_path and Path(frames_path).is_file() and Path(frames_path).name.startswith(f"{rid:02d}_"):
+        st.download_button(
+            "Per-frame CSV (corrected labels)",
+            Path(frames_path).read_bytes(),
+            file_name=Path(frames_path).name,
+            mime="text/csv",
+            key="rv_dl_frames",
+        )
+    st.caption(
+        "The same from the command line: `python -m intent_core export --data DIR --recording ID --out labels.csv --frames-out frames.csv`."
+    )
+
+with mistakes_tab:
+    chosen = st.selectbox(
+        "Model",
+        [None, *[str(m) for m in models]],
+        format_func=lambda p: "choose a model" if p is None else Path(p).name,
+        key="rv_mis_model",
+    )
+    if chosen:
+        _, windows, probabilities = _predictions(chosen)
+        if windows is None or len(windows) == 0:
+            st.info("No labelled straight/left/right windows in this recording.")
+        else:
+            metrics = classification_metrics(windows.label, probabilities, windows.time_to_event_s)
+            left, right = st.columns([1, 2])
+            left.metric("Window accuracy", f"{metrics['accuracy']:.1%}", help=f"{metrics['n']} windows on the current labels")
+            left.plotly_chart(confusion_figure(metrics), key="rv_mis_confusion")
+            wrong = mispredicted_windows(windows, probabilities)
+            right.markdown(f"**{len(wrong)} mispredicted windows**, surest first")
+            selection = right.dataframe(
+                wrong, hide_index=True, on_select="rerun", selection_mode="single-row", key="rv_mis_table", height=320
+            )
+            picked = selection.selection.rows if selection else []
+            if picked:
+                pick = wrong.iloc[picked[0]]
+                if right.button(f"Open track {int(pick['trackId'])} at frame {int(pick['endFrame'])} in Playback", key="rv_open"):
+                    st.session_state[f"pb_state_{ctx.source.folder}_{ctx.source.key}"] = PlaybackState(frame=int(pick["endFrame"]))
+                    st.session_state["pb_selected_track"] = int(pick["trackId"])
+                    st.switch_page(context.PLAYBACK_PAGE)
