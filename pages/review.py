@@ -260,6 +260,10 @@ with table_tab:
         st.error(problem)
 
 with export_tab:
+    overall = store.progress()
+    if not overall.empty:
+        st.markdown("**Progress per recording** (tracks to review exclude pedestrians, bicycles and parked cars)")
+        st.dataframe(overall.rename_axis("recording").reset_index(), hide_index=True)
     this_csv = store.labels(rid).to_csv(index=False).encode()
     all_labels = store.labels()
     st.download_button(f"Labels CSV of recording {rid:02d}", this_csv, file_name=f"{rid:02d}_labels.csv", mime="text/csv", key="rv_dl_one")

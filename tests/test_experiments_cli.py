@@ -129,3 +129,43 @@ def test_ablate_runs_chosen_variants_and_writes_tables(small_dataset_dir: Path, 
     assert (out / "runs" / "tanh_s0" / "curves.png").is_file()
     bad = _cli("ablate", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(out), "--only", "bogus")
     assert bad.returncode == 1 and "Unknown variant(s) bogus" in bad.stderr
+
+
+def test_export_carries_decisions_and_import_restores_them(small_dataset_dir: Path, tmp_path: Path) -> None:
+    from intent_core.labelling import read_labels_csv
+    from intent_core.store import LabelStore
+
+    store_path = tmp_path / "labels.sqlite"
+    out = tmp_path / "labels.csv"
+    first = _cli("export", "--data", str(small_dataset_dir), "--recording", "7", "--out", str(out), "--store", str(store_path))
+    assert first.returncode == 0, first.stderr
+    store = LabelStore(store_path)
+    track = int(store.table(7).query("excluded == ''")["track_id"].iloc[0])
+    store.decide(7, track, expected_version=store.get(7, track).version, annotator="ana", maneuver="u_turn")
+    frames_out = tmp_path / "frames.csv"
+    again = _cli(
+        "export",
+        "--data",
+        str(small_dataset_dir),
+        "--recording",
+        "7",
+        "--out",
+        str(out),
+        "--frames-out",
+        str(frames_out),
+        "--store",
+        str(store_path),
+    )
+    assert again.returncode == 0 and "1 with a human decision" in again.stdout
+    labels = read_labels_csv(out).set_index("trackId")
+    assert labels.loc[track, "maneuver"] == "u_turn" and labels.loc[track, "status"] == "corrected"
+    frames = pd.read_csv(frames_out, keep_default_na=False)
+    assert (frames.loc[frames["trackId"] == track, "maneuver"] == "u_turn").all()
+    copy = tmp_path / "copy.sqlite"
+    restored = _cli("import", "--labels", str(out), "--store", str(copy))
+    assert restored.returncode == 0, restored.stderr
+    pd.testing.assert_frame_equal(LabelStore(copy).labels(7), store.labels(7))
+    both = _cli(
+        "export", "--data", str(small_dataset_dir), "--all", "--out", str(out), "--frames-out", str(frames_out), "--store", str(store_path)
+    )
+    assert both.returncode == 1 and "--frames-out writes one recording" in both.stderr
