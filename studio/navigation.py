@@ -17,6 +17,7 @@ def run_navigation() -> None:
     navigation = st.navigation(
         [
             st.Page(pages_dir / "playback.py", title="Playback", default=True),
+            st.Page(pages_dir / "roads.py", title="Roads"),
             st.Page(pages_dir / "review.py", title="Review"),
             st.Page(pages_dir / "models.py", title="Models"),
             st.Page(pages_dir / "recordings.py", title="Recordings"),

@@ -133,3 +133,26 @@ def test_review_page_stores_decisions_and_survives_a_new_session(tmp_path: Path,
     again.sidebar.text_input(key="annotator").set_value("ana").run()
     again.button(key="rv_undo").click().run()
     assert store.table(1).query("status != 'auto'")["status"].tolist() == ["accepted"]
+
+
+def test_roads_page_opens_on_a_roadmap_or_from_nothing(small_dataset_dir: Path, tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
+    app = _app().run()
+    app.switch_page("pages/roads.py").run()
+    assert not app.exception
+    assert app.caption[0].value.startswith("Location 101 · 8 regions · saved in")
+    app.button(key="rd_save").click().run()
+    assert any("Saved to" in s.value for s in app.success)
+    assert (tmp_path / "ws" / "roadmaps" / "location_101.roadmap.json").is_file()
+
+    folder = tmp_path / "no_roadmap"
+    folder.mkdir()
+    for path in small_dataset_dir.glob("08_*"):
+        (folder / path.name).write_bytes(path.read_bytes())
+    fresh = _app()
+    fresh.session_state["_kept_data_dir"] = str(folder)
+    fresh.run()
+    fresh.switch_page("pages/roads.py").run()
+    assert not fresh.exception
+    assert "0 regions · no roadmap saved yet" in fresh.caption[0].value
+    assert any("No region yet" in info.value for info in fresh.info)

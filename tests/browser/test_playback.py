@@ -86,7 +86,7 @@ def test_a_page_url_opened_first_goes_through_the_app_navigation(browser, tmp_pa
         wait_for_app(page)
         page.get_by_role("heading", name="Recordings").wait_for(timeout=60_000)
         navigation = page.locator('[data-testid="stSidebarNav"]').inner_text().split()
-        assert navigation == ["Playback", "Review", "Models", "Recordings"]
+        assert navigation == ["Playback", "Roads", "Review", "Models", "Recordings"]
         assert_no_exception(page)
         page.close()
     finally:

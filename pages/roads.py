@@ -1,0 +1,222 @@
+"""Roads: draw a location's road regions and heading ranges on the map; the labels update live."""
+
+from __future__ import annotations
+
+import copy
+import json
+import shutil
+
+import numpy as np
+import pandas as pd
+import streamlit as st
+
+from intent_core.constants import MANEUVERS
+from intent_core.errors import IntentError, RoadmapError
+from intent_core.labelling import label_recording, suggest_for_polygon
+from intent_core.labelling.coverage import changed_tracks, coverage
+from intent_core.labelling.headings import moving_vehicle_headings
+from intent_core.roadmap import WORKSPACE_ROADMAPS_DIR, HeadingRange, Roadmap, roadmap_filename
+from studio import context
+from studio.figures import background_data_uri
+from studio.navigation import ensure_app_navigation
+from studio.road_figures import heading_rose, region_map_figure
+from studio.roads import add_road, delete_road, duplicate_road, empty_roadmap, lasso_to_polygon, set_transition, update_road
+
+ensure_app_navigation()
+st.title("Roads")
+ctx = context.sidebar()
+if ctx.source is None:
+    st.info(f"No recording in `{ctx.data_dir}`: the editor draws on a recording of the location.")
+    st.stop()
+try:
+    recording = context.load_recording_cached(ctx.source)
+except IntentError as error:
+    st.error(str(error))
+    st.stop()
+
+location = recording.location_id
+saved_path = context.roadmap_path_for(location, ctx.data_dir)
+target_path = ctx.workspace / WORKSPACE_ROADMAPS_DIR / roadmap_filename(location)
+work_key, saved_key = f"rd_work_{location}", f"rd_saved_{location}"
+if work_key not in st.session_state:
+    try:
+        saved = Roadmap.load(saved_path).to_dict() if saved_path else empty_roadmap(location)
+    except RoadmapError as error:
+        st.error(f"The saved roadmap cannot be used ({error}); starting from an empty one.")
+        saved = empty_roadmap(location)
+    st.session_state[work_key], st.session_state[saved_key] = saved, copy.deepcopy(saved)
+work: dict = st.session_state[work_key]
+
+
+def _set_work(data: dict) -> None:
+    st.session_state[work_key] = data
+
+
+def _apply(change, *args, **kwargs) -> None:
+    """Run one edit on the working roadmap; a rejected edit leaves it untouched."""
+    try:
+        _set_work(change(st.session_state[work_key], *args, **kwargs))
+        st.session_state["rd_message"] = ("success", "Roadmap updated (not saved yet).")
+    except (RoadmapError, ValueError, StopIteration) as error:
+        st.session_state["rd_message"] = ("error", str(error))
+
+
+st.caption(
+    f"Location {location} · {len(work['roads'])} regions · "
+    + (f"saved in `{saved_path}`" if saved_path else "no roadmap saved yet: draw one from nothing")
+    + (" · **unsaved changes**" if work != st.session_state[saved_key] else "")
+)
+message = st.session_state.pop("rd_message", None)
+if message:
+    getattr(st, message[0])(message[1])
+
+files = st.columns([1, 1, 1, 2])
+if files[0].button("Save", type="primary", key="rd_save"):
+    try:
+        roadmap = Roadmap.from_dict(copy.deepcopy(work), source=target_path.name)
+        if target_path.exists():
+            shutil.copy2(target_path, target_path.with_suffix(target_path.suffix + ".bak"))
+        roadmap.save(target_path)
+        st.session_state[saved_key] = copy.deepcopy(work)
+        st.success(f"Saved to {target_path} (the previous version, if any, is in {target_path.name}.bak).")
+    except (RoadmapError, OSError) as error:
+        st.error(f"Not saved: {error}")
+files[1].download_button(
+    "Download JSON", json.dumps(work, indent=2) + "\n", file_name=roadmap_filename(location), mime="application/json", key="rd_download"
+)
+if files[2].button("Revert to saved", key="rd_revert"):
+    _set_work(copy.deepcopy(st.session_state[saved_key]))
+    st.rerun()
+upload = files[3].file_uploader("Upload a roadmap", type=["json"], key="rd_upload", label_visibility="collapsed")
+if upload is not None and st.session_state.get("rd_uploaded") != upload.file_id:
+    st.session_state["rd_uploaded"] = upload.file_id
+    try:
+        uploaded = Roadmap.loads(upload.getvalue(), source=upload.name)
+        if uploaded.location_id != location:
+            raise RoadmapError(f"{upload.name} is for location {uploaded.location_id}, not {location}.")
+        _set_work(uploaded.to_dict())
+        st.session_state["rd_message"] = ("success", f"Loaded {upload.name}; save to keep it.")
+    except RoadmapError as error:
+        st.session_state["rd_message"] = ("error", f"Upload refused, the current roadmap is unchanged: {error}")
+    st.rerun()
+
+# Live labels of this recording with the working roadmap, against the saved one.
+working_roadmap = Roadmap.from_dict(copy.deepcopy(work))
+result = label_recording(recording, working_roadmap, check_location=False)
+saved_result = label_recording(recording, Roadmap.from_dict(copy.deepcopy(st.session_state[saved_key])), check_location=False)
+report = coverage(result)
+changes = changed_tracks(saved_result.labels, result.labels)
+
+map_column, side = st.columns([3, 2])
+with map_column:
+    highlight = None
+    focus = st.session_state.get("rd_focus_track")
+    if focus is not None:
+        rows = recording.tracks[recording.tracks["trackId"] == focus]
+        highlight = (rows["xCenter"].to_numpy(), rows["yCenter"].to_numpy())
+    figure = region_map_figure(
+        recording, work["roads"], background=background_data_uri(recording), pending=st.session_state.get("rd_pending"), highlight=highlight
+    )
+    event = st.plotly_chart(figure, key="rd_map", on_select="rerun", selection_mode=("lasso",), config={"displaylogo": False})
+    lassos = ((event or {}).get("selection") or {}).get("lasso") or []
+    if lassos:
+        path = lassos[-1]
+        signature = (tuple(path.get("x", [])[:3]), len(path.get("x", [])))
+        if st.session_state.get("rd_last_lasso") != signature:
+            st.session_state["rd_last_lasso"] = signature
+            try:
+                st.session_state["rd_pending"] = lasso_to_polygon(path["x"], path["y"])
+            except ValueError as error:
+                st.error(str(error))
+            st.rerun()
+    st.caption("Draw a region with the lasso (drag on the map), then name it and set its heading range on the right.")
+
+with side:
+    pending = st.session_state.get("rd_pending")
+    if pending:
+        st.markdown(f"**New region** ({len(pending)} vertices)")
+        headings = moving_vehicle_headings(pending, recording.tracks, recording.tracks_meta)
+        suggestions = suggest_for_polygon(pending, recording.tracks, recording.tracks_meta)
+        st.session_state.setdefault("rd_lo", 0.0)
+        st.session_state.setdefault("rd_hi", 360.0)
+        for index, suggestion in enumerate(suggestions):
+            lo, hi = suggestion.heading.lo_deg, suggestion.heading.hi_deg
+            if st.button(f"Use {lo:g}°–{hi:g}° ({suggestion.share:.0%} of {len(headings)} headings)", key=f"rd_suggest_{index}"):
+                st.session_state["rd_lo"], st.session_state["rd_hi"] = lo, hi
+        left, right = st.columns(2)
+        lo = left.number_input("Heading from (°)", 0.0, 360.0, key="rd_lo", step=1.0)
+        hi = right.number_input("to (°)", 0.0, 360.0, key="rd_hi", step=1.0, help="A range from 342 to 52 wraps through 0.")
+        st.plotly_chart(heading_rose(headings, [(lo, hi)]), key="rd_rose")
+        name = st.text_input("Region name", key="rd_name", placeholder="e.g. N_in")
+        add, discard = st.columns(2)
+        if add.button("Add region", type="primary", key="rd_add", disabled=not name.strip()):
+            _apply(add_road, name, pending, HeadingRange(float(lo), float(hi)))
+            if st.session_state.get("rd_message", ("",))[0] == "success":
+                st.session_state.pop("rd_pending", None)
+            st.rerun()
+        if discard.button("Discard", key="rd_discard"):
+            st.session_state.pop("rd_pending", None)
+            st.rerun()
+    elif work["roads"]:
+        st.markdown("**Regions**")
+        ids = [road["id"] for road in work["roads"]]
+        chosen = st.selectbox("Region", ids, key="rd_region")
+        road = next(r for r in work["roads"] if r["id"] == chosen)
+        new_name = st.text_input("Name", value=chosen, key=f"rd_rename_{chosen}")
+        left, right = st.columns(2)
+        lo = left.number_input("Heading from (°)", 0.0, 360.0, float(road["heading"][0]), key=f"rd_lo_{chosen}")
+        hi = right.number_input("to (°)", 0.0, 360.0, float(road["heading"][1]), key=f"rd_hi_{chosen}")
+        st.plotly_chart(
+            heading_rose(moving_vehicle_headings(road["polygon"], recording.tracks, recording.tracks_meta), [(lo, hi)]), key="rd_rose_edit"
+        )
+        buttons = st.columns(3)
+        if buttons[0].button("Apply", key="rd_apply", type="primary"):
+            _apply(update_road, chosen, id=new_name, heading=(lo, hi))
+            st.rerun()
+        if buttons[1].button("Duplicate", key="rd_duplicate"):
+            _apply(duplicate_road, chosen)
+            st.rerun()
+        if buttons[2].button("Delete", key="rd_delete"):
+            _apply(delete_road, chosen)
+            st.rerun()
+    else:
+        st.info("No region yet: draw the first one with the lasso.")
+
+    st.markdown("**Labels of this recording with these regions**")
+    counts = ", ".join(f"{name} {count}" for name, count in sorted(report.maneuver_counts.items())) or "none"
+    st.markdown(f"{counts} · unknown rows of moving vehicles **{report.unknown_row_share:.1%}** · "
+                f"no entry road: {len(report.without_entry)} · no exit road: {len(report.without_exit)}")  # fmt: skip
+    if changes.empty:
+        st.caption("No track's label differs from the saved roadmap.")
+    else:
+        st.caption(f"{len(changes)} tracks labelled differently than with the saved roadmap: pick one to see it on the map.")
+        st.dataframe(changes, hide_index=True, height=160)
+    candidates = sorted(set(changes["trackId"].tolist()) | set(report.without_exit) | set(report.without_entry))
+    if candidates:
+        picked = st.selectbox(
+            "Show track on the map", [None, *candidates], key="rd_focus_pick", format_func=lambda t: "none" if t is None else f"track {t}"
+        )
+        if picked != st.session_state.get("rd_focus_track"):
+            st.session_state["rd_focus_track"] = picked
+            st.rerun()
+
+if len(work["roads"]) >= 2:
+    with st.expander("Transitions: entry × exit → maneuver (overrides of the geometry)"):
+        table = working_roadmap.maneuver_table()
+        overrides = {(t["from"], t["to"]): t["maneuver"] for t in work.get("transitions", [])}
+        rows = [
+            {"entry": entry, "exit": exit_, "geometry": working_roadmap.geometric_maneuver(entry, exit_), "override": overrides.get((entry, exit_), ""),
+             "used": table.loc[entry, exit_]}
+            for entry in table.index for exit_ in table.columns if entry != exit_
+        ]  # fmt: skip
+        st.dataframe(pd.DataFrame(rows), hide_index=True, height=220)
+        columns = st.columns(4)
+        entry = columns[0].selectbox("Entry", table.index.tolist(), key="rd_t_entry")
+        exit_ = columns[1].selectbox("Exit", table.columns.tolist(), key="rd_t_exit")
+        maneuver = columns[2].selectbox("Maneuver", ["(geometry)", *MANEUVERS], key="rd_t_maneuver")
+        if columns[3].button("Set", key="rd_t_set"):
+            _apply(set_transition, entry, exit_, None if maneuver == "(geometry)" else maneuver)
+            st.rerun()
+
+st.caption(f"Roadmap coordinates are dataset metres; saved to `{target_path}`, which takes precedence over the data folder's roadmap. "
+           f"{np.count_nonzero(result.labels['excluded'] == '')} vehicles are labelled live on every change.")  # fmt: skip

@@ -1,0 +1,59 @@
+"""Coverage and comparison for the road editor, and a roadmap built from nothing the way an
+annotator builds it (lasso outlines plus one-click heading suggestions)."""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from intent_core.data import load_recording
+from intent_core.labelling import label_recording, suggest_for_polygon
+from intent_core.labelling.coverage import agreement, changed_tracks, coverage
+from intent_core.roadmap import HeadingRange, Roadmap, roadmap_filename
+from studio.roads import add_road, empty_roadmap, lasso_to_polygon
+
+SUGGESTION_MARGIN_DEG = 8.0
+
+
+def _hand_drawn(polygon: tuple[tuple[float, float], ...], rng: np.random.Generator) -> tuple[list[float], list[float]]:
+    """A wobbly lasso around a polygon, as a mouse would draw it."""
+    corners = np.array((*polygon, polygon[0]))
+    points = np.concatenate([np.linspace(a, b, 25, endpoint=False) for a, b in itertools.pairwise(corners)])
+    points += rng.normal(0.0, 0.25, points.shape)
+    return points[:, 0].tolist(), points[:, 1].tolist()
+
+
+@pytest.mark.parametrize(("recording_id", "location_id"), [(4, 102), (1, 101)])
+def test_a_roadmap_drawn_from_nothing_matches_the_shipped_labels(sample_dir: Path, recording_id: int, location_id: int) -> None:
+    recording = load_recording(sample_dir, recording_id, use_cache=False)
+    shipped = Roadmap.load(sample_dir / roadmap_filename(location_id))
+    rng = np.random.default_rng(recording_id)
+    drawn = empty_roadmap(location_id)
+    for road in shipped.roads:
+        polygon = lasso_to_polygon(*_hand_drawn(road.polygon, rng))
+        suggestion = suggest_for_polygon(polygon, recording.tracks, recording.tracks_meta)[0].heading
+        heading = HeadingRange(
+            round((suggestion.lo_deg - SUGGESTION_MARGIN_DEG) % 360, 1), round((suggestion.hi_deg + SUGGESTION_MARGIN_DEG) % 360, 1)
+        )
+        drawn = add_road(drawn, road.id, polygon, heading)
+    reference = label_recording(recording, shipped).labels
+    candidate = label_recording(recording, Roadmap.from_dict(drawn)).labels
+    assert agreement(reference, candidate) >= 0.98
+
+
+def test_coverage_and_changes(sample_dir: Path) -> None:
+    recording = load_recording(sample_dir, 4, use_cache=False)
+    shipped = Roadmap.load(sample_dir / roadmap_filename(102))
+    full = label_recording(recording, shipped)
+    report = coverage(full)
+    assert report.unknown_row_share < 0.1 and sum(report.maneuver_counts.values()) > 30
+    partial = Roadmap(location_id=102, roads=[r for r in shipped.roads if not r.id.startswith("C_")])
+    reduced = label_recording(recording, partial)
+    worse = coverage(reduced)
+    assert worse.unknown_row_share > report.unknown_row_share
+    assert len(worse.without_exit) > len(report.without_exit)
+    changes = changed_tracks(full.labels, reduced.labels)
+    assert len(changes) > 5 and (changes["maneuver_saved"] != changes["maneuver_now"]).any()
