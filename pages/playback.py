@@ -21,16 +21,7 @@ from studio.selection import clicked_track
 
 ensure_app_navigation()
 st.title("Playback")
-ctx = context.sidebar()
-if ctx.source is None:
-    st.info(f"No recording to play in `{ctx.data_dir}`. Choose a folder of inD recordings in the sidebar.")
-    st.stop()
-
-try:
-    recording = context.load_recording_cached(ctx.source)
-except IntentError as error:
-    st.error(str(error))
-    st.stop()
+ctx, recording = context.page_recording("No recording to play in `{data_dir}`. Choose a folder of inD recordings in the sidebar.")
 
 roadmap_path = context.roadmap_path_for(recording.location_id, ctx.data_dir)
 labels = None

@@ -28,15 +28,7 @@ from studio.review import filter_queue, mispredicted_windows, road_runs, table_e
 
 ensure_app_navigation()
 st.title("Review")
-ctx = context.sidebar()
-if ctx.source is None:
-    st.info(f"No recording to review in `{ctx.data_dir}`.")
-    st.stop()
-try:
-    recording = context.load_recording_cached(ctx.source)
-except IntentError as error:
-    st.error(str(error))
-    st.stop()
+ctx, recording = context.page_recording("No recording to review in `{data_dir}`.")
 roadmap_path = context.roadmap_path_for(recording.location_id, ctx.data_dir)
 if roadmap_path is None:
     st.warning(

@@ -11,7 +11,7 @@ import pandas as pd
 import streamlit as st
 
 from intent_core.constants import MANEUVERS
-from intent_core.errors import IntentError, RoadmapError
+from intent_core.errors import RoadmapError
 from intent_core.labelling import label_recording, suggest_for_polygon
 from intent_core.labelling.coverage import changed_tracks, coverage
 from intent_core.labelling.headings import moving_vehicle_headings
@@ -24,15 +24,7 @@ from studio.roads import add_road, delete_road, duplicate_road, empty_roadmap, l
 
 ensure_app_navigation()
 st.title("Roads")
-ctx = context.sidebar()
-if ctx.source is None:
-    st.info(f"No recording in `{ctx.data_dir}`: the editor draws on a recording of the location.")
-    st.stop()
-try:
-    recording = context.load_recording_cached(ctx.source)
-except IntentError as error:
-    st.error(str(error))
-    st.stop()
+ctx, recording = context.page_recording("No recording in `{data_dir}`: the editor draws on a recording of the location.")
 
 location = recording.location_id
 saved_path = context.roadmap_path_for(location, ctx.data_dir)

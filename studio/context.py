@@ -121,6 +121,22 @@ def sidebar() -> StudioContext:
     )
 
 
+def page_recording(missing_message: str) -> tuple[StudioContext, object]:
+    """The sidebar and the chosen recording, or a message in the page and a stop: no recording
+    in the folder gives ``missing_message`` (with ``{data_dir}`` filled in), a broken one its
+    one-sentence error."""
+    ctx = sidebar()
+    if ctx.source is None:
+        st.info(missing_message.format(data_dir=ctx.data_dir))
+        st.stop()
+    try:
+        return ctx, load_recording_cached(ctx.source)
+    except IntentError as error:
+        st.error(str(error))
+        st.stop()
+    raise AssertionError("unreachable")  # st.stop() raises
+
+
 @st.cache_resource(show_spinner="Loading recording…", max_entries=4)
 def _load(folder: str, key: str, fingerprint: tuple) -> object:
     source = next(s for s in find_recordings(folder) if s.key == key)
