@@ -330,6 +330,11 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_store_arguments(command: argparse.ArgumentParser) -> None:
+    command.add_argument("--store", type=Path, default=None, help="label store (default: <workspace>/labels.sqlite)")
+    command.add_argument("--workspace", type=Path, default=None, help="workspace folder")
+
+
 def _add_data_arguments(command: argparse.ArgumentParser, with_train: bool = True) -> None:
     command.add_argument("--data", type=Path, required=True, help="folder of inD recordings")
     command.add_argument(
@@ -378,14 +383,12 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--out", type=Path, required=True, help="labels CSV to write")
     export.add_argument("--frames-out", type=Path, default=None, help="also the per-frame CSV with the corrected labels (one recording)")
     export.add_argument("--roadmap", type=Path, default=None, help="roadmap JSON (default: the location's)")
-    export.add_argument("--store", type=Path, default=None, help="label store (default: <workspace>/labels.sqlite)")
-    export.add_argument("--workspace", type=Path, default=None, help="workspace folder")
+    _add_store_arguments(export)
     export.set_defaults(handler=_cmd_export)
 
     import_ = commands.add_parser("import", help="load a labels CSV into the label store (the inverse of export)")
     import_.add_argument("--labels", type=Path, required=True, help="labels CSV")
-    import_.add_argument("--store", type=Path, default=None, help="label store (default: <workspace>/labels.sqlite)")
-    import_.add_argument("--workspace", type=Path, default=None, help="workspace folder")
+    _add_store_arguments(import_)
     import_.set_defaults(handler=_cmd_import)
 
     from intent_core.model import ACTIVATIONS
