@@ -181,8 +181,9 @@ def _cmd_export(args: argparse.Namespace) -> int:
 def _cmd_import(args: argparse.Namespace) -> int:
     from intent_core.labelling import read_labels_csv
 
-    count = _store(args).import_csv(read_labels_csv(args.labels))
-    print(f"imported {count} tracks from {args.labels} into {_store(args).path}")
+    store = _store(args)
+    count = store.import_csv(read_labels_csv(args.labels))
+    print(f"imported {count} tracks from {args.labels} into {store.path}")
     return 0
 
 

@@ -113,14 +113,12 @@ def train_and_evaluate(
     out_dir: Path | None = None,
     on_epoch: EpochCallback | None = None,
     on_batch: BatchCallback | None = None,
-    prepared: tuple[list, list] | None = None,
 ) -> RunResult:
     """Windows from the training recordings (split into train/val), training, then metrics on the
     validation split and on the held-out test recordings, with the baselines. Saves to ``out_dir``."""
     started = time.perf_counter()
-    train_labelled, test_labelled = prepared if prepared is not None else (spec.labelled(train_ids), spec.labelled(test_ids))
-    all_train = windows_of(train_labelled, window)
-    test = windows_of(test_labelled, window)
+    all_train = windows_of(spec.labelled(train_ids), window)
+    test = windows_of(spec.labelled(test_ids), window)
     if len(all_train) == 0:
         raise IntentError(
             f"Recordings {', '.join(map(str, train_ids))} give no training windows (no straight/left/right track with an event frame)."

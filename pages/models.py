@@ -236,7 +236,6 @@ with ablation_tab:
     folders = sorted((p.parent for p in (ctx.workspace / "ablations").glob("*/results.csv")), reverse=True)
     shipped = sorted(p.parent for p in (Path(__file__).resolve().parents[1] / "docs" / "results").glob("*/results.csv"))
     options = [str(p) for p in folders + shipped]
-    st.session_state.setdefault("ablation_folder_input", options[0] if options else "")
     folder = st.selectbox("Results folder", options, key="ablation_folder_pick") if options else None
     typed = st.text_input("…or a path to a results folder", key="ablation_folder_typed", placeholder="/path/to/results")
     folder = typed or folder

@@ -95,9 +95,17 @@ if upload is not None and st.session_state.get("rd_uploaded") != upload.file_id:
 # Live labels of this recording with the working roadmap, against the saved one.
 working_roadmap = Roadmap.from_dict(copy.deepcopy(work))
 result = label_recording(recording, working_roadmap, check_location=False)
-saved_result = label_recording(recording, Roadmap.from_dict(copy.deepcopy(st.session_state[saved_key])), check_location=False)
+saved_json = json.dumps(st.session_state[saved_key], sort_keys=True)
+saved_labels_key = f"rd_saved_labels_{location}_{ctx.source.key}"
+if st.session_state.get(saved_labels_key, (None,))[0] != saved_json:
+    # The saved roadmap changes only on save, revert or upload: label with it once, not per rerun.
+    st.session_state[saved_labels_key] = (
+        saved_json,
+        label_recording(recording, Roadmap.from_dict(json.loads(saved_json)), check_location=False).labels,
+    )
+saved_labels = st.session_state[saved_labels_key][1]
 report = coverage(result)
-changes = changed_tracks(saved_result.labels, result.labels)
+changes = changed_tracks(saved_labels, result.labels)
 
 map_column, side = st.columns([3, 2])
 with map_column:

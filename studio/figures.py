@@ -16,6 +16,7 @@ from PIL import Image
 
 from intent_core.data.recording import Recording
 from intent_core.features import CLASS_NAMES
+from intent_core.intent_model import PROBABILITY_COLUMNS
 from intent_core.playback import FrameAgents, box_outlines, intention_arrows
 
 CLASS_COLOURS: Final[dict[str, str]] = {
@@ -139,7 +140,7 @@ def map_figure(
         by_track = predictions.set_index("trackId")
         present = np.isin(vehicles.track_id, by_track.index.to_numpy())
         predicted = vehicles.subset(present)
-        probabilities = by_track.loc[predicted.track_id, [f"p_{c}" for c in CLASS_NAMES]].to_numpy()
+        probabilities = by_track.loc[predicted.track_id, list(PROBABILITY_COLUMNS)].to_numpy()
         winner = probabilities.argmax(axis=1)
         for index, name in enumerate(CLASS_NAMES):
             chosen = predicted.subset(winner == index)
@@ -159,7 +160,7 @@ def map_figure(
                     "legendgroup": "intent",
                 }
             )
-        lookup = {int(t): row for t, row in zip(by_track.index, by_track[[f"p_{c}" for c in CLASS_NAMES]].to_numpy(), strict=True)}
+        lookup = {int(t): row for t, row in zip(by_track.index, by_track[list(PROBABILITY_COLUMNS)].to_numpy(), strict=True)}
         for i, track in enumerate(agents.track_id):
             if int(track) in lookup:
                 p = lookup[int(track)]
@@ -272,9 +273,7 @@ def track_series_figure(series: pd.DataFrame, *, frame: int, event_frame: int | 
             "showlegend": False,
         },
     ]
-    shapes = [_vline(frame / frame_rate_hz, "#111111", "dot")]
-    if event_frame is not None:
-        shapes.append(_vline(event_frame / frame_rate_hz, "#d00000", "dash"))
+    shapes = _time_markers(frame, event_frame, frame_rate_hz)
     annotations = (
         [
             {
@@ -323,9 +322,7 @@ def probability_timeline_figure(
         }
         for name in CLASS_NAMES
     ]
-    shapes = [_vline(frame / frame_rate_hz, "#111111", "dot")]
-    if event_frame is not None:
-        shapes.append(_vline(event_frame / frame_rate_hz, "#d00000", "dash"))
+    shapes = _time_markers(frame, event_frame, frame_rate_hz)
     title = f"labelled maneuver: {truth}" if truth else "no labelled maneuver"
     return {
         "data": traces,
@@ -339,6 +336,14 @@ def probability_timeline_figure(
             "legend": {"orientation": "h", "y": -0.35},
         },
     }
+
+
+def _time_markers(frame: int, event_frame: int | None, frame_rate_hz: float) -> list[dict[str, Any]]:
+    """The current frame (dotted) and the event frame (dashed red) as vertical lines, in seconds."""
+    shapes = [_vline(frame / frame_rate_hz, "#111111", "dot")]
+    if event_frame is not None:
+        shapes.append(_vline(event_frame / frame_rate_hz, "#d00000", "dash"))
+    return shapes
 
 
 def _vline(x: float, colour: str, dash: str) -> dict[str, Any]:

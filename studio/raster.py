@@ -17,6 +17,7 @@ from PIL import Image, ImageDraw, ImageFont
 
 from intent_core.data.recording import Recording
 from intent_core.features import CLASS_NAMES
+from intent_core.intent_model import PROBABILITY_COLUMNS
 from intent_core.playback import FrameAgents, box_outlines, intention_arrows
 from studio.figures import CLASS_COLOURS, INTENTION_COLOURS, INTENTION_TURN_DEG, OTHER_CLASS_COLOUR, map_extent_m
 
@@ -93,7 +94,7 @@ class MapRenderer:
         if predictions is not None and len(predictions):
             by_track = predictions.set_index("trackId")
             predicted = vehicles.subset(np.isin(vehicles.track_id, by_track.index.to_numpy()))
-            probabilities = by_track.loc[predicted.track_id, [f"p_{c}" for c in CLASS_NAMES]].to_numpy()
+            probabilities = by_track.loc[predicted.track_id, list(PROBABILITY_COLUMNS)].to_numpy()
             winner = probabilities.argmax(axis=1) if len(probabilities) else np.zeros(0, dtype=int)
             for index, name in enumerate(CLASS_NAMES):
                 chosen = predicted.subset(winner == index)

@@ -13,6 +13,7 @@ import sys
 import time
 import urllib.request
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -77,6 +78,24 @@ def start_streamlit(workspace: Path, extra_args: list[str] | None = None) -> tup
     raise RuntimeError("streamlit did not answer on its health endpoint in time")
 
 
+@contextmanager
+def private_app(workspace: Path) -> Iterator[str]:
+    """A server of its own (own workspace), for tests that must see a fresh process or write files."""
+    process, url = start_streamlit(workspace)
+    try:
+        yield url
+    finally:
+        stop(process)
+
+
+def stop(process: subprocess.Popen) -> None:
+    process.terminate()
+    try:
+        process.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        process.kill()
+
+
 @pytest.fixture(scope="session")
 def chromium_path() -> Path:
     if not CHROMIUM.exists():
@@ -90,11 +109,7 @@ def chromium_path() -> Path:
 def app_url(tmp_path_factory: pytest.TempPathFactory, chromium_path: Path) -> Iterator[str]:
     process, url = start_streamlit(tmp_path_factory.mktemp("browser_workspace"))
     yield url
-    process.terminate()
-    try:
-        process.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        process.kill()
+    stop(process)
 
 
 @pytest.fixture(scope="session")

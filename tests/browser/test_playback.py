@@ -77,10 +77,9 @@ def test_play_advances_and_a_clicked_vehicle_shows_its_timeline(page, app_url: s
 
 def test_a_page_url_opened_first_goes_through_the_app_navigation(browser, tmp_path) -> None:
     """Right after a server start, /recordings must still get the app's navigation and layout."""
-    from tests.browser.conftest import start_streamlit
+    from tests.browser.conftest import private_app
 
-    process, url = start_streamlit(tmp_path)
-    try:
+    with private_app(tmp_path) as url:
         page = browser.new_page(viewport={"width": 1500, "height": 1100})
         page.goto(f"{url}/recordings")
         wait_for_app(page)
@@ -89,5 +88,3 @@ def test_a_page_url_opened_first_goes_through_the_app_navigation(browser, tmp_pa
         assert navigation == ["Playback", "Roads", "Review", "Models", "Recordings"]
         assert_no_exception(page)
         page.close()
-    finally:
-        process.terminate()

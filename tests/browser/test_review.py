@@ -30,6 +30,9 @@ def test_accept_correct_with_a_key_and_download(page, app_url: str, tmp_path) ->
     accepted = _current_track(page)
     page.get_by_role("button", name="Accept", exact=True).click()
     page.get_by_text(f"Track {accepted}: accepted").wait_for(timeout=30_000)
+    # The message shows before the run has re-created the buttons: a key pressed now could reach
+    # the previous run's button (a save refused as stale, which is right, but not this test's point).
+    wait_for_app(page)
     corrected = _current_track(page)
     assert corrected != accepted
     page.wait_for_function("() => typeof document.__intentKeys === 'function'", timeout=30_000)

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import pytest
 
-from tests.browser.conftest import assert_no_exception, screenshot, start_streamlit, wait_for_app
+from tests.browser.conftest import assert_no_exception, private_app, screenshot, wait_for_app
 
 pytestmark = pytest.mark.browser
 
 
 def test_draw_a_region_with_the_lasso_save_and_reload(browser, tmp_path) -> None:
-    process, url = start_streamlit(tmp_path)
-    try:
+    with private_app(tmp_path) as url:
         page = browser.new_page(viewport={"width": 1500, "height": 1900})
         page.goto(f"{url}/roads")
         wait_for_app(page)
@@ -58,5 +57,3 @@ def test_draw_a_region_with_the_lasso_save_and_reload(browser, tmp_path) -> None
         assert_no_exception(page)
         screenshot(page, "roads-reloaded")
         page.close()
-    finally:
-        process.terminate()
