@@ -66,12 +66,26 @@ def _predictions(model_choice: str | None) -> tuple[pd.DataFrame | None, object,
     """Per-track predictions (last window before the horizon) of the chosen model on the current labels."""
     if not model_choice:
         return None, None, None
+    labels = store.labels(rid)
+    # Every decision reruns the page; predict again only when the model or the labels changed.
+    key = (
+        model_choice,
+        str(ctx.source.folder),
+        rid,
+        int(pd.util.hash_pandas_object(labels[["trackId", "maneuver", "eventFrame", "excluded"]]).sum()),
+    )
+    cached = st.session_state.get("rv_prediction_cache")
+    if cached is not None and cached[0] == key:
+        return cached[1]
     model = context.load_model_cached(Path(model_choice))
-    windows = build_windows(recording, store.labels(rid), model.window)
+    windows = build_windows(recording, labels, model.window)
     if len(windows) == 0:
-        return None, windows, np.zeros((0, 3))
-    probabilities = model.predict_raw(windows.features)
-    return track_predictions(probabilities, windows.track_id, windows.end_frame), windows, probabilities
+        result = (None, windows, np.zeros((0, 3)))
+    else:
+        probabilities = model.predict_raw(windows.features)
+        result = (track_predictions(probabilities, windows.track_id, windows.end_frame), windows, probabilities)
+    st.session_state["rv_prediction_cache"] = (key, result)
+    return result
 
 
 with review_tab:
