@@ -42,17 +42,20 @@ except IntentError as error:
     st.stop()
 
 store = LabelStore(ctx.workspace / STORE_FILE)
+# Notices come and go; one fixed slot keeps the elements after it (the tabs) the same elements, so
+# entering a name does not re-create the tabs (which would flicker and reset the open tab).
+notices = st.container()
 import_key = ("rv_imported", str(ctx.source.folder), ctx.source.key, str(roadmap_path), roadmap_path.stat().st_mtime)
 if not st.session_state.get(str(import_key)):
     counts = store.import_auto(result.labels)
     st.session_state[str(import_key)] = True
     if counts["flagged"]:
-        st.warning(f"The automatic labels changed under {counts['flagged']} track(s) you had decided: they are flagged for re-review.")
+        notices.warning(f"The automatic labels changed under {counts['flagged']} track(s) you had decided: they are flagged for re-review.")
 rid = recording.recording_id
 table = store.table(rid)
 annotator = ctx.annotator
 if not annotator:
-    st.info("Enter your annotator name in the sidebar: every decision is stored with it.")
+    notices.info("Enter your annotator name in the sidebar: every decision is stored with it.")
 
 progress = store.progress(rid)
 reviewed, total = (int(progress.loc[rid, "reviewed"]), int(progress.loc[rid, "total"])) if rid in progress.index else (0, 0)

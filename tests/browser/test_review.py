@@ -26,7 +26,13 @@ def test_accept_correct_with_a_key_and_download(page, app_url: str, tmp_path) ->
     page.get_by_role("textbox", name="Annotator").press("Enter")
     wait_for_app(page)
     page.get_by_role("button", name="Accept", exact=True).wait_for(timeout=30_000)
-    page.wait_for_function("() => !document.querySelector('button[kind=\"primary\"]')?.disabled", timeout=30_000)
+    # Enabled once the run that saw the annotator name has drawn it (Streamlit keeps hidden copies too).
+    page.wait_for_function(
+        "() => [...document.querySelectorAll('button[data-testid^=stBaseButton]')]"
+        ".some(b => b.innerText.trim() === 'Accept' && !b.disabled && b.offsetParent !== null)",
+        timeout=30_000,
+    )
+    wait_for_app(page)
     accepted = _current_track(page)
     page.get_by_role("button", name="Accept", exact=True).click()
     page.get_by_text(f"Track {accepted}: accepted").wait_for(timeout=30_000)
