@@ -105,15 +105,14 @@ def _drag() -> None:
 # The controls sit outside the map fragment: while playing, the fragment holds only what changes
 # (progress, frame, caption), because every element it re-creates costs the browser time.
 state_now = st.session_state[state_key]
-controls = st.columns([1.0, 0.6, 0.6, 0.6, 0.6, 2.3, 1.3])
-controls[0].button("Pause" if state_now.playing else "Play", key="pb_play", type="primary", width="stretch", on_click=_toggle)
-for column, frames, label in zip(controls[1:5], (-25, -1, 1, 25), ("−25", "−1", "+1", "+25"), strict=True):
+controls = st.columns([0.6, 0.6, 0.6, 0.6, 2.3, 1.3])
+for column, frames, label in zip(controls[0:4], (-25, -1, 1, 25), ("−25", "−1", "+1", "+25"), strict=True):
     column.button(label, key=f"pb_step_{frames}", width="stretch", help=f"{frames:+d} frames", on_click=_step, args=(frames,))
 st.session_state.setdefault("pb_speed", state_now.speed)
-controls[5].segmented_control(
+controls[4].segmented_control(
     "Speed", SPEEDS, key="pb_speed", format_func=lambda s: f"×{s:g}", on_change=_on_speed, label_visibility="collapsed"
 )
-controls[6].number_input(
+controls[5].number_input(
     "Jump to (s)",
     0.0,
     num_frames / frame_rate,
@@ -137,6 +136,10 @@ def player() -> None:
     state = advance(st.session_state[state_key], time.monotonic(), frame_rate, num_frames)
     _set_state(state)
     if state.playing != playing:  # reached the end: stop the timer, bring the controls back
+        st.rerun()
+    # Play/Pause lives inside the fragment: a click outside it can race with the timer's fragment
+    # reruns and be lost, while a click here is handled by the next fragment run.
+    if st.button("Pause" if state.playing else "Play", key="pb_play", type="primary", on_click=_toggle):
         st.rerun()
     if state.playing:
         st.progress(state.frame / max(num_frames - 1, 1))
