@@ -206,10 +206,10 @@ with review_tab:
         scene = context.scene_cached(recording, result, roadmap_path)
         first, last = int(frames.min()), int(frames.max())
 
-        @st.fragment(run_every=0.12 if st.session_state.get("rv_loop", True) else None)
+        @st.fragment(run_every=0.12 if st.session_state.get("rv_loop", False) else None)
         def loop_view() -> None:
             """The track from entry to exit as a short loop (about 6 s), or one frame when paused."""
-            looping = st.session_state.get("rv_loop", True)
+            looping = st.session_state.get("rv_loop", False)
             if looping:
                 span = max(last - first, 1)
                 step = max(1, span // 50)
@@ -227,8 +227,13 @@ with review_tab:
         with left:
             loop_view()
         with right:
-            st.toggle("Loop", value=True, key="rv_loop")
-            if not st.session_state.get("rv_loop", True):
+            st.toggle(
+                "Loop",
+                value=False,
+                key="rv_loop",
+                help="Plays the track from entry to exit. While it loops, pause it before deciding: a click can be lost to its reruns.",
+            )
+            if not st.session_state.get("rv_loop", False):
                 st.slider("Frame", first, max(last, first + 1), key="rv_frame")
             chosen_frame = int(st.session_state.get("rv_frame", first))
             st.button(
