@@ -19,6 +19,8 @@ from typing import Any, Final
 
 import pandas as pd
 
+from intent_core.experiments import check_split
+from intent_core.fileio import require_empty_folder
 from intent_core.paper_results import PAPER_EXPERIMENT_1, PAPER_EXPERIMENT_2
 from intent_core.training import TrainConfig
 from intent_core.windows import WindowConfig
@@ -98,7 +100,10 @@ def _run_one(job: dict[str, Any]) -> dict[str, Any]:
     spec = DataSpec(Path(job["data_dir"]), [Path(p) for p in job["roadmaps"]], [Path(p) for p in job["labels_csvs"]], job["workspace"])
     training = TrainConfig(epochs=job["epochs"], seed=job["seed"], patience=job["patience"])
     window, architecture, training = with_overrides(WindowConfig(), dict(BASE_ARCHITECTURE), training, job["overrides"])
-    result = train_and_evaluate(spec, job["train_ids"], job["test_ids"], window, architecture, training, out_dir=Path(job["out_dir"]))
+    # The sweep's folder was checked once; a run folder left by an earlier, forced sweep is replaced.
+    result = train_and_evaluate(
+        spec, job["train_ids"], job["test_ids"], window, architecture, training, out_dir=Path(job["out_dir"]), force=True
+    )
     metrics = result.metrics
     return {
         "variant": job["variant"],
@@ -133,10 +138,14 @@ def run_ablation(
     jobs: int | None = None,
     patience: int | None = None,
     on_done: Callable[[dict[str, Any], int, int], None] | None = None,
+    force: bool = False,
 ) -> pd.DataFrame:
-    """Run the chosen variants x seeds (in parallel processes) and write the results files."""
+    """Run the chosen variants x seeds (in parallel processes) and write the results files into
+    ``out_dir``, which must be empty unless ``force``."""
     variants = select_variants(only)
     out_dir = Path(out_dir)
+    check_split(train_ids, test_ids)
+    require_empty_folder(out_dir, force, "ablation results")
     (out_dir / "runs").mkdir(parents=True, exist_ok=True)
     cores = os.cpu_count() or 1
     jobs = max(1, min(jobs or cores, cores))

@@ -98,6 +98,8 @@ def _cmd_validate(args: argparse.Namespace) -> int:
             f"frames {recording.num_frames}  duration {recording.duration_s:.1f} s",
             flush=True,
         )
+        for warning in recording.warnings:
+            print(f"{source.key}  WARNING  {warning}", flush=True)
     if failures:
         print(f"{failures} of {len(sources)} recordings in {args.dir} are invalid.", file=sys.stderr)
         return 1
@@ -179,11 +181,42 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 
 def _cmd_import(args: argparse.Namespace) -> int:
+    import pandas as pd
+
+    from intent_core.data import find_recordings, load_recording
     from intent_core.labelling import read_labels_csv
+    from intent_core.labelling.labels_csv import check_labels_against_tracks
 
     store = _store(args)
-    count = store.import_csv(read_labels_csv(args.labels))
-    print(f"imported {count} tracks from {args.labels} into {store.path}")
+    labels = read_labels_csv(args.labels)
+    if args.data is not None:
+        # Against the recordings themselves: every recording named must be there, every track in it.
+        available = {source.recording_id for source in find_recordings(args.data)}
+        unknown = sorted(set(labels["recordingId"]) - available)
+        if unknown:
+            line = int(labels.index[labels["recordingId"] == unknown[0]][0]) + 2
+            raise IntentError(f"{args.labels.name}, line {line}: recording {unknown[0]:02d} is not in {args.data}.")
+        metas = [
+            load_recording(args.data, int(r), workspace=args.workspace).tracks_meta.assign(recordingId=int(r))
+            for r in labels["recordingId"].unique()
+        ]
+        known = pd.concat(metas, ignore_index=True)[["recordingId", "trackId", "initialFrame", "finalFrame"]] if metas else None
+        source = str(args.data)
+    else:
+        rows = [(r, t) for r, tracks in store.track_ids().items() for t in tracks]
+        known = pd.DataFrame(rows, columns=["recordingId", "trackId"]).assign(initialFrame=pd.NA, finalFrame=pd.NA)
+        source = f"the label store {store.path}"
+    if known is not None:
+        check_labels_against_tracks(labels, args.labels, known, source)
+    report = store.import_csv(labels, overwrite=args.overwrite, dry_run=args.dry_run, annotator=args.annotator)
+    if args.dry_run:
+        for change in report.changes:
+            print(
+                f"recording {change['recordingId']:02d} track {change['trackId']}: {change['field']} {change['old']!r} -> {change['new']!r}"
+            )
+    for recording_id, track_id in report.kept_newer:
+        print(f"kept recording {recording_id:02d} track {track_id}: its decision in the store is newer than the CSV's")
+    print(f"{report.summary()} from {args.labels} into {store.path}" + (" (dry run: nothing written)" if args.dry_run else ""))
     return 0
 
 
@@ -229,6 +262,7 @@ def _print_metrics(title: str, metrics: dict) -> None:
 
 def _cmd_train(args: argparse.Namespace) -> int:
     from intent_core.experiments import train_and_evaluate
+    from intent_core.model import ModelConfig
     from intent_core.training import TrainConfig
     from intent_core.windows import WindowConfig
 
@@ -253,6 +287,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
             "dropout": args.dropout,
             "l2": args.l2,
         }
+        ModelConfig(input_size=len(window.columns), **architecture)  # checked here, before any data is read
     except ValueError as error:
         raise IntentError(f"Invalid training setting: {error}.") from None
     progress = _TrainingProgress()
@@ -266,6 +301,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         out_dir=args.out,
         on_epoch=progress.on_epoch,
         on_batch=progress.on_batch,
+        force=args.force,
     )
     metrics = result.metrics
     _print_metrics("validation", metrics["val"])
@@ -324,6 +360,7 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
             jobs=args.jobs,
             patience=args.patience,
             on_done=done,
+            force=args.force,
         )
     except ValueError as error:
         raise IntentError(str(error)) from None
@@ -389,6 +426,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     import_ = commands.add_parser("import", help="load a labels CSV into the label store (the inverse of export)")
     import_.add_argument("--labels", type=Path, required=True, help="labels CSV")
+    import_.add_argument("--overwrite", action="store_true", help="replace decisions in the store that are newer than the CSV's")
+    import_.add_argument("--dry-run", action="store_true", help="print what would change and write nothing")
+    import_.add_argument("--annotator", default=None, help="name for the audit rows (default: each row's annotator)")
+    import_.add_argument("--data", type=Path, default=None, help="check the rows against these recordings (tracks, frames)")
     _add_store_arguments(import_)
     import_.set_defaults(handler=_cmd_import)
 
@@ -397,7 +438,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     train = commands.add_parser("train", help="train an intention model and evaluate it on held-out recordings")
     _add_data_arguments(train)
-    train.add_argument("--out", type=Path, required=True, help="model folder to write")
+    train.add_argument("--out", type=Path, required=True, help="model folder to write (new or empty)")
+    train.add_argument("--force", action="store_true", help="replace the --out folder if it holds files")
     train.add_argument("--epochs", type=_positive_int, default=50)
     train.add_argument("--features", choices=("5", "7", "11", "13"), default="11", help="feature set (default 11)")
     train.add_argument("--window", type=_positive_int, default=20, help="window length in frames")
@@ -427,7 +469,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     ablate = commands.add_parser("ablate", help="run the paper's experiments 1 and 2 on the same data and seeds")
     _add_data_arguments(ablate)
-    ablate.add_argument("--out", type=Path, required=True, help="results folder")
+    ablate.add_argument("--out", type=Path, required=True, help="results folder (new or empty)")
+    ablate.add_argument("--force", action="store_true", help="write into the --out folder even if it holds files")
     ablate.add_argument("--epochs", type=_positive_int, default=50)
     ablate.add_argument("--seeds", type=_positive_int, default=1, help="seeds per variant (mean and std reported)")
     ablate.add_argument("--only", default=None, help="comma-separated variants, e.g. base,tanh,features_5")

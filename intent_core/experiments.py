@@ -18,10 +18,11 @@ import pandas as pd
 from intent_core.data import Recording, load_recording
 from intent_core.errors import IntentError
 from intent_core.features import CLASS_NAMES
+from intent_core.fileio import atomic_write_text, require_empty_folder, staged_folder
 from intent_core.intent_model import IntentModel
 from intent_core.labelling import label_recording, read_labels_csv
 from intent_core.metrics import KinematicBaseline, MajorityBaseline, classification_metrics, one_hot
-from intent_core.model import ModelConfig
+from intent_core.model import METRICS_FILE, ModelConfig
 from intent_core.roadmap import Roadmap, find_roadmap_path, roadmap_filename
 from intent_core.training import BatchCallback, EpochCallback, TrainConfig, train_model
 from intent_core.windows import WindowConfig, WindowSet, build_windows, split_train_val, undersample_majority
@@ -113,10 +114,15 @@ def train_and_evaluate(
     out_dir: Path | None = None,
     on_epoch: EpochCallback | None = None,
     on_batch: BatchCallback | None = None,
+    force: bool = False,
 ) -> RunResult:
     """Windows from the training recordings (split into train/val), training, then metrics on the
-    validation split and on the held-out test recordings, with the baselines. Saves to ``out_dir``."""
+    validation split and on the held-out test recordings, with the baselines. Saves to ``out_dir``
+    (which must be empty unless ``force``; written whole or not at all)."""
     started = time.perf_counter()
+    check_split(train_ids, test_ids)
+    if out_dir is not None:
+        require_empty_folder(out_dir, force, "model")
     all_train = windows_of(spec.labelled(train_ids), window)
     test = windows_of(spec.labelled(test_ids), window)
     if len(all_train) == 0:
@@ -151,9 +157,21 @@ def train_and_evaluate(
     }
     history = [vars(record) for record in trained.history]
     if out_dir is not None:
-        model.save(out_dir, metrics=metrics, history=history)
-        plot_history(history, Path(out_dir) / "curves.png")
+        with staged_folder(out_dir) as staging:
+            model.save(staging, metrics=metrics, history=history)
+            plot_history(history, staging / "curves.png")
     return RunResult(model=model, metrics=metrics, history=history, seconds=time.perf_counter() - started, cancelled=trained.cancelled)
+
+
+def check_split(train_ids: Sequence[int], test_ids: Sequence[int]) -> None:
+    """Training and test recordings must be disjoint: "test" metrics on training data mean nothing."""
+    overlap = sorted(set(map(int, train_ids)) & set(map(int, test_ids)))
+    if overlap:
+        raise IntentError(
+            f"Recording {', '.join(f'{r:02d}' for r in overlap)} is both a training and a test recording: test on held-out recordings only."
+        )
+    if not list(train_ids) or not list(test_ids):
+        raise IntentError("Pick at least one training and one test recording.")
 
 
 def evaluate_model(model: IntentModel, spec: DataSpec, test_ids: Sequence[int]) -> dict[str, Any]:
@@ -184,7 +202,7 @@ def evaluate_saved(model_dir: Path, spec: DataSpec, test_ids: Sequence[int], wri
     metrics = read_metrics(model_dir) or {}
     metrics.update(evaluate_model(model, spec, test_ids))
     if write:
-        (Path(model_dir) / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+        atomic_write_text(Path(model_dir) / METRICS_FILE, json.dumps(metrics, indent=2) + "\n")
     return metrics
 
 

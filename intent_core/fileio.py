@@ -4,9 +4,13 @@ so a crash mid-write leaves the previous version intact and readers never see ha
 from __future__ import annotations
 
 import os
+import shutil
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
+
+from intent_core.errors import IntentError
 
 
 def atomic_write(path: Path | str, write: Callable[[str], None]) -> None:
@@ -18,9 +22,7 @@ def atomic_write(path: Path | str, write: Callable[[str], None]) -> None:
     try:
         write(temp_name)
         # mkstemp creates the file private; give it the permissions of a normally written file.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(temp_name, 0o666 & ~umask)
+        os.chmod(temp_name, 0o666 & ~_umask())
         os.replace(temp_name, path)
     finally:
         if os.path.exists(temp_name):
@@ -35,3 +37,52 @@ def atomic_write_text(path: Path | str, text: str) -> None:
             os.fsync(stream.fileno())
 
     atomic_write(path, write)
+
+
+def require_empty_folder(path: Path | str, force: bool, what: str) -> None:
+    """Refuse to write ``what`` into a folder that holds files already, unless ``force``."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise IntentError(f"{path} is a file, not a folder (expected a folder for the {what}).")
+    if not force and path.is_dir() and any(path.iterdir()):
+        raise IntentError(f"{path} is not empty: choose a new folder for the {what}, or pass --force to replace it.")
+
+
+@contextmanager
+def staged_folder(path: Path | str) -> Iterator[Path]:
+    """Yield a temporary folder beside ``path``; when the block succeeds it replaces ``path``.
+
+    A crash inside the block leaves ``path`` as it was, never half written.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"))
+    try:
+        yield staging
+        os.chmod(staging, 0o777 & ~_umask())
+        if path.exists():
+            retired = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.", suffix=".old"))
+            os.replace(path, retired / path.name)
+            os.replace(staging, path)
+            shutil.rmtree(retired, ignore_errors=True)
+        else:
+            os.replace(staging, path)
+    finally:
+        if staging.exists():
+            shutil.rmtree(staging, ignore_errors=True)
+
+
+def _umask() -> int:
+    umask = os.umask(0)
+    os.umask(umask)
+    return umask
+
+
+def first_non_utf8_line(path: Path | str) -> int | None:
+    """1-based line of the first byte that is not UTF-8, or None (read only after a parse failed)."""
+    data = Path(path).read_bytes()
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        return data[: error.start].count(b"\n") + 1
+    return None

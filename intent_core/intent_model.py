@@ -92,7 +92,7 @@ class IntentModel:
             architecture = ModelConfig.from_dict(config["architecture"])
             standardiser = Standardiser.from_dict(config["normalisation"])
             training = TrainConfig.from_dict(config["training"]) if config.get("training") else None
-        except (KeyError, TypeError, ValueError) as error:
+        except (KeyError, TypeError, ValueError, OverflowError) as error:
             raise ModelFileError(
                 f"Model config {folder / CONFIG_FILE} is incomplete or invalid ({type(error).__name__}: {error})."
             ) from None
@@ -101,9 +101,18 @@ class IntentModel:
                 f"Model config {folder / CONFIG_FILE} is inconsistent: {len(window.columns)} features, "
                 f"{len(standardiser.mean)} normalisation values, input size {architecture.input_size}."
             )
+        if "features" in config and list(config["features"]) != list(window.columns):
+            raise ModelFileError(
+                f"Model config {folder / CONFIG_FILE} lists features {config['features']}, but feature set {window.feature_set} "
+                f"is {list(window.columns)}."
+            )
         network = IntentLSTM(architecture)
         load_weights(network, folder / WEIGHTS_FILE)
         network.eval()
+        with torch.inference_mode():
+            probe = torch.softmax(network(torch.zeros(2, window.window_frames, architecture.input_size)), dim=1)
+        if not bool(torch.isfinite(probe).all()):
+            raise ModelFileError(f"Model {folder} is broken: its outputs are NaN for a plain input (retrain the model).")
         known = {"format", "classes", "features", "window", "architecture", "normalisation", "training", "saved"}
         return cls(
             network=network,

@@ -18,6 +18,8 @@ import sys
 import time
 import traceback
 import uuid
+from collections.abc import Iterator
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -36,8 +38,50 @@ FINISHED_STATES: Final[frozenset[str]] = frozenset({STATE_DONE, STATE_FAILED, ST
 JOB_KINDS: Final[tuple[str, ...]] = ("train", "ablate")
 
 
+START_LOCK_FILE: Final[str] = "start.lock"
+LOCK_WAIT_S: Final[float] = 10.0
+
+
 class JobBusyError(IntentError):
     """Another job is still running."""
+
+
+@contextmanager
+def _exclusive_lock(path: Path) -> Iterator[None]:
+    """An O_EXCL lock file holding the owner's pid; a lock left by a dead process is taken over."""
+    deadline = time.monotonic() + LOCK_WAIT_S
+    while True:
+        try:
+            descriptor = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                owner = int(path.read_text(encoding="ascii").strip() or 0)
+            except (OSError, ValueError):
+                owner = 0  # being written this instant, or garbage: judged again below
+            if owner and not _pid_alive(owner):
+                _take_over_stale(path, owner)
+                continue
+            if time.monotonic() > deadline:
+                raise JobBusyError(
+                    f"Another session is starting a job (lock {path} held by process {owner or 'unknown'}): try again."
+                ) from None
+            time.sleep(0.05)
+            continue
+        with os.fdopen(descriptor, "w", encoding="ascii") as handle:
+            handle.write(str(os.getpid()))
+        break
+    try:
+        yield
+    finally:
+        with suppress(FileNotFoundError):
+            path.unlink()
+
+
+def _take_over_stale(path: Path, owner: int) -> None:
+    """Remove a dead owner's lock, unless another process replaced it in the meantime."""
+    with suppress(OSError, ValueError):
+        if int(path.read_text(encoding="ascii").strip() or 0) == owner:
+            path.unlink()
 
 
 def _now() -> str:
@@ -137,9 +181,17 @@ class JobManager:
         """Start a job in a new worker process; JobBusyError while another one runs."""
         if kind not in JOB_KINDS:
             raise ValueError(f"Unknown job kind {kind!r} (expected one of {', '.join(JOB_KINDS)}).")
-        running = self.active()
-        if running is not None:
-            raise JobBusyError(f"Job {running.name or running.job_id} ({running.kind}) is still running: wait for it or cancel it first.")
+        # The check and the creation happen under one exclusive lock: two sessions racing to start
+        # a job cannot both find no active job.
+        with _exclusive_lock(self.root / START_LOCK_FILE):
+            running = self.active()
+            if running is not None:
+                raise JobBusyError(
+                    f"Job {running.name or running.job_id} ({running.kind}) is still running: wait for it or cancel it first."
+                )
+            return self._launch(kind, spec, name)
+
+    def _launch(self, kind: str, spec: dict[str, Any], name: str) -> JobStatus:
         job_id = datetime.now(UTC).strftime("%Y%m%d-%H%M%S-") + uuid.uuid4().hex[:6]
         folder = self.root / job_id
         folder.mkdir()

@@ -27,6 +27,11 @@ WEIGHTS_FILE: Final[str] = "weights.safetensors"
 CONFIG_FILE: Final[str] = "config.json"
 METRICS_FILE: Final[str] = "metrics.json"
 HISTORY_FILE: Final[str] = "history.json"
+# Bounds of a model config: well above every variant of the paper, low enough that a hostile
+# config.json cannot make the app allocate gigabytes before the weights are even read.
+MAX_LAYERS: Final[int] = 8
+MAX_UNITS: Final[int] = 1024
+MAX_INPUT_SIZE: Final[int] = 64
 
 
 class ModelFileError(IntentError, ValueError):
@@ -51,6 +56,11 @@ class ModelConfig:
             raise ValueError(f"activation must be one of {', '.join(ACTIVATIONS)}, got {self.activation!r}")
         if self.layers < 1 or self.units < 1 or self.input_size < 1:
             raise ValueError(f"layers, units and input_size must be positive, got {self.layers}, {self.units}, {self.input_size}")
+        if self.layers > MAX_LAYERS or self.units > MAX_UNITS or self.input_size > MAX_INPUT_SIZE:
+            raise ValueError(
+                f"layers, units and input_size may be at most {MAX_LAYERS}, {MAX_UNITS} and {MAX_INPUT_SIZE}, "
+                f"got {self.layers}, {self.units}, {self.input_size}"
+            )
         if not 0.0 <= self.dropout < 1.0:
             raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
         if self.l2 < 0:
@@ -222,6 +232,9 @@ def load_weights(model: IntentLSTM, path: Path) -> None:
             raise ModelFileError(
                 f"Model weights {path} do not match {CONFIG_FILE}: {name} has shape {tuple(tensor.shape)}, expected {tuple(expected[name].shape)}."
             )
+    broken = [name for name, tensor in state.items() if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all())]
+    if broken:
+        raise ModelFileError(f"Model weights {path} are broken: {broken[0]} holds NaN or infinite values (retrain the model).")
     model.load_state_dict(state)
 
 

@@ -37,6 +37,13 @@ ROADMAP_FORMAT: Final[str] = "intent-roadmap/1"
 FULL_CIRCLE_DEG: Final[float] = 360.0
 WORKSPACE_ROADMAPS_DIR: Final[str] = "roadmaps"
 
+# Limits: far above any real junction (the lasso draws at most 40 vertices, inD's largest location
+# has about 20 roads), low enough that validating and labelling stay well under a second.
+MAX_ROADMAP_BYTES: Final[int] = 5 * 1024 * 1024
+MAX_ROADS: Final[int] = 500
+MAX_POLYGON_VERTICES: Final[int] = 2000
+MAX_JSON_DEPTH: Final[int] = 32
+
 
 def roadmap_filename(location_id: int) -> str:
     """Name of a location's roadmap file, in a data folder or in the workspace's roadmaps folder."""
@@ -209,6 +216,8 @@ class Roadmap:
         raw_roads = data.get("roads")
         if not isinstance(raw_roads, list):
             raise RoadmapError(f"{source}: 'roads' must be a list, found {type(raw_roads).__name__}.")
+        if len(raw_roads) > MAX_ROADS:
+            raise RoadmapError(f"{source}: {len(raw_roads)} roads (a roadmap may have at most {MAX_ROADS}).")
         roads = [_road_from_dict(raw, index, source) for index, raw in enumerate(raw_roads)]
         raw_transitions = data.get("transitions", [])
         if not isinstance(raw_transitions, list):
@@ -225,22 +234,26 @@ class Roadmap:
         path = Path(path)
         if not path.is_file():
             raise RoadmapError(f"Roadmap file {path} does not exist (expected an {ROADMAP_FORMAT} JSON file).")
-        try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as error:
-            raise RoadmapError(f"{path.name}: not valid JSON (line {error.lineno}, column {error.colno}: {error.msg}).") from None
-        except UnicodeDecodeError:
-            raise RoadmapError(f"{path.name}: not a UTF-8 text file (expected an {ROADMAP_FORMAT} JSON file).") from None
-        return cls.from_dict(data, source=path.name)
+        size = path.stat().st_size
+        if size > MAX_ROADMAP_BYTES:
+            raise RoadmapError(f"{path.name}: the file has {size:,} bytes (a roadmap may have at most {MAX_ROADMAP_BYTES:,}).")
+        return cls.loads(path.read_bytes(), source=path.name)
 
     @classmethod
     def loads(cls, text: str | bytes, source: str = "roadmap") -> Roadmap:
+        """Parse roadmap JSON text (an upload, a file's bytes), within the size and depth limits."""
+        if len(text) > MAX_ROADMAP_BYTES:
+            raise RoadmapError(f"{source}: the file has {len(text):,} bytes (a roadmap may have at most {MAX_ROADMAP_BYTES:,}).")
         try:
             data = json.loads(text)
         except json.JSONDecodeError as error:
             raise RoadmapError(f"{source}: not valid JSON (line {error.lineno}, column {error.colno}: {error.msg}).") from None
         except UnicodeDecodeError:
             raise RoadmapError(f"{source}: not a UTF-8 text file (expected an {ROADMAP_FORMAT} JSON file).") from None
+        except RecursionError:
+            raise RoadmapError(f"{source}: JSON nested too deeply (a roadmap nests at most {MAX_JSON_DEPTH} levels).") from None
+        if _json_depth(data) > MAX_JSON_DEPTH:
+            raise RoadmapError(f"{source}: JSON nested too deeply (a roadmap nests at most {MAX_JSON_DEPTH} levels).")
         return cls.from_dict(data, source=source)
 
     def dumps(self) -> str:
@@ -249,6 +262,19 @@ class Roadmap:
     def save(self, path: Path | str) -> None:
         """Write atomically: a crash mid-write leaves the previous file intact."""
         atomic_write_text(path, self.dumps())
+
+
+def _json_depth(data: Any) -> int:
+    """Nesting depth of parsed JSON, without recursion (a hostile file must not exhaust the stack)."""
+    deepest, stack = 0, [(data, 1)]
+    while stack:
+        value, depth = stack.pop()
+        if isinstance(value, (dict, list)):
+            deepest = max(deepest, depth)
+            if deepest > MAX_JSON_DEPTH:
+                return deepest
+            stack.extend((child, depth + 1) for child in (value.values() if isinstance(value, dict) else value))
+    return deepest
 
 
 def _finite_number(value: Any) -> bool:
@@ -265,6 +291,8 @@ def _road_from_dict(raw: Any, index: int, source: str) -> Road:
     polygon = raw.get("polygon")
     if not isinstance(polygon, list) or not all(isinstance(p, (list, tuple)) and len(p) == 2 for p in polygon):
         raise RoadmapError(f"{label}: 'polygon' must be a list of [x, y] pairs.")
+    if len(polygon) > MAX_POLYGON_VERTICES:
+        raise RoadmapError(f"{label}: polygon has {len(polygon)} points (at most {MAX_POLYGON_VERTICES}).")
     if not all(_finite_number(x) and _finite_number(y) for x, y in polygon):
         raise RoadmapError(f"{label}: polygon has a non-finite or non-numeric coordinate (expected metres as numbers).")
     heading = raw.get("heading")
@@ -290,6 +318,8 @@ def _transition_from_dict(raw: Any, index: int, source: str) -> Transition:
 
 
 def _validate(roadmap: Roadmap) -> None:
+    if len(roadmap.roads) > MAX_ROADS:
+        raise RoadmapError(f"{len(roadmap.roads)} roads (a roadmap may have at most {MAX_ROADS}).")
     seen: set[str] = set()
     for road in roadmap.roads:
         label = f"road {road.id!r}"
@@ -302,10 +332,12 @@ def _validate(roadmap: Roadmap) -> None:
             raise RoadmapError(f"{label}: polygon has {len(road.polygon)} points (expected at least 3).")
         if not all(math.isfinite(x) and math.isfinite(y) for x, y in road.polygon):
             raise RoadmapError(f"{label}: polygon has a non-finite coordinate.")
-        points = np.asarray(road.polygon) - np.asarray(road.polygon[0])
-        if np.abs(points[:, 0, None] * points[None, :, 1] - points[:, 1, None] * points[None, :, 0]).max() == 0:
-            raise RoadmapError(f"{label}: polygon has zero area (its points lie on one line).")
+        if len(road.polygon) > MAX_POLYGON_VERTICES:
+            raise RoadmapError(f"{label}: polygon has {len(road.polygon)} points (at most {MAX_POLYGON_VERTICES}).")
         shape = road.shape
+        # shapely's area and validity checks are O(N log N); a pairwise test of the vertices was N².
+        if shapely.MultiPoint(road.polygon).convex_hull.area == 0:
+            raise RoadmapError(f"{label}: polygon has zero area (its points lie on one line).")
         if not shape.is_valid:
             raise RoadmapError(f"{label}: polygon crosses itself ({shapely.is_valid_reason(shape)}).")
         lo, hi = road.heading.lo_deg, road.heading.hi_deg

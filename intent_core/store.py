@@ -14,7 +14,7 @@ import sqlite3
 import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, Final
@@ -80,6 +80,50 @@ class TrackLabel:
 
 def _now() -> str:
     return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+def _text(value: Any) -> str | None:
+    return None if value is None else str(value)
+
+
+def _audit(
+    connection: sqlite3.Connection, decision: str, key: tuple[int, int], at: str, annotator: str, field: str, old: Any, new: Any
+) -> None:
+    """The one way an audit row is written."""
+    connection.execute(
+        "INSERT INTO audit (decision, recording_id, track_id, at, annotator, field, old, new) VALUES (?,?,?,?,?,?,?,?)",
+        (decision, *key, at, annotator, field, _text(old), _text(new)),
+    )
+
+
+def _parse_time(text: str) -> datetime | None:
+    try:
+        parsed = datetime.fromisoformat(text)
+    except (TypeError, ValueError):
+        return None
+    return parsed if parsed.tzinfo is not None else parsed.replace(tzinfo=UTC)
+
+
+DECISION_FIELDS: Final[tuple[str, ...]] = ("maneuver", "event_frame", "status", "note")
+"""The fields a person decides; a save that changes none of them writes nothing."""
+
+
+@dataclass
+class ImportReport:
+    """What :meth:`LabelStore.import_csv` did (or, in a dry run, would do)."""
+
+    written: int = 0
+    unchanged: int = 0
+    kept_newer: list[tuple[int, int]] = field(default_factory=list)
+    changes: list[dict[str, Any]] = field(default_factory=list)
+    dry_run: bool = False
+
+    def summary(self) -> str:
+        verb = "would write" if self.dry_run else "wrote"
+        text = f"{verb} {self.written} track(s), {self.unchanged} unchanged"
+        if self.kept_newer:
+            text += f"; kept {len(self.kept_newer)} newer decision(s); use --overwrite to replace them"
+        return text
 
 
 def _plain(value: Any) -> Any:
@@ -221,23 +265,12 @@ class LabelStore:
                     counts["flagged"] += int(changed_auto)
                 if changed_auto:
                     decision = uuid.uuid4().hex
-                    for field, before, after in (
+                    for name, before, after in (
                         ("auto_maneuver", old["auto_maneuver"], auto_maneuver),
                         ("auto_event_frame", old["auto_event_frame"], auto_event),
                     ):
                         if before != after:
-                            connection.execute(
-                                "INSERT INTO audit (decision, recording_id, track_id, at, annotator, field, old, new) VALUES (?,?,?,?,?,?,?,?)",
-                                (
-                                    decision,
-                                    *key,
-                                    now,
-                                    "pipeline",
-                                    field,
-                                    None if before is None else str(before),
-                                    None if after is None else str(after),
-                                ),
-                            )
+                            _audit(connection, decision, key, now, "pipeline", name, before, after)
                 counts["updated"] += 1
             connection.execute("COMMIT")
         return counts
@@ -291,29 +324,23 @@ class LabelStore:
                 new["annotator"], new["updated_at"] = "", ""
             else:
                 new["annotator"], new["updated_at"] = annotator.strip(), now
+            if all(current[name] == new[name] for name in DECISION_FIELDS) and not current["needs_review"]:
+                # Nothing decided changed (a second click, an unedited note): no version, no audit.
+                connection.execute("ROLLBACK")
+                return TrackLabel(recording_id, track_id, {**current, "decision": None})
             new["needs_review"] = 0
             new["version"] = current["version"] + 1
-            fields = ("maneuver", "event_frame", "status", "note", "annotator", "updated_at", "needs_review", "version")
+            columns = (*DECISION_FIELDS, "annotator", "updated_at", "needs_review", "version")
             connection.execute(
-                f"UPDATE labels SET {', '.join(f'{f}=?' for f in fields)} WHERE recording_id=? AND track_id=?",
-                (*(new[f] for f in fields), recording_id, track_id),
+                f"UPDATE labels SET {', '.join(f'{c}=?' for c in columns)} WHERE recording_id=? AND track_id=?",
+                (*(new[c] for c in columns), recording_id, track_id),
             )
             decision = uuid.uuid4().hex
-            for field in ("maneuver", "event_frame", "status", "note"):
-                if current[field] != new[field]:
-                    connection.execute(
-                        "INSERT INTO audit (decision, recording_id, track_id, at, annotator, field, old, new) VALUES (?,?,?,?,?,?,?,?)",
-                        (
-                            decision,
-                            recording_id,
-                            track_id,
-                            now,
-                            annotator.strip(),
-                            field,
-                            None if current[field] is None else str(current[field]),
-                            None if new[field] is None else str(new[field]),
-                        ),
-                    )
+            for name in DECISION_FIELDS:
+                if current[name] != new[name]:
+                    _audit(connection, decision, (recording_id, track_id), now, annotator.strip(), name, current[name], new[name])
+            if all(current[name] == new[name] for name in DECISION_FIELDS):
+                _audit(connection, decision, (recording_id, track_id), now, annotator.strip(), "needs_review", 1, 0)
             connection.execute("COMMIT")
         return TrackLabel(recording_id, track_id, {**new, "decision": decision})
 
@@ -338,28 +365,49 @@ class LabelStore:
             event_frame=(int(old["event_frame"]) if old["event_frame"] not in (None, "") else None) if "event_frame" in old else _UNSET,
             note=old.get("note"),
         )  # fmt: skip
+        # The undo row marks the decision as undone even when reverting it changed nothing (someone
+        # had already restored it), so the next undo goes one further back. Never NULL: the query
+        # above filters with NOT IN, which a NULL would turn false for every row.
+        reverting = result.values["decision"] or uuid.uuid4().hex
         with self._connect() as connection:
-            connection.execute(
-                "INSERT INTO audit (decision, recording_id, track_id, at, annotator, field, old, new) VALUES (?,?,?,?,?,?,?,?)",
-                (
-                    uuid.uuid4().hex,
-                    last["recording_id"],
-                    last["track_id"],
-                    _now(),
-                    annotator.strip(),
-                    "undo",
-                    result.values["decision"],
-                    last["decision"],
-                ),
-            )
+            key = (last["recording_id"], last["track_id"])
+            _audit(connection, uuid.uuid4().hex, key, _now(), annotator.strip(), "undo", reverting, last["decision"])
         return result
 
-    def import_csv(self, labels: pd.DataFrame) -> int:
-        """Make the store hold exactly these rows' values (e.g. an exported CSV); returns rows written."""
+    def import_csv(
+        self, labels: pd.DataFrame, *, overwrite: bool = False, dry_run: bool = False, annotator: str | None = None
+    ) -> ImportReport:
+        """Take the rows of a labels CSV (e.g. an export) into the store, in one transaction.
+
+        A track whose human decision in the store is newer than the row's ``updatedAt`` is kept
+        (and reported) unless ``overwrite``. Every changed field is audited, under ``annotator`` or
+        else the row's own annotator. ``dry_run`` reports the changes and writes nothing.
+        """
+        report = ImportReport(dry_run=dry_run)
+        now = _now()
         with self._connect() as connection:
             connection.execute("BEGIN IMMEDIATE")
             for record in labels.to_dict("records"):
                 values = {db: _plain(record[csv]) for csv, db in _CSV_TO_DB.items()}
+                key = (int(values["recording_id"]), int(values["track_id"]))
+                row = connection.execute("SELECT * FROM labels WHERE recording_id=? AND track_id=?", key).fetchone()
+                current = dict(row) if row is not None else None
+                changed = [c for c in list(values)[2:] if current is None or current[c] != values[c]]
+                if current is not None and not changed:
+                    report.unchanged += 1
+                    continue
+                if current is not None and current["status"] != STATUS_AUTO and not overwrite:
+                    stored, incoming = _parse_time(current["updated_at"]), _parse_time(values["updated_at"] or "")
+                    if incoming is None or (stored is not None and stored > incoming):
+                        report.kept_newer.append(key)
+                        continue
+                who = (annotator or "").strip() or values["annotator"] or "import"
+                decision = uuid.uuid4().hex
+                for name in changed:
+                    before = None if current is None else current[name]
+                    report.changes.append({"recordingId": key[0], "trackId": key[1], "field": name, "old": before, "new": values[name]})
+                    if name in DECISION_FIELDS and not (current is None and values["status"] == STATUS_AUTO):
+                        _audit(connection, decision, key, now, who, name, before, values[name])
                 columns = list(values)
                 connection.execute(
                     f"INSERT INTO labels ({', '.join(columns)}) VALUES ({', '.join('?' * len(columns))})"
@@ -367,5 +415,15 @@ class LabelStore:
                     " version=labels.version+1, needs_review=0",
                     [values[c] for c in columns],
                 )
-            connection.execute("COMMIT")
-        return len(labels)
+                report.written += 1
+            connection.execute("ROLLBACK" if dry_run else "COMMIT")
+        return report
+
+    def track_ids(self) -> dict[int, set[int]]:
+        """The tracks the store knows, per recording."""
+        with self._connect() as connection:
+            rows = connection.execute("SELECT recording_id, track_id FROM labels").fetchall()
+        known: dict[int, set[int]] = {}
+        for row in rows:
+            known.setdefault(int(row["recording_id"]), set()).add(int(row["track_id"]))
+        return known

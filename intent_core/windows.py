@@ -263,4 +263,7 @@ class Standardiser:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Standardiser:
-        return cls(mean=tuple(float(v) for v in data["mean"]), std=tuple(float(v) for v in data["std"]))
+        mean, std = tuple(float(v) for v in data["mean"]), tuple(float(v) for v in data["std"])
+        if len(mean) != len(std) or not all(np.isfinite(mean)) or not all(np.isfinite(s) and s > 0 for s in std):
+            raise ValueError(f"normalisation needs as many finite means as positive, finite deviations, got {list(mean)} and {list(std)}")
+        return cls(mean=mean, std=std)

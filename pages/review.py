@@ -12,7 +12,7 @@ import streamlit as st
 from intent_core.constants import MANEUVERS
 from intent_core.errors import IntentError
 from intent_core.labelling import write_frames_csv
-from intent_core.labelling.labels_csv import STATUSES
+from intent_core.labelling.labels_csv import STATUSES, labels_csv_text
 from intent_core.labelling.pipeline import frames_table
 from intent_core.metrics import classification_metrics
 from intent_core.roadmap import roadmap_filename
@@ -121,10 +121,12 @@ with review_tab:
 
         def decide(**change) -> None:
             try:
-                store.decide(rid, track_id, expected_version=int(row["version"]), annotator=annotator, **change)
+                saved = store.decide(rid, track_id, expected_version=int(row["version"]), annotator=annotator, **change)
                 what = change.get("status") or "saved"
                 if change.get("maneuver"):
                     what += f" as {change['maneuver']}"
+                if saved.values["decision"] is None:
+                    what = "nothing changed"
                 st.session_state["rv_message"] = ("success", f"Track {track_id}: {what}")
                 if "note" not in change and "event_frame" not in change:
                     st.session_state["rv_position"] = position + 1
@@ -243,8 +245,13 @@ with review_tab:
                 kwargs={"event_frame": chosen_frame},
                 disabled=not annotator,
             )
-            note = st.text_area("Note", value=row["note"], key=f"rv_note_{track_id}")
-            st.button("Save note", key="rv_save_note", on_click=decide, kwargs={"note": note}, disabled=not annotator)
+            note_key = f"rv_note_{track_id}"
+            st.text_area("Note", value=row["note"], key=note_key)
+            # The callback reads the box when the button is pressed: kwargs built here would hold
+            # the value of the previous run, before the text typed just now.
+            st.button(
+                "Save note", key="rv_save_note", on_click=lambda: decide(note=st.session_state.get(note_key, "")), disabled=not annotator
+            )
 
 with table_tab:
     st.caption("Edit maneuver, status or note in place: each change is saved through the label store, with the audit, at once.")
@@ -278,12 +285,12 @@ with export_tab:
     if not overall.empty:
         st.markdown("**Progress per recording** (tracks to review exclude pedestrians, bicycles and parked cars)")
         st.dataframe(overall.rename_axis("recording").reset_index(), hide_index=True)
-    this_csv = store.labels(rid).to_csv(index=False).encode()
+    this_csv = labels_csv_text(store.labels(rid)).encode()
     all_labels = store.labels()
     st.download_button(f"Labels CSV of recording {rid:02d}", this_csv, file_name=f"{rid:02d}_labels.csv", mime="text/csv", key="rv_dl_one")
     st.download_button(
         f"Labels CSV of all {all_labels['recordingId'].nunique()} recordings in the store",
-        all_labels.to_csv(index=False).encode(),
+        labels_csv_text(all_labels).encode(),
         file_name="labels.csv",
         mime="text/csv",
         key="rv_dl_all",

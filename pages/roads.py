@@ -11,7 +11,7 @@ import pandas as pd
 import streamlit as st
 
 from intent_core.constants import MANEUVERS
-from intent_core.errors import RoadmapError
+from intent_core.errors import IntentError, RoadmapError
 from intent_core.labelling import label_recording, suggest_for_polygon
 from intent_core.labelling.coverage import changed_tracks, coverage
 from intent_core.labelling.headings import moving_vehicle_headings
@@ -88,7 +88,7 @@ if upload is not None and st.session_state.get("rd_uploaded") != upload.file_id:
             raise RoadmapError(f"{upload.name} is for location {uploaded.location_id}, not {location}.")
         _set_work(uploaded.to_dict())
         st.session_state["rd_message"] = ("success", f"Loaded {upload.name}; save to keep it.")
-    except RoadmapError as error:
+    except IntentError as error:  # every project error of an upload, not only a bad roadmap
         st.session_state["rd_message"] = ("error", f"Upload refused, the current roadmap is unchanged: {error}")
     st.rerun()
 

@@ -130,11 +130,13 @@ def page_recording(missing_message: str) -> tuple[StudioContext, object]:
         st.info(missing_message.format(data_dir=ctx.data_dir))
         st.stop()
     try:
-        return ctx, load_recording_cached(ctx.source)
+        recording = load_recording_cached(ctx.source)
     except IntentError as error:
         st.error(str(error))
         st.stop()
-    raise AssertionError("unreachable")  # st.stop() raises
+    for warning in recording.warnings:
+        st.warning(warning)
+    return ctx, recording
 
 
 @st.cache_resource(show_spinner="Loading recording…", max_entries=4)

@@ -84,11 +84,11 @@ def test_models_page_trains_a_tiny_model_and_lists_it(tmp_path: Path, monkeypatc
     app.switch_page("pages/models.py").run()
     assert not app.exception
     assert [tab.label for tab in app.tabs] == ["Train", "Evaluate", "Ablation", "Saved models"]
-    form_inputs = {widget.label: widget for widget in app.number_input}
     app.text_input(key="train_name").set_value("apptest-tiny")
-    form_inputs["Epochs"].set_value(1)
-    form_inputs["LSTM layers"].set_value(1)
-    form_inputs["Units"].set_value(8)
+    # By key: two forms on the page have an "Epochs" field.
+    app.number_input(key="train_epochs").set_value(1)
+    app.number_input(key="train_layers").set_value(1)
+    app.number_input(key="train_units").set_value(8)
     app.button[[b.label for b in app.button].index("Start training")].click().run()
     assert not app.exception and not app.error
     manager = JobManager(tmp_path / "ws")
@@ -156,3 +156,29 @@ def test_roads_page_opens_on_a_roadmap_or_from_nothing(small_dataset_dir: Path, 
     assert not fresh.exception
     assert "0 regions · no roadmap saved yet" in fresh.caption[0].value
     assert any("No region yet" in info.value for info in fresh.info)
+
+
+def test_review_save_note_stores_what_is_in_the_box(tmp_path: Path, monkeypatch) -> None:
+    """Typing a note and pressing Save note at once (no Ctrl+Enter first) saves the typed text."""
+    from intent_core.store import LabelStore
+
+    monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
+    app = _app().run()
+    app.switch_page("pages/review.py").run()
+    app.sidebar.text_input(key="annotator").set_value("ana").run()
+    heading = next(m.value for m in app.markdown if m.value.startswith("### Track"))
+    track = int(heading.split()[2])
+    # input() changes the box without a rerun: the click carries it, as a browser does.
+    app.text_area(key=f"rv_note_{track}").input("brakes late, then turns")
+    app.button(key="rv_save_note").click().run()
+    assert not app.exception
+    store = LabelStore(tmp_path / "ws" / "labels.sqlite")
+    saved = store.get(1, track)
+    assert saved.values["note"] == "brakes late, then turns"
+    audit = store.audit(1, track)
+    assert audit[["annotator", "field", "new"]].values.tolist() == [["ana", "note", "brakes late, then turns"]]
+
+    # Saving the same note again changes nothing and writes nothing.
+    app.button(key="rv_save_note").click().run()
+    assert store.get(1, track).version == saved.version
+    assert len(store.audit(1, track)) == 1

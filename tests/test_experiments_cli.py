@@ -89,14 +89,19 @@ def test_evaluate_reports_a_corrupt_model_in_one_line(trained_model, small_datas
 
 def test_train_rejects_bad_settings_and_missing_roadmaps(small_dataset_dir: Path, tmp_path: Path) -> None:
     result = _cli("train", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(tmp_path / "m"), "--dropout", "2")
-    assert result.returncode == 1 and "dropout must be in [0, 1), got 2.0" in result.stderr
+    assert result.returncode == 1 and "Invalid training setting: dropout must be in [0, 1), got 2.0" in result.stderr
     result = _cli("train", "--data", str(small_dataset_dir), "--train", "7,x", "--test", "8", "--out", str(tmp_path / "m"))
     assert result.returncode == 2 and "expected comma-separated recording ids" in result.stderr
     (tmp_path / "data").mkdir()
     for path in small_dataset_dir.glob("07_*"):
         (tmp_path / "data" / path.name).write_bytes(path.read_bytes())
     result = _cli("train", "--data", str(tmp_path / "data"), "--train", "7", "--test", "7", "--out", str(tmp_path / "m"))
+    assert result.returncode == 1 and "Recording 07 is both a training and a test recording" in result.stderr
+    for path in small_dataset_dir.glob("08_*"):
+        (tmp_path / "data" / path.name).write_bytes(path.read_bytes())
+    result = _cli("train", "--data", str(tmp_path / "data"), "--train", "7", "--test", "8", "--out", str(tmp_path / "m"))
     assert result.returncode == 1 and "No roadmap for location 101" in result.stderr
+    assert "unexpected" not in result.stderr
 
 
 def test_ablate_runs_chosen_variants_and_writes_tables(small_dataset_dir: Path, tmp_path: Path) -> None:

@@ -116,3 +116,131 @@ def test_bad_decisions_and_a_corrupt_store_give_one_sentence(auto_labels: pd.Dat
     broken.write_bytes(b"this is not sqlite" * 100)
     with pytest.raises(IntentError, match="not a readable SQLite database"):
         LabelStore(broken)
+
+
+def test_a_decision_that_changes_nothing_writes_nothing(auto_labels: pd.DataFrame, tmp_path: Path) -> None:
+    store = LabelStore(tmp_path / "labels.sqlite")
+    store.import_auto(auto_labels)
+    track = _vehicle(auto_labels)
+    accepted = store.decide(7, track, expected_version=store.get(7, track).version, annotator="ana", status="accepted")
+    again = store.decide(7, track, expected_version=accepted.version, annotator="ana", status="accepted")
+    assert again.values["decision"] is None and store.get(7, track).version == accepted.version
+    assert len(store.audit(7, track)) == 1
+    # A note or an event frame alone is a decision like any other, with its audit row.
+    noted = store.decide(7, track, expected_version=accepted.version, annotator="bo", note="=1+1")
+    framed = store.decide(7, track, expected_version=noted.version, annotator="bo", event_frame=10)
+    assert framed.version == accepted.version + 2
+    assert store.audit(7, track)[["annotator", "field", "new"]].values.tolist()[1:] == [
+        ["bo", "note", "=1+1"], ["bo", "event_frame", "10"], ["bo", "status", "corrected"],
+    ]  # fmt: skip
+
+
+def _decided_store(auto_labels: pd.DataFrame, path: Path) -> tuple[LabelStore, int]:
+    store = LabelStore(path)
+    store.import_auto(auto_labels)
+    track = _vehicle(auto_labels)
+    store.decide(7, track, expected_version=store.get(7, track).version, annotator="alice", maneuver="left")
+    return store, track
+
+
+def test_import_of_an_older_export_keeps_newer_human_decisions(auto_labels: pd.DataFrame, tmp_path: Path) -> None:
+    older = tmp_path / "older.csv"
+    fresh = LabelStore(tmp_path / "before.sqlite")
+    fresh.import_auto(auto_labels)
+    write_labels_csv(fresh.labels(), older)  # exported before alice decided: track still auto
+    store, track = _decided_store(auto_labels, tmp_path / "labels.sqlite")
+    version = store.get(7, track).version
+
+    dry = store.import_csv(read_labels_csv(older), dry_run=True)
+    assert dry.kept_newer == [(7, track)] and dry.written == 0 and store.get(7, track).version == version
+    report = store.import_csv(read_labels_csv(older))
+    assert report.kept_newer == [(7, track)] and report.written == 0
+    assert report.summary().endswith("kept 1 newer decision(s); use --overwrite to replace them")
+    kept = store.get(7, track).values
+    assert (kept["status"], kept["maneuver"], kept["annotator"]) == ("corrected", "left", "alice")
+
+    replaced = store.import_csv(read_labels_csv(older), overwrite=True, annotator="carol")
+    assert replaced.written == 1
+    now = store.get(7, track).values
+    assert (now["status"], now["annotator"]) == ("auto", "")
+    audit = store.audit(7, track)
+    assert audit["annotator"].tolist()[-2:] == ["carol", "carol"]
+    assert sorted(audit["field"].tolist()[-2:]) == ["maneuver", "status"]
+    assert store.import_csv(read_labels_csv(older)).written == 0, "an unchanged import writes nothing"
+
+
+def test_a_newer_export_replaces_an_older_decision_with_audit(auto_labels: pd.DataFrame, tmp_path: Path) -> None:
+    source, track = _decided_store(auto_labels, tmp_path / "a.sqlite")
+    target = LabelStore(tmp_path / "b.sqlite")
+    target.import_auto(auto_labels)
+    target.decide(7, track, expected_version=target.get(7, track).version, annotator="bo", maneuver="right")
+    # bo decided first; alice's later decision arrives in her export.
+    path = tmp_path / "alice.csv"
+    labels = source.labels()
+    labels.loc[labels["trackId"] == track, "updatedAt"] = "2999-01-01T00:00:00+00:00"
+    write_labels_csv(labels, path)
+    report = target.import_csv(read_labels_csv(path))
+    assert report.written == 1 and not report.kept_newer
+    assert target.get(7, track).values["maneuver"] == "left"
+    last = target.audit(7, track).iloc[-1]
+    assert (last["annotator"], last["field"], last["old"], last["new"]) == ("alice", "maneuver", "right", "left")
+
+
+def test_import_refuses_unknown_tracks_and_frames_and_stays_atomic(
+    auto_labels: pd.DataFrame, small_dataset_dir: Path, tmp_path: Path
+) -> None:
+    import subprocess
+    import sys
+
+    store, track = _decided_store(auto_labels, tmp_path / "labels.sqlite")
+    before = store.labels()
+    good = tmp_path / "good.csv"
+    write_labels_csv(before, good)
+    lines = good.read_text().splitlines()
+    header = lines[0].split(",")
+
+    def cli(csv: Path, *extra: str) -> subprocess.CompletedProcess:
+        return subprocess.run(
+            [sys.executable, "-m", "intent_core", "import", "--labels", str(csv), "--store", str(store.path), *extra],
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+
+    def with_cell(line: int, column: str, value: str, **more: str) -> Path:
+        edited = [row.split(",") for row in lines]
+        for name, text in {column: value, **more}.items():
+            edited[line - 1][header.index(name)] = text
+        path = tmp_path / f"edited_{column}_{line}.csv"
+        path.write_text("\n".join(",".join(row) for row in edited) + "\n")
+        return path
+
+    # Change a row early in the file, then break a later one: nothing at all may be written.
+    early = with_cell(2, "note", "changed")
+    broken = [row.split(",") for row in early.read_text().splitlines()]
+    broken[5][header.index("trackId")] = "99999"
+    bad_track = tmp_path / "bad_track.csv"
+    bad_track.write_text("\n".join(",".join(row) for row in broken) + "\n")
+    result = cli(bad_track)
+    assert result.returncode == 1 and "line 6" in result.stderr and "track 99999 is not in recording 07" in result.stderr
+    pd.testing.assert_frame_equal(store.labels(), before)
+
+    out_of_range = with_cell(4, "eventFrame", "100000")
+    result = cli(out_of_range, "--data", str(small_dataset_dir))
+    assert result.returncode == 1 and "line 4" in result.stderr and "frame 100000 lies outside track" in result.stderr
+    result = cli(with_cell(3, "recordingId", "42"), "--data", str(small_dataset_dir))
+    assert result.returncode == 1 and "line 3: recording 42 is not in" in result.stderr
+    # Inconsistent rows: a decision without an annotator, a pedestrian that is not excluded.
+    decided_line = 2 + int(before.index[before["trackId"] == track][0])
+    result = cli(with_cell(decided_line, "annotator", ""))
+    assert result.returncode == 1 and f"line {decided_line}" in result.stderr and "an annotator for a human decision" in result.stderr
+    pedestrian_line = 2 + int(before.index[before["class"] == "pedestrian"][0])
+    result = cli(with_cell(pedestrian_line, "excluded", "", maneuver="straight", autoManeuver="straight"))
+    assert result.returncode == 1 and "'pedestrian' for a pedestrian track" in result.stderr
+    pd.testing.assert_frame_equal(store.labels(), before)
+
+    dry = cli(early, "--dry-run", "--data", str(small_dataset_dir))
+    assert dry.returncode == 0, dry.stderr
+    assert "note '' -> 'changed'" in dry.stdout and "would write 1 track(s)" in dry.stdout and "dry run" in dry.stdout
+    pd.testing.assert_frame_equal(store.labels(), before)
+    done = cli(early, "--annotator", "dana")
+    assert done.returncode == 0 and "wrote 1 track(s)" in done.stdout
+    assert store.audit(7).iloc[-1][["annotator", "field", "new"]].tolist() == ["dana", "note", "changed"]

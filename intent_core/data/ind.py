@@ -21,10 +21,11 @@ import pyarrow as pa
 import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
 
+from intent_core.constants import IND_CLASSES, VRU_CLASSES
 from intent_core.data.adapter import DatasetAdapter, RecordingSource
 from intent_core.data.recording import Recording, RecordingMeta
 from intent_core.errors import DataFormatError, DatasetFolderError
-from intent_core.fileio import atomic_write, atomic_write_text
+from intent_core.fileio import atomic_write, atomic_write_text, first_non_utf8_line
 
 ColumnKind = Literal["int", "float", "str"]
 
@@ -92,7 +93,18 @@ BACKGROUND_KIND: Final[str] = "background"
 _FILE_PATTERN: Final[re.Pattern[str]] = re.compile(
     r"^(\d{2})_(recordingMeta|tracksMeta|tracks)\.csv$"
 )
-_CACHE_FORMAT_VERSION: Final[int] = 1
+_CACHE_FORMAT_VERSION: Final[int] = 2
+# Plausible bounds: inD records at 25 Hz with orthoPxToMeter about 0.01; INTERACTION is 10 Hz.
+MIN_FRAME_RATE_HZ: Final[float] = 1.0
+MAX_FRAME_RATE_HZ: Final[float] = 120.0
+MAX_ORTHO_PX_TO_METER: Final[float] = 1.0
+MAX_RECORDING_S: Final[float] = 24 * 3600.0
+"""Longest recording accepted when the meta gives no duration (inD's are about 15–20 minutes)."""
+FRAME_SLACK_S: Final[float] = 1.0
+"""How far past the meta's duration a frame may lie (rounding of the duration)."""
+MAX_BACKGROUND_PIXELS: Final[int] = 64_000_000
+"""Largest background image opened (inD's are about 1.5 megapixels); more is a decompression bomb."""
+_PNG_SIGNATURE: Final[bytes] = b"\x89PNG\r\n\x1a\n"
 _FIRST_DATA_LINE: Final[int] = 2  # line 1 is the header
 
 
@@ -117,6 +129,9 @@ def _read_csv_table(path: Path) -> pa.Table:
             convert_options=pa_csv.ConvertOptions(strings_can_be_null=True),
         )
     except (pa.ArrowInvalid, pa.ArrowTypeError, UnicodeDecodeError) as error:
+        line = first_non_utf8_line(path)
+        if line is not None:
+            raise DataFormatError(path, "bytes that are not UTF-8 text (inD files are UTF-8 CSV)", line=line) from None
         detail = str(error).strip().splitlines()[0]
         raise DataFormatError(path, f"not a readable CSV file ({detail})") from None
 
@@ -224,6 +239,16 @@ def _parse_recording_meta(path: Path) -> RecordingMeta:
     for column in ("frameRate", "orthoPxToMeter"):
         if not row[column] > 0:
             raise DataFormatError(path, f"expected a positive number, found {row[column]}", column=column, line=2)
+    if not MIN_FRAME_RATE_HZ <= row["frameRate"] <= MAX_FRAME_RATE_HZ:
+        raise DataFormatError(
+            path, f"implausible frame rate {row['frameRate']} (expected {MIN_FRAME_RATE_HZ:g} to {MAX_FRAME_RATE_HZ:g} Hz; inD has 25)",
+            column="frameRate", line=2,
+        )  # fmt: skip
+    if not row["orthoPxToMeter"] <= MAX_ORTHO_PX_TO_METER:
+        raise DataFormatError(
+            path, f"implausible {row['orthoPxToMeter']} metres per pixel (expected at most {MAX_ORTHO_PX_TO_METER:g}; inD has about 0.01)",
+            column="orthoPxToMeter", line=2,
+        )  # fmt: skip
     known = {spec.name for spec in RECORDING_META_COLUMNS}
 
     def _int_or_zero(value: object) -> int:
@@ -262,6 +287,30 @@ def _parse_tracks_meta(path: Path, meta: RecordingMeta, meta_path: Path) -> pd.D
         raise DataFormatError(
             path, f"trackId {track_ids[index]} appears twice (expected one row per track)", column="trackId", line=_line_of(index)
         )
+    classes = frame["class"].to_numpy()
+    unknown = ~np.isin(classes, IND_CLASSES)
+    if unknown.any():
+        index = _first_index(unknown)
+        raise DataFormatError(
+            path, f"unknown class {classes[index]!r} (inD's classes are {', '.join(IND_CLASSES)})", column="class", line=_line_of(index)
+        )
+    vehicle = ~np.isin(classes, list(VRU_CLASSES))
+    for column in ("width", "length"):
+        bad = vehicle & ~(frame[column].to_numpy() > 0)
+        if bad.any():
+            index = _first_index(bad)
+            raise DataFormatError(
+                path, f"{column} {frame[column].iloc[index]} of a {classes[index]} (expected a positive size in metres)",
+                column=column, line=_line_of(index),
+            )  # fmt: skip
+    initial, final, count = (frame[c].to_numpy() for c in ("initialFrame", "finalFrame", "numFrames"))
+    for column, bad, expected in (
+        ("finalFrame", final < initial, "at least initialFrame"),
+        ("numFrames", count != final - initial + 1, "finalFrame - initialFrame + 1"),
+    ):
+        if bad.any():
+            index = _first_index(bad)
+            raise DataFormatError(path, f"found {frame[column].iloc[index]} (expected {expected})", column=column, line=_line_of(index))
     return frame.iloc[order].reset_index(drop=True)
 
 
@@ -303,9 +352,66 @@ def _parse_tracks(path: Path, meta: RecordingMeta, meta_path: Path, tracks_meta:
             column="frame",
             line=_line_of(index),
         )
+    vehicle_ids = tracks_meta.loc[~tracks_meta["class"].isin(list(VRU_CLASSES)), "trackId"].to_numpy()
+    is_vehicle = np.isin(track_ids, vehicle_ids)
+    for column in ("width", "length"):
+        bad = is_vehicle & ~(frame[column].to_numpy() > 0)
+        if bad.any():
+            index = _first_index(bad)
+            raise DataFormatError(
+                path, f"{column} {frame[column].iloc[index]} of vehicle track {track_ids[index]} (expected a positive size in metres)",
+                column=column, line=_line_of(index),
+            )  # fmt: skip
+    _check_frame_bound(path, frames, meta)
+    _check_against_tracks_meta(path, sorted_ids, sorted_frames, order, tracks_meta, tracks_meta_path)
     if not already_sorted:
         frame = frame.iloc[order].reset_index(drop=True)
     return frame
+
+
+def _check_frame_bound(path: Path, frames: np.ndarray, meta: RecordingMeta) -> None:
+    """A frame far past the recording's end would make playback allocate for every frame up to it."""
+    duration_s = meta.duration_s if np.isfinite(meta.duration_s) and meta.duration_s > 0 else MAX_RECORDING_S
+    limit = int(np.ceil((min(duration_s, MAX_RECORDING_S) + FRAME_SLACK_S) * meta.frame_rate_hz))
+    beyond = frames > limit
+    if beyond.any():
+        index = _first_index(beyond)
+        raise DataFormatError(
+            path, f"frame {frames[index]} lies past the recording's end (duration {duration_s:g} s at {meta.frame_rate_hz:g} Hz: at most frame {limit})",
+            column="frame", line=_line_of(index),
+        )  # fmt: skip
+
+
+def _check_against_tracks_meta(
+    path: Path, sorted_ids: np.ndarray, sorted_frames: np.ndarray, order: np.ndarray, tracks_meta: pd.DataFrame, tracks_meta_path: Path
+) -> None:
+    """Every track of tracksMeta has rows, and its initialFrame, finalFrame and numFrames are theirs."""
+    meta_ids = tracks_meta["trackId"].to_numpy()
+    first_rows = np.flatnonzero(np.concatenate([[True], sorted_ids[1:] != sorted_ids[:-1]])) if len(sorted_ids) else np.zeros(0, dtype=np.int64)
+    present = sorted_ids[first_rows]
+    without_rows = ~np.isin(meta_ids, present)
+    if without_rows.any():
+        index = _first_index(without_rows)
+        raise DataFormatError(
+            tracks_meta_path, f"trackId {meta_ids[index]} has no rows in {path.name} (expected every listed track to have rows)",
+            column="trackId", line=_line_of(index),
+        )  # fmt: skip
+    last_rows = np.concatenate([first_rows[1:], [len(sorted_ids)]]).astype(np.int64) - 1 if len(first_rows) else first_rows
+    # tracks_meta is sorted by trackId, and so is ``present``: the two line up row for row.
+    for column, actual in (
+        ("initialFrame", sorted_frames[first_rows]),
+        ("finalFrame", sorted_frames[last_rows]),
+        ("numFrames", last_rows - first_rows + 1),
+    ):
+        expected = tracks_meta[column].to_numpy()
+        differs = actual != expected
+        if differs.any():
+            index = _first_index(differs)
+            raise DataFormatError(
+                tracks_meta_path,
+                f"trackId {meta_ids[index]} has {column} {expected[index]}, but its rows in {path.name} give {actual[index]}",
+                column=column, line=_line_of(index),
+            )  # fmt: skip
 
 
 def _fingerprint(files: dict[str, Path]) -> dict[str, list[int]]:
@@ -346,7 +452,14 @@ class IndAdapter(DatasetAdapter):
         return sources
 
     def read_meta(self, source: RecordingSource) -> RecordingMeta:
-        return _parse_recording_meta(source.files["recordingMeta"])
+        path = source.files["recordingMeta"]
+        meta = _parse_recording_meta(path)
+        if meta.recording_id != source.recording_id:
+            raise DataFormatError(
+                path, f"recordingId {meta.recording_id} does not match the file name (expected {source.recording_id})",
+                column="recordingId", line=_FIRST_DATA_LINE,
+            )  # fmt: skip
+        return meta
 
     def _cache_paths(self, source: RecordingSource, cache_dir: Path) -> tuple[Path, Path, Path]:
         folder_hash = hashlib.sha1(str(source.folder.resolve()).encode()).hexdigest()[:16]
@@ -356,7 +469,7 @@ class IndAdapter(DatasetAdapter):
     def load(self, source: RecordingSource, cache_dir: Path | None = None) -> Recording:
         files = source.files
         meta_path, tracks_meta_path, tracks_path = (files[kind] for kind in FILE_KINDS)
-        meta = _parse_recording_meta(meta_path)
+        meta = self.read_meta(source)
         for kind in ("tracksMeta", "tracks"):
             if not files[kind].is_file():
                 raise DataFormatError(files[kind], f"file not found in {source.folder} (expected it beside {meta_path.name})")
@@ -378,12 +491,21 @@ class IndAdapter(DatasetAdapter):
             if cache_files is not None:
                 self._write_cache(cache_files, tracks, tracks_meta, fingerprint)
 
+        background, warnings = files.get(BACKGROUND_KIND), []
+        if background is not None:
+            problem = check_background(background)
+            if problem is not None:
+                background = None
+                warnings.append(f"{files[BACKGROUND_KIND].name}: {problem}; the map is drawn without it.")
+        if tracks_meta.empty:
+            warnings.append(f"{tracks_path.name}: no tracks (the recording is empty).")
         return Recording(
             meta=meta,
             tracks_meta=tracks_meta,
             tracks=tracks,
-            background_path=files.get(BACKGROUND_KIND),
+            background_path=background,
             source_dir=source.folder,
+            warnings=warnings,
         )
 
     @staticmethod
@@ -396,3 +518,26 @@ class IndAdapter(DatasetAdapter):
             atomic_write_text(fingerprint_file, json.dumps(fingerprint))
         except OSError:
             pass  # a read-only workspace only costs speed, never correctness
+
+
+def check_background(path: Path) -> str | None:
+    """Why a background image cannot be used (empty, not a PNG, too large to open safely), or None.
+
+    Only the header is read: the pixel count is known before a single pixel is decoded.
+    """
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with path.open("rb") as handle:
+            head = handle.read(len(_PNG_SIGNATURE))
+        if not head:
+            return "the file is empty (expected a PNG image)"
+        if head != _PNG_SIGNATURE:
+            return "not a PNG image"
+        with Image.open(path) as image:
+            width, height = image.size
+    except (OSError, UnidentifiedImageError, ValueError, Image.DecompressionBombError) as error:
+        return f"not a readable PNG image ({error})"
+    if width * height > MAX_BACKGROUND_PIXELS:
+        return f"{width}×{height} pixels is more than the {MAX_BACKGROUND_PIXELS:,} a background may have"
+    return None

@@ -79,6 +79,8 @@ class Recording:
     tracks: pd.DataFrame
     background_path: Path | None = None
     source_dir: Path | None = None
+    warnings: list[str] = field(default_factory=list)
+    """Problems the recording loads despite (a broken background image, no tracks): shown to the user."""
 
     @property
     def recording_id(self) -> int:
@@ -113,10 +115,15 @@ class Recording:
         """The background as an (H, W, 3) uint8 array, or None when the recording has none."""
         if self.background_path is None:
             return None
-        from PIL import Image
+        from PIL import Image, UnidentifiedImageError
 
-        with Image.open(self.background_path) as image:
-            return np.asarray(image.convert("RGB"))
+        try:
+            with Image.open(self.background_path) as image:
+                return np.asarray(image.convert("RGB"))
+        except (OSError, UnidentifiedImageError, ValueError, Image.DecompressionBombError) as error:
+            # The header passed the loader's check but the pixels do not decode (a truncated file).
+            self.warnings.append(f"{self.background_path.name}: not a readable PNG image ({error}); the map is drawn without it.")
+            return None
 
     def to_background_px(self, x_m: np.ndarray, y_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pixel position on this recording's background of dataset positions (metres)."""

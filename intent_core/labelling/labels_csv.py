@@ -11,6 +11,8 @@ import pyarrow as pa
 import pyarrow.csv as pa_csv
 
 from intent_core.constants import (
+    CLASS_BICYCLE,
+    CLASS_PEDESTRIAN,
     EXCLUDED_BICYCLE,
     EXCLUDED_NONE,
     EXCLUDED_PEDESTRIAN,
@@ -18,7 +20,7 @@ from intent_core.constants import (
     MANEUVERS,
 )
 from intent_core.errors import DataFormatError
-from intent_core.fileio import atomic_write
+from intent_core.fileio import atomic_write, first_non_utf8_line
 
 LABEL_COLUMNS: Final[tuple[str, ...]] = (
     "recordingId",
@@ -39,6 +41,8 @@ LABEL_COLUMNS: Final[tuple[str, ...]] = (
 STATUS_AUTO: Final[str] = "auto"
 STATUSES: Final[tuple[str, ...]] = (STATUS_AUTO, "accepted", "corrected", "rejected")
 EXCLUDED_REASONS: Final[tuple[str, ...]] = (EXCLUDED_NONE, EXCLUDED_PEDESTRIAN, EXCLUDED_BICYCLE, EXCLUDED_STATIONARY)
+MAX_LABELS_CSV_BYTES: Final[int] = 50 * 1024 * 1024
+"""Largest labels CSV read (one row per track: all of inD is about 1 MB)."""
 FRAME_LABEL_COLUMNS: Final[tuple[str, ...]] = ("road", "maneuver", "eventFrame", "excluded")
 _TEXT_COLUMNS: Final[tuple[str, ...]] = (
     "class",
@@ -54,10 +58,40 @@ _TEXT_COLUMNS: Final[tuple[str, ...]] = (
 )
 
 
+SPREADSHEET_TRIGGERS: Final[tuple[str, ...]] = ("=", "+", "-", "@", "\t", "\r")
+"""A cell starting with one of these is run as a formula by spreadsheet programs (OWASP CSV injection)."""
+_ESCAPE_QUOTE: Final[str] = "'"
+# A cell is escaped when it starts with a trigger, or with quotes before one: then the quote that
+# import strips again is always the one export added, and the round trip is exact.
+_NEEDS_ESCAPE: Final[str] = "^'*[=+\\-@\t\r]"
+
+
+def escape_spreadsheet_cells(values: pd.Series) -> pd.Series:
+    """Text cells safe to open in a spreadsheet: a leading ``'`` before any formula trigger."""
+    text = values.astype(object).where(values.notna(), "").astype(str)
+    return text.where(~text.str.contains(_NEEDS_ESCAPE, regex=True), _ESCAPE_QUOTE + text)
+
+
+def unescape_spreadsheet_cells(values: pd.Series) -> pd.Series:
+    """The inverse of :func:`escape_spreadsheet_cells`."""
+    escaped = values.str.startswith(_ESCAPE_QUOTE) & values.str.slice(1).str.contains(_NEEDS_ESCAPE, regex=True)
+    return values.where(~escaped, values.str.slice(1))
+
+
+def labels_csv_text(labels: pd.DataFrame) -> str:
+    """The labels CSV (contract column order, spreadsheet-safe text cells, empty missing frames)."""
+    frame = labels[list(LABEL_COLUMNS)].copy()
+    for column in _TEXT_COLUMNS:
+        frame[column] = escape_spreadsheet_cells(frame[column])
+    # CRLF (RFC 4180): the csv writer then quotes a cell holding a lone CR, which readers would
+    # otherwise take for the end of the row.
+    return frame.to_csv(index=False, lineterminator="\r\n")
+
+
 def write_labels_csv(labels: pd.DataFrame, path: Path | str) -> None:
-    """Write labels in the contract's column order; missing event frames are empty cells."""
-    frame = labels[list(LABEL_COLUMNS)]
-    atomic_write(Path(path), lambda name: frame.to_csv(name, index=False))
+    """Write :func:`labels_csv_text` atomically."""
+    text = labels_csv_text(labels)
+    atomic_write(Path(path), lambda name: Path(name).write_bytes(text.encode("utf-8")))
 
 
 def read_labels_csv(path: Path | str) -> pd.DataFrame:
@@ -65,9 +99,13 @@ def read_labels_csv(path: Path | str) -> pd.DataFrame:
     path = Path(path)
     if not path.is_file():
         raise DataFormatError(path, "file not found (expected a labels CSV)")
+    if path.stat().st_size > MAX_LABELS_CSV_BYTES:
+        raise DataFormatError(path, f"the file has {path.stat().st_size:,} bytes (at most {MAX_LABELS_CSV_BYTES:,} for a labels CSV)")
     try:
         frame = pd.read_csv(path, dtype=str, keep_default_na=False)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as error:
+    except UnicodeDecodeError:
+        raise DataFormatError(path, "the file is not UTF-8 text (a labels CSV is UTF-8)", line=first_non_utf8_line(path)) from None
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, ValueError) as error:
         raise DataFormatError(path, f"not a readable CSV file ({str(error).strip().splitlines()[0]})") from None
     missing = [column for column in LABEL_COLUMNS if column not in frame.columns]
     if missing:
@@ -90,6 +128,22 @@ def read_labels_csv(path: Path | str) -> pd.DataFrame:
     check("status", np.isin(frame["status"].to_numpy(), STATUSES), f"one of {', '.join(STATUSES)}")
     duplicated = frame.duplicated(["recordingId", "trackId"]).to_numpy()
     check("trackId", ~duplicated, "one row per (recordingId, trackId)")
+    for column in _TEXT_COLUMNS:
+        frame[column] = unescape_spreadsheet_cells(frame[column])
+    decided = (frame["status"] != STATUS_AUTO).to_numpy()
+    check("annotator", ~decided | (frame["annotator"].str.strip() != "").to_numpy(), "an annotator for a human decision (status not auto)")
+    check("updatedAt", ~decided | (frame["updatedAt"].str.strip() != "").to_numpy(), "the time of a human decision (status not auto)")
+    check(
+        "updatedAt",
+        (frame["updatedAt"] == "").to_numpy() | _is_iso_time(frame["updatedAt"]),
+        "an ISO 8601 time such as 2026-05-01T12:00:00+00:00",
+    )
+    for agent_class, reason in ((CLASS_PEDESTRIAN, EXCLUDED_PEDESTRIAN), (CLASS_BICYCLE, EXCLUDED_BICYCLE)):
+        check(
+            "excluded",
+            ((frame["class"] != agent_class) | (frame["excluded"] == reason)).to_numpy(),
+            f"{reason!r} for a {agent_class} track",
+        )
 
     typed = frame[list(LABEL_COLUMNS)].copy()
     typed["recordingId"] = typed["recordingId"].astype(np.int64)
@@ -101,8 +155,23 @@ def read_labels_csv(path: Path | str) -> pd.DataFrame:
     return typed
 
 
+def _is_iso_time(values: pd.Series) -> np.ndarray:
+    return pd.to_datetime(values, errors="coerce", format="ISO8601", utc=True).notna().to_numpy()
+
+
 def write_frames_csv(frames: pd.DataFrame, path: Path | str) -> None:
     """Write the per-frame table fast (pyarrow); the nullable eventFrame becomes empty cells."""
+    frames = frames.copy()
+    for column in frames.columns:
+        if isinstance(frames[column].dtype, pd.CategoricalDtype) and pd.api.types.is_string_dtype(frames[column].cat.categories.dtype):
+            frames[column] = frames[column].cat.rename_categories(
+                escape_spreadsheet_cells(pd.Series(frames[column].cat.categories)).to_list()
+            )
+        elif frames[column].dtype == object or pd.api.types.is_string_dtype(frames[column].dtype):
+            # Per distinct value, not per row: a road column has a handful of values over 1M rows.
+            codes, uniques = pd.factorize(frames[column])
+            escaped = escape_spreadsheet_cells(pd.Series(uniques, dtype=object)).to_numpy(dtype=object)
+            frames[column] = np.where(codes >= 0, escaped[np.maximum(codes, 0)], None)
     table = pa.Table.from_pandas(frames, preserve_index=False)
     columns = [column.cast(column.type.value_type) if pa.types.is_dictionary(column.type) else column for column in table.columns]
     table = pa.Table.from_arrays(columns, names=table.column_names)
@@ -121,3 +190,37 @@ def write_frames_csv(frames: pd.DataFrame, path: Path | str) -> None:
                 continue
 
     atomic_write(Path(path), write)
+
+
+def check_labels_against_tracks(labels: pd.DataFrame, path: Path | str, tracks: pd.DataFrame, source: str) -> None:
+    """Refuse label rows for unknown recordings or tracks and event frames outside their track.
+
+    ``labels`` as :func:`read_labels_csv` returns it (row i is line i + 2 of ``path``); ``tracks``
+    has recordingId, trackId, initialFrame, finalFrame (frames may be NA where ``source`` does not
+    know them). Only recordings in ``tracks`` are checked against their tracks.
+    """
+    path = Path(path)
+    known = tracks.assign(_known=True)
+    merged = labels[["recordingId", "trackId", "eventFrame", "autoEventFrame"]].merge(
+        known, on=["recordingId", "trackId"], how="left", sort=False
+    )
+    recording_known = labels["recordingId"].isin(tracks["recordingId"]).to_numpy()
+    missing = recording_known & merged["_known"].isna().to_numpy()
+    if missing.any():
+        index = int(np.flatnonzero(missing)[0])
+        raise DataFormatError(
+            path, f"track {labels['trackId'].iloc[index]} is not in recording {labels['recordingId'].iloc[index]:02d} of {source}",
+            column="trackId", line=index + 2,
+        )  # fmt: skip
+    for column in ("eventFrame", "autoEventFrame"):
+        frame = merged[column].astype("Float64")
+        low, high = merged["initialFrame"].astype("Float64"), merged["finalFrame"].astype("Float64")
+        outside = ((frame < low) | (frame > high)).fillna(False).to_numpy(dtype=bool)
+        if outside.any():
+            index = int(np.flatnonzero(outside)[0])
+            raise DataFormatError(
+                path,
+                f"frame {int(frame.iloc[index])} lies outside track {labels['trackId'].iloc[index]} "
+                f"(frames {int(low.iloc[index])}–{int(high.iloc[index])} in {source})",
+                column=column, line=index + 2,
+            )  # fmt: skip
