@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import subprocess
 import sys
@@ -46,10 +47,21 @@ def test_train_writes_a_complete_model_folder(trained_model) -> None:
     out, result = trained_model
     assert result.returncode == 0, result.stderr
     assert "epoch   2/2" in result.stderr and "Traceback" not in result.stderr
-    assert "baseline majority" in result.stdout and "baseline kinematic" in result.stdout
+    assert "baseline majority" in result.stdout and "baseline kinematic" in result.stdout and "baseline trees" in result.stdout
     assert {p.name for p in out.iterdir()} >= {"weights.safetensors", "config.json", "metrics.json", "history.json", "curves.png"}
     config = json.loads((out / "config.json").read_text())
-    assert config["window"] == {"feature_set": "7", "window_frames": 20, "stride_frames": 12, "horizon_s": 2.0}
+    assert config["window"] == {
+        "feature_set": "7", "window_frames": 20, "stride_frames": 12, "horizon_s": 2.0, "encoding": "raw",
+        "frame_rate_hz": 25.0, "window_s": 0.8, "stride_s": 0.48,
+    }  # fmt: skip
+    assert config["inputs"] == config["features"]
+    data = config["data"]
+    assert data["frame_rate_hz"] == 25.0 and data["locations"] == {"7": 101}
+    assert data["data_dir"] == str(Path(data["data_dir"]).resolve()) and data["label_source"].startswith("automatic")
+    roadmap = Path(data["roadmaps"]["101"]["path"])
+    assert data["roadmaps"]["101"]["sha256"] == hashlib.sha256(roadmap.read_bytes()).hexdigest()
+    assert config["preset"] == "paper" and config["seed"] == 0 and config["project_version"] and config["created"].endswith("+00:00")
+    assert "preset paper: the paper exactly" in result.stderr
     assert config["architecture"]["layers"] == 1 and config["architecture"]["activation"] == "relu"
     assert len(config["normalisation"]["mean"]) == 7
     assert config["data"]["train_recordings"] == [7] and config["data"]["test_recordings"] == [8]
@@ -60,7 +72,8 @@ def test_train_writes_a_complete_model_folder(trained_model) -> None:
     assert sum(map(sum, test["confusion"])) == test["n"] > 0
     assert [b["to_s"] for b in test["earliness"]][-1] is None
     assert sum(b["n"] for b in test["earliness"]) == test["n"]
-    assert set(metrics["baselines"]["test"]) == {"majority", "kinematic"}
+    assert set(metrics["baselines"]) == {"majority", "kinematic", "trees"}
+    assert set(metrics["baselines"]["trees"]) >= set(metrics["test"]) - {"recordings"}
     assert len(json.loads((out / "history.json").read_text())) == 2
 
 
@@ -69,10 +82,21 @@ def test_evaluate_rewrites_test_metrics(trained_model, small_dataset_dir: Path) 
     before = json.loads((out / "metrics.json").read_text())
     result = _cli("evaluate", "--model", str(out), "--data", str(small_dataset_dir), "--test", "8")
     assert result.returncode == 0, result.stderr
-    assert result.stdout.startswith("test: ")
+    lines = result.stdout.splitlines()
+    assert lines[0] == "note: Location 102 was never seen in training: expect lower accuracy than on a known junction."
+    assert lines[1].startswith("test: ") and "baseline trees: accuracy" in result.stdout
     after = json.loads((out / "metrics.json").read_text())
     assert after["test"]["accuracy"] == pytest.approx(before["test"]["accuracy"])
     assert after["test"]["recordings"] == [8]
+
+    # On its own training recording the scores are flagged, and --test is what is evaluated.
+    on_train = _cli("evaluate", "--model", str(out), "--data", str(small_dataset_dir), "--test", "7", "--no-write")
+    assert on_train.returncode == 0, on_train.stderr
+    assert "note: Recording 07 was used to train this model: its scores are not a held-out test." in on_train.stdout
+    assert "never seen" not in on_train.stdout
+    windows = int(on_train.stdout.split("test: ", 1)[1].split(" windows")[0])
+    assert windows != after["test"]["n"], "recording 07 has other windows than 08"
+    assert json.loads((out / "metrics.json").read_text())["test"]["recordings"] == [8], "--no-write leaves metrics.json"
 
 
 def test_evaluate_reports_a_corrupt_model_in_one_line(trained_model, small_dataset_dir: Path, tmp_path: Path) -> None:
@@ -174,3 +198,23 @@ def test_export_carries_decisions_and_import_restores_them(small_dataset_dir: Pa
         "export", "--data", str(small_dataset_dir), "--all", "--out", str(out), "--frames-out", str(frames_out), "--store", str(store_path)
     )
     assert both.returncode == 1 and "--frames-out writes one recording" in both.stderr
+
+
+def test_train_and_ablate_refuse_a_non_empty_out_folder_unless_forced(trained_model, small_dataset_dir: Path, tmp_path: Path) -> None:
+    model_dir, _ = trained_model
+    before = {path.name: path.read_bytes() for path in model_dir.iterdir()}
+    tiny = ("--epochs", "1", "--layers", "1", "--units", "4", "--features", "5")
+    refused = _cli("train", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(model_dir), *tiny)
+    assert refused.returncode == 1 and "is not empty" in refused.stderr and "--force" in refused.stderr
+    assert {path.name: path.read_bytes() for path in model_dir.iterdir()} == before, "the existing model is untouched"
+
+    foreign = tmp_path / "holds_other_files"
+    foreign.mkdir()
+    (foreign / "thesis.tex").write_text("mine")
+    forced = _cli("train", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(foreign), *tiny, "--force")
+    assert forced.returncode == 0, forced.stderr
+    assert sorted(p.name for p in foreign.iterdir()) == ["config.json", "curves.png", "history.json", "metrics.json", "weights.safetensors"]
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")], "no staging folder left behind"
+
+    refused = _cli("ablate", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(model_dir), "--only", "base")
+    assert refused.returncode == 1 and "is not empty" in refused.stderr

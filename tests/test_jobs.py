@@ -80,3 +80,65 @@ def test_a_dead_worker_is_reported_as_failed(workspace: Path) -> None:
     assert manager.active() is None
     with pytest.raises(ValueError, match="Unknown job kind 'bake'"):
         manager.start("bake", {})
+
+
+def test_two_sessions_racing_to_start_get_one_job(workspace: Path, monkeypatch) -> None:
+    """Check-then-create under one lock: with the check made slow, two threads still get one job."""
+    import subprocess
+    import sys
+    import threading
+
+    import intent_core.jobs as jobs
+
+    sleepers: list[subprocess.Popen] = []
+    real_popen = subprocess.Popen
+
+    def fake_worker(args, **kwargs):
+        sleepers.append(real_popen([sys.executable, "-c", "import time; time.sleep(60)"], **kwargs))
+        return sleepers[-1]
+
+    monkeypatch.setattr(jobs.subprocess, "Popen", fake_worker)
+    slow_active = JobManager.active
+
+    def active(self):
+        found = slow_active(self)
+        time.sleep(0.3)  # both threads would pass this check before either creates its job
+        return found
+
+    monkeypatch.setattr(JobManager, "active", active)
+    manager = JobManager(workspace)
+    outcomes: list[str] = []
+
+    def start() -> None:
+        try:
+            manager.start("train", {"data_dir": "x"}, name="race")
+            outcomes.append("started")
+        except JobBusyError:
+            outcomes.append("busy")
+
+    threads = [threading.Thread(target=start) for _ in range(2)]
+    try:
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join(timeout=30)
+        assert sorted(outcomes) == ["busy", "started"]
+        assert len(manager.jobs()) == 1
+    finally:
+        for sleeper in sleepers:
+            sleeper.kill()
+            sleeper.wait()
+
+
+def test_a_stale_start_lock_of_a_dead_process_is_taken_over(workspace: Path, monkeypatch) -> None:
+    import subprocess
+    import sys
+
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    manager = JobManager(workspace)
+    (manager.root / "start.lock").write_text(str(dead.pid))
+    started = manager.start("train", {"kind_of": "nothing"}, name="after a crash")
+    assert started.name == "after a crash"
+    assert not (manager.root / "start.lock").exists()
+    _wait(manager, started.job_id)  # the spec is incomplete: the worker fails fast

@@ -17,14 +17,33 @@ from intent_core.windows import Standardiser, WindowConfig, WindowSet
 
 def test_keras_cell_with_tanh_matches_torch_lstm() -> None:
     torch.manual_seed(0)
-    reference = torch.nn.LSTM(5, 8, batch_first=True)
+    reference = torch.nn.LSTM(5, 8)
     cell = KerasLSTMLayer(5, 8, "tanh")
     with torch.no_grad():
         cell.weight_ih.copy_(reference.weight_ih_l0)
         cell.weight_hh.copy_(reference.weight_hh_l0)
         cell.bias.copy_(reference.bias_ih_l0 + reference.bias_hh_l0)
-    inputs = torch.randn(4, 12, 5)
+    inputs = torch.randn(12, 4, 5)  # time-major (T, N, F)
     torch.testing.assert_close(cell(inputs), reference(inputs)[0], atol=1e-6, rtol=1e-5)
+    torch.testing.assert_close(cell.reference_forward(inputs), reference(inputs)[0], atol=1e-6, rtol=1e-5)
+
+
+@pytest.mark.parametrize("activation", ["relu", "tanh", "sigmoid"])
+def test_hand_written_backward_equals_autograd_of_the_reference_cell(activation: str) -> None:
+    """The fast layer (its own backward through time) against autograd over the plain loop:
+    same outputs and same gradients for the inputs and every parameter, in float64."""
+    torch.manual_seed(2)
+    cell = KerasLSTMLayer(6, 5, activation).double()
+    for parameter in cell.parameters():
+        torch.nn.init.uniform_(parameter, -0.8, 0.8)
+    inputs = torch.randn(9, 4, 6, dtype=torch.float64, requires_grad=True)
+    fast, reference = cell(inputs), cell.reference_forward(inputs)
+    torch.testing.assert_close(fast, reference, atol=1e-12, rtol=1e-10)
+    upstream = torch.randn_like(fast)
+    wanted = [inputs, *cell.parameters()]
+    for got, expected in zip(torch.autograd.grad(fast, wanted, upstream), torch.autograd.grad(reference, wanted, upstream), strict=True):
+        torch.testing.assert_close(got, expected, atol=1e-12, rtol=1e-10)
+    assert torch.autograd.gradcheck(lambda x: cell(x), (inputs,))
 
 
 def test_relu_activation_replaces_tanh_only_on_candidate_and_output() -> None:
@@ -157,3 +176,38 @@ def test_weights_load_without_executing_code(tmp_path: Path) -> None:
     with pytest.raises(ModelFileError):
         IntentModel.load(folder)
     assert not marker.exists()
+
+
+@pytest.mark.parametrize(
+    ("edit", "expected"),
+    [
+        (lambda c: c["architecture"].update(units=1_000_000), "may be at most 8, 1024 and 64, got 2, 1000000, 5"),
+        (lambda c: c["architecture"].update(layers=100), "may be at most 8, 1024 and 64, got 100"),
+        (lambda c: c.update(features=["xCenter", "yCenter", "heading", "xVelocity", "latVelocity"]), "lists features"),
+        (lambda c: c["normalisation"].update(std=[1.0, 0.0, 1.0, 1.0, 1.0]), "positive, finite deviations"),
+        (lambda c: c["normalisation"].update(mean=[float("nan")] * 5), "finite means"),
+    ],
+)
+def test_an_out_of_bounds_or_inconsistent_config_is_refused(tmp_path: Path, edit, expected: str) -> None:
+    folder = tmp_path / "m"
+    _saved_model(folder)
+    config_path = folder / "config.json"
+    config = json.loads(config_path.read_text())
+    edit(config)
+    config_path.write_text(json.dumps(config))
+    with pytest.raises(ModelFileError, match=expected.replace("(", "\\(").replace("[", "\\[")):
+        IntentModel.load(folder)
+
+
+def test_a_model_with_nan_weights_is_refused_not_scored(tmp_path: Path) -> None:
+    from safetensors.torch import load_file, save_file
+
+    folder = tmp_path / "m"
+    _saved_model(folder)
+    weights = folder / "weights.safetensors"
+    state = load_file(str(weights))
+    name = next(key for key in state if key.startswith("head.weight"))
+    state[name][0, 0] = float("nan")
+    save_file(state, str(weights))
+    with pytest.raises(ModelFileError, match=f"broken: {name} holds NaN"):
+        IntentModel.load(folder)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -115,6 +116,11 @@ BROKEN = {
     "self-crossing polygon": (lambda d: d["roads"][0].update(polygon=[[0, 0], [10, 10], [10, 0], [0, 10]]), ["'S_in'", "crosses itself"]),
     "zero area": (lambda d: d["roads"][0].update(polygon=[[0, 0], [1, 1], [2, 2]]), ["'S_in'", "zero area"]),
     "reserved id": (lambda d: d["roads"][0].update(id="a|b"), ["'a|b'", "may not"]),
+    "too many vertices": (
+        lambda d: d["roads"][0].update(polygon=[[math.cos(a / 400), math.sin(a / 400)] for a in range(2513)]),
+        ["'S_in'", "2513 points", "at most 2000"],
+    ),
+    "too many roads": (lambda d: d.update(roads=[{**d["roads"][0], "id": f"r{i}"} for i in range(501)]), ["501 roads", "at most 500"]),
 }
 
 
@@ -143,3 +149,26 @@ def test_shipped_roadmaps_cover_every_arm(sample_dir: Path) -> None:
         roadmap = Roadmap.load(sample_dir / roadmap_filename(location_id))
         assert roadmap.location_id == location_id
         assert sorted(roadmap.road_ids) == sorted(f"{arm}_{side}" for arm in arms for side in ("in", "out"))
+
+
+def test_huge_and_deep_files_are_refused_quickly_with_one_sentence(tmp_path: Path) -> None:
+    """A 20,000-vertex polygon once cost a MemoryError and a 10,000-vertex one 19 s: now each is
+    one sentence, decided by a count before any geometry is built."""
+    data = _roadmap_dict()
+    data["roads"][0]["polygon"] = [[math.cos(a / 3000), math.sin(a / 3000)] for a in range(20_000)]
+    with pytest.raises(RoadmapError, match="20000 points \\(at most 2000\\)"):
+        Roadmap.loads(json.dumps(data), source="big.json")
+    with pytest.raises(RoadmapError, match=r"deep\.json: JSON nested too deeply"):
+        Roadmap.loads("[" * 50_000 + "]" * 50_000, source="deep.json")
+    with pytest.raises(RoadmapError, match="nested too deeply"):
+        nested: list = [1]
+        for _ in range(40):
+            nested = [nested]
+        Roadmap.loads(json.dumps({**_roadmap_dict(), "extra": nested}))
+    large = tmp_path / "large.json"
+    large.write_text(" " * (5 * 1024 * 1024 + 1))
+    with pytest.raises(RoadmapError, match=r"large\.json: the file has 5,242,881 bytes"):
+        Roadmap.load(large)
+    # The largest allowed polygon still validates, fast.
+    data["roads"][0]["polygon"] = [[math.cos(a / 318.3), math.sin(a / 318.3)] for a in range(2000)]
+    assert len(Roadmap.loads(json.dumps(data)).roads[0].polygon) == 2000

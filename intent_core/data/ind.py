@@ -98,6 +98,8 @@ _CACHE_FORMAT_VERSION: Final[int] = 2
 MIN_FRAME_RATE_HZ: Final[float] = 1.0
 MAX_FRAME_RATE_HZ: Final[float] = 120.0
 MAX_ORTHO_PX_TO_METER: Final[float] = 1.0
+MAX_EXACT_INTEGER: Final[int] = 2**53
+"""Largest integer a float64 holds exactly; ids and frames beyond it cannot be real."""
 MAX_RECORDING_S: Final[float] = 24 * 3600.0
 """Longest recording accepted when the meta gives no duration (inD's are about 15–20 minutes)."""
 FRAME_SLACK_S: Final[float] = 1.0
@@ -123,17 +125,32 @@ def _read_csv_table(path: Path) -> pa.Table:
     try:
         # Strings stay strings here; each column's kind is checked below so that a bad value can
         # be reported with its line instead of pyarrow's generic conversion error.
-        return pa_csv.read_csv(
+        table = pa_csv.read_csv(
             path,
             read_options=pa_csv.ReadOptions(use_threads=True, block_size=1 << 22),
             convert_options=pa_csv.ConvertOptions(strings_can_be_null=True),
         )
     except (pa.ArrowInvalid, pa.ArrowTypeError, UnicodeDecodeError) as error:
-        line = first_non_utf8_line(path)
-        if line is not None:
-            raise DataFormatError(path, "bytes that are not UTF-8 text (inD files are UTF-8 CSV)", line=line) from None
+        _refuse_non_utf8(path)
         detail = str(error).strip().splitlines()[0]
         raise DataFormatError(path, f"not a readable CSV file ({detail})") from None
+    # pyarrow reads a column with bytes that are not UTF-8 as binary instead of failing, and a
+    # header with such bytes fails only when its names are decoded.
+    try:
+        binary = any(pa.types.is_binary(field.type) or pa.types.is_large_binary(field.type) for field in table.schema)
+        table.column_names  # noqa: B018 - decoding the header is the check
+    except UnicodeDecodeError:
+        binary = True
+    if binary:
+        _refuse_non_utf8(path)
+        raise DataFormatError(path, "holds binary data (expected UTF-8 CSV text)")
+    return table
+
+
+def _refuse_non_utf8(path: Path) -> None:
+    line = first_non_utf8_line(path)
+    if line is not None:
+        raise DataFormatError(path, "bytes that are not UTF-8 text (inD files are UTF-8 CSV)", line=line)
 
 
 def _first_index(mask: np.ndarray) -> int:
@@ -190,6 +207,12 @@ def _coerce_column(path: Path, table: pa.Table, spec: ColumnSpec) -> np.ndarray:
         if fractional.any():
             index = _first_index(fractional)
             raise DataFormatError(path, f"expected an integer, found {values[index]}", column=spec.name, line=_line_of(index))
+        huge = np.isfinite(values) & (np.abs(values) > MAX_EXACT_INTEGER)
+        if huge.any():
+            index = _first_index(huge)
+            raise DataFormatError(
+                path, f"integer {values[index]:.0f} is too large (at most {MAX_EXACT_INTEGER})", column=spec.name, line=_line_of(index)
+            )
         if spec.required_finite:
             return values.astype(np.int64)
     return values
@@ -536,8 +559,10 @@ def check_background(path: Path) -> str | None:
             return "not a PNG image"
         with Image.open(path) as image:
             width, height = image.size
-    except (OSError, UnidentifiedImageError, ValueError, Image.DecompressionBombError) as error:
+    except Image.DecompressionBombError:
+        return f"more than the {MAX_BACKGROUND_PIXELS:,} pixels a background may have (a decompression bomb)"
+    except (OSError, UnidentifiedImageError, ValueError) as error:
         return f"not a readable PNG image ({error})"
     if width * height > MAX_BACKGROUND_PIXELS:
-        return f"{width}×{height} pixels is more than the {MAX_BACKGROUND_PIXELS:,} a background may have"
+        return f"{width}×{height} pixels, more than the {MAX_BACKGROUND_PIXELS:,} pixels a background may have"
     return None

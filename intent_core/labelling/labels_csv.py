@@ -116,10 +116,11 @@ def read_labels_csv(path: Path | str) -> pd.DataFrame:
             index = int(np.flatnonzero(~valid)[0])
             raise DataFormatError(path, f"expected {expected}, found {frame[column].iloc[index]!r}", column=column, line=index + 2)
 
+    # At most 15 digits: every id and frame stays exact in int64 and float64.
     for column in ("recordingId", "trackId"):
-        check(column, frame[column].str.fullmatch(r"\d+").to_numpy(dtype=bool), "a non-negative integer")
+        check(column, frame[column].str.fullmatch(r"\d{1,15}").to_numpy(dtype=bool), "a non-negative integer of at most 15 digits")
     for column in ("eventFrame", "autoEventFrame"):
-        check(column, frame[column].str.fullmatch(r"(\d+)?").to_numpy(dtype=bool), "an integer frame or an empty cell")
+        check(column, frame[column].str.fullmatch(r"(\d{1,15})?").to_numpy(dtype=bool), "an integer frame or an empty cell")
     excluded = frame["excluded"].to_numpy()
     check("excluded", np.isin(excluded, EXCLUDED_REASONS), f"one of {', '.join(repr(r) for r in EXCLUDED_REASONS)}")
     for column in ("maneuver", "autoManeuver"):

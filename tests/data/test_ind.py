@@ -173,7 +173,61 @@ CORRUPTIONS = {
         lambda d: _rewrite(d / "07_tracks.csv", lambda lines: lines[:4] + [lines[4] + ",1"] + lines[5:]),
         ["07_tracks.csv", "not a readable CSV file"],
     ),
+    "frame far beyond the recording": (
+        lambda d: _set_cell(d / "07_tracks.csv", 3, "frame", "1000000000000"),
+        ["07_tracks.csv", "column 'frame'", "line 3", "past the recording's end", "at most frame 775"],
+    ),
+    "tracksMeta row without track rows": (
+        lambda d: _rewrite(d / "07_tracksMeta.csv", lambda lines: [*lines, "7,500,0,9,10,1.8,4.5,car"]),
+        ["07_tracksMeta.csv", "trackId 500 has no rows in 07_tracks.csv"],
+    ),
+    "initialFrame disagrees with the rows": (
+        lambda d: _set_cell(d / "07_tracksMeta.csv", 3, "initialFrame", "1"),
+        ["07_tracksMeta.csv", "column 'numFrames'", "line 3", "expected finalFrame - initialFrame + 1"],
+    ),
+    "finalFrame and numFrames disagree with the rows": (
+        lambda d: (_set_cell(d / "07_tracksMeta.csv", 2, "finalFrame", "95"), _set_cell(d / "07_tracksMeta.csv", 2, "numFrames", "96")),
+        ["07_tracksMeta.csv", "column 'finalFrame'", "line 2", "trackId 0 has finalFrame 95, but its rows in 07_tracks.csv give 92"],
+    ),
+    "header-only tracks file with listed tracks": (
+        lambda d: _rewrite(d / "07_tracks.csv", lambda lines: lines[:1]),
+        ["07_tracksMeta.csv", "has no rows in 07_tracks.csv"],
+    ),
+    "unknown class": (
+        lambda d: _set_cell(d / "07_tracksMeta.csv", 4, "class", "tram"),
+        ["07_tracksMeta.csv", "column 'class'", "line 4", "unknown class 'tram'", "car, truck_bus, pedestrian, bicycle"],
+    ),
+    "vehicle width not positive": (
+        lambda d: _set_cell(d / "07_tracksMeta.csv", 2, "width", "0"),
+        ["07_tracksMeta.csv", "column 'width'", "line 2", "expected a positive size"],
+    ),
+    "vehicle length not positive in a row": (
+        lambda d: _set_cell(d / "07_tracks.csv", 5, "length", "-1"),
+        ["07_tracks.csv", "column 'length'", "line 5", "expected a positive size"],
+    ),
+    "implausible orthoPxToMeter": (
+        lambda d: _set_cell(d / "07_recordingMeta.csv", 2, "orthoPxToMeter", "250"),
+        ["07_recordingMeta.csv", "column 'orthoPxToMeter'", "implausible 250.0 metres per pixel"],
+    ),
+    "implausible frameRate": (
+        lambda d: _set_cell(d / "07_recordingMeta.csv", 2, "frameRate", "5000"),
+        ["07_recordingMeta.csv", "column 'frameRate'", "implausible frame rate 5000.0"],
+    ),
+    "recordingId differs from the file name": (
+        lambda d: [_set_cell(d / f"07_{kind}.csv", 2, "recordingId", "9") for kind in ("recordingMeta",)],
+        ["07_recordingMeta.csv", "column 'recordingId'", "line 2", "recordingId 9 does not match the file name (expected 7)"],
+    ),
+    "bytes that are not UTF-8": (
+        lambda d: (d / "07_tracks.csv").write_bytes(_replace_line(d / "07_tracks.csv", 17, b"7,\xff\xfe")),
+        ["07_tracks.csv", "line 17", "not UTF-8"],
+    ),
 }
+
+
+def _replace_line(path: Path, line: int, prefix: bytes) -> bytes:
+    lines = path.read_bytes().split(b"\n")
+    lines[line - 1] = prefix + lines[line - 1][len(prefix) :]
+    return b"\n".join(lines)
 
 
 @pytest.mark.parametrize("corruption", sorted(CORRUPTIONS))
@@ -221,3 +275,47 @@ def test_cli_validate_missing_folder(tmp_path: Path) -> None:
     assert result.returncode == 1
     assert result.stderr.strip().count("\n") == 0
     assert "does not exist" in result.stderr and "Traceback" not in result.stderr
+
+
+def _png_claiming(width: int, height: int) -> bytes:
+    """A PNG whose header (with a valid CRC) claims ``width`` x ``height`` pixels."""
+    import struct
+    import zlib
+
+    header = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
+    ihdr = struct.pack(">I", len(header)) + b"IHDR" + header + struct.pack(">I", zlib.crc32(b"IHDR" + header))
+    end = struct.pack(">I", 0) + b"IEND" + struct.pack(">I", zlib.crc32(b"IEND"))
+    return b"\x89PNG\r\n\x1a\n" + ihdr + end
+
+
+@pytest.mark.parametrize(
+    ("content", "expected"),
+    [
+        (b"", "the file is empty"),
+        (b"GIF89a not a png at all", "not a PNG image"),
+        (_png_claiming(100_000, 100_000), "more than the 64,000,000 pixels a background may have"),
+        (_png_claiming(10_000, 10_000), "10000×10000 pixels, more than the 64,000,000 pixels"),
+        (b"\x89PNG\r\n\x1a\n" + b"\x00" * 20, "not a readable PNG image"),
+    ],
+)
+def test_a_broken_background_loads_without_it_and_says_why(recording_copy: Path, content: bytes, expected: str) -> None:
+    (recording_copy / "07_background.png").write_bytes(content)
+    recording = load_recording(recording_copy, 7, use_cache=False)
+    assert recording.background_path is None and recording.background_image is None
+    assert len(recording.warnings) == 1 and recording.warnings[0].startswith("07_background.png: ")
+    assert expected in recording.warnings[0] and recording.warnings[0].endswith("the map is drawn without it.")
+    result = _run_cli("validate", str(recording_copy))
+    assert result.returncode == 0 and "07  WARNING  07_background.png" in result.stdout
+
+
+def test_validate_names_a_non_utf8_line_and_goes_on(small_dataset_dir: Path, tmp_path: Path) -> None:
+    folder = tmp_path / "two"
+    folder.mkdir()
+    for path in [*small_dataset_dir.glob("07_*"), *small_dataset_dir.glob("08_*")]:
+        (folder / path.name).write_bytes(path.read_bytes())
+    (folder / "07_tracksMeta.csv").write_bytes(_replace_line(folder / "07_tracksMeta.csv", 3, b"7,1,0,149,150,1.961,4.583,c\xe4r"))
+    result = _run_cli("validate", str(folder))
+    assert result.returncode == 1 and "Traceback" not in result.stdout + result.stderr
+    lines = result.stdout.splitlines()
+    assert lines[0].startswith("07  INVALID  07_tracksMeta.csv, line 3: bytes that are not UTF-8")
+    assert lines[1].startswith("08  location 102")

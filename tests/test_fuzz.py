@@ -1,0 +1,169 @@
+"""Property-based fuzzing of the three loaders users feed files to: recordings, roadmaps, labels CSVs.
+
+Random bytes, random cell edits and random JSON give either a valid result or one IntentError
+sentence, never another exception. The example counts are fixed so CI time stays bounded.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import pandas as pd
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from intent_core.data import load_recording
+from intent_core.errors import IntentError
+from intent_core.labelling import label_recording, read_labels_csv, write_labels_csv
+from intent_core.labelling.labels_csv import check_labels_against_tracks
+from intent_core.roadmap import Roadmap
+from intent_core.sample import generate_recording, write_recording
+from intent_core.sample.geometry import CROSSING_101
+from intent_core.sample.render import write_background
+from intent_core.store import LabelStore
+
+FUZZ = settings(
+    max_examples=int(os.environ.get("INTENT_FUZZ_EXAMPLES", "80")),
+    derandomize="INTENT_FUZZ_EXAMPLES" not in os.environ,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow],
+    print_blob=False,
+)
+TRICKY_CELLS = st.one_of(
+    st.sampled_from(["", "nan", "NaN", "inf", "-inf", "1e309", "-1", "0", "1e12", "abc", "1.5", '"', "'", "=1+1", "\t", "3,4"]),
+    st.integers(min_value=-(2**70), max_value=2**70).map(str),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.text(max_size=8),
+)
+
+
+def _edit_cells(text: str, edits: list[tuple[int, int, str]]) -> str:
+    lines = text.split("\n")
+    for line_pick, column_pick, value in edits:
+        line = line_pick % len(lines)
+        cells = lines[line].split(",")
+        cells[column_pick % len(cells)] = value
+        lines[line] = ",".join(cells)
+    return "\n".join(lines)
+
+
+def _one_sentence_or_valid(action) -> None:
+    try:
+        action()
+    except IntentError as error:
+        message = str(error)
+        assert message and "\n" not in message.strip(), message
+
+
+@functools.cache
+def _recording_files() -> dict[str, bytes]:
+    """One short generated recording (a module cache, not a fixture: hypothesis prints its arguments)."""
+    recording = generate_recording(CROSSING_101, 7, duration_s=12.0)
+    with tempfile.TemporaryDirectory() as folder:
+        write_recording(recording, Path(folder), "07")
+        write_background(CROSSING_101, Path(folder) / "07_background.png")
+        return {path.name: path.read_bytes() for path in Path(folder).glob("07_*")}
+
+
+@FUZZ
+@given(
+    kind=st.sampled_from(["recordingMeta", "tracksMeta", "tracks"]),
+    edits=st.lists(st.tuples(st.integers(0, 10_000), st.integers(0, 20), TRICKY_CELLS), min_size=1, max_size=4),
+)
+def test_recording_loader_with_random_cell_edits(kind: str, edits) -> None:
+    with tempfile.TemporaryDirectory() as folder:
+        for name, content in _recording_files().items():
+            Path(folder, name).write_bytes(content)
+        path = Path(folder, f"07_{kind}.csv")
+        path.write_text(_edit_cells(path.read_text(), edits))
+        _one_sentence_or_valid(lambda: load_recording(folder, 7, use_cache=False))
+
+
+@FUZZ
+@given(kind=st.sampled_from(["recordingMeta", "tracksMeta", "tracks", "background"]), content=st.binary(max_size=300))
+def test_recording_loader_with_random_bytes(kind: str, content: bytes) -> None:
+    with tempfile.TemporaryDirectory() as folder:
+        for name, original in _recording_files().items():
+            Path(folder, name).write_bytes(original)
+        Path(folder, f"07_{kind}.{'png' if kind == 'background' else 'csv'}").write_bytes(content)
+
+        def load() -> None:
+            recording = load_recording(folder, 7, use_cache=False)
+            _ = recording.background_image
+
+        _one_sentence_or_valid(load)
+
+
+JSON_VALUES = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.floats(allow_nan=True) | st.text(max_size=6),
+    lambda children: st.lists(children, max_size=5) | st.dictionaries(st.text(max_size=6), children, max_size=5),
+    max_leaves=30,
+)
+
+
+@FUZZ
+@given(
+    road_key=st.sampled_from(["id", "polygon", "heading", "extra"]),
+    value=JSON_VALUES,
+    top_key=st.sampled_from(["format", "locationId", "roads", "transitions", "other"]),
+    top_value=JSON_VALUES,
+    change_top=st.booleans(),
+)
+def test_roadmap_loader_with_random_json(road_key: str, value, top_key: str, top_value, change_top: bool) -> None:
+    data = CROSSING_101.roadmap().to_dict()
+    if change_top:
+        data[top_key] = top_value
+    else:
+        data["roads"][0][road_key] = value
+    _one_sentence_or_valid(lambda: Roadmap.loads(json.dumps(data, allow_nan=True), source="fuzz.json"))
+
+
+@FUZZ
+@given(content=st.binary(max_size=400))
+def test_roadmap_loader_with_random_bytes(content: bytes) -> None:
+    _one_sentence_or_valid(lambda: Roadmap.loads(content, source="fuzz.json"))
+
+
+@functools.cache
+def _exported_labels() -> tuple[str, pd.DataFrame]:
+    with tempfile.TemporaryDirectory() as folder:
+        for name, content in _recording_files().items():
+            Path(folder, name).write_bytes(content)
+        recording = load_recording(folder, 7, use_cache=False)
+        labels = label_recording(recording, CROSSING_101.roadmap()).labels
+        path = Path(folder, "labels.csv")
+        write_labels_csv(labels, path)
+        tracks = recording.tracks_meta[["recordingId", "trackId", "initialFrame", "finalFrame"]]
+        return path.read_bytes().decode(), tracks
+
+
+@FUZZ
+@given(edits=st.lists(st.tuples(st.integers(0, 500), st.integers(0, 13), TRICKY_CELLS), min_size=1, max_size=4))
+def test_labels_import_with_random_cell_edits(edits) -> None:
+    text, tracks = _exported_labels()
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder, "labels.csv")
+        path.write_text(_edit_cells(text.replace("\r\n", "\n"), edits))
+        store = LabelStore(Path(folder, "labels.sqlite"))
+
+        def import_() -> None:
+            labels = read_labels_csv(path)
+            check_labels_against_tracks(labels, path, tracks, "the recording")
+            store.import_csv(labels)
+
+        _one_sentence_or_valid(import_)
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+@FUZZ
+@given(content=st.binary(max_size=400))
+def test_labels_import_with_random_bytes(content: bytes) -> None:
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder, "labels.csv")
+        path.write_bytes(content)
+        _one_sentence_or_valid(lambda: read_labels_csv(path))
