@@ -21,6 +21,7 @@ import pandas as pd
 
 from intent_core.experiments import check_split
 from intent_core.fileio import require_empty_folder
+from intent_core.metrics import baselines_of
 from intent_core.paper_results import PAPER_EXPERIMENT_1, PAPER_EXPERIMENT_2
 from intent_core.training import TrainConfig
 from intent_core.windows import WindowConfig
@@ -78,7 +79,26 @@ RESULT_COLUMNS: Final[tuple[str, ...]] = (
     "epochs",
     "test_windows",
     "seconds",
+    "trees_accuracy",
+    "trees_macro_f1",
+    "kinematic_accuracy",
+    "majority_accuracy",
 )
+BASELINE_TABLE_ROWS: Final[tuple[tuple[str, str], ...]] = (
+    ("Trees baseline accuracy", "trees_accuracy"),
+    ("Trees baseline macro-F1", "trees_macro_f1"),
+    ("Kinematic baseline accuracy", "kinematic_accuracy"),
+    ("Majority baseline accuracy", "majority_accuracy"),
+)
+"""Rows under each of our tables: the baselines on the very windows of each variant."""
+
+
+_BASELINE_COLUMNS: Final[dict[str, tuple[str, str]]] = {
+    "trees_accuracy": ("trees", "accuracy"),
+    "trees_macro_f1": ("trees", "macro_f1"),
+    "kinematic_accuracy": ("kinematic", "accuracy"),
+    "majority_accuracy": ("majority", "accuracy"),
+}
 
 
 def select_variants(only: Sequence[str] | None) -> list[Variant]:
@@ -105,6 +125,7 @@ def _run_one(job: dict[str, Any]) -> dict[str, Any]:
         spec, job["train_ids"], job["test_ids"], window, architecture, training, out_dir=Path(job["out_dir"]), force=True
     )
     metrics = result.metrics
+    baselines = baselines_of(metrics)
     return {
         "variant": job["variant"],
         "experiment": job["experiment"],
@@ -120,6 +141,7 @@ def _run_one(job: dict[str, Any]) -> dict[str, Any]:
         "epochs": metrics["epochs_run"],
         "test_windows": metrics["test"]["n"],
         "seconds": round(result.seconds, 1),
+        **{column: baselines[name][key] for column, (name, key) in _BASELINE_COLUMNS.items()},
     }
 
 
@@ -236,6 +258,9 @@ def results_markdown(results: pd.DataFrame, *, epochs: int, seeds: int) -> str:
         lines += [f"## {caption}", "", "| Metric | " + " | ".join(titles[n] for n in names) + " |", "|---" * (len(names) + 1) + "|"]
         for label, ours, _ in metric_rows:
             lines.append(f"| {label} | " + " | ".join(_cell(results.loc[results["variant"] == n, ours]) for n in names) + " |")
+        for label, column in BASELINE_TABLE_ROWS:
+            if column in results and results[column].notna().any():
+                lines.append(f"| {label} | " + " | ".join(_cell(results.loc[results["variant"] == n, column]) for n in names) + " |")
         lines += [
             "",
             "Published in the paper (real inD, random window split):",

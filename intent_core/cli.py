@@ -260,36 +260,72 @@ def _print_metrics(title: str, metrics: dict) -> None:
     )
 
 
+def _print_baselines(metrics: dict) -> None:
+    from intent_core.metrics import baselines_of
+
+    for name, baseline in baselines_of(metrics).items():
+        print(f"baseline {name}: accuracy {baseline['accuracy']:.4f}, macro-F1 {baseline['macro_f1']:.4f}")
+
+
+def _given(args: argparse.Namespace, names: dict[str, str]) -> dict[str, object]:
+    """The flags the user gave (argparse default None), keyed by config field name."""
+    return {field: getattr(args, flag) for flag, field in names.items() if getattr(args, flag) is not None}
+
+
 def _cmd_train(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
     from intent_core.experiments import train_and_evaluate
     from intent_core.model import ModelConfig
-    from intent_core.training import TrainConfig
+    from intent_core.presets import get_preset
     from intent_core.windows import WindowConfig
 
     try:
-        window = WindowConfig(feature_set=args.features, window_frames=args.window, stride_frames=args.stride, horizon_s=args.horizon_s)
-        training = TrainConfig(
-            epochs=args.epochs,
-            batch_size=args.batch_size,
-            learning_rate=args.lr,
-            seed=args.seed,
-            val_fraction=args.val_fraction,
-            split=args.split,
-            balance=not args.no_balance,
-            patience=args.patience,
-            device=args.device,
+        preset = get_preset(args.preset)
+    except ValueError as error:
+        raise IntentError(str(error)) from None
+    try:
+        # The preset gives every value; a flag the user gave overrides that one field.
+        window = preset.window
+        seconds = _given(args, {"window_s": "window_s", "stride_s": "stride_s", "horizon_s": "horizon_s"})
+        if seconds:
+            timing = {"window_s": window.window_s, "stride_s": window.stride_s, "horizon_s": window.horizon_s, **seconds}
+            window = WindowConfig.from_seconds(
+                **timing, frame_rate_hz=window.frame_rate_hz, feature_set=window.feature_set, encoding=window.encoding
+            )
+        window = replace(window, **_given(args, {"features": "feature_set", "encoding": "encoding"}))
+        training = replace(
+            preset.training,
+            **_given(
+                args,
+                {
+                    "epochs": "epochs",
+                    "batch_size": "batch_size",
+                    "lr": "learning_rate",
+                    "seed": "seed",
+                    "val_fraction": "val_fraction",
+                    "split": "split",
+                    "patience": "patience",
+                    "device": "device",
+                    "monitor": "monitor",
+                    "lr_schedule": "lr_schedule",
+                },
+            ),
         )
+        if args.no_balance:
+            training = replace(training, balance=False)
+        if args.class_weights:
+            training = replace(training, class_weights=True, balance=False)
         architecture = {
-            "layers": args.layers,
-            "units": args.units,
-            "activation": args.activation,
-            "bidirectional_first": args.bidirectional,
-            "dropout": args.dropout,
-            "l2": args.l2,
+            **preset.architecture,
+            **_given(args, {"layers": "layers", "units": "units", "activation": "activation", "dropout": "dropout", "l2": "l2"}),
         }
-        ModelConfig(input_size=len(window.columns), **architecture)  # checked here, before any data is read
+        if args.bidirectional:
+            architecture["bidirectional_first"] = True
+        ModelConfig(input_size=len(window.input_names), **architecture)  # checked here, before any data is read
     except ValueError as error:
         raise IntentError(f"Invalid training setting: {error}.") from None
+    print(f"preset {preset.name}: {preset.summary}", file=sys.stderr)
     progress = _TrainingProgress()
     result = train_and_evaluate(
         _data_spec(args),
@@ -302,12 +338,12 @@ def _cmd_train(args: argparse.Namespace) -> int:
         on_epoch=progress.on_epoch,
         on_batch=progress.on_batch,
         force=args.force,
+        preset=preset.name,
     )
     metrics = result.metrics
     _print_metrics("validation", metrics["val"])
     _print_metrics("test", metrics["test"])
-    for name, baseline in metrics["baselines"]["test"].items():
-        print(f"baseline {name}: accuracy {baseline['accuracy']:.4f}, macro-F1 {baseline['macro_f1']:.4f}")
+    _print_baselines(metrics)
     print(f"model saved to {args.out} ({result.seconds:.0f} s)")
     return 0
 
@@ -317,7 +353,10 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
     metrics = evaluate_saved(args.model, _data_spec(args), args.test, write=not args.no_write)
     test = metrics["test"]
+    for note in test.get("notes", []):
+        print(f"note: {note}")
     _print_metrics("test", test)
+    _print_baselines(metrics)
     confusion = test["confusion"]
     print("confusion (rows true, columns predicted; straight, left, right): " + "; ".join(" ".join(map(str, row)) for row in confusion))
     print(
@@ -433,32 +472,49 @@ def build_parser() -> argparse.ArgumentParser:
     _add_store_arguments(import_)
     import_.set_defaults(handler=_cmd_import)
 
-    from intent_core.model import ACTIVATIONS
-    from intent_core.windows import SPLITS
+    # Choices from the core's own definitions (these modules import no torch).
+    from intent_core.features import ENCODINGS as ENCODING_NAMES
+    from intent_core.features import FEATURE_SETS
+    from intent_core.model_settings import ACTIVATIONS, DEFAULT_PRESET_NAME, MONITORS, SCHEDULES, SPLITS
+
+    FEATURE_SET_NAMES = tuple(FEATURE_SETS)
 
     train = commands.add_parser("train", help="train an intention model and evaluate it on held-out recordings")
     _add_data_arguments(train)
     train.add_argument("--out", type=Path, required=True, help="model folder to write (new or empty)")
     train.add_argument("--force", action="store_true", help="replace the --out folder if it holds files")
-    train.add_argument("--epochs", type=_positive_int, default=50)
-    train.add_argument("--features", choices=("5", "7", "11", "13"), default="11", help="feature set (default 11)")
-    train.add_argument("--window", type=_positive_int, default=20, help="window length in frames")
-    train.add_argument("--stride", type=_positive_int, default=12, help="stride between windows in frames")
-    train.add_argument("--horizon-s", type=float, default=2.0, help="windows end at least this long before the event")
-    train.add_argument("--layers", type=_positive_int, default=3)
-    train.add_argument("--units", type=_positive_int, default=128)
-    train.add_argument("--activation", choices=ACTIVATIONS, default="relu")
+    train.add_argument(
+        "--preset",
+        default=DEFAULT_PRESET_NAME,
+        help="paper (default: the paper exactly) or best (this project's recipe); flags override it",
+    )
+    train.add_argument("--epochs", type=_positive_int, default=None, help="epochs (paper: 50)")
+    train.add_argument("--features", choices=FEATURE_SET_NAMES, default=None, help="feature set (paper: 11)")
+    train.add_argument(
+        "--encoding", choices=ENCODING_NAMES, default=None, help="raw (paper) or relative (heading sin/cos, motion to the last frame)"
+    )
+    train.add_argument("--window-s", type=_positive_float, default=None, help="window length in seconds (paper: 0.8 = 20 frames at 25 Hz)")
+    train.add_argument("--stride-s", type=_positive_float, default=None, help="stride between windows in seconds (paper: 0.48)")
+    train.add_argument("--horizon-s", type=float, default=None, help="windows end at least this long before the event (paper: 2.0)")
+    train.add_argument("--layers", type=_positive_int, default=None, help="LSTM layers (paper: 3)")
+    train.add_argument("--units", type=_positive_int, default=None, help="units per layer (paper: 128)")
+    train.add_argument("--activation", choices=ACTIVATIONS, default=None, help="paper: relu")
     train.add_argument("--bidirectional", action="store_true", help="bidirectional first layer")
-    train.add_argument("--dropout", type=float, default=0.0)
-    train.add_argument("--l2", type=float, default=0.0, help="L2 regularisation factor on the kernels")
-    train.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate")
-    train.add_argument("--batch-size", type=_positive_int, default=32)
-    train.add_argument("--split", choices=SPLITS, default="track", help="train/val split: by track (default) or the paper's random windows")
-    train.add_argument("--val-fraction", type=float, default=0.2)
-    train.add_argument("--seed", type=int, default=0)
-    train.add_argument("--patience", type=_positive_int, default=None, help="early stopping after N epochs without a better val loss")
+    train.add_argument("--dropout", type=float, default=None, help="dropout between layers (paper: 0)")
+    train.add_argument("--l2", type=float, default=None, help="L2 regularisation factor on the kernels (paper: 0)")
+    train.add_argument("--lr", type=float, default=None, help="Adam learning rate (paper: 0.001)")
+    train.add_argument("--lr-schedule", choices=SCHEDULES, default=None, help="none (paper) or cosine")
+    train.add_argument("--batch-size", type=_positive_int, default=None, help="paper: 32")
+    train.add_argument("--split", choices=SPLITS, default=None, help="train/val split: by track (default) or the paper's random windows")
+    train.add_argument("--val-fraction", type=float, default=None, help="share of the training tracks for validation (default 0.2)")
+    train.add_argument("--seed", type=int, default=None, help="random seed (default 0)")
+    train.add_argument(
+        "--patience", type=_positive_int, default=None, help="early stopping after N epochs without a better validation score"
+    )
+    train.add_argument("--monitor", choices=MONITORS, default=None, help="what early stopping follows (default val_loss)")
     train.add_argument("--no-balance", action="store_true", help="keep the majority class whole (no undersampling)")
-    train.add_argument("--device", default="auto", help="auto (CUDA when present), cpu or cuda")
+    train.add_argument("--class-weights", action="store_true", help="weight the loss by inverse class frequency instead of undersampling")
+    train.add_argument("--device", default=None, help="auto (CUDA when present, the default), cpu or cuda")
     train.set_defaults(handler=_cmd_train)
 
     evaluate = commands.add_parser("evaluate", help="evaluate a saved model on recordings")

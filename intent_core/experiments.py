@@ -6,22 +6,26 @@ Labels come from the automatic pipeline with each location's roadmap, or from la
 
 from __future__ import annotations
 
+import hashlib
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from intent_core.data import Recording, load_recording
+from intent_core import __version__
+from intent_core.data import Recording, find_recording, get_adapter, load_recording
+from intent_core.data.resample import resample_labels, resample_recording
 from intent_core.errors import IntentError
 from intent_core.features import CLASS_NAMES
 from intent_core.fileio import atomic_write_text, require_empty_folder, staged_folder
 from intent_core.intent_model import IntentModel
 from intent_core.labelling import label_recording, read_labels_csv
-from intent_core.metrics import KinematicBaseline, MajorityBaseline, classification_metrics, one_hot
+from intent_core.metrics import KinematicBaseline, MajorityBaseline, TreesBaseline, classification_metrics, one_hot
 from intent_core.model import METRICS_FILE, ModelConfig
 from intent_core.roadmap import Roadmap, find_roadmap_path, roadmap_filename
 from intent_core.training import BatchCallback, EpochCallback, TrainConfig, train_model
@@ -38,26 +42,34 @@ class DataSpec:
     labels_csvs: list[Path] = field(default_factory=list)
     workspace: Path | None = None
 
-    def roadmap_for(self, location_id: int) -> Roadmap:
+    def roadmap_path_for(self, location_id: int) -> Path:
+        """The roadmap file of a location: a given --roadmap of that location, else the usual lookup."""
         for path in self.roadmaps:
-            roadmap = Roadmap.load(path)
-            if roadmap.location_id == location_id:
-                return roadmap
+            if Roadmap.load(path).location_id == location_id:
+                return Path(path)
         found = find_roadmap_path(location_id, self.data_dir, workspace_dir(self.workspace))
         if found is None:
             given = f" (given: {', '.join(str(p) for p in self.roadmaps)})" if self.roadmaps else ""
             raise IntentError(
                 f"No roadmap for location {location_id}{given}: pass --roadmap FILE or add {roadmap_filename(location_id)} to {self.data_dir}."
             )
-        return Roadmap.load(found)
+        return found
+
+    def roadmap_for(self, location_id: int) -> Roadmap:
+        return Roadmap.load(self.roadmap_path_for(location_id))
 
     def csv_labels(self) -> pd.DataFrame | None:
         if not self.labels_csvs:
             return None
         return pd.concat([read_labels_csv(path) for path in self.labels_csvs], ignore_index=True)
 
-    def labelled(self, recording_ids: Sequence[int]) -> list[tuple[Recording, pd.DataFrame]]:
-        """Each recording with its labels table (from a labels CSV when one covers it)."""
+    def frame_rate_of(self, recording_id: int) -> float:
+        """A recording's frame rate, from its meta alone (no tracks are read)."""
+        return get_adapter().read_meta(find_recording(self.data_dir, recording_id)).frame_rate_hz
+
+    def labelled(self, recording_ids: Sequence[int], frame_rate_hz: float | None = None) -> list[tuple[Recording, pd.DataFrame]]:
+        """Each recording with its labels table (from a labels CSV when one covers it), resampled
+        to ``frame_rate_hz`` when given and different (the labels' frames follow)."""
         from_csv = self.csv_labels()
         result = []
         for recording_id in recording_ids:
@@ -66,8 +78,36 @@ class DataSpec:
                 labels = from_csv[from_csv["recordingId"] == recording.recording_id].reset_index(drop=True)
             else:
                 labels = label_recording(recording, self.roadmap_for(recording.location_id)).labels
+            if frame_rate_hz is not None and recording.meta.frame_rate_hz != frame_rate_hz:
+                labels = resample_labels(labels, recording.meta.frame_rate_hz, frame_rate_hz)
+                recording = resample_recording(recording, frame_rate_hz)
             result.append((recording, labels))
         return result
+
+    def provenance(self, labelled: list[tuple[Recording, pd.DataFrame]]) -> dict[str, Any]:
+        """Where the labelled recordings came from: folder, locations, roadmaps (sha256), labels."""
+        locations = sorted({recording.location_id for recording, _ in labelled})
+        roadmaps = {}
+        for location in locations:
+            try:
+                path = self.roadmap_path_for(location)
+            except IntentError:
+                continue  # labelled from a CSV only
+            roadmaps[str(location)] = {"path": str(path), "sha256": _sha256(path)}
+        return {
+            "data_dir": str(Path(self.data_dir).resolve()),
+            "locations": {str(recording.recording_id): recording.location_id for recording, _ in labelled},
+            "roadmaps": roadmaps,
+            "label_source": (
+                [{"path": str(p), "sha256": _sha256(Path(p))} for p in self.labels_csvs]
+                if self.labels_csvs
+                else "automatic (RLA, GTL, VFA)"
+            ),
+        }
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def windows_of(labelled: list[tuple[Recording, pd.DataFrame]], window: WindowConfig) -> WindowSet:
@@ -89,10 +129,13 @@ def _evaluation(model: IntentModel, windows: WindowSet) -> dict[str, Any]:
     return classification_metrics(windows.label, model.predict_raw(windows.features), windows.time_to_event_s)
 
 
-def baseline_metrics(train: WindowSet, test: WindowSet) -> dict[str, Any]:
+def baseline_metrics(train: WindowSet, test: WindowSet, seed: int = 0) -> dict[str, Any]:
+    """The three baselines fitted on the (balanced) training windows, scored on ``test``."""
     majority = MajorityBaseline.fit(train.label)
     kinematic = KinematicBaseline.fit(train.features, train.label, train.columns)
+    trees = TreesBaseline.fit(train.features, train.label, train.columns, seed=seed)
     return {
+        "trees": classification_metrics(test.label, trees.predict_proba(test.features, test.columns), test.time_to_event_s),
         "majority": {
             **classification_metrics(test.label, one_hot(majority.predict(len(test))), test.time_to_event_s),
             "class": CLASS_NAMES[majority.majority],
@@ -115,6 +158,7 @@ def train_and_evaluate(
     on_epoch: EpochCallback | None = None,
     on_batch: BatchCallback | None = None,
     force: bool = False,
+    preset: str | None = None,
 ) -> RunResult:
     """Windows from the training recordings (split into train/val), training, then metrics on the
     validation split and on the held-out test recordings, with the baselines. Saves to ``out_dir``
@@ -123,8 +167,11 @@ def train_and_evaluate(
     check_split(train_ids, test_ids)
     if out_dir is not None:
         require_empty_folder(out_dir, force, "model")
-    all_train = windows_of(spec.labelled(train_ids), window)
-    test = windows_of(spec.labelled(test_ids), window)
+    # The model's rate is its first training recording's; every other recording is resampled to it.
+    window = window.at_frame_rate(spec.frame_rate_of(train_ids[0]))
+    train_labelled = spec.labelled(train_ids, window.frame_rate_hz)
+    all_train = windows_of(train_labelled, window)
+    test = windows_of(spec.labelled(test_ids, window.frame_rate_hz), window)
     if len(all_train) == 0:
         raise IntentError(
             f"Recordings {', '.join(map(str, train_ids))} give no training windows (no straight/left/right track with an event frame)."
@@ -133,24 +180,30 @@ def train_and_evaluate(
     train, val = all_train.subset(train_index), all_train.subset(val_index)
     if training.balance:
         train = train.subset(undersample_majority(train.label, training.seed))
-    model_config = ModelConfig(input_size=len(window.columns), **architecture)
-    trained = train_model(train, val, model_config, training, on_epoch=on_epoch, on_batch=on_batch)
+    model_config = ModelConfig(input_size=len(window.input_names), **architecture)
+    trained = train_model(train.encoded(window), val.encoded(window), model_config, training, on_epoch=on_epoch, on_batch=on_batch)
     info = {
         "data": {
             "dataset": "ind",
-            "data_dir": str(spec.data_dir),
+            **spec.provenance(train_labelled),
             "train_recordings": list(map(int, train_ids)),
+            "val": f"{training.val_fraction:.0%} of the training recordings' tracks (split {training.split}, seed {training.seed})",
             "test_recordings": list(map(int, test_ids)),
+            "frame_rate_hz": window.frame_rate_hz,
             "windows": {"train": len(train), "val": len(val), "test": len(test)},
             "train_classes": train.class_counts(),
-        }
+        },
+        "preset": preset,
+        "seed": training.seed,
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
+        "project_version": __version__,
     }
     model = IntentModel(network=trained.model, window=window, standardiser=trained.standardiser, training=training, info=info)
     metrics = {
         "test": _evaluation(model, test),
         "val": _evaluation(model, val),
         "train": {key: value for key, value in _evaluation(model, train).items() if key in ("n", "accuracy", "macro_f1", "loss")},
-        "baselines": {"test": baseline_metrics(train, test)},
+        "baselines": baseline_metrics(train, test, seed=training.seed),
         "epochs_run": len(trained.history),
         "stopped_early": trained.stopped_early,
         "cancelled": trained.cancelled,
@@ -161,6 +214,27 @@ def train_and_evaluate(
             model.save(staging, metrics=metrics, history=history)
             plot_history(history, staging / "curves.png")
     return RunResult(model=model, metrics=metrics, history=history, seconds=time.perf_counter() - started, cancelled=trained.cancelled)
+
+
+def model_data_notes(model: IntentModel, data_dir: Path | str, recordings: Sequence[Recording]) -> list[str]:
+    """Plain sentences on what a model is applied to: recordings it was trained on, locations it
+    never saw, data resampled to its rate, and a model too old to know its own data."""
+    data = model.info.get("data", {})
+    notes = []
+    if "frame_rate_hz" not in data:
+        notes.append("This model predates provenance records: frame rate assumed 25 Hz, training data unknown.")
+    trained_dir = data.get("data_dir")
+    same_folder = trained_dir is not None and Path(trained_dir).resolve() == Path(data_dir).resolve()
+    trained = sorted(set(map(int, data.get("train_recordings", []))) & {r.recording_id for r in recordings}) if same_folder else []
+    if trained:
+        listed = ", ".join(f"{r:02d}" for r in trained)
+        notes.append(f"Recording {listed} was used to train this model: its scores are not a held-out test.")
+    seen = set(map(int, (data.get("locations") or {}).values()))
+    unseen = sorted({r.location_id for r in recordings} - seen) if seen else []
+    if unseen:
+        notes.append(f"Location {', '.join(map(str, unseen))} was never seen in training: expect lower accuracy than on a known junction.")
+    notes += sorted({w for r in recordings for w in r.warnings if w.startswith("Recorded at ")})
+    return notes
 
 
 def check_split(train_ids: Sequence[int], test_ids: Sequence[int]) -> None:
@@ -177,16 +251,18 @@ def check_split(train_ids: Sequence[int], test_ids: Sequence[int]) -> None:
 def evaluate_model(model: IntentModel, spec: DataSpec, test_ids: Sequence[int]) -> dict[str, Any]:
     """Test metrics of ``model`` on ``test_ids``, with the baselines fitted on the model's own
     training recordings when they can still be found (they are named in its config)."""
-    test = windows_of(spec.labelled(test_ids), model.window)
-    result: dict[str, Any] = {"test": {**_evaluation(model, test), "recordings": list(map(int, test_ids))}}
+    test_labelled = spec.labelled(test_ids, model.window.frame_rate_hz)
+    test = windows_of(test_labelled, model.window)
+    notes = model_data_notes(model, spec.data_dir, [recording for recording, _ in test_labelled])
+    result: dict[str, Any] = {"test": {**_evaluation(model, test), "recordings": list(map(int, test_ids)), "notes": notes}}
     data = model.info.get("data", {})
     train_ids, train_dir = data.get("train_recordings"), data.get("data_dir")
     if train_ids and train_dir and Path(train_dir).is_dir():
         try:
             train_spec = DataSpec(Path(train_dir), spec.roadmaps, spec.labels_csvs, spec.workspace)
-            train = windows_of(train_spec.labelled(train_ids), model.window)
+            train = windows_of(train_spec.labelled(train_ids, model.window.frame_rate_hz), model.window)
             if len(train) and len(test):
-                result["baselines"] = {"test": baseline_metrics(train, test)}
+                result["baselines"] = baseline_metrics(train, test)
         except IntentError:
             pass  # the baselines are context; the model's own metrics stand without them
     return result

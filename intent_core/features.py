@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Final
 
+import numpy as np
+
 from intent_core.constants import MANEUVER_LEFT, MANEUVER_RIGHT, MANEUVER_STRAIGHT
 
 CLASS_NAMES: Final[tuple[str, ...]] = (MANEUVER_STRAIGHT, MANEUVER_LEFT, MANEUVER_RIGHT)
@@ -29,3 +31,40 @@ def feature_columns(feature_set: str | int) -> tuple[str, ...]:
     if key not in FEATURE_SETS:
         raise ValueError(f"Unknown feature set {feature_set!r} (expected one of {', '.join(FEATURE_SETS)}).")
     return FEATURE_SETS[key]
+
+
+ENCODING_RAW: Final[str] = "raw"
+"""The columns as they are (the paper): heading in degrees, positions in the recording's frame."""
+ENCODING_RELATIVE: Final[str] = "relative"
+"""Heading as sin/cos (no jump at 0/360), plus the motion relative to the window's last frame in
+that frame's heading (forward and lateral displacement, heading change): what a turn looks like,
+the same on every arm. The absolute position stays: it carries the lane."""
+ENCODINGS: Final[tuple[str, ...]] = (ENCODING_RAW, ENCODING_RELATIVE)
+_RELATIVE_EXTRA: Final[tuple[str, ...]] = ("headingSin", "headingCos", "dLonToLast", "dLatToLast", "dHeadingToLast")
+
+
+def encoded_names(columns: tuple[str, ...], encoding: str) -> tuple[str, ...]:
+    """The model's input names, in order, for the raw ``columns`` under ``encoding``."""
+    if encoding == ENCODING_RAW:
+        return columns
+    if encoding == ENCODING_RELATIVE:
+        return tuple(c for c in columns if c != "heading") + _RELATIVE_EXTRA
+    raise ValueError(f"Unknown encoding {encoding!r} (expected one of {', '.join(ENCODINGS)}).")
+
+
+def encode_windows(features: np.ndarray, columns: tuple[str, ...], encoding: str) -> np.ndarray:
+    """Model inputs (N, W, F') of raw windows (N, W, F) in dataset units; see :func:`encoded_names`."""
+    if encoding == ENCODING_RAW:
+        return features
+    encoded_names(columns, encoding)  # validates the name
+    x, y, heading = (features[:, :, columns.index(name)] for name in ("xCenter", "yCenter", "heading"))
+    radians = np.radians(heading)
+    last = radians[:, -1:]
+    dx, dy = x - x[:, -1:], y - y[:, -1:]
+    cos_last, sin_last = np.cos(last), np.sin(last)
+    d_lon = dx * cos_last + dy * sin_last
+    d_lat = -dx * sin_last + dy * cos_last
+    d_heading = np.angle(np.exp(1j * (radians - last)))
+    kept = [index for index, name in enumerate(columns) if name != "heading"]
+    extra = np.stack([np.sin(radians), np.cos(radians), d_lon, d_lat, d_heading], axis=-1)
+    return np.concatenate([features[:, :, kept], extra], axis=-1).astype(np.float32)

@@ -15,6 +15,7 @@ import torch
 
 from intent_core.constants import EXCLUDED_NONE
 from intent_core.data.recording import Recording
+from intent_core.data.resample import resample_recording, resampled_note
 from intent_core.features import CLASS_NAMES
 from intent_core.labelling.vfa import exclusion_reasons
 from intent_core.model import (
@@ -48,15 +49,20 @@ class IntentModel:
     def architecture(self) -> ModelConfig:
         return self.network.config
 
+    def prepare(self, features: np.ndarray) -> np.ndarray:
+        """Network inputs of raw windows (N, W, F) in dataset units: encoded, then standardised."""
+        return self.standardiser.transform(self.window.encode(features))
+
     def predict_raw(self, features: np.ndarray) -> np.ndarray:
         """Probabilities (N, classes) of raw windows (N, W, F) in dataset units."""
-        return predict_proba(self.network, self.standardiser.transform(features))
+        return predict_proba(self.network, self.prepare(features))
 
     def config_dict(self) -> dict[str, Any]:
         return {
             "format": MODEL_FORMAT,
             "classes": list(CLASS_NAMES),
             "features": list(self.window.columns),
+            "inputs": list(self.window.input_names),
             "window": self.window.to_dict(),
             "architecture": self.architecture.to_dict(),
             "normalisation": self.standardiser.to_dict(),
@@ -96,9 +102,9 @@ class IntentModel:
             raise ModelFileError(
                 f"Model config {folder / CONFIG_FILE} is incomplete or invalid ({type(error).__name__}: {error})."
             ) from None
-        if len(standardiser.mean) != architecture.input_size or len(window.columns) != architecture.input_size:
+        if len(standardiser.mean) != architecture.input_size or len(window.input_names) != architecture.input_size:
             raise ModelFileError(
-                f"Model config {folder / CONFIG_FILE} is inconsistent: {len(window.columns)} features, "
+                f"Model config {folder / CONFIG_FILE} is inconsistent: {len(window.input_names)} inputs, "
                 f"{len(standardiser.mean)} normalisation values, input size {architecture.input_size}."
             )
         if "features" in config and list(config["features"]) != list(window.columns):
@@ -113,7 +119,7 @@ class IntentModel:
             probe = torch.softmax(network(torch.zeros(2, window.window_frames, architecture.input_size)), dim=1)
         if not bool(torch.isfinite(probe).all()):
             raise ModelFileError(f"Model {folder} is broken: its outputs are NaN for a plain input (retrain the model).")
-        known = {"format", "classes", "features", "window", "architecture", "normalisation", "training", "saved"}
+        known = {"format", "classes", "features", "inputs", "window", "architecture", "normalisation", "training", "saved"}
         return cls(
             network=network,
             window=window,
@@ -132,33 +138,52 @@ def read_metrics(folder: Path | str) -> dict[str, Any] | None:
 
 
 class RecordingPredictor:
-    """Batched predictions over one recording. Standardised features are computed once."""
+    """Batched predictions over one recording, at the recording's own frames.
+
+    A recording at another frame rate than the model's is resampled to the model's rate inside
+    (``notes`` says so); frames asked for and returned are always the recording's own.
+    """
 
     def __init__(self, model: IntentModel, recording: Recording, excluded: pd.Series | None = None) -> None:
         self.model = model
-        self.recording = recording
-        tracks = recording.tracks
-        self.inputs = model.standardiser.transform(tracks[list(model.window.columns)].to_numpy(dtype=np.float32))
+        self.source_recording = recording
+        self.source_hz = recording.meta.frame_rate_hz
+        self.model_hz = model.window.frame_rate_hz
+        reasons = exclusion_reasons(recording.tracks, recording.tracks_meta) if excluded is None else excluded
+        self.recording = resample_recording(recording, self.model_hz)
+        self.notes = [resampled_note(self.source_hz, self.model_hz)] if self.source_hz != self.model_hz else []
+        tracks = self.recording.tracks
+        self.values = tracks[list(model.window.columns)].to_numpy(dtype=np.float32)
         track_ids = tracks["trackId"].to_numpy()
         frames = tracks["frame"].to_numpy()
         starts = np.flatnonzero(np.concatenate([[True], track_ids[1:] != track_ids[:-1]])) if len(tracks) else np.zeros(0, dtype=np.int64)
         ends = np.concatenate([starts[1:], [len(tracks)]]) - 1 if len(tracks) else starts
-        reasons = exclusion_reasons(tracks, recording.tracks_meta) if excluded is None else excluded
         eligible = reasons.reindex(track_ids[starts]).fillna(EXCLUDED_NONE).to_numpy() == EXCLUDED_NONE
         self.track_ids = track_ids[starts][eligible]
         self.start_rows = starts[eligible]
-        self.first_frames = frames[starts][eligible]
+        self.first_frames = frames[starts][eligible]  # at the model's rate
         self.last_frames = frames[ends][eligible]
+        source_meta = recording.tracks_meta.set_index("trackId")
+        self.source_first = source_meta["initialFrame"].reindex(self.track_ids).to_numpy()
+        self.source_last = source_meta["finalFrame"].reindex(self.track_ids).to_numpy()
 
-    def _probabilities(self, positions: np.ndarray, end_frames: np.ndarray) -> np.ndarray:
+    def _model_frames(self, positions: np.ndarray, source_frames: np.ndarray) -> np.ndarray:
+        """Window end frames at the model's rate for recording frames, kept inside each track."""
+        if self.source_hz == self.model_hz:
+            return source_frames
+        mapped = np.rint(source_frames * (self.model_hz / self.source_hz)).astype(np.int64)
+        return np.clip(mapped, self.first_frames[positions], self.last_frames[positions])
+
+    def _probabilities(self, positions: np.ndarray, source_frames: np.ndarray) -> np.ndarray:
+        end_frames = self._model_frames(positions, source_frames)
         rows, _ = window_row_index(self.start_rows[positions], self.first_frames[positions], end_frames, self.model.window.window_frames)
-        batch = torch.from_numpy(self.inputs[rows])
+        batch = torch.from_numpy(self.model.prepare(self.values[rows]))
         with torch.inference_mode():
             return torch.softmax(self.model.network(batch), dim=1).numpy()
 
     def visible_at(self, frame: int) -> np.ndarray:
-        """Positions (into the eligible tracks) of the vehicles present at ``frame``."""
-        return np.flatnonzero((self.first_frames <= frame) & (self.last_frames >= frame))
+        """Positions (into the eligible tracks) of the vehicles present at recording ``frame``."""
+        return np.flatnonzero((self.source_first <= frame) & (self.source_last >= frame))
 
     def frame_probabilities(self, frame: int) -> pd.DataFrame:
         """trackId and p_straight/p_left/p_right of every eligible vehicle visible at ``frame``,
@@ -175,7 +200,7 @@ class RecordingPredictor:
         """frame, trackId and probabilities for every eligible vehicle visible at each of ``frames``,
         in one batch (playback predicts a block of frames at once)."""
         frames = np.asarray(frames, dtype=np.int64)
-        visible = (self.first_frames[None, :] <= frames[:, None]) & (self.last_frames[None, :] >= frames[:, None])
+        visible = (self.source_first[None, :] <= frames[:, None]) & (self.source_last[None, :] >= frames[:, None])
         frame_index, positions = np.nonzero(visible)
         end_frames = frames[frame_index]
         probabilities = self._probabilities(positions, end_frames) if len(positions) else np.zeros((0, len(CLASS_NAMES)))
@@ -185,14 +210,14 @@ class RecordingPredictor:
         return result
 
     def track_timeline(self, track_id: int, stride_frames: int = 5) -> pd.DataFrame:
-        """Probabilities over a track's life every ``stride_frames`` frames (and at its last frame)."""
+        """Probabilities over a track's life every ``stride_frames`` recording frames (and at its last frame)."""
         matches = np.flatnonzero(self.track_ids == track_id)
         if len(matches) == 0:
             return pd.DataFrame(columns=["frame", *PROBABILITY_COLUMNS])
         position = int(matches[0])
-        frames = np.arange(self.first_frames[position], self.last_frames[position] + 1, stride_frames)
-        if frames[-1] != self.last_frames[position]:
-            frames = np.append(frames, self.last_frames[position])
+        frames = np.arange(self.source_first[position], self.source_last[position] + 1, stride_frames)
+        if frames[-1] != self.source_last[position]:
+            frames = np.append(frames, self.source_last[position])
         probabilities = self._probabilities(np.full(len(frames), position), frames)
         result = pd.DataFrame(probabilities, columns=list(PROBABILITY_COLUMNS))
         result.insert(0, "frame", frames)

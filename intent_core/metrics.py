@@ -160,3 +160,50 @@ class KinematicBaseline:
 
     def predict(self, features: np.ndarray, columns: tuple[str, ...]) -> np.ndarray:
         return self._classify(turn_signal_deg(features, columns), self.threshold_deg)
+
+
+TREES_MAX_ITER: Final[int] = 200
+TREES_LEARNING_RATE: Final[float] = 0.1
+
+
+def window_summary(features: np.ndarray, columns: tuple[str, ...]) -> np.ndarray:
+    """Three summary vectors of each raw window (N, W, F) -> (N, 3F): its last frame, last minus
+    first (heading wrapped to (-180, 180]) and its mean."""
+    last, change = features[:, -1], features[:, -1] - features[:, 0]
+    if "heading" in columns:
+        index = columns.index("heading")
+        change[:, index] = wrap_deg_signed(change[:, index])
+    return np.concatenate([last, change, features.mean(axis=1)], axis=1)
+
+
+@dataclass(frozen=True)
+class TreesBaseline:
+    """Gradient-boosted trees (scikit-learn's HistGradientBoostingClassifier) on
+    :func:`window_summary`: a strong, fast non-sequential baseline on the very same windows."""
+
+    model: Any
+    classes: tuple[int, ...]
+
+    @classmethod
+    def fit(cls, features: np.ndarray, labels: np.ndarray, columns: tuple[str, ...], seed: int = 0) -> TreesBaseline:
+        from sklearn.ensemble import HistGradientBoostingClassifier
+
+        model = HistGradientBoostingClassifier(max_iter=TREES_MAX_ITER, learning_rate=TREES_LEARNING_RATE, random_state=seed)
+        model.fit(window_summary(features, columns), labels)
+        return cls(model=model, classes=tuple(int(c) for c in model.classes_))
+
+    def predict_proba(self, features: np.ndarray, columns: tuple[str, ...]) -> np.ndarray:
+        """(N, len(CLASS_NAMES)) probabilities; a class absent from training gets 0."""
+        probabilities = np.zeros((len(features), len(CLASS_NAMES)))
+        if len(features):
+            probabilities[:, list(self.classes)] = self.model.predict_proba(window_summary(features, columns))
+        return probabilities
+
+
+def baselines_of(metrics: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """The baselines block of a metrics.json: ``{name: metrics}``. Files written before the
+    trees baseline nested them under ``"test"``; both read the same."""
+    block = metrics.get("baselines") or {}
+    if set(block) == {"test"} and isinstance(block["test"], dict):
+        return dict(block["test"])
+    return dict(block)

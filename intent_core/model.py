@@ -20,8 +20,8 @@ from torch import nn
 
 from intent_core.errors import IntentError
 from intent_core.features import CLASS_NAMES
+from intent_core.model_settings import ACTIVATIONS
 
-ACTIVATIONS: Final[tuple[str, ...]] = ("relu", "tanh", "sigmoid")
 MODEL_FORMAT: Final[str] = "intent-model/1"
 WEIGHTS_FILE: Final[str] = "weights.safetensors"
 CONFIG_FILE: Final[str] = "config.json"
@@ -77,10 +77,102 @@ class ModelConfig:
 _ACTIVATION_FUNCTIONS = {"relu": torch.relu, "tanh": torch.tanh, "sigmoid": torch.sigmoid}
 
 
+def _activation_grad(activation: str, post: torch.Tensor) -> torch.Tensor:
+    """d act(x) / dx from the output ``post`` of the activation (relu: 1 where the output is
+    positive, as torch's own relu backward counts it)."""
+    if activation == "relu":
+        return (post > 0).to(post.dtype)
+    if activation == "tanh":
+        return 1.0 - post * post
+    return post * (1.0 - post)
+
+
+def _relu_out(values: torch.Tensor, out: torch.Tensor) -> torch.Tensor:
+    return torch.clamp_min(values, 0.0, out=out)
+
+
+# The activations written into a given buffer (torch.relu has no ``out``; clamp_min is the same).
+_ACTIVATIONS_OUT = {"relu": _relu_out, "tanh": torch.tanh, "sigmoid": torch.sigmoid}
+
+
+class _KerasLSTMFunction(torch.autograd.Function):
+    """The whole layer's forward and backward through time, by hand, time-major inside.
+
+    Autograd over the time loop records about ten nodes per step and replays them one by one;
+    here each step is seven tensor operations forward and six backward, and every product that
+    does not depend on the recurrence (the input projection, the gate derivatives, the input and
+    weight gradients) is done once for all steps. Same maths as
+    :meth:`KerasLSTMLayer.reference_forward` (a test checks values and gradients).
+    """
+
+    @staticmethod
+    def forward(ctx, inputs, weight_ih, weight_hh, bias, activation: str):  # type: ignore[override]
+        steps, batch, _ = inputs.shape
+        size = weight_hh.shape[1]
+        time_major = inputs.reshape(steps * batch, -1)
+        projected = torch.addmm(bias, time_major, weight_ih.t()).view(steps, batch, 4 * size)
+        recurrent = weight_hh.t()
+        act_out = _ACTIVATIONS_OUT[activation]
+        # Per step: the gate activations (sigmoid of i, f, o; act of g in the g slot), the cells
+        # (cells[0] the zero initial one), act(cell) and the hidden states (hiddens[0] zero).
+        gates = inputs.new_empty(steps, batch, 4 * size)
+        cells = inputs.new_empty(steps + 1, batch, size)
+        cell_acts = inputs.new_empty(steps, batch, size)
+        hiddens = inputs.new_empty(steps + 1, batch, size)
+        cells[0].zero_()
+        hiddens[0].zero_()
+        candidate = slice(2 * size, 3 * size)
+        for step in range(steps):
+            pre = torch.addmm(projected[step], hiddens[step], recurrent)
+            gate = gates[step]
+            torch.sigmoid(pre, out=gate)
+            act_out(pre[:, candidate], out=gate[:, candidate])
+            torch.addcmul(gate[:, size : candidate.start] * cells[step], gate[:, :size], gate[:, candidate], out=cells[step + 1])
+            act_out(cells[step + 1], out=cell_acts[step])
+            torch.mul(gate[:, 3 * size :], cell_acts[step], out=hiddens[step + 1])
+        ctx.activation = activation
+        ctx.save_for_backward(time_major, weight_ih, weight_hh, gates, cells, cell_acts, hiddens)
+        return hiddens[1:]
+
+    @staticmethod
+    def backward(ctx, grad_output):  # type: ignore[override]
+        time_major, weight_ih, weight_hh, gates, cells, cell_acts, hiddens = ctx.saved_tensors
+        activation = ctx.activation
+        steps, batch, four_size = gates.shape
+        size = four_size // 4
+        i_gate, f_gate, g_gate, o_gate = gates.split(size, dim=2)
+        # Everything the recurrence does not change, for all steps at once:
+        #   dG_i = dc * g * s_i',  dG_f = dc * c_prev * s_f',  dG_g = dc * s_i * act'(g)  (one factor per slot)
+        #   dG_o = dh * act(c) * s_o',  and dc gains dh * o * act'(c).
+        by_cell = torch.cat(
+            [g_gate * i_gate * (1.0 - i_gate), cells[:-1] * f_gate * (1.0 - f_gate), i_gate * _activation_grad(activation, g_gate)], dim=2
+        ).view(steps, batch, 3, size)
+        by_hidden = cell_acts * o_gate * (1.0 - o_gate)
+        cell_from_hidden = o_gate * _activation_grad(activation, cell_acts)
+        grad_gates = gates.new_empty(steps, batch, four_size)
+        grad_hidden = gates.new_zeros(batch, size)
+        grad_cell = gates.new_zeros(batch, size)
+        for step in range(steps - 1, -1, -1):
+            grad_h = grad_output[step] + grad_hidden
+            grad_cell = torch.addcmul(grad_cell, grad_h, cell_from_hidden[step])
+            grad = grad_gates[step]
+            torch.mul(by_cell[step], grad_cell.unsqueeze(1), out=grad[:, : 3 * size].view(batch, 3, size))
+            torch.mul(grad_h, by_hidden[step], out=grad[:, 3 * size :])
+            grad_cell = grad_cell * f_gate[step]
+            grad_hidden = grad @ weight_hh
+        flat_grad = grad_gates.view(steps * batch, four_size)
+        grad_inputs = (flat_grad @ weight_ih).view(steps, batch, -1)
+        grad_weight_ih = flat_grad.t() @ time_major
+        grad_weight_hh = flat_grad.t() @ hiddens[:-1].reshape(steps * batch, size)
+        return grad_inputs, grad_weight_ih, grad_weight_hh, flat_grad.sum(dim=0), None
+
+
 class KerasLSTMLayer(nn.Module):
     """One LSTM layer with a configurable activation (Keras semantics), batch first.
 
     Parameters use nn.LSTM's layout (gates i, f, g, o stacked), so weights copy across.
+    ``forward`` runs the hand-written time loop of :class:`_KerasLSTMFunction`;
+    ``reference_forward`` is the plain autograd version it is tested against.
     """
 
     def __init__(self, input_size: int, hidden_size: int, activation: str) -> None:
@@ -92,23 +184,27 @@ class KerasLSTMLayer(nn.Module):
         self.bias = nn.Parameter(torch.zeros(4 * hidden_size))
 
     def forward(self, inputs: torch.Tensor) -> torch.Tensor:
-        """(N, T, I) -> (N, T, H)."""
+        """(T, N, I) -> (T, N, H), time-major like every layer here."""
+        return _KerasLSTMFunction.apply(inputs.contiguous(), self.weight_ih, self.weight_hh, self.bias, self.activation)
+
+    def reference_forward(self, inputs: torch.Tensor) -> torch.Tensor:
+        """(T, N, I) -> (T, N, H), step by step through autograd: the definition of the layer."""
         act = _ACTIVATION_FUNCTIONS[self.activation]
-        batch, steps, _ = inputs.shape
+        steps, batch, _ = inputs.shape
         size = self.hidden_size
-        projected = torch.nn.functional.linear(inputs, self.weight_ih, self.bias)  # (N, T, 4H), all steps at once
+        projected = torch.nn.functional.linear(inputs, self.weight_ih, self.bias)  # (T, N, 4H), all steps at once
         recurrent = self.weight_hh.t()
         hidden = inputs.new_zeros(batch, size)
         cell = inputs.new_zeros(batch, size)
         outputs = []
         for step in range(steps):
-            gates = torch.addmm(projected[:, step], hidden, recurrent)
+            gates = torch.addmm(projected[step], hidden, recurrent)
             # One sigmoid over all gates is cheaper than three calls; the candidate slice is unused.
             sigmoid = torch.sigmoid(gates)
             cell = sigmoid[:, size : 2 * size] * cell + sigmoid[:, :size] * act(gates[:, 2 * size : 3 * size])
             hidden = sigmoid[:, 3 * size :] * act(cell)
             outputs.append(hidden)
-        return torch.stack(outputs, dim=1)
+        return torch.stack(outputs)
 
 
 class FusedLSTMLayer(nn.Module):
@@ -116,7 +212,7 @@ class FusedLSTMLayer(nn.Module):
 
     def __init__(self, input_size: int, hidden_size: int) -> None:
         super().__init__()
-        self.lstm = nn.LSTM(input_size, hidden_size, batch_first=True)
+        self.lstm = nn.LSTM(input_size, hidden_size)
 
     def forward(self, inputs: torch.Tensor) -> torch.Tensor:
         return self.lstm(inputs)[0]
@@ -134,7 +230,7 @@ class BidirectionalLayer(nn.Module):
 
     def forward(self, inputs: torch.Tensor) -> torch.Tensor:
         ahead = self.forward_layer(inputs)
-        behind = self.backward_layer(torch.flip(inputs, dims=[1])).flip(dims=[1])
+        behind = self.backward_layer(torch.flip(inputs, dims=[0])).flip(dims=[0])
         return torch.cat([ahead, behind], dim=2)
 
 
@@ -185,14 +281,17 @@ class IntentLSTM(nn.Module):
         _keras_init(self)
 
     def forward(self, inputs: torch.Tensor) -> torch.Tensor:
-        """(N, T, F) standardised windows -> (N, classes) logits."""
-        hidden = inputs
+        """(N, T, F) standardised windows -> (N, classes) logits. The layers run time-major."""
+        hidden = inputs.transpose(0, 1).contiguous()
         for index, layer in enumerate(self.layers):
             hidden = layer(hidden)
             if index < len(self.norms):
-                hidden = self.norms[index](hidden.transpose(1, 2)).transpose(1, 2)
+                # Time-major, (T*N, H) rows: the statistics per unit over batch and time, as
+                # BatchNorm1d over (N, H, T) takes them, without a transposed copy.
+                steps, batch, size = hidden.shape
+                hidden = self.norms[index](hidden.reshape(steps * batch, size)).view(steps, batch, size)
             hidden = self.dropout(hidden)
-        return self.head(hidden[:, -1])
+        return self.head(hidden[-1])
 
     def l2_penalty(self) -> torch.Tensor:
         """Keras-style L2 on the kernels: l2 * sum of squared weights (biases and norms excluded)."""

@@ -18,6 +18,7 @@ import torch
 from torch import nn
 
 from intent_core.model import IntentLSTM, ModelConfig
+from intent_core.model_settings import MONITOR_VAL_LOSS, MONITORS, SCHEDULE_COSINE, SCHEDULE_NONE, SCHEDULES
 from intent_core.windows import SPLIT_BY_TRACK, SPLITS, Standardiser, WindowSet
 
 PREDICT_BATCH: Final[int] = 1024
@@ -36,8 +37,18 @@ class TrainConfig:
     balance: bool = True
     patience: int | None = None
     device: str = "auto"
+    class_weights: bool = False
+    """Weight the loss by inverse class frequency (instead of, or beside, undersampling)."""
+    monitor: str = MONITOR_VAL_LOSS
+    """What early stopping and the restored best epoch follow: val_loss or val_macro_f1."""
+    lr_schedule: str = SCHEDULE_NONE
+    """none (constant, the paper) or cosine (annealed to 0 over the epochs)."""
 
     def __post_init__(self) -> None:
+        if self.monitor not in MONITORS:
+            raise ValueError(f"monitor must be one of {', '.join(MONITORS)}, got {self.monitor!r}")
+        if self.lr_schedule not in SCHEDULES:
+            raise ValueError(f"lr_schedule must be one of {', '.join(SCHEDULES)}, got {self.lr_schedule!r}")
         if self.epochs < 1 or self.batch_size < 1:
             raise ValueError(f"epochs and batch_size must be positive, got {self.epochs} and {self.batch_size}")
         if not self.learning_rate > 0:
@@ -63,6 +74,7 @@ class EpochRecord:
     val_loss: float | None
     val_accuracy: float | None
     seconds: float
+    val_macro_f1: float | None = None
 
 
 EpochCallback = Callable[[EpochRecord, int], bool | None]
@@ -96,11 +108,12 @@ def predict_proba(model: IntentLSTM, standardised: np.ndarray, device: torch.dev
     return np.concatenate(outputs)
 
 
-def _evaluate(model: IntentLSTM, inputs: np.ndarray, labels: np.ndarray, device: torch.device) -> tuple[float, float]:
-    probabilities = predict_proba(model, inputs, device)
-    picked = probabilities[np.arange(len(labels)), labels]
-    loss = float(-np.mean(np.log(np.clip(picked, 1e-12, 1.0))))
-    return loss, float(np.mean(probabilities.argmax(axis=1) == labels))
+def _evaluate(model: IntentLSTM, inputs: np.ndarray, labels: np.ndarray, device: torch.device) -> tuple[float, float, float]:
+    """Loss, accuracy and macro-F1 (over the classes present) of standardised windows."""
+    from intent_core.metrics import classification_metrics
+
+    metrics = classification_metrics(labels, predict_proba(model, inputs, device))
+    return float(metrics["loss"]), float(metrics["accuracy"]), float(metrics["macro_f1"] or 0.0)
 
 
 @dataclass
@@ -130,7 +143,16 @@ def train_model(
     val_inputs = standardiser.transform(val.features)
     model = IntentLSTM(model_config).to(device)
     optimiser = torch.optim.Adam(model.parameters(), lr=train_config.learning_rate)
-    loss_function = nn.CrossEntropyLoss()
+    scheduler = (
+        torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, T_max=train_config.epochs)
+        if train_config.lr_schedule == SCHEDULE_COSINE
+        else None
+    )
+    weight = None
+    if train_config.class_weights:
+        counts = np.bincount(train.label, minlength=model_config.num_classes).astype(np.float64)
+        weight = torch.tensor(np.where(counts > 0, counts.sum() / np.maximum(counts, 1) / (counts > 0).sum(), 0.0), dtype=torch.float32)
+    loss_function = nn.CrossEntropyLoss(weight=weight.to(device) if weight is not None else None)
     generator = torch.Generator().manual_seed(train_config.seed)
     inputs_tensor = torch.from_numpy(train_inputs)
     labels_tensor = torch.from_numpy(train.label.astype(np.int64))
@@ -160,17 +182,23 @@ def train_model(
             correct += int((logits.argmax(dim=1) == labels).sum())
             if on_batch is not None:
                 on_batch(epoch, batch_index + 1, batches)
-        val_loss = val_accuracy = None
+        if scheduler is not None:
+            scheduler.step()
+        val_loss = val_accuracy = val_macro_f1 = None
         if len(val):
-            val_loss, val_accuracy = _evaluate(model, val_inputs, val.label, device)
-        record = EpochRecord(epoch, total_loss / len(train), correct / len(train), val_loss, val_accuracy, time.perf_counter() - started)
+            val_loss, val_accuracy, val_macro_f1 = _evaluate(model, val_inputs, val.label, device)
+        record = EpochRecord(
+            epoch, total_loss / len(train), correct / len(train), val_loss, val_accuracy, time.perf_counter() - started, val_macro_f1
+        )
         history.append(record)
         if on_epoch is not None and on_epoch(record, train_config.epochs) is False:
             cancelled = True
             break
         if train_config.patience is not None and val_loss is not None:
-            if val_loss < best_loss - 1e-6:
-                best_loss, stale = val_loss, 0
+            # Lower is better for both: the loss, and minus the macro-F1.
+            score = val_loss if train_config.monitor == MONITOR_VAL_LOSS else -float(val_macro_f1 or 0.0)
+            if score < best_loss - 1e-6:
+                best_loss, stale = score, 0
                 best_state = {name: tensor.detach().clone() for name, tensor in model.state_dict().items()}
             else:
                 stale += 1

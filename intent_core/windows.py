@@ -12,15 +12,15 @@ and it stays a plausible input after standardisation. The inference API pads the
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Final
 
 import numpy as np
 import pandas as pd
 
-from intent_core.constants import EXCLUDED_NONE
+from intent_core.constants import EXCLUDED_NONE, IND_FRAME_RATE_HZ
 from intent_core.data.recording import Recording
-from intent_core.features import CLASS_NAMES, DEFAULT_FEATURE_SET, feature_columns
+from intent_core.features import CLASS_NAMES, DEFAULT_FEATURE_SET, ENCODING_RAW, encode_windows, encoded_names, feature_columns
 
 SPLIT_BY_TRACK: Final[str] = "track"
 SPLIT_RANDOM_WINDOW: Final[str] = "random-window"
@@ -35,9 +35,15 @@ class WindowConfig:
     window_frames: int = 20
     stride_frames: int = 12
     horizon_s: float = 2.0
+    encoding: str = ENCODING_RAW
+    frame_rate_hz: float = IND_FRAME_RATE_HZ
+    """The rate the frame counts refer to: the model's rate (data at another rate is resampled)."""
 
     def __post_init__(self) -> None:
+        if not self.frame_rate_hz > 0:
+            raise ValueError(f"frame_rate_hz must be positive, got {self.frame_rate_hz}")
         feature_columns(self.feature_set)
+        encoded_names(self.columns, self.encoding)
         if self.window_frames < 1:
             raise ValueError(f"window_frames must be at least 1, got {self.window_frames}")
         if self.stride_frames < 1:
@@ -47,13 +53,54 @@ class WindowConfig:
 
     @property
     def columns(self) -> tuple[str, ...]:
+        """The recording columns a window is cut from."""
         return feature_columns(self.feature_set)
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        """The network's inputs, in order (the columns after the encoding)."""
+        return encoded_names(self.columns, self.encoding)
+
+    def encode(self, features: np.ndarray) -> np.ndarray:
+        """Raw windows (N, W, len(columns)) -> network inputs (N, W, len(input_names)), unstandardised."""
+        return encode_windows(features, self.columns, self.encoding)
+
+    @property
+    def window_s(self) -> float:
+        return self.window_frames / self.frame_rate_hz
+
+    @property
+    def stride_s(self) -> float:
+        return self.stride_frames / self.frame_rate_hz
+
+    @classmethod
+    def from_seconds(
+        cls, window_s: float, stride_s: float, horizon_s: float, frame_rate_hz: float = IND_FRAME_RATE_HZ, **fields: Any
+    ) -> WindowConfig:
+        """Window and stride in seconds (the paper's 0.8 s and 0.48 s), as frames at ``frame_rate_hz``."""
+        if not window_s > 0 or not stride_s > 0:
+            raise ValueError(f"window_s and stride_s must be positive, got {window_s} and {stride_s}")
+        return cls(
+            window_frames=max(1, round(window_s * frame_rate_hz)),
+            stride_frames=max(1, round(stride_s * frame_rate_hz)),
+            horizon_s=horizon_s,
+            frame_rate_hz=frame_rate_hz,
+            **fields,
+        )
+
+    def at_frame_rate(self, frame_rate_hz: float) -> WindowConfig:
+        """The same window, stride and horizon in seconds, counted in frames at ``frame_rate_hz``."""
+        if frame_rate_hz == self.frame_rate_hz:
+            return self
+        return WindowConfig.from_seconds(
+            self.window_s, self.stride_s, self.horizon_s, frame_rate_hz, feature_set=self.feature_set, encoding=self.encoding
+        )
 
     def horizon_frames(self, frame_rate_hz: float) -> int:
         return int(round(self.horizon_s * frame_rate_hz))
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        return {**asdict(self), "window_s": self.window_s, "stride_s": self.stride_s}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> WindowConfig:
@@ -62,6 +109,8 @@ class WindowConfig:
             window_frames=int(data["window_frames"]),
             stride_frames=int(data["stride_frames"]),
             horizon_s=float(data["horizon_s"]),
+            encoding=str(data.get("encoding", ENCODING_RAW)),  # models saved before encodings existed are raw
+            frame_rate_hz=float(data.get("frame_rate_hz", IND_FRAME_RATE_HZ)),  # and at inD's 25 Hz
         )
 
 
@@ -93,6 +142,12 @@ class WindowSet:
             padded_frames=self.padded_frames[index],
             columns=self.columns,
         )
+
+    def encoded(self, config: WindowConfig) -> WindowSet:
+        """The same windows with ``features`` as the network's inputs (before standardisation)."""
+        if config.encoding == ENCODING_RAW:
+            return self
+        return replace(self, features=config.encode(self.features), columns=config.input_names)
 
     @staticmethod
     def concat(sets: list[WindowSet], columns: tuple[str, ...], window_frames: int) -> WindowSet:

@@ -14,7 +14,8 @@ from intent_core.experiments import DataSpec, evaluate_model
 from intent_core.features import FEATURE_SETS
 from intent_core.intent_model import read_metrics
 from intent_core.jobs import STATE_DONE, STATE_RUNNING, JobBusyError, JobManager
-from intent_core.model import ACTIVATIONS
+from intent_core.metrics import baselines_of
+from intent_core.model_settings import ACTIVATIONS
 from intent_core.training import TrainConfig
 from intent_core.windows import SPLITS, WindowConfig
 from studio import context
@@ -182,7 +183,7 @@ with evaluate_tab:
             _, ids, metrics = result
             test = metrics["test"]
             st.caption(f"{test['n']} windows from recordings {', '.join(f'{i:02d}' for i in ids)}")
-            baselines = metrics.get("baselines", {}).get("test", {})
+            baselines = baselines_of(metrics)
             st.dataframe(metrics_table({"model": test, **{f"baseline: {k}": v for k, v in baselines.items()}}), width="stretch")
             left, right = st.columns(2)
             left.markdown("**Per class**")
