@@ -44,13 +44,51 @@ def training_throughput(activation: str, count: int = 1024) -> float:
     return count / (time.perf_counter() - started)
 
 
+def flops_per_window(config: ModelConfig, steps: int = 20) -> float:
+    """Multiply-adds x 2 of one window, forward plus backward (backward = 2x forward: the input and
+    the weight gradients), counting the LSTM matrix products and the head."""
+    forward, size = 0.0, config.input_size
+    for _ in range(config.layers):
+        forward += steps * 2 * (size + config.units) * 4 * config.units
+        size = config.units
+    forward += 2 * size * config.num_classes
+    return 3 * forward
+
+
+def matmul_gflops(size: int = 1024, repeats: int = 20) -> float:
+    """The machine's float32 matrix-product rate at the current thread count (a square product)."""
+    a, b = torch.randn(size, size), torch.randn(size, size)
+    for _ in range(3):
+        a @ b
+    started = time.perf_counter()
+    for _ in range(repeats):
+        a @ b
+    return 2 * size**3 * repeats / (time.perf_counter() - started) / 1e9
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--model", type=Path, default=SHIPPED_MODELS_DIR / "intent-base")
+    parser.add_argument("--rounds", type=int, default=5, help="interleaved relu/tanh rounds (the median is reported)")
     args = parser.parse_args()
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads")
-    for activation in ("relu", "tanh"):
-        print(f"training throughput, base model ({activation}): {training_throughput(activation):7.0f} windows/s")
+    training_throughput("relu", 256)  # warm-up: first calls allocate and pick kernels
+    rates: dict[str, list[float]] = {"relu": [], "tanh": []}
+    for _ in range(args.rounds):  # interleaved, so a busy moment on the machine hits both alike
+        for activation in rates:
+            rates[activation].append(training_throughput(activation))
+    relu, tanh = statistics.median(rates["relu"]), statistics.median(rates["tanh"])
+    for activation, median in (("relu", relu), ("tanh", tanh)):
+        spread = f"{min(rates[activation]):.0f}-{max(rates[activation]):.0f}"
+        print(f"training throughput, base 3x128 model ({activation}): {median:7.0f} windows/s (median of {args.rounds}, range {spread})")
+    print(f"relu / tanh: {relu / tanh:.2f}  (target >= 0.70; goal 3000 windows/s for relu)")
+    flops = flops_per_window(ModelConfig(input_size=11))
+    peak = matmul_gflops()
+    print(f"FLOPs per window (forward + backward): {flops / 1e6:.1f} M")
+    print(
+        f"float32 matmul on this machine: {peak:.0f} GFLOP/s; relu training reaches {relu * flops / 1e9:.0f} GFLOP/s = {relu * flops / 1e9 / peak:.0%} of it"
+    )
+    print(f"  (3000 windows/s would need {3000 * flops / 1e9:.0f} GFLOP/s = {3000 * flops / 1e9 / peak:.0%} of the measured limit)")
 
     if (args.model / "config.json").is_file():
         model = IntentModel.load(args.model)

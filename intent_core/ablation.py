@@ -23,8 +23,19 @@ from intent_core.experiments import check_split
 from intent_core.fileio import require_empty_folder
 from intent_core.metrics import baselines_of
 from intent_core.paper_results import PAPER_EXPERIMENT_1, PAPER_EXPERIMENT_2
+from intent_core.presets import PRESETS
 from intent_core.training import TrainConfig
 from intent_core.windows import WindowConfig
+
+
+def best_preset_overrides() -> dict[str, Any]:
+    """The ``best`` preset as overrides of the paper's settings (every field where they differ)."""
+    paper, best = PRESETS["paper"], PRESETS["best"]
+    overrides: dict[str, Any] = {}
+    for mine, theirs in ((best.window.to_dict(), paper.window.to_dict()), (best.training.to_dict(), paper.training.to_dict())):
+        overrides.update({key: value for key, value in mine.items() if theirs.get(key) != value and key not in ("window_s", "stride_s")})
+    overrides.update({key: value for key, value in best.architecture.items() if paper.architecture.get(key) != value})
+    return overrides
 
 
 @dataclass(frozen=True)
@@ -51,6 +62,7 @@ VARIANTS: Final[tuple[Variant, ...]] = (
     Variant("lr_0.01", "2", "0.01 learning rate", {"learning_rate": 0.01}),
     Variant("horizon_1.5", "2", "1.5s prediction window", {"horizon_s": 1.5}),
     Variant("random_window_split", "split", "paper's random window split", {"split": "random-window"}),
+    Variant("best", "ours", "best preset", best_preset_overrides()),
 )
 VARIANT_NAMES: Final[tuple[str, ...]] = tuple(v.name for v in VARIANTS)
 BASE_ARCHITECTURE: Final[dict[str, Any]] = {"layers": 3, "units": 128, "activation": "relu"}
@@ -283,4 +295,16 @@ def results_markdown(results: pd.DataFrame, *, epochs: int, seeds: int) -> str:
             gap = (rows["val_accuracy"] - rows["test_accuracy"]).mean()
             lines.append(f"| {label} | {_cell(rows['val_accuracy'])} | {_cell(rows['test_accuracy'])} | {gap:+.4f} |")
         lines += ["", "A random window split puts overlapping windows of one track on both sides, so validation flatters the model.", ""]
+    if {"base", "best"} <= set(results["variant"]):
+        lines += [
+            "## The paper's setup against this project's best preset (same windows for each model and its baselines)",
+            "",
+            "| model | test accuracy | test macro-F1 | trees baseline accuracy | kinematic baseline accuracy | epochs |",
+            "|---|---|---|---|---|---|",
+        ]
+        for name, label in (("base", "paper preset"), ("best", "best preset")):
+            rows = results[results["variant"] == name]
+            cells = [_cell(rows[c]) for c in ("test_accuracy", "test_macro_f1", "trees_accuracy", "kinematic_accuracy", "epochs")]
+            lines.append(f"| {label} | " + " | ".join(cells) + " |")
+        lines.append("")
     return "\n".join(lines) + "\n"

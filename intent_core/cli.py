@@ -237,6 +237,7 @@ class _TrainingProgress:
     def __init__(self, prefix: str = "") -> None:
         self.prefix = prefix
         self.live = sys.stderr.isatty()
+        self.seconds: list[float] = []
 
     def on_batch(self, epoch: int, batch: int, batches: int) -> None:
         if self.live and (batch % 5 == 0 or batch == batches):
@@ -245,12 +246,21 @@ class _TrainingProgress:
     def on_epoch(self, record, total: int) -> None:
         val = f" | val loss {record.val_loss:.4f} acc {record.val_accuracy:.4f}" if record.val_loss is not None else ""
         end = "\r" if self.live else ""
+        self.seconds.append(record.seconds)
+        # Early stopping may end sooner: this is the time left if every epoch runs.
+        eta = f", ETA {_duration(sum(self.seconds) / len(self.seconds) * (total - record.epoch))}" if record.epoch < total else ""
         print(
             f"{end}{self.prefix}epoch {record.epoch:>3}/{total} [{_progress_bar(record.epoch, total)}] "
-            f"train loss {record.train_loss:.4f} acc {record.train_accuracy:.4f}{val} | {record.seconds:.1f} s",
+            f"train loss {record.train_loss:.4f} acc {record.train_accuracy:.4f}{val} | {record.seconds:.1f} s{eta}",
             file=sys.stderr,
             flush=True,
         )
+
+
+def _duration(seconds: float) -> str:
+    minutes, rest = divmod(int(round(seconds)), 60)
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours}h{minutes:02d}m" if hours else f"{minutes}m{rest:02d}s"
 
 
 def _print_metrics(title: str, metrics: dict) -> None:

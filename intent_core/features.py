@@ -39,8 +39,15 @@ ENCODING_RELATIVE: Final[str] = "relative"
 """Heading as sin/cos (no jump at 0/360), plus the motion relative to the window's last frame in
 that frame's heading (forward and lateral displacement, heading change): what a turn looks like,
 the same on every arm. The absolute position stays: it carries the lane."""
-ENCODINGS: Final[tuple[str, ...]] = (ENCODING_RAW, ENCODING_RELATIVE)
+ENCODING_RELATIVE_FOURIER: Final[str] = "relative_fourier"
+"""``relative`` plus sin/cos of the position at wavelengths from a lane's width to a junction's:
+a network reads a lane from these far more easily than from one number per axis."""
+ENCODINGS: Final[tuple[str, ...]] = (ENCODING_RAW, ENCODING_RELATIVE, ENCODING_RELATIVE_FOURIER)
 _RELATIVE_EXTRA: Final[tuple[str, ...]] = ("headingSin", "headingCos", "dLonToLast", "dLatToLast", "dHeadingToLast")
+FOURIER_WAVELENGTHS_M: Final[tuple[float, ...]] = (3.0, 6.0, 12.0, 24.0, 48.0)
+_FOURIER_EXTRA: Final[tuple[str, ...]] = tuple(
+    f"{axis}{kind}{wavelength:g}m" for wavelength in FOURIER_WAVELENGTHS_M for axis in ("x", "y") for kind in ("Sin", "Cos")
+)
 
 
 def encoded_names(columns: tuple[str, ...], encoding: str) -> tuple[str, ...]:
@@ -49,6 +56,8 @@ def encoded_names(columns: tuple[str, ...], encoding: str) -> tuple[str, ...]:
         return columns
     if encoding == ENCODING_RELATIVE:
         return tuple(c for c in columns if c != "heading") + _RELATIVE_EXTRA
+    if encoding == ENCODING_RELATIVE_FOURIER:
+        return tuple(c for c in columns if c != "heading") + _RELATIVE_EXTRA + _FOURIER_EXTRA
     raise ValueError(f"Unknown encoding {encoding!r} (expected one of {', '.join(ENCODINGS)}).")
 
 
@@ -66,5 +75,11 @@ def encode_windows(features: np.ndarray, columns: tuple[str, ...], encoding: str
     d_lat = -dx * sin_last + dy * cos_last
     d_heading = np.angle(np.exp(1j * (radians - last)))
     kept = [index for index, name in enumerate(columns) if name != "heading"]
-    extra = np.stack([np.sin(radians), np.cos(radians), d_lon, d_lat, d_heading], axis=-1)
+    parts = [np.sin(radians), np.cos(radians), d_lon, d_lat, d_heading]
+    if encoding == ENCODING_RELATIVE_FOURIER:
+        for wavelength in FOURIER_WAVELENGTHS_M:
+            for axis in (x, y):
+                phase = axis * (2.0 * np.pi / wavelength)
+                parts += [np.sin(phase), np.cos(phase)]
+    extra = np.stack(parts, axis=-1)
     return np.concatenate([features[:, :, kept], extra], axis=-1).astype(np.float32)

@@ -268,6 +268,7 @@ def _train(spec: dict[str, Any], status: JobStatus, cancelled) -> dict[str, Any]
         out_dir=Path(spec["out_dir"]),
         on_epoch=on_epoch,
         on_batch=on_batch,
+        preset=spec.get("preset"),
     )
     test = result.metrics["test"]
     return {

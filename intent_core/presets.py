@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Final
 
-from intent_core.features import ENCODING_RELATIVE
+from intent_core.features import ENCODING_RELATIVE_FOURIER
 from intent_core.model_settings import DEFAULT_PRESET_NAME, MONITOR_VAL_MACRO_F1
 from intent_core.training import TrainConfig
 from intent_core.windows import WindowConfig
@@ -37,12 +37,12 @@ PRESETS: Final[dict[str, Preset]] = {
     "best": Preset(
         name="best",
         summary=(
-            "heading as sin/cos plus motion relative to the window's last frame, windows every 0.16 s, dropout 0.2, "
-            "early stopping on the validation macro-F1"
+            "heading as sin/cos, the motion relative to the window's last frame and the position as sin/cos at 3-48 m "
+            "wavelengths; windows every 0.16 s; dropout 0.2; early stopping on the validation macro-F1"
         ),
-        window=WindowConfig(encoding=ENCODING_RELATIVE, stride_frames=4),
+        window=WindowConfig(encoding=ENCODING_RELATIVE_FOURIER, stride_frames=4),
         architecture={**PAPER_ARCHITECTURE, "dropout": 0.2},
-        training=TrainConfig(patience=8, monitor=MONITOR_VAL_MACRO_F1),
+        training=TrainConfig(patience=12, monitor=MONITOR_VAL_MACRO_F1),
     ),
 }
 DEFAULT_PRESET: Final[str] = DEFAULT_PRESET_NAME

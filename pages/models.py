@@ -11,11 +11,12 @@ import streamlit as st
 from intent_core.ablation import VARIANT_NAMES
 from intent_core.errors import IntentError
 from intent_core.experiments import DataSpec, evaluate_model
-from intent_core.features import FEATURE_SETS
+from intent_core.features import ENCODINGS, FEATURE_SETS
 from intent_core.intent_model import read_metrics
 from intent_core.jobs import STATE_DONE, STATE_RUNNING, JobBusyError, JobManager
 from intent_core.metrics import baselines_of
-from intent_core.model_settings import ACTIVATIONS
+from intent_core.model_settings import ACTIVATIONS, MONITORS
+from intent_core.presets import DEFAULT_PRESET, PRESETS
 from intent_core.training import TrainConfig
 from intent_core.windows import SPLITS, WindowConfig
 from studio import context
@@ -44,6 +45,21 @@ def _default_split() -> tuple[list[int], list[int]]:
     return recording_ids[:-1], recording_ids[-1:]
 
 
+def _apply_preset() -> None:
+    """Fill the training form with the chosen preset's values (the form's widgets are keyed)."""
+    preset = PRESETS[st.session_state.get("train_preset", DEFAULT_PRESET)]
+    window, training, architecture = preset.window, preset.training, preset.architecture
+    st.session_state.update(
+        train_features=window.feature_set, train_epochs=training.epochs, train_layers=int(architecture.get("layers", 3)),
+        train_units=int(architecture.get("units", 128)), train_activation=architecture.get("activation", "relu"),
+        train_lr=training.learning_rate, train_dropout=float(architecture.get("dropout", 0.0)), train_l2=float(architecture.get("l2", 0.0)),
+        train_window_s=round(window.window_s, 2), train_stride_s=round(window.stride_s, 2), train_horizon_s=window.horizon_s,
+        train_split=training.split, train_encoding=window.encoding, train_monitor=training.monitor, train_patience=training.patience or 0,
+        train_seed=training.seed, train_bidirectional=bool(architecture.get("bidirectional_first", False)),
+        train_class_weights=training.class_weights,
+    )  # fmt: skip
+
+
 @st.fragment(run_every=1.0)
 def job_panel() -> None:
     """The running or last job: progress, live curves, cancel. Polls the job's status file."""
@@ -58,7 +74,11 @@ def job_panel() -> None:
             manager.cancel(job.job_id)
             st.toast("Cancelling: training stops after the current batch.")
     elif job.state == STATE_DONE:
-        st.success(f"{job.kind} finished: {job.result}")
+        st.success(f"{job.kind} finished.")
+        finished = read_metrics(job.result["model_dir"]) if job.kind == "train" and job.result and job.result.get("model_dir") else None
+        if finished and finished.get("test"):
+            blocks = {"model (test)": finished["test"], **{f"baseline: {k}": v for k, v in baselines_of(finished).items()}}
+            st.dataframe(metrics_table(blocks), width="stretch")
     elif job.error:
         st.error(f"{job.kind} {job.state}: {job.error}")
     else:
@@ -76,6 +96,13 @@ with train_tab:
         st.info("No recordings in the data folder.")
     else:
         default_train, default_test = _default_split()
+        preset_name = st.selectbox(
+            "Preset", list(PRESETS), key="train_preset", on_change=_apply_preset,
+            format_func=lambda name: f"{name}: {PRESETS[name].summary}",
+            help="Fills every field below; change any of them before starting.",
+        )  # fmt: skip
+        if "train_epochs" not in st.session_state:
+            _apply_preset()
         with st.form("train_form"):
             left, right = st.columns(2)
             train_ids = left.multiselect("Training recordings", recording_ids, default=default_train, format_func=lambda i: f"{i:02d}")
@@ -87,26 +114,38 @@ with train_tab:
                 help="Letters, digits, '-' and '_'; saved under the workspace's models folder.",
             )
             columns = st.columns(4)
-            feature_set = columns[0].selectbox("Feature set", list(FEATURE_SETS), index=2)
-            epochs = columns[1].number_input("Epochs", 1, 500, 50, key="train_epochs")
-            layers = columns[2].number_input("LSTM layers", 1, 8, 3, key="train_layers")
-            units = columns[3].number_input("Units", 4, 512, 128, step=4, key="train_units")
+            feature_set = columns[0].selectbox("Feature set", list(FEATURE_SETS), key="train_features")
+            epochs = columns[1].number_input("Epochs", 1, 500, key="train_epochs")
+            layers = columns[2].number_input("LSTM layers", 1, 8, key="train_layers")
+            units = columns[3].number_input("Units", 4, 512, step=4, key="train_units")
             columns = st.columns(4)
-            activation = columns[0].selectbox("Activation", ACTIVATIONS)
-            learning_rate = columns[1].number_input("Learning rate", 1e-5, 1.0, 1e-3, format="%.4f")
-            dropout = columns[2].number_input("Dropout", 0.0, 0.9, 0.0, step=0.05)
-            l2 = columns[3].number_input("L2", 0.0, 1.0, 0.0, format="%.5f")
+            activation = columns[0].selectbox("Activation", ACTIVATIONS, key="train_activation")
+            learning_rate = columns[1].number_input("Learning rate", 1e-5, 1.0, format="%.4f", key="train_lr")
+            dropout = columns[2].number_input("Dropout", 0.0, 0.9, step=0.05, key="train_dropout")
+            l2 = columns[3].number_input("L2", 0.0, 1.0, format="%.5f", key="train_l2")
             columns = st.columns(4)
-            window_frames = columns[0].number_input("Window (frames)", 2, 200, 20)
-            stride = columns[1].number_input("Stride (frames)", 1, 200, 12)
-            horizon = columns[2].number_input("Horizon (s)", 0.0, 10.0, 2.0, step=0.5)
+            window_s = columns[0].number_input("Window (s)", 0.04, 10.0, step=0.04, format="%.2f", key="train_window_s")
+            stride_s = columns[1].number_input("Stride (s)", 0.04, 10.0, step=0.04, format="%.2f", key="train_stride_s")
+            horizon = columns[2].number_input("Horizon (s)", 0.0, 10.0, step=0.5, key="train_horizon_s")
             split = columns[3].selectbox(
-                "Train/val split", SPLITS, help="'track' keeps each track on one side; 'random-window' is the paper's leaky split."
+                "Train/val split",
+                SPLITS,
+                key="train_split",
+                help="'track' keeps each track on one side; 'random-window' is the paper's leaky split.",
             )
+            columns = st.columns(4)
+            encoding = columns[0].selectbox(
+                "Encoding",
+                ENCODINGS,
+                key="train_encoding",
+                help="raw: the columns as they are (paper); relative: heading as sin/cos and the motion relative to the window's last frame.",
+            )
+            monitor = columns[1].selectbox("Early stopping on", MONITORS, key="train_monitor")
+            patience = columns[2].number_input("Early stopping patience (0 = off)", 0, 100, key="train_patience")
+            seed = columns[3].number_input("Seed", 0, 10_000, key="train_seed")
             columns = st.columns(3)
-            bidirectional = columns[0].checkbox("Bidirectional first layer")
-            patience = columns[1].number_input("Early stopping patience (0 = off)", 0, 100, 0)
-            seed = columns[2].number_input("Seed", 0, 10_000, 0)
+            bidirectional = columns[0].checkbox("Bidirectional first layer", key="train_bidirectional")
+            class_weights = columns[1].checkbox("Class weights instead of undersampling", key="train_class_weights")
             submitted = st.form_submit_button("Start training", type="primary")
         if submitted:
             problems = []
@@ -124,12 +163,13 @@ with train_tab:
                 st.error(problem)
             if not problems:
                 try:
-                    window = WindowConfig(
-                        feature_set=feature_set, window_frames=int(window_frames), stride_frames=int(stride), horizon_s=float(horizon)
+                    window = WindowConfig.from_seconds(
+                        float(window_s), float(stride_s), float(horizon), feature_set=feature_set, encoding=encoding
                     )
                     training = TrainConfig(
-                        epochs=int(epochs), learning_rate=float(learning_rate), seed=int(seed), split=split, patience=int(patience) or None
-                    )
+                        epochs=int(epochs), learning_rate=float(learning_rate), seed=int(seed), split=split, patience=int(patience) or None,
+                        monitor=monitor, class_weights=bool(class_weights), balance=not class_weights,
+                    )  # fmt: skip
                     spec = {
                         "data_dir": str(ctx.data_dir),
                         "train_ids": sorted(train_ids),
@@ -146,6 +186,7 @@ with train_tab:
                             "l2": float(l2),
                         },
                         "out_dir": str(models_root / name),
+                        "preset": preset_name,
                     }
                     manager.start("train", spec, name=name)
                     st.toast(f"Training {name} started.")
@@ -183,6 +224,8 @@ with evaluate_tab:
             _, ids, metrics = result
             test = metrics["test"]
             st.caption(f"{test['n']} windows from recordings {', '.join(f'{i:02d}' for i in ids)}")
+            for note in test.get("notes", []):
+                st.warning(note)
             baselines = baselines_of(metrics)
             st.dataframe(metrics_table({"model": test, **{f"baseline: {k}": v for k, v in baselines.items()}}), width="stretch")
             left, right = st.columns(2)

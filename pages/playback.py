@@ -9,6 +9,7 @@ import pandas as pd
 import streamlit as st
 
 from intent_core.errors import IntentError
+from intent_core.experiments import model_data_notes
 from intent_core.intent_model import PROBABILITY_COLUMNS
 from intent_core.roadmap import roadmap_filename
 from studio import context
@@ -60,7 +61,10 @@ if model_choice != "none":
     else:
         try:
             model_dir = next(path for path in models if str(path) == model_choice)
-            predictor = context.predictor_cached(context.load_model_cached(model_dir), model_dir, recording, labels)
+            model = context.load_model_cached(model_dir)
+            predictor = context.predictor_cached(model, model_dir, recording, labels)
+            for note in model_data_notes(model, ctx.data_dir, [recording]) + predictor.notes:
+                st.caption(f"⚠ {note}")
         except IntentError as error:
             st.error(f"The model cannot be used: {error}")
 elif not models:

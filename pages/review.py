@@ -11,6 +11,7 @@ import streamlit as st
 
 from intent_core.constants import MANEUVERS
 from intent_core.errors import IntentError
+from intent_core.experiments import model_data_notes
 from intent_core.labelling import write_frames_csv
 from intent_core.labelling.labels_csv import STATUSES, labels_csv_text
 from intent_core.labelling.pipeline import frames_table
@@ -321,6 +322,8 @@ with mistakes_tab:
     )
     if chosen:
         _, windows, probabilities = _predictions(chosen)
+        for note in model_data_notes(context.load_model_cached(Path(chosen)), ctx.data_dir, [recording]):
+            st.warning(note)
         if windows is None or len(windows) == 0:
             st.info("No labelled straight/left/right windows in this recording.")
         else:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -47,6 +48,7 @@ def test_train_writes_a_complete_model_folder(trained_model) -> None:
     out, result = trained_model
     assert result.returncode == 0, result.stderr
     assert "epoch   2/2" in result.stderr and "Traceback" not in result.stderr
+    assert re.search(r"epoch   1/2 .* s, ETA 0m\d\ds\n", result.stderr), "the first epoch line gives the time left"
     assert "baseline majority" in result.stdout and "baseline kinematic" in result.stdout and "baseline trees" in result.stdout
     assert {p.name for p in out.iterdir()} >= {"weights.safetensors", "config.json", "metrics.json", "history.json", "curves.png"}
     config = json.loads((out / "config.json").read_text())
@@ -218,3 +220,27 @@ def test_train_and_ablate_refuse_a_non_empty_out_folder_unless_forced(trained_mo
 
     refused = _cli("ablate", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(model_dir), "--only", "base")
     assert refused.returncode == 1 and "is not empty" in refused.stderr
+
+
+def test_presets_fill_the_settings_and_flags_override_them(small_dataset_dir: Path, tmp_path: Path) -> None:
+    bogus = _cli(
+        "train", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(tmp_path / "x"), "--preset", "bogus"
+    )
+    assert bogus.returncode == 1 and bogus.stderr.strip() == "error: Unknown preset 'bogus' (the presets are paper, best)."
+    out = tmp_path / "best"
+    result = _cli(
+        "train", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(out),
+        "--preset", "best", "--epochs", "1", "--layers", "1", "--units", "8",
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    config = json.loads((out / "config.json").read_text())
+    from intent_core.presets import PRESETS
+
+    best = PRESETS["best"]
+    assert config["preset"] == "best"
+    assert config["window"]["encoding"] == best.window.encoding != "raw"
+    assert config["window"]["stride_frames"] == best.window.stride_frames
+    assert config["architecture"]["dropout"] == best.architecture["dropout"]
+    assert (config["architecture"]["layers"], config["architecture"]["units"], config["training"]["epochs"]) == (1, 8, 1)
+    assert config["training"]["monitor"] == best.training.monitor
+    assert len(config["inputs"]) == config["architecture"]["input_size"] > len(config["features"])

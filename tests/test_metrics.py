@@ -51,3 +51,40 @@ def test_kinematic_baseline_reads_heading_change_and_lateral_motion() -> None:
     baseline = KinematicBaseline.fit(features, label, columns)
     assert 2.0 < baseline.threshold_deg < 18.0
     assert (baseline.predict(features, columns) == label).mean() > 0.97
+
+
+def test_window_summary_by_hand() -> None:
+    from intent_core.metrics import window_summary
+
+    columns = ("xCenter", "heading")
+    window = np.array([[[0.0, 350.0], [1.0, 355.0], [5.0, 10.0]]])  # x 0 -> 5, heading through north by +20 degrees
+    summary = window_summary(window, columns)
+    np.testing.assert_allclose(summary, [[5.0, 10.0, 5.0, 20.0, 2.0, 715.0 / 3]])
+
+
+def test_trees_baseline_learns_what_a_window_summary_shows() -> None:
+    """The class is the sign of the heading change (with noise on another column): the trees
+    must find it, and a class they never saw gets probability 0."""
+    from intent_core.metrics import TreesBaseline
+
+    rng = np.random.default_rng(0)
+    count = 600
+    turn = rng.choice([-30.0, 0.0, 30.0], size=count)
+    heading = np.linspace(0, 1, 20)[None, :] * turn[:, None] + 90.0
+    features = np.stack([rng.normal(size=(count, 20)), heading], axis=-1)
+    labels = np.select([turn == 0, turn > 0], [0, 1], 2)
+    trees = TreesBaseline.fit(features[:400], labels[:400], ("noise", "heading"))
+    probabilities = trees.predict_proba(features[400:], ("noise", "heading"))
+    assert probabilities.shape == (200, 3)
+    assert np.mean(probabilities.argmax(axis=1) == labels[400:]) > 0.97
+    two_classes = TreesBaseline.fit(features[labels < 2], labels[labels < 2], ("noise", "heading"))
+    assert (two_classes.predict_proba(features[:5], ("noise", "heading"))[:, 2] == 0).all()
+
+
+def test_baselines_block_reads_old_and_new_layouts() -> None:
+    from intent_core.metrics import baselines_of
+
+    block = {"majority": {"accuracy": 0.3}, "kinematic": {"accuracy": 0.4}, "trees": {"accuracy": 0.7}}
+    assert baselines_of({"baselines": block}) == block
+    assert baselines_of({"baselines": {"test": block}}) == block, "metrics.json written before the trees baseline"
+    assert baselines_of({}) == {}

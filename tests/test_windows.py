@@ -133,3 +133,49 @@ def test_window_config_validates_and_round_trips() -> None:
     assert config.horizon_frames(25.0) == 38
     with pytest.raises(ValueError, match="window_frames must be at least 1, got 0"):
         WindowConfig(window_frames=0)
+
+
+def test_windows_in_seconds_follow_the_frame_rate() -> None:
+    paper = WindowConfig()
+    assert (paper.window_s, paper.stride_s, paper.frame_rate_hz) == (0.8, 0.48, 25.0)
+    at_10 = paper.at_frame_rate(10.0)
+    assert (at_10.window_frames, at_10.stride_frames, at_10.horizon_s) == (8, 5, 2.0)
+    assert WindowConfig.from_dict(at_10.to_dict()) == at_10
+    old = {"feature_set": "11", "window_frames": 20, "stride_frames": 12, "horizon_s": 2.0}
+    assert WindowConfig.from_dict(old).frame_rate_hz == 25.0 and WindowConfig.from_dict(old).encoding == "raw"
+    assert WindowConfig.from_seconds(1.0, 0.2, 1.5, 10.0, feature_set="5").window_frames == 10
+
+
+def test_relative_encoding_by_hand() -> None:
+    """A car heading north (90 degrees), moving 1 m per frame, drifting 0.5 m left over the window."""
+    config = WindowConfig(feature_set="5", window_frames=3, encoding="relative")
+    # columns: xCenter, yCenter, heading, xVelocity, yVelocity
+    window = np.array([[[0.5, 0.0, 90.0, 0.0, 25.0], [0.25, 1.0, 90.0, 0.0, 25.0], [0.0, 2.0, 90.0, 0.0, 25.0]]], dtype=np.float32)
+    encoded = config.encode(window)
+    assert config.input_names == (
+        "xCenter", "yCenter", "xVelocity", "yVelocity", "headingSin", "headingCos", "dLonToLast", "dLatToLast", "dHeadingToLast",
+    )  # fmt: skip
+    first = encoded[0, 0]
+    np.testing.assert_allclose(first[:4], [0.5, 0.0, 0.0, 25.0])
+    np.testing.assert_allclose(first[4:6], [1.0, 0.0], atol=1e-6)
+    # 2 m behind the last position, and 0.5 m to its right (x grows east, the car faces north).
+    np.testing.assert_allclose(first[6:9], [-2.0, -0.5, 0.0], atol=1e-6)
+    np.testing.assert_allclose(encoded[0, -1, 6:9], [0.0, 0.0, 0.0], atol=1e-6)
+    turning = window.copy()
+    turning[0, :, 2] = [350.0, 0.0, 10.0]
+    np.testing.assert_allclose(
+        WindowConfig(feature_set="5", window_frames=3, encoding="relative").encode(turning)[0, 0, 8], -np.radians(20), atol=1e-6
+    )
+
+
+def test_fourier_position_features_by_hand() -> None:
+    from intent_core.features import FOURIER_WAVELENGTHS_M
+
+    config = WindowConfig(feature_set="5", window_frames=1, encoding="relative_fourier")
+    window = np.array([[[3.0, 1.5, 0.0, 1.0, 0.0]]], dtype=np.float32)  # x = 3 m, y = 1.5 m
+    encoded = dict(zip(config.input_names, config.encode(window)[0, 0], strict=True))
+    assert FOURIER_WAVELENGTHS_M[0] == 3.0
+    assert encoded["xSin3m"] == pytest.approx(0.0, abs=1e-5) and encoded["xCos3m"] == pytest.approx(1.0)
+    assert encoded["ySin3m"] == pytest.approx(0.0, abs=1e-5) and encoded["yCos3m"] == pytest.approx(-1.0)
+    assert encoded["xSin12m"] == pytest.approx(1.0) and encoded["yCos6m"] == pytest.approx(np.cos(np.pi / 2), abs=1e-6)
+    assert len(config.input_names) == 5 - 1 + 5 + 4 * len(FOURIER_WAVELENGTHS_M)

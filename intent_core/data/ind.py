@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import json
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar, Final, Literal
@@ -155,6 +156,13 @@ def _refuse_non_utf8(path: Path) -> None:
 
 def _first_index(mask: np.ndarray) -> int:
     return int(np.flatnonzero(mask)[0])
+
+
+def _refuse_first(path: Path, bad: np.ndarray, problem: Callable[[int], str], column: str) -> None:
+    """Raise for the first row where ``bad`` holds: ``problem(row)`` is the sentence, with its line."""
+    if bad.any():
+        index = _first_index(bad)
+        raise DataFormatError(path, problem(index), column=column, line=_line_of(index))
 
 
 def _coerce_column(path: Path, table: pa.Table, spec: ColumnSpec) -> np.ndarray:
@@ -311,29 +319,20 @@ def _parse_tracks_meta(path: Path, meta: RecordingMeta, meta_path: Path) -> pd.D
             path, f"trackId {track_ids[index]} appears twice (expected one row per track)", column="trackId", line=_line_of(index)
         )
     classes = frame["class"].to_numpy()
-    unknown = ~np.isin(classes, IND_CLASSES)
-    if unknown.any():
-        index = _first_index(unknown)
-        raise DataFormatError(
-            path, f"unknown class {classes[index]!r} (inD's classes are {', '.join(IND_CLASSES)})", column="class", line=_line_of(index)
-        )
+    _refuse_first(
+        path, ~np.isin(classes, IND_CLASSES), lambda i: f"unknown class {classes[i]!r} (inD's classes are {', '.join(IND_CLASSES)})", "class"
+    )
     vehicle = ~np.isin(classes, list(VRU_CLASSES))
     for column in ("width", "length"):
-        bad = vehicle & ~(frame[column].to_numpy() > 0)
-        if bad.any():
-            index = _first_index(bad)
-            raise DataFormatError(
-                path, f"{column} {frame[column].iloc[index]} of a {classes[index]} (expected a positive size in metres)",
-                column=column, line=_line_of(index),
-            )  # fmt: skip
+        sizes = frame[column].to_numpy()
+        _refuse_first(path, vehicle & ~(sizes > 0), lambda i, c=column, v=sizes: f"{c} {v[i]} of a {classes[i]} (expected a positive size in metres)", column)
     initial, final, count = (frame[c].to_numpy() for c in ("initialFrame", "finalFrame", "numFrames"))
     for column, bad, expected in (
         ("finalFrame", final < initial, "at least initialFrame"),
         ("numFrames", count != final - initial + 1, "finalFrame - initialFrame + 1"),
     ):
-        if bad.any():
-            index = _first_index(bad)
-            raise DataFormatError(path, f"found {frame[column].iloc[index]} (expected {expected})", column=column, line=_line_of(index))
+        values = frame[column].to_numpy()
+        _refuse_first(path, bad, lambda i, v=values, e=expected: f"found {v[i]} (expected {e})", column)
     return frame.iloc[order].reset_index(drop=True)
 
 
@@ -378,13 +377,10 @@ def _parse_tracks(path: Path, meta: RecordingMeta, meta_path: Path, tracks_meta:
     vehicle_ids = tracks_meta.loc[~tracks_meta["class"].isin(list(VRU_CLASSES)), "trackId"].to_numpy()
     is_vehicle = np.isin(track_ids, vehicle_ids)
     for column in ("width", "length"):
-        bad = is_vehicle & ~(frame[column].to_numpy() > 0)
-        if bad.any():
-            index = _first_index(bad)
-            raise DataFormatError(
-                path, f"{column} {frame[column].iloc[index]} of vehicle track {track_ids[index]} (expected a positive size in metres)",
-                column=column, line=_line_of(index),
-            )  # fmt: skip
+        sizes = frame[column].to_numpy()
+        _refuse_first(
+            path, is_vehicle & ~(sizes > 0), lambda i, c=column, v=sizes: f"{c} {v[i]} of vehicle track {track_ids[i]} (expected a positive size in metres)", column
+        )
     _check_frame_bound(path, frames, meta)
     _check_against_tracks_meta(path, sorted_ids, sorted_frames, order, tracks_meta, tracks_meta_path)
     if not already_sorted:
