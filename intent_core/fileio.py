@@ -59,7 +59,11 @@ def staged_folder(path: Path | str) -> Iterator[Path]:
     staging = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"))
     try:
         yield staging
-        os.chmod(staging, 0o777 & ~_umask())
+        # mkdtemp makes the folder private, and some writers (safetensors) their files too.
+        umask = _umask()
+        os.chmod(staging, 0o777 & ~umask)
+        for written in staging.rglob("*"):
+            os.chmod(written, (0o777 if written.is_dir() else 0o666) & ~umask)
         if path.exists():
             retired = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.", suffix=".old"))
             os.replace(path, retired / path.name)

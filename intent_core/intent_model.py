@@ -163,9 +163,11 @@ class RecordingPredictor:
         self.start_rows = starts[eligible]
         self.first_frames = frames[starts][eligible]  # at the model's rate
         self.last_frames = frames[ends][eligible]
-        source_meta = recording.tracks_meta.set_index("trackId")
-        self.source_first = source_meta["initialFrame"].reindex(self.track_ids).to_numpy()
-        self.source_last = source_meta["finalFrame"].reindex(self.track_ids).to_numpy()
+        if self.recording is recording:
+            self.source_first, self.source_last = self.first_frames, self.last_frames
+        else:  # each track's span in the recording's own frames, from its rows
+            spans = recording.tracks.groupby("trackId")["frame"].agg(["min", "max"]).reindex(self.track_ids)
+            self.source_first, self.source_last = spans["min"].to_numpy(), spans["max"].to_numpy()
 
     def _model_frames(self, positions: np.ndarray, source_frames: np.ndarray) -> np.ndarray:
         """Window end frames at the model's rate for recording frames, kept inside each track."""

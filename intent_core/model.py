@@ -185,6 +185,9 @@ class KerasLSTMLayer(nn.Module):
 
     def forward(self, inputs: torch.Tensor) -> torch.Tensor:
         """(T, N, I) -> (T, N, H), time-major like every layer here."""
+        if not torch.is_grad_enabled():
+            # Inference keeps nothing for a backward pass: the plain loop is the lighter one.
+            return self.reference_forward(inputs)
         return _KerasLSTMFunction.apply(inputs.contiguous(), self.weight_ih, self.weight_hh, self.bias, self.activation)
 
     def reference_forward(self, inputs: torch.Tensor) -> torch.Tensor:

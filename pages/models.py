@@ -20,7 +20,15 @@ from intent_core.presets import DEFAULT_PRESET, PRESETS
 from intent_core.training import TrainConfig
 from intent_core.windows import SPLITS, WindowConfig
 from studio import context
-from studio.model_views import confusion_figure, earliness_figure, history_figure, metrics_table, paper_layout_tables, per_class_table
+from studio.model_views import (
+    best_against_base_table,
+    confusion_figure,
+    earliness_figure,
+    history_figure,
+    metrics_table,
+    paper_layout_tables,
+    per_class_table,
+)
 from studio.navigation import ensure_app_navigation
 
 ensure_app_navigation()
@@ -311,6 +319,10 @@ with ablation_tab:
                     st.caption(
                         "A random window split lets overlapping windows of one track land on both sides, so its validation score flatters the model."
                     )
+                versus = best_against_base_table(results)
+                if not versus.empty:
+                    st.markdown("**The paper's setup against the best preset** (mean over seeds; baselines on each model's windows)")
+                    st.dataframe(versus.style.format("{:.4f}", na_rep="–"), width="stretch")
                 curves = sorted(Path(folder).glob("runs/*/curves.png")) or sorted(Path(folder).glob("*curves.png"))
                 if curves:
                     st.markdown("**Training curves**")

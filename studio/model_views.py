@@ -6,7 +6,7 @@ from typing import Any
 
 import pandas as pd
 
-from intent_core.ablation import PAPER_TABLE_ROWS, VARIANTS
+from intent_core.ablation import BASELINE_TABLE_ROWS, PAPER_TABLE_ROWS, VARIANTS
 from intent_core.features import CLASS_NAMES
 from intent_core.paper_results import PAPER_EXPERIMENT_1, PAPER_EXPERIMENT_2
 
@@ -108,12 +108,25 @@ def paper_layout_tables(results: pd.DataFrame, experiment: str) -> tuple[pd.Data
     names = [v.name for v in VARIANTS if v.experiment == experiment and v.name in set(results["variant"])]
     titles = {v.name: v.title for v in VARIANTS}
     paper = PAPER_EXPERIMENT_1 if experiment == "1" else PAPER_EXPERIMENT_2
+    # Our rows, then the baselines on each variant's own windows (results written before the
+    # trees baseline have no such columns).
+    rows = [(label, column) for label, column, _ in PAPER_TABLE_ROWS] + [(label, c) for label, c in BASELINE_TABLE_ROWS if c in results]
     ours = pd.DataFrame(
-        {titles[n]: [results.loc[results["variant"] == n, column].mean() for _, column, _ in PAPER_TABLE_ROWS] for n in names},
-        index=[label for label, _, _ in PAPER_TABLE_ROWS],
+        {titles[n]: [results.loc[results["variant"] == n, column].mean() for _, column in rows] for n in names},
+        index=[label for label, _ in rows],
     )
     published = pd.DataFrame(
         {titles[n]: [paper.get(n, {}).get(key) for _, _, key in PAPER_TABLE_ROWS] for n in names},
         index=[label for label, _, _ in PAPER_TABLE_ROWS],
     )
     return ours, published
+
+
+def best_against_base_table(results: pd.DataFrame) -> pd.DataFrame:
+    """Mean test metrics of the paper's base model and the best preset, with their baselines;
+    empty unless the results hold both."""
+    columns = [c for c in ("test_accuracy", "test_macro_f1", "trees_accuracy", "kinematic_accuracy", "majority_accuracy") if c in results]
+    chosen = results[results["variant"].isin(["base", "best"])]
+    if chosen["variant"].nunique() < 2:
+        return pd.DataFrame()
+    return chosen.groupby("variant")[columns].mean().rename(index={"base": "paper preset", "best": "best preset"})

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -21,7 +22,12 @@ def test_a_crash_inside_a_staged_folder_leaves_the_target_as_it_was(tmp_path: Pa
     assert [p.name for p in tmp_path.iterdir()] == ["model"], "the staging folder is removed"
     with staged_folder(target) as staging:
         (staging / "weights").write_text("new")
+        (staging / "weights").chmod(0o600)  # as safetensors leaves its file
     assert [p.name for p in target.iterdir()] == ["weights"] and (target / "weights").read_text() == "new"
+    umask = os.umask(0)
+    os.umask(umask)
+    assert (target / "weights").stat().st_mode & 0o777 == 0o666 & ~umask, "a model folder is readable like any written file"
+    assert target.stat().st_mode & 0o777 == 0o777 & ~umask
     assert [p.name for p in tmp_path.iterdir()] == ["model"]
 
 

@@ -113,3 +113,36 @@ def test_track_series_figure_marks_event_and_frame(scene: PlaybackScene) -> None
     figure = track_series_figure(series, frame=1, event_frame=2, frame_rate_hz=25.0)
     assert [shape["x0"] for shape in figure["layout"]["shapes"]] == [0.04, 0.08]
     assert [a["text"] for a in figure["layout"]["annotations"]] == ["a", "a|b", "b"]
+
+
+def _results() -> pd.DataFrame:
+    import pandas as pd
+
+    rows = []
+    for variant, experiment, accuracy, trees in (("base", "2", 0.5, 0.7), ("best", "ours", 0.75, 0.72), ("tanh", "2", 0.6, 0.71)):
+        for seed, shift in ((0, -0.01), (1, 0.01)):
+            rows.append({
+                "variant": variant, "experiment": experiment, "seed": seed, "test_accuracy": accuracy + shift, "test_macro_f1": accuracy,
+                "test_precision": accuracy, "test_recall": accuracy, "test_loss": 1.0, "trees_accuracy": trees + shift,
+                "trees_macro_f1": trees, "kinematic_accuracy": 0.3, "majority_accuracy": 0.35, "epochs": 20,
+            })  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def test_ablation_tables_carry_the_baselines_and_best_against_base() -> None:
+    from intent_core.ablation import results_markdown
+    from studio.model_views import best_against_base_table, paper_layout_tables
+
+    results = _results()
+    ours, _ = paper_layout_tables(results, "2")
+    assert ours.loc["Trees baseline accuracy", "base model"] == pytest.approx(0.7)
+    assert ours.loc["Test Accuracy", "tanh"] == pytest.approx(0.6)
+    versus = best_against_base_table(results)
+    assert list(versus.index) == ["paper preset", "best preset"]
+    assert versus.loc["best preset", "test_accuracy"] == pytest.approx(0.75) and versus.loc[
+        "paper preset", "trees_accuracy"
+    ] == pytest.approx(0.7)
+    assert best_against_base_table(results[results["variant"] != "best"]).empty
+    markdown = results_markdown(results, epochs=50, seeds=2)
+    assert "| Trees baseline accuracy | 0.7000 ± 0.0141 | 0.7100 ± 0.0141 |" in markdown
+    assert "| best preset | 0.7500 ± 0.0141 | 0.7500 | 0.7200 ± 0.0141 | 0.3000 | 20.0000 |" in markdown.replace(" ± 0.0000", "")
