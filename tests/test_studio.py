@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from intent_core.data import load_recording
@@ -107,8 +108,6 @@ def test_map_figure_carries_ids_for_selection(scene: PlaybackScene) -> None:
 
 
 def test_track_series_figure_marks_event_and_frame(scene: PlaybackScene) -> None:
-    import pandas as pd
-
     series = pd.DataFrame({"frame": [0, 1, 2], "speed": [1.0, 2.0, 3.0], "heading": [10.0, 11.0, 12.0], "road": ["a", "a|b", "b"]})
     figure = track_series_figure(series, frame=1, event_frame=2, frame_rate_hz=25.0)
     assert [shape["x0"] for shape in figure["layout"]["shapes"]] == [0.04, 0.08]
@@ -116,8 +115,6 @@ def test_track_series_figure_marks_event_and_frame(scene: PlaybackScene) -> None
 
 
 def _results() -> pd.DataFrame:
-    import pandas as pd
-
     rows = []
     for variant, experiment, accuracy, trees in (("base", "2", 0.5, 0.7), ("best", "ours", 0.75, 0.72), ("tanh", "2", 0.6, 0.71)):
         for seed, shift in ((0, -0.01), (1, 0.01)):
