@@ -14,7 +14,7 @@ import pandas as pd
 import torch
 
 from intent_core.constants import EXCLUDED_NONE
-from intent_core.data.recording import Recording
+from intent_core.data.recording import Recording, track_runs
 from intent_core.data.resample import resample_recording, resampled_note
 from intent_core.features import CLASS_NAMES
 from intent_core.labelling.vfa import exclusion_reasons
@@ -156,8 +156,7 @@ class RecordingPredictor:
         self.values = tracks[list(model.window.columns)].to_numpy(dtype=np.float32)
         track_ids = tracks["trackId"].to_numpy()
         frames = tracks["frame"].to_numpy()
-        starts = np.flatnonzero(np.concatenate([[True], track_ids[1:] != track_ids[:-1]])) if len(tracks) else np.zeros(0, dtype=np.int64)
-        ends = np.concatenate([starts[1:], [len(tracks)]]) - 1 if len(tracks) else starts
+        starts, ends = track_runs(track_ids)
         eligible = reasons.reindex(track_ids[starts]).fillna(EXCLUDED_NONE).to_numpy() == EXCLUDED_NONE
         self.track_ids = track_ids[starts][eligible]
         self.start_rows = starts[eligible]

@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from intent_core.constants import EXCLUDED_NONE, IND_FRAME_RATE_HZ
-from intent_core.data.recording import Recording
+from intent_core.data.recording import Recording, track_runs
 from intent_core.features import CLASS_NAMES, DEFAULT_FEATURE_SET, ENCODING_RAW, encode_windows, encoded_names, feature_columns
 
 SPLIT_BY_TRACK: Final[str] = "track"
@@ -215,8 +215,7 @@ def build_windows(recording: Recording, labels: pd.DataFrame, config: WindowConf
         return WindowSet.empty(columns, config.window_frames)
 
     track_ids = tracks["trackId"].to_numpy()
-    starts = np.flatnonzero(np.concatenate([[True], track_ids[1:] != track_ids[:-1]]))
-    ends = np.concatenate([starts[1:], [len(track_ids)]]) - 1
+    starts, ends = track_runs(track_ids)
     start_of = pd.Series(starts, index=track_ids[starts])
     first_frame_of = pd.Series(tracks["frame"].to_numpy()[starts], index=track_ids[starts])
     last_frame_of = pd.Series(tracks["frame"].to_numpy()[ends], index=track_ids[starts])

@@ -24,7 +24,7 @@ import pyarrow.parquet as pq
 
 from intent_core.constants import IND_CLASSES, VRU_CLASSES
 from intent_core.data.adapter import DatasetAdapter, RecordingSource
-from intent_core.data.recording import Recording, RecordingMeta
+from intent_core.data.recording import Recording, RecordingMeta, track_runs
 from intent_core.errors import DataFormatError, DatasetFolderError
 from intent_core.fileio import atomic_write, atomic_write_text, first_non_utf8_line
 
@@ -392,13 +392,11 @@ def _check_frame_bound(path: Path, frames: np.ndarray, meta: RecordingMeta) -> N
     """A frame far past the recording's end would make playback allocate for every frame up to it."""
     duration_s = meta.duration_s if np.isfinite(meta.duration_s) and meta.duration_s > 0 else MAX_RECORDING_S
     limit = int(np.ceil((min(duration_s, MAX_RECORDING_S) + FRAME_SLACK_S) * meta.frame_rate_hz))
-    beyond = frames > limit
-    if beyond.any():
-        index = _first_index(beyond)
-        raise DataFormatError(
-            path, f"frame {frames[index]} lies past the recording's end (duration {duration_s:g} s at {meta.frame_rate_hz:g} Hz: at most frame {limit})",
-            column="frame", line=_line_of(index),
-        )  # fmt: skip
+    _refuse_first(
+        path, frames > limit,
+        lambda i: f"frame {frames[i]} lies past the recording's end (duration {duration_s:g} s at {meta.frame_rate_hz:g} Hz: at most frame {limit})",
+        "frame",
+    )  # fmt: skip
 
 
 def _check_against_tracks_meta(
@@ -406,31 +404,23 @@ def _check_against_tracks_meta(
 ) -> None:
     """Every track of tracksMeta has rows, and its initialFrame, finalFrame and numFrames are theirs."""
     meta_ids = tracks_meta["trackId"].to_numpy()
-    first_rows = np.flatnonzero(np.concatenate([[True], sorted_ids[1:] != sorted_ids[:-1]])) if len(sorted_ids) else np.zeros(0, dtype=np.int64)
-    present = sorted_ids[first_rows]
-    without_rows = ~np.isin(meta_ids, present)
-    if without_rows.any():
-        index = _first_index(without_rows)
-        raise DataFormatError(
-            tracks_meta_path, f"trackId {meta_ids[index]} has no rows in {path.name} (expected every listed track to have rows)",
-            column="trackId", line=_line_of(index),
-        )  # fmt: skip
-    last_rows = np.concatenate([first_rows[1:], [len(sorted_ids)]]).astype(np.int64) - 1 if len(first_rows) else first_rows
-    # tracks_meta is sorted by trackId, and so is ``present``: the two line up row for row.
+    first_rows, last_rows = track_runs(sorted_ids)
+    without_rows = ~np.isin(meta_ids, sorted_ids[first_rows])
+    _refuse_first(
+        tracks_meta_path, without_rows, lambda i: f"trackId {meta_ids[i]} has no rows in {path.name} (expected every listed track to have rows)", "trackId"
+    )
+    # tracks_meta is sorted by trackId, and so are the runs of the rows: they line up one to one.
     for column, actual in (
         ("initialFrame", sorted_frames[first_rows]),
         ("finalFrame", sorted_frames[last_rows]),
         ("numFrames", last_rows - first_rows + 1),
     ):
         expected = tracks_meta[column].to_numpy()
-        differs = actual != expected
-        if differs.any():
-            index = _first_index(differs)
-            raise DataFormatError(
-                tracks_meta_path,
-                f"trackId {meta_ids[index]} has {column} {expected[index]}, but its rows in {path.name} give {actual[index]}",
-                column=column, line=_line_of(index),
-            )  # fmt: skip
+        _refuse_first(
+            tracks_meta_path, actual != expected,
+            lambda i, c=column, e=expected, a=actual: f"trackId {meta_ids[i]} has {c} {e[i]}, but its rows in {path.name} give {a[i]}",
+            column,
+        )  # fmt: skip
 
 
 def _fingerprint(files: dict[str, Path]) -> dict[str, list[int]]:

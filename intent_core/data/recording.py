@@ -128,3 +128,16 @@ class Recording:
     def to_background_px(self, x_m: np.ndarray, y_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pixel position on this recording's background of dataset positions (metres)."""
         return meters_to_background_px(x_m, y_m, self.meta.ortho_px_to_meter)
+
+
+def track_runs(track_ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """First and last row index of each track in rows sorted by track (each track one run).
+
+    ``track_ids`` (R,) -> (starts (K,), ends (K,)) for the K tracks, int64; empty for no rows.
+    """
+    if len(track_ids) == 0:
+        nothing = np.zeros(0, dtype=np.int64)
+        return nothing, nothing
+    starts = np.flatnonzero(np.concatenate([[True], track_ids[1:] != track_ids[:-1]]))
+    ends = np.concatenate([starts[1:], [len(track_ids)]]) - 1
+    return starts, ends

@@ -13,7 +13,7 @@ import dataclasses
 import numpy as np
 import pandas as pd
 
-from intent_core.data.recording import Recording
+from intent_core.data.recording import Recording, track_runs
 
 _EPSILON_S = 1e-9
 
@@ -26,8 +26,7 @@ def resample_recording(recording: Recording, frame_rate_hz: float) -> Recording:
     tracks = recording.tracks
     track_ids = tracks["trackId"].to_numpy()
     times = tracks["frame"].to_numpy() / source_hz
-    starts = np.flatnonzero(np.concatenate([[True], track_ids[1:] != track_ids[:-1]])) if len(tracks) else np.zeros(0, dtype=np.int64)
-    ends = np.concatenate([starts[1:], [len(tracks)]]) - 1 if len(tracks) else starts
+    starts, ends = track_runs(track_ids)
     first_new = np.ceil(times[starts] * frame_rate_hz - _EPSILON_S).astype(np.int64)
     last_new = np.floor(times[ends] * frame_rate_hz + _EPSILON_S).astype(np.int64)
     counts = np.maximum(last_new - first_new + 1, 0)
