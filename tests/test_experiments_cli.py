@@ -244,3 +244,29 @@ def test_presets_fill_the_settings_and_flags_override_them(small_dataset_dir: Pa
     assert (config["architecture"]["layers"], config["architecture"]["units"], config["training"]["epochs"]) == (1, 8, 1)
     assert config["training"]["monitor"] == best.training.monitor
     assert len(config["inputs"]) == config["architecture"]["input_size"] > len(config["features"])
+
+
+def test_a_model_saved_before_provenance_loads_with_a_note(trained_model, small_dataset_dir: Path, tmp_path: Path) -> None:
+    """An old config.json (no frame rate, no provenance, no encoding): loads, assumes 25 Hz, says so."""
+    import shutil
+
+    from intent_core.data import load_recording
+    from intent_core.experiments import model_data_notes
+    from intent_core.intent_model import IntentModel
+
+    out, _ = trained_model
+    old = tmp_path / "old-model"
+    shutil.copytree(out, old)
+    config = json.loads((old / "config.json").read_text())
+    for key in ("encoding", "frame_rate_hz", "window_s", "stride_s"):
+        config["window"].pop(key)
+    config["data"] = {"train_recordings": [7], "test_recordings": [8]}
+    for key in ("inputs", "preset", "seed", "created", "project_version"):
+        config.pop(key)
+    (old / "config.json").write_text(json.dumps(config))
+    model = IntentModel.load(old)
+    assert model.window.frame_rate_hz == 25.0 and model.window.encoding == "raw"
+    notes = model_data_notes(model, small_dataset_dir, [load_recording(small_dataset_dir, 8, use_cache=False)])
+    assert notes == ["This model predates provenance records: frame rate assumed 25 Hz, training data unknown."]
+    result = _cli("evaluate", "--model", str(old), "--data", str(small_dataset_dir), "--test", "8", "--no-write")
+    assert result.returncode == 0 and result.stdout.splitlines()[0] == f"note: {notes[0]}"
