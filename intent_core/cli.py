@@ -319,6 +319,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
                     "device": "device",
                     "monitor": "monitor",
                     "lr_schedule": "lr_schedule",
+                    "ensemble": "ensemble",
                 },
             ),
         )
@@ -522,6 +523,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--patience", type=_positive_int, default=None, help="early stopping after N epochs without a better validation score"
     )
     train.add_argument("--monitor", choices=MONITORS, default=None, help="what early stopping follows (default val_loss)")
+    train.add_argument(
+        "--ensemble", type=_positive_int, default=None, help="train N models (seeds seed..seed+N-1) and average them (paper: 1)"
+    )
     train.add_argument("--no-balance", action="store_true", help="keep the majority class whole (no undersampling)")
     train.add_argument("--class-weights", action="store_true", help="weight the loss by inverse class frequency instead of undersampling")
     train.add_argument("--device", default=None, help="auto (CUDA when present, the default), cpu or cuda")

@@ -176,12 +176,30 @@ def train_and_evaluate(
         raise IntentError(
             f"Recordings {', '.join(map(str, train_ids))} give no training windows (no straight/left/right track with an event frame)."
         )
-    train_index, val_index = split_train_val(all_train, training.val_fraction, training.seed, training.split)
-    train, val = all_train.subset(train_index), all_train.subset(val_index)
-    if training.balance:
-        train = train.subset(undersample_majority(train.label, training.seed))
     model_config = ModelConfig(input_size=len(window.input_names), **architecture)
-    trained = train_model(train.encoded(window), val.encoded(window), model_config, training, on_epoch=on_epoch, on_batch=on_batch)
+    # An ensemble's members differ in seed, hence in their train/val split, undersampling and
+    # initialisation. The first member's split is the one reported (val, train, baselines).
+    members: list[IntentModel] = []
+    cancelled = False
+    for offset in range(training.ensemble):
+        member_training = replace(training, seed=training.seed + offset, ensemble=1)
+        train_index, val_index = split_train_val(all_train, training.val_fraction, member_training.seed, training.split)
+        member_train, member_val = all_train.subset(train_index), all_train.subset(val_index)
+        if training.balance:
+            member_train = member_train.subset(undersample_majority(member_train.label, member_training.seed))
+        trained_member = train_model(
+            member_train.encoded(window), member_val.encoded(window), model_config, member_training, on_epoch=on_epoch, on_batch=on_batch
+        )
+        cancelled = cancelled or trained_member.cancelled
+        if offset == 0:
+            trained, train, val = trained_member, member_train, member_val
+        elif trained_member.cancelled:
+            break  # a half-trained member would only blur the others
+        members.append(
+            IntentModel(network=trained_member.model, window=window, standardiser=trained_member.standardiser, training=member_training)
+        )
+        if trained_member.cancelled:
+            break
     info = {
         "data": {
             "dataset": "ind",
@@ -198,22 +216,26 @@ def train_and_evaluate(
         "created": datetime.now(UTC).isoformat(timespec="seconds"),
         "project_version": __version__,
     }
-    model = IntentModel(network=trained.model, window=window, standardiser=trained.standardiser, training=training, info=info)
+    model = IntentModel(
+        network=trained.model, window=window, standardiser=trained.standardiser, training=training, info=info, members=members[1:]
+    )
+    single = members[0] if model.members else model  # the first member alone, on its own split
     metrics = {
         "test": _evaluation(model, test),
-        "val": _evaluation(model, val),
-        "train": {key: value for key, value in _evaluation(model, train).items() if key in ("n", "accuracy", "macro_f1", "loss")},
+        "val": _evaluation(single, val),
+        "train": {key: value for key, value in _evaluation(single, train).items() if key in ("n", "accuracy", "macro_f1", "loss")},
         "baselines": baseline_metrics(train, test, seed=training.seed),
         "epochs_run": len(trained.history),
         "stopped_early": trained.stopped_early,
-        "cancelled": trained.cancelled,
+        "cancelled": cancelled,
+        "ensemble": 1 + len(model.members),
     }
     history = [vars(record) for record in trained.history]
     if out_dir is not None:
         with staged_folder(out_dir) as staging:
             model.save(staging, metrics=metrics, history=history)
             plot_history(history, staging / "curves.png")
-    return RunResult(model=model, metrics=metrics, history=history, seconds=time.perf_counter() - started, cancelled=trained.cancelled)
+    return RunResult(model=model, metrics=metrics, history=history, seconds=time.perf_counter() - started, cancelled=cancelled)
 
 
 def model_data_notes(model: IntentModel, data_dir: Path | str, recordings: Sequence[Recording]) -> list[str]:
@@ -262,7 +284,12 @@ def evaluate_model(model: IntentModel, spec: DataSpec, test_ids: Sequence[int]) 
             train_spec = DataSpec(Path(train_dir), spec.roadmaps, spec.labels_csvs, spec.workspace)
             train = windows_of(train_spec.labelled(train_ids, model.window.frame_rate_hz), model.window)
             if len(train) and len(test):
-                result["baselines"] = baseline_metrics(train, test)
+                # The training procedure's own split and balancing, so the baselines match train's.
+                procedure = model.training or TrainConfig()
+                train = train.subset(split_train_val(train, procedure.val_fraction, procedure.seed, procedure.split)[0])
+                if procedure.balance:
+                    train = train.subset(undersample_majority(train.label, procedure.seed))
+                result["baselines"] = baseline_metrics(train, test, seed=procedure.seed)
         except IntentError:
             pass  # the baselines are context; the model's own metrics stand without them
     return result

@@ -35,6 +35,8 @@ from intent_core.training import TrainConfig, predict_proba
 from intent_core.windows import Standardiser, WindowConfig, window_row_index
 
 PROBABILITY_COLUMNS: Final[tuple[str, ...]] = tuple(f"p_{name}" for name in CLASS_NAMES)
+MEMBERS_DIR: Final[str] = "members"
+MAX_ENSEMBLE_MEMBERS: Final[int] = 8
 
 
 @dataclass
@@ -44,6 +46,9 @@ class IntentModel:
     standardiser: Standardiser
     training: TrainConfig | None = None
     info: dict[str, Any] = field(default_factory=dict)
+    members: list[IntentModel] = field(default_factory=list)
+    """Further models of a seed ensemble: their probabilities are averaged with this one's. Each
+    keeps its own standardiser (it was trained on its own split of the training tracks)."""
 
     @property
     def architecture(self) -> ModelConfig:
@@ -54,8 +59,11 @@ class IntentModel:
         return self.standardiser.transform(self.window.encode(features))
 
     def predict_raw(self, features: np.ndarray) -> np.ndarray:
-        """Probabilities (N, classes) of raw windows (N, W, F) in dataset units."""
-        return predict_proba(self.network, self.prepare(features))
+        """Probabilities (N, classes) of raw windows (N, W, F) in dataset units (an ensemble's mean)."""
+        probabilities = predict_proba(self.network, self.prepare(features))
+        for member in self.members:
+            probabilities = probabilities + member.predict_raw(features)
+        return probabilities / (1 + len(self.members))
 
     def config_dict(self) -> dict[str, Any]:
         return {
@@ -75,11 +83,16 @@ class IntentModel:
         folder.mkdir(parents=True, exist_ok=True)
         save_weights(self.network, folder / WEIGHTS_FILE)
         info = {**self.config_dict(), "saved": datetime.now(UTC).isoformat(timespec="seconds")}
+        if self.members:
+            # The folder stays a valid single model (this member) for any reader of the contract.
+            info["ensemble_members"] = [f"{MEMBERS_DIR}/{index}" for index in range(1, len(self.members) + 1)]
         (folder / CONFIG_FILE).write_text(json.dumps(info, indent=2) + "\n")
         if metrics is not None:
             (folder / METRICS_FILE).write_text(json.dumps(metrics, indent=2) + "\n")
         if history is not None:
             (folder / HISTORY_FILE).write_text(json.dumps(history, indent=2) + "\n")
+        for index, member in enumerate(self.members, start=1):
+            member.save(folder / MEMBERS_DIR / str(index))
         return folder
 
     @classmethod
@@ -119,13 +132,31 @@ class IntentModel:
             probe = torch.softmax(network(torch.zeros(2, window.window_frames, architecture.input_size)), dim=1)
         if not bool(torch.isfinite(probe).all()):
             raise ModelFileError(f"Model {folder} is broken: its outputs are NaN for a plain input (retrain the model).")
-        known = {"format", "classes", "features", "inputs", "window", "architecture", "normalisation", "training", "saved"}
+        known = {
+            "format",
+            "classes",
+            "features",
+            "inputs",
+            "window",
+            "architecture",
+            "normalisation",
+            "training",
+            "saved",
+            "ensemble_members",
+        }
+        members = []
+        for relative in config.get("ensemble_members", [])[:MAX_ENSEMBLE_MEMBERS]:
+            member = cls.load(folder / str(relative)) if str(relative).startswith(f"{MEMBERS_DIR}/") else None
+            if member is None or member.window != window:
+                raise ModelFileError(f"Model {folder}: ensemble member {relative!r} is missing or has another window than the model.")
+            members.append(member)
         return cls(
             network=network,
             window=window,
             standardiser=standardiser,
             training=training,
             info={k: v for k, v in config.items() if k not in known},
+            members=members,
         )
 
     def predictor(self, recording: Recording, excluded: pd.Series | None = None) -> RecordingPredictor:
@@ -178,9 +209,8 @@ class RecordingPredictor:
     def _probabilities(self, positions: np.ndarray, source_frames: np.ndarray) -> np.ndarray:
         end_frames = self._model_frames(positions, source_frames)
         rows, _ = window_row_index(self.start_rows[positions], self.first_frames[positions], end_frames, self.model.window.window_frames)
-        batch = torch.from_numpy(self.model.prepare(self.values[rows]))
         with torch.inference_mode():
-            return torch.softmax(self.model.network(batch), dim=1).numpy()
+            return self.model.predict_raw(self.values[rows])
 
     def visible_at(self, frame: int) -> np.ndarray:
         """Positions (into the eligible tracks) of the vehicles present at recording ``frame``."""

@@ -38,11 +38,11 @@ PRESETS: Final[dict[str, Preset]] = {
         name="best",
         summary=(
             "heading as sin/cos, the motion relative to the window's last frame and the position as sin/cos at 3-48 m "
-            "wavelengths; windows every 0.16 s; dropout 0.2; early stopping on the validation macro-F1"
+            "wavelengths; windows every 0.16 s; dropout 0.2; early stopping on the validation macro-F1; the mean of 3 seeds"
         ),
         window=WindowConfig(encoding=ENCODING_RELATIVE_FOURIER, stride_frames=4),
         architecture={**PAPER_ARCHITECTURE, "dropout": 0.2},
-        training=TrainConfig(patience=12, monitor=MONITOR_VAL_MACRO_F1),
+        training=TrainConfig(patience=12, monitor=MONITOR_VAL_MACRO_F1, ensemble=3),
     ),
 }
 DEFAULT_PRESET: Final[str] = DEFAULT_PRESET_NAME

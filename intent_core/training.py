@@ -22,6 +22,7 @@ from intent_core.model_settings import MONITOR_VAL_LOSS, MONITORS, SCHEDULE_COSI
 from intent_core.windows import SPLIT_BY_TRACK, SPLITS, Standardiser, WindowSet
 
 PREDICT_BATCH: Final[int] = 1024
+MAX_ENSEMBLE: Final[int] = 8
 
 
 @dataclass(frozen=True)
@@ -43,8 +44,13 @@ class TrainConfig:
     """What early stopping and the restored best epoch follow: val_loss or val_macro_f1."""
     lr_schedule: str = SCHEDULE_NONE
     """none (constant, the paper) or cosine (annealed to 0 over the epochs)."""
+    ensemble: int = 1
+    """Train this many models, with seeds seed, seed + 1, ... (each its own train/val split), and
+    average their probabilities."""
 
     def __post_init__(self) -> None:
+        if not 1 <= self.ensemble <= MAX_ENSEMBLE:
+            raise ValueError(f"ensemble must be 1 to {MAX_ENSEMBLE} models, got {self.ensemble}")
         if self.monitor not in MONITORS:
             raise ValueError(f"monitor must be one of {', '.join(MONITORS)}, got {self.monitor!r}")
         if self.lr_schedule not in SCHEDULES:

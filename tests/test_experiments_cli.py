@@ -270,3 +270,27 @@ def test_a_model_saved_before_provenance_loads_with_a_note(trained_model, small_
     assert notes == ["This model predates provenance records: frame rate assumed 25 Hz, training data unknown."]
     result = _cli("evaluate", "--model", str(old), "--data", str(small_dataset_dir), "--test", "8", "--no-write")
     assert result.returncode == 0 and result.stdout.splitlines()[0] == f"note: {notes[0]}"
+
+
+def test_an_ensemble_averages_its_members(small_dataset_dir: Path, tmp_path: Path) -> None:
+    import numpy as np
+
+    from intent_core.intent_model import IntentModel
+    from intent_core.training import predict_proba
+
+    out = tmp_path / "ensemble"
+    result = _cli(
+        "train", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(out),
+        "--ensemble", "2", "--epochs", "1", "--layers", "1", "--units", "8", "--features", "5",
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    config = json.loads((out / "config.json").read_text())
+    assert config["ensemble_members"] == ["members/1"] and config["training"]["ensemble"] == 2
+    member = json.loads((out / "members" / "1" / "config.json").read_text())
+    assert member["training"]["seed"] == config["training"]["seed"] + 1
+    model = IntentModel.load(out)
+    alone = IntentModel.load(out / "members" / "1")
+    windows = np.random.default_rng(0).normal(size=(6, 20, 5)).astype(np.float32) * 3
+    first = predict_proba(model.network, model.prepare(windows))
+    np.testing.assert_allclose(model.predict_raw(windows), (first + alone.predict_raw(windows)) / 2, atol=1e-6)
+    assert json.loads((out / "metrics.json").read_text())["ensemble"] == 2
