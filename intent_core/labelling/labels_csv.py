@@ -162,7 +162,8 @@ def _is_iso_time(values: pd.Series) -> np.ndarray:
 
 def write_frames_csv(frames: pd.DataFrame, path: Path | str) -> None:
     """Write the per-frame table fast (pyarrow); the nullable eventFrame becomes empty cells."""
-    frames = frames.copy()
+    # Shallow: only the text columns are replaced, never written into; the caller's frame is untouched.
+    frames = frames.copy(deep=False)
     for column in frames.columns:
         if isinstance(frames[column].dtype, pd.CategoricalDtype) and pd.api.types.is_string_dtype(frames[column].cat.categories.dtype):
             frames[column] = frames[column].cat.rename_categories(

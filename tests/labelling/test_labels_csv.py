@@ -77,3 +77,10 @@ def test_a_non_utf8_labels_file_names_its_line(tmp_path: Path) -> None:
     path.write_bytes(path.read_bytes().replace(b",b\r\n", b",\xff\xfe\r\n"))
     with pytest.raises(DataFormatError, match="line 3: the file is not UTF-8"):
         read_labels_csv(path)
+
+
+def test_writing_the_per_frame_csv_leaves_the_callers_frame_as_it_was(tmp_path: Path) -> None:
+    frames = pd.DataFrame({"trackId": [1, 2], "road": pd.Categorical(["=x", "N_in"]), "note": ["@a", "b"]})
+    before = frames.copy()
+    write_frames_csv(frames, tmp_path / "frames.csv")
+    pd.testing.assert_frame_equal(frames, before)
