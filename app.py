@@ -4,6 +4,6 @@
 any folder of inD recordings. Pages only draw: the work is done by ``intent_core``.
 """
 
-from studio.navigation import run_navigation
+from ui.navigation import run_navigation
 
 run_navigation()

@@ -15,10 +15,11 @@ import numpy as np
 import torch
 
 from benchmarks._tiled import tiled_recording
-from intent_core.intent_model import IntentModel
-from intent_core.model import IntentLSTM, ModelConfig
-from intent_core.training import TrainConfig, train_model
-from intent_core.windows import Standardiser, WindowConfig, WindowSet
+from intent_core.model.checkpoint import IntentModel
+from intent_core.model.network import IntentLSTM, ModelConfig
+from intent_core.model.settings import TrainConfig, WindowConfig
+from intent_core.model.training import train_model
+from intent_core.model.windows import Standardiser, WindowSet
 from intent_core.workspace import SHIPPED_MODELS_DIR
 
 

@@ -13,8 +13,8 @@ import argparse
 import time
 
 from intent_core.experiments import DataSpec, train_and_evaluate
-from intent_core.metrics import baselines_of
-from intent_core.presets import PRESETS
+from intent_core.model.metrics import baselines_of
+from intent_core.model.presets import PRESETS
 from intent_core.workspace import SAMPLE_DATA_DIR
 
 MIN_BIN_WINDOWS = 30
@@ -45,9 +45,7 @@ def main() -> None:
     for name in args.presets.split(","):
         preset = PRESETS[name]
         started = time.perf_counter()
-        result = train_and_evaluate(
-            DataSpec(SAMPLE_DATA_DIR), args.train, args.test, preset.window, preset.architecture, preset.training, preset=name
-        )
+        result = train_and_evaluate(DataSpec(SAMPLE_DATA_DIR), args.train, args.test, preset.settings, preset=name)
         metrics, baselines = result.metrics, baselines_of(result.metrics)
         test, trees = metrics["test"], baselines["trees"]
         edges = " ".join(

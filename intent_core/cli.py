@@ -80,10 +80,10 @@ def _cmd_sample(args: argparse.Namespace) -> int:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from intent_core.data import find_recordings, get_adapter
+    from intent_core.data import adapter_for
 
-    sources = find_recordings(args.dir)
-    adapter = get_adapter()
+    adapter = adapter_for(args.dir, args.dataset)
+    sources = adapter.find_recordings(args.dir)
     failures = 0
     for source in sources:
         try:
@@ -109,11 +109,10 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 def _resolve_roadmap(args: argparse.Namespace, location_id: int) -> Path:
     from intent_core.roadmap import find_roadmap_path, roadmap_filename
-    from intent_core.workspace import workspace_dir
 
     if args.roadmap is not None:
         return args.roadmap
-    found = find_roadmap_path(location_id, args.data, workspace_dir(args.workspace))
+    found = find_roadmap_path(location_id, args.data, _workspace(args))
     if found is None:
         raise IntentError(
             f"No roadmap for location {location_id}: pass --roadmap FILE or put {roadmap_filename(location_id)} in {args.data} "
@@ -128,7 +127,7 @@ def _cmd_label(args: argparse.Namespace) -> int:
     from intent_core.roadmap import Roadmap
 
     started = time.perf_counter()
-    recording = load_recording(args.data, args.recording, workspace=args.workspace)
+    recording = load_recording(args.data, args.recording, workspace=args.workspace, dataset=args.dataset)
     roadmap_path = _resolve_roadmap(args, recording.location_id)
     result = label_recording(recording, Roadmap.load(roadmap_path))
     write_labels_csv(result.labels, args.out)
@@ -146,11 +145,16 @@ def _cmd_label(args: argparse.Namespace) -> int:
     return 0
 
 
-def _store(args: argparse.Namespace):
-    from intent_core.store import STORE_FILE, LabelStore
-    from intent_core.workspace import workspace_dir
+def _workspace(args: argparse.Namespace):
+    from intent_core.workspace import Workspace
 
-    return LabelStore(args.store if args.store is not None else workspace_dir(args.workspace) / STORE_FILE)
+    return Workspace.resolve(args.workspace)
+
+
+def _store(args: argparse.Namespace):
+    from intent_core.store import LabelStore
+
+    return LabelStore(args.store if args.store is not None else _workspace(args).store_path)
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
@@ -160,12 +164,12 @@ def _cmd_export(args: argparse.Namespace) -> int:
     from intent_core.roadmap import Roadmap
 
     store = _store(args)
-    ids = [source.recording_id for source in find_recordings(args.data)] if args.all else [args.recording]
+    ids = [source.recording_id for source in find_recordings(args.data, args.dataset)] if args.all else [args.recording]
     if args.frames_out is not None and len(ids) != 1:
         raise IntentError("--frames-out writes one recording's frames: use it with --recording, not --all.")
     results = {}
     for recording_id in ids:
-        recording = load_recording(args.data, recording_id, workspace=args.workspace)
+        recording = load_recording(args.data, recording_id, workspace=args.workspace, dataset=args.dataset)
         result = label_recording(recording, Roadmap.load(_resolve_roadmap(args, recording.location_id)))
         store.import_auto(result.labels)  # keeps every human decision
         results[recording_id] = result
@@ -191,13 +195,13 @@ def _cmd_import(args: argparse.Namespace) -> int:
     labels = read_labels_csv(args.labels)
     if args.data is not None:
         # Against the recordings themselves: every recording named must be there, every track in it.
-        available = {source.recording_id for source in find_recordings(args.data)}
+        available = {source.recording_id for source in find_recordings(args.data, args.dataset)}
         unknown = sorted(set(labels["recordingId"]) - available)
         if unknown:
             line = int(labels.index[labels["recordingId"] == unknown[0]][0]) + 2
             raise IntentError(f"{args.labels.name}, line {line}: recording {unknown[0]:02d} is not in {args.data}.")
         metas = [
-            load_recording(args.data, int(r), workspace=args.workspace).tracks_meta.assign(recordingId=int(r))
+            load_recording(args.data, int(r), workspace=args.workspace, dataset=args.dataset).tracks_meta.assign(recordingId=int(r))
             for r in labels["recordingId"].unique()
         ]
         known = pd.concat(metas, ignore_index=True)[["recordingId", "trackId", "initialFrame", "finalFrame"]] if metas else None
@@ -223,7 +227,7 @@ def _cmd_import(args: argparse.Namespace) -> int:
 def _data_spec(args: argparse.Namespace):
     from intent_core.experiments import DataSpec
 
-    return DataSpec(args.data, list(args.roadmap or []), list(args.labels or []), args.workspace)
+    return DataSpec(args.data, list(args.roadmap or []), list(args.labels or []), args.workspace, args.dataset)
 
 
 def _progress_bar(done: int, total: int, width: int = 24) -> str:
@@ -271,86 +275,43 @@ def _print_metrics(title: str, metrics: dict) -> None:
 
 
 def _print_baselines(metrics: dict) -> None:
-    from intent_core.metrics import baselines_of
+    from intent_core.model.metrics import baselines_of
 
     for name, baseline in baselines_of(metrics).items():
         print(f"baseline {name}: accuracy {baseline['accuracy']:.4f}, macro-F1 {baseline['macro_f1']:.4f}")
 
 
-def _given(args: argparse.Namespace, names: dict[str, str]) -> dict[str, object]:
-    """The flags the user gave (argparse default None), keyed by config field name."""
-    return {field: getattr(args, flag) for flag, field in names.items() if getattr(args, flag) is not None}
+def _given_settings(args: argparse.Namespace) -> dict[str, object]:
+    """The model settings the user gave on the command line (argparse default None), by name."""
+    from intent_core.model.settings import CONFIG_PARTS, settings_of
+
+    return {s.name: getattr(args, s.name) for part in CONFIG_PARTS for s in settings_of(part) if getattr(args, s.name, None) is not None}
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    from dataclasses import replace
-
     from intent_core.experiments import train_and_evaluate
-    from intent_core.model import ModelConfig
-    from intent_core.presets import get_preset
-    from intent_core.windows import WindowConfig
+    from intent_core.model.network import ModelConfig
+    from intent_core.model.presets import get_preset
 
     try:
         preset = get_preset(args.preset)
     except ValueError as error:
         raise IntentError(str(error)) from None
     try:
-        # The preset gives every value; a flag the user gave overrides that one field.
-        window = preset.window
-        seconds = _given(args, {"window_s": "window_s", "stride_s": "stride_s", "horizon_s": "horizon_s"})
-        if seconds:
-            timing = {"window_s": window.window_s, "stride_s": window.stride_s, "horizon_s": window.horizon_s, **seconds}
-            window = WindowConfig.from_seconds(
-                **timing, frame_rate_hz=window.frame_rate_hz, feature_set=window.feature_set, encoding=window.encoding
-            )
-        window = replace(window, **_given(args, {"features": "feature_set", "encoding": "encoding"}))
-        training = replace(
-            preset.training,
-            **_given(
-                args,
-                {
-                    "epochs": "epochs",
-                    "batch_size": "batch_size",
-                    "lr": "learning_rate",
-                    "seed": "seed",
-                    "val_fraction": "val_fraction",
-                    "split": "split",
-                    "patience": "patience",
-                    "device": "device",
-                    "monitor": "monitor",
-                    "lr_schedule": "lr_schedule",
-                    "ensemble": "ensemble",
-                },
-            ),
-        )
-        if args.no_balance:
-            training = replace(training, balance=False)
-        if args.class_weights:
-            training = replace(training, class_weights=True, balance=False)
-        architecture = {
-            **preset.architecture,
-            **_given(args, {"layers": "layers", "units": "units", "activation": "activation", "dropout": "dropout", "l2": "l2"}),
-        }
-        if args.bidirectional:
-            architecture["bidirectional_first"] = True
-        ModelConfig(input_size=len(window.input_names), **architecture)  # checked here, before any data is read
+        # The preset gives every value; a flag the user gave overrides that one setting.
+        given = _given_settings(args)
+        if args.device is not None:
+            given["device"] = args.device
+        settings = preset.settings.with_values(given)
+        ModelConfig.of(settings.architecture, len(settings.window.input_names))  # checked here, before any data is read
     except ValueError as error:
         raise IntentError(f"Invalid training setting: {error}.") from None
     print(f"preset {preset.name}: {preset.summary}", file=sys.stderr)
     progress = _TrainingProgress()
     result = train_and_evaluate(
-        _data_spec(args),
-        args.train,
-        args.test,
-        window,
-        architecture,
-        training,
-        out_dir=args.out,
-        on_epoch=progress.on_epoch,
-        on_batch=progress.on_batch,
-        force=args.force,
-        preset=preset.name,
-    )
+        _data_spec(args), args.train, args.test, settings, out_dir=args.out, on_epoch=progress.on_epoch,
+        on_batch=progress.on_batch, force=args.force, preset=preset.name,
+    )  # fmt: skip
     metrics = result.metrics
     _print_metrics("validation", metrics["val"])
     _print_metrics("test", metrics["test"])
@@ -384,7 +345,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def _cmd_ablate(args: argparse.Namespace) -> int:
-    from intent_core.ablation import run_ablation
+    from intent_core.experiments.ablation import run_ablation
+    from intent_core.experiments.specs import AblationJobSpec
 
     only = [name.strip() for name in args.only.split(",")] if args.only else None
 
@@ -395,23 +357,14 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
             flush=True,
         )
 
+    spec = AblationJobSpec(
+        data_dir=str(args.data), train_ids=tuple(args.train), test_ids=tuple(args.test), out_dir=str(args.out),
+        roadmaps=tuple(str(p) for p in args.roadmap or ()), labels_csvs=tuple(str(p) for p in args.labels or ()),
+        workspace=str(args.workspace) if args.workspace else None, dataset=args.dataset, epochs=args.epochs, seeds=args.seeds,
+        only=tuple(only) if only else None, patience=args.patience, jobs=args.jobs,
+    )  # fmt: skip
     try:
-        run_ablation(
-            args.data,
-            args.train,
-            args.test,
-            args.out,
-            roadmaps=args.roadmap or [],
-            labels_csvs=args.labels or [],
-            workspace=args.workspace,
-            epochs=args.epochs,
-            seeds=args.seeds,
-            only=only,
-            jobs=args.jobs,
-            patience=args.patience,
-            on_done=done,
-            force=args.force,
-        )
+        run_ablation(spec, on_done=done, force=args.force)
     except ValueError as error:
         raise IntentError(str(error)) from None
     print(f"results written to {args.out}/results.csv and {args.out}/results.md")
@@ -424,7 +377,8 @@ def _add_store_arguments(command: argparse.ArgumentParser) -> None:
 
 
 def _add_data_arguments(command: argparse.ArgumentParser, with_train: bool = True) -> None:
-    command.add_argument("--data", type=Path, required=True, help="folder of inD recordings")
+    command.add_argument("--data", type=Path, required=True, help="folder of recordings (inD or another registered dataset)")
+    _add_dataset_argument(command)
     command.add_argument(
         "--roadmap", type=Path, action="append", help="roadmap JSON; repeat for several locations (default: each location's)"
     )
@@ -435,7 +389,38 @@ def _add_data_arguments(command: argparse.ArgumentParser, with_train: bool = Tru
     command.add_argument("--test", type=_parse_ids, required=True, help="held-out test recording ids, e.g. 3,6")
 
 
+def _add_dataset_argument(command: argparse.ArgumentParser) -> None:
+    from intent_core.data.registry import dataset_names
+
+    command.add_argument(
+        "--dataset", choices=dataset_names(), default=None, help="the recordings' format (default: detected from the folder)"
+    )
+
+
+def _add_setting_arguments(command: argparse.ArgumentParser) -> None:
+    """One flag per model setting, from the settings' own definitions (name, help, choices, type);
+    every default is None so that only what the user gave overrides the preset."""
+    from intent_core.model.settings import CONFIG_PARTS, settings_of
+
+    for part in CONFIG_PARTS:
+        for setting in settings_of(part):
+            if setting.kind is bool:
+                # A True default is switched off (--no-balance), a False one on (--bidirectional).
+                command.add_argument(
+                    setting.flag, dest=setting.name, action="store_const", const=not setting.default, default=None, help=setting.help
+                )
+                continue
+            kind = {
+                int: _positive_int if (setting.minimum or 0) >= 1 else int,
+                float: _positive_float if (setting.minimum or 0) > 0 else float,
+            }
+            command.add_argument(
+                setting.flag, dest=setting.name, type=kind.get(setting.kind, str), choices=setting.choices, default=None, help=setting.help
+            )
+
+
 def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every command."""
     parser = argparse.ArgumentParser(prog="python -m intent_core", description="INTENT Studio command line.")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -451,11 +436,13 @@ def build_parser() -> argparse.ArgumentParser:
     sample.set_defaults(handler=_cmd_sample)
 
     validate = commands.add_parser("validate", help="check every recording in a folder")
-    validate.add_argument("dir", type=Path, help="folder of inD recordings")
+    validate.add_argument("dir", type=Path, help="folder of recordings")
+    _add_dataset_argument(validate)
     validate.set_defaults(handler=_cmd_validate)
 
     label = commands.add_parser("label", help="label one recording automatically (RLA, GTL, VFA)")
-    label.add_argument("--data", type=Path, required=True, help="folder of inD recordings")
+    label.add_argument("--data", type=Path, required=True, help="folder of recordings")
+    _add_dataset_argument(label)
     label.add_argument("--recording", type=int, required=True, help="recording id, e.g. 7")
     label.add_argument("--roadmap", type=Path, default=None, help="roadmap JSON (default: the location's, workspace first)")
     label.add_argument("--out", type=Path, required=True, help="labels CSV to write (one row per track)")
@@ -464,7 +451,8 @@ def build_parser() -> argparse.ArgumentParser:
     label.set_defaults(handler=_cmd_label)
 
     export = commands.add_parser("export", help="export labels (with every review decision) as a labels CSV")
-    export.add_argument("--data", type=Path, required=True, help="folder of inD recordings")
+    export.add_argument("--data", type=Path, required=True, help="folder of recordings")
+    _add_dataset_argument(export)
     which = export.add_mutually_exclusive_group(required=True)
     which.add_argument("--recording", type=int, help="one recording id")
     which.add_argument("--all", action="store_true", help="every recording in the folder")
@@ -480,54 +468,21 @@ def build_parser() -> argparse.ArgumentParser:
     import_.add_argument("--dry-run", action="store_true", help="print what would change and write nothing")
     import_.add_argument("--annotator", default=None, help="name for the audit rows (default: each row's annotator)")
     import_.add_argument("--data", type=Path, default=None, help="check the rows against these recordings (tracks, frames)")
+    _add_dataset_argument(import_)
     _add_store_arguments(import_)
     import_.set_defaults(handler=_cmd_import)
 
-    # Choices from the core's own definitions (these modules import no torch).
-    from intent_core.features import ENCODINGS as ENCODING_NAMES
-    from intent_core.features import FEATURE_SETS
-    from intent_core.model_settings import ACTIVATIONS, DEFAULT_PRESET_NAME, MONITORS, SCHEDULES, SPLITS
-
-    FEATURE_SET_NAMES = tuple(FEATURE_SETS)
+    from intent_core.model.presets import DEFAULT_PRESET, PRESETS
 
     train = commands.add_parser("train", help="train an intention model and evaluate it on held-out recordings")
     _add_data_arguments(train)
     train.add_argument("--out", type=Path, required=True, help="model folder to write (new or empty)")
     train.add_argument("--force", action="store_true", help="replace the --out folder if it holds files")
     train.add_argument(
-        "--preset",
-        default=DEFAULT_PRESET_NAME,
-        help="paper (default: the paper exactly) or best (this project's recipe); flags override it",
-    )
-    train.add_argument("--epochs", type=_positive_int, default=None, help="epochs (paper: 50)")
-    train.add_argument("--features", choices=FEATURE_SET_NAMES, default=None, help="feature set (paper: 11)")
-    train.add_argument(
-        "--encoding", choices=ENCODING_NAMES, default=None, help="raw (paper) or relative (heading sin/cos, motion to the last frame)"
-    )
-    train.add_argument("--window-s", type=_positive_float, default=None, help="window length in seconds (paper: 0.8 = 20 frames at 25 Hz)")
-    train.add_argument("--stride-s", type=_positive_float, default=None, help="stride between windows in seconds (paper: 0.48)")
-    train.add_argument("--horizon-s", type=float, default=None, help="windows end at least this long before the event (paper: 2.0)")
-    train.add_argument("--layers", type=_positive_int, default=None, help="LSTM layers (paper: 3)")
-    train.add_argument("--units", type=_positive_int, default=None, help="units per layer (paper: 128)")
-    train.add_argument("--activation", choices=ACTIVATIONS, default=None, help="paper: relu")
-    train.add_argument("--bidirectional", action="store_true", help="bidirectional first layer")
-    train.add_argument("--dropout", type=float, default=None, help="dropout between layers (paper: 0)")
-    train.add_argument("--l2", type=float, default=None, help="L2 regularisation factor on the kernels (paper: 0)")
-    train.add_argument("--lr", type=float, default=None, help="Adam learning rate (paper: 0.001)")
-    train.add_argument("--lr-schedule", choices=SCHEDULES, default=None, help="none (paper) or cosine")
-    train.add_argument("--batch-size", type=_positive_int, default=None, help="paper: 32")
-    train.add_argument("--split", choices=SPLITS, default=None, help="train/val split: by track (default) or the paper's random windows")
-    train.add_argument("--val-fraction", type=float, default=None, help="share of the training tracks for validation (default 0.2)")
-    train.add_argument("--seed", type=int, default=None, help="random seed (default 0)")
-    train.add_argument(
-        "--patience", type=_positive_int, default=None, help="early stopping after N epochs without a better validation score"
-    )
-    train.add_argument("--monitor", choices=MONITORS, default=None, help="what early stopping follows (default val_loss)")
-    train.add_argument(
-        "--ensemble", type=_positive_int, default=None, help="train N models (seeds seed..seed+N-1) and average them (paper: 1)"
-    )
-    train.add_argument("--no-balance", action="store_true", help="keep the majority class whole (no undersampling)")
-    train.add_argument("--class-weights", action="store_true", help="weight the loss by inverse class frequency instead of undersampling")
+        "--preset", default=DEFAULT_PRESET,
+        help="; ".join(f"{name}: {preset.summary}" for name, preset in PRESETS.items()) + " (default %(default)s); flags override it",
+    )  # fmt: skip
+    _add_setting_arguments(train)
     train.add_argument("--device", default=None, help="auto (CUDA when present, the default), cpu or cuda")
     train.set_defaults(handler=_cmd_train)
 
@@ -551,6 +506,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; every user-facing failure is one sentence on stderr and exit status 1."""
     parser = build_parser()
     args = parser.parse_args(argv)
     handler: Callable[[argparse.Namespace], int] = args.handler

@@ -1,24 +1,11 @@
-"""Constants of the inD dataset family and of the labelling contracts.
+"""Constants of the labelling contracts (maneuvers, road labels, exclusion reasons).
 
-Each dataset fact lives here once; every other module imports it from here.
+Dataset facts (frame rate, background scale, class names) belong to each dataset's adapter.
 """
 
 from __future__ import annotations
 
 from typing import Final
-
-IND_FRAME_RATE_HZ: Final[float] = 25.0
-"""inD's nominal frame rate; the authoritative value is each recording's ``frameRate``."""
-
-IND_BACKGROUND_SCALE_DOWN: Final[float] = 12.0
-"""Scale-down factor of the official inD background images against ``orthoPxToMeter``."""
-
-CLASS_CAR: Final[str] = "car"
-CLASS_TRUCK_BUS: Final[str] = "truck_bus"
-CLASS_PEDESTRIAN: Final[str] = "pedestrian"
-CLASS_BICYCLE: Final[str] = "bicycle"
-IND_CLASSES: Final[tuple[str, ...]] = (CLASS_CAR, CLASS_TRUCK_BUS, CLASS_PEDESTRIAN, CLASS_BICYCLE)
-VRU_CLASSES: Final[frozenset[str]] = frozenset({CLASS_PEDESTRIAN, CLASS_BICYCLE})
 
 MANEUVER_STRAIGHT: Final[str] = "straight"
 MANEUVER_LEFT: Final[str] = "left"
@@ -32,6 +19,16 @@ MANEUVERS: Final[tuple[str, ...]] = (
     MANEUVER_U_TURN,
     MANEUVER_UNKNOWN,
 )
+
+STATUS_AUTO: Final[str] = "auto"
+STATUS_ACCEPTED: Final[str] = "accepted"
+STATUS_CORRECTED: Final[str] = "corrected"
+STATUS_REJECTED: Final[str] = "rejected"
+STATUSES: Final[tuple[str, ...]] = (STATUS_AUTO, STATUS_ACCEPTED, STATUS_CORRECTED, STATUS_REJECTED)
+"""A track's review status: untouched automatic label, or a human decision."""
+
+MOVING_MIN_SPEED_MPS: Final[float] = 1.0
+"""Rows at or below this speed are not "moving" (heading histograms, coverage)."""
 
 ROAD_UNKNOWN: Final[str] = "unknown"
 ROAD_OVERLAP_SEPARATOR: Final[str] = "|"

@@ -13,7 +13,7 @@ from pathlib import Path
 from intent_core.errors import IntentError
 
 
-def atomic_write(path: Path | str, write: Callable[[str], None]) -> None:
+def atomic_write(path: Path | str, write: Callable[[str], object]) -> None:
     """Call ``write(temporary_path)``, then move the result to ``path``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -30,6 +30,8 @@ def atomic_write(path: Path | str, write: Callable[[str], None]) -> None:
 
 
 def atomic_write_text(path: Path | str, text: str) -> None:
+    """Write ``text`` (UTF-8) atomically: a crash leaves the old file or the new one, never half."""
+
     def write(name: str) -> None:
         with open(name, "w", encoding="utf-8") as stream:
             stream.write(text)

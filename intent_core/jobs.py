@@ -18,7 +18,7 @@ import sys
 import time
 import traceback
 import uuid
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -26,16 +26,17 @@ from pathlib import Path
 from typing import Any, Final
 
 from intent_core.errors import IntentError
+from intent_core.experiments.specs import JOB_ABLATE, JOB_TRAIN, AblationJobSpec, JobSpec, TrainJobSpec, job_spec_from_dict
 from intent_core.fileio import atomic_write_text
+from intent_core.workspace import Workspace
 
-JOBS_DIR: Final[str] = "jobs"
 STATE_QUEUED: Final[str] = "queued"
 STATE_RUNNING: Final[str] = "running"
 STATE_DONE: Final[str] = "done"
 STATE_FAILED: Final[str] = "failed"
 STATE_CANCELLED: Final[str] = "cancelled"
 FINISHED_STATES: Final[frozenset[str]] = frozenset({STATE_DONE, STATE_FAILED, STATE_CANCELLED})
-JOB_KINDS: Final[tuple[str, ...]] = ("train", "ablate")
+JOB_KINDS: Final[tuple[str, ...]] = (JOB_TRAIN, JOB_ABLATE)
 
 
 START_LOCK_FILE: Final[str] = "start.lock"
@@ -111,6 +112,8 @@ def _pid_alive(pid: int | None) -> bool:
 
 @dataclass
 class JobStatus:
+    """A job's state on disk (status.json): kind, state, progress, history, result or error."""
+
     job_id: str
     folder: Path
     kind: str
@@ -153,8 +156,8 @@ class JobStatus:
 class JobManager:
     """Starts, watches and cancels the jobs of one workspace."""
 
-    def __init__(self, workspace: Path | str) -> None:
-        self.root = Path(workspace) / JOBS_DIR
+    def __init__(self, workspace: Workspace | Path | str) -> None:
+        self.root = (workspace if isinstance(workspace, Workspace) else Workspace(Path(workspace))).jobs_dir
         self.root.mkdir(parents=True, exist_ok=True)
 
     def jobs(self) -> list[JobStatus]:
@@ -177,8 +180,12 @@ class JobManager:
             raise IntentError(f"No job {job_id!r} in {self.root}.")
         return JobStatus.read(folder)
 
-    def start(self, kind: str, spec: dict[str, Any], name: str = "") -> JobStatus:
+    def start(self, kind: str, spec: JobSpec | dict[str, Any], name: str = "") -> JobStatus:
         """Start a job in a new worker process; JobBusyError while another one runs."""
+        if not isinstance(spec, dict):
+            if spec.kind != kind:
+                raise ValueError(f"A {spec.kind} spec cannot start a {kind!r} job.")
+            spec = spec.to_dict()
         if kind not in JOB_KINDS:
             raise ValueError(f"Unknown job kind {kind!r} (expected one of {', '.join(JOB_KINDS)}).")
         # The check and the creation happen under one exclusive lock: two sessions racing to start
@@ -215,7 +222,7 @@ class JobManager:
         folder = self.root / job_id
         (folder / "cancel").touch()
         status = JobStatus.read(folder)
-        if status.kind == "ablate" and not status.finished and _pid_alive(status.pid):
+        if status.kind == "ablate" and not status.finished and status.pid is not None and _pid_alive(status.pid):
             import signal
 
             os.killpg(status.pid, signal.SIGTERM)
@@ -227,22 +234,16 @@ class JobManager:
 # The worker side
 
 
-def _train(spec: dict[str, Any], status: JobStatus, cancelled) -> dict[str, Any]:
+def _train(spec: TrainJobSpec, status: JobStatus, cancelled: Callable[[], bool]) -> dict[str, Any]:
     from intent_core.experiments import DataSpec, train_and_evaluate
-    from intent_core.training import TrainConfig
-    from intent_core.windows import WindowConfig
 
     data = DataSpec(
-        Path(spec["data_dir"]),
-        [Path(p) for p in spec.get("roadmaps", [])],
-        [Path(p) for p in spec.get("labels_csvs", [])],
-        spec.get("workspace"),
+        Path(spec.data_dir), [Path(p) for p in spec.roadmaps], [Path(p) for p in spec.labels_csvs], spec.workspace, spec.dataset
     )
-    window = WindowConfig.from_dict(spec["window"])
-    training = TrainConfig.from_dict(spec["training"])
+    epochs = spec.settings.training.epochs
     last_write = [0.0]
 
-    def on_epoch(record, total: int) -> bool:
+    def on_epoch(record: Any, total: int) -> bool:
         status.history.append(vars(record))
         status.progress = record.epoch / total
         status.message = f"epoch {record.epoch}/{total}"
@@ -252,35 +253,22 @@ def _train(spec: dict[str, Any], status: JobStatus, cancelled) -> dict[str, Any]
     def on_batch(epoch: int, batch: int, batches: int) -> None:
         if time.monotonic() - last_write[0] > 1.0:
             last_write[0] = time.monotonic()
-            status.progress = ((epoch - 1) + batch / batches) / training.epochs
-            status.message = f"epoch {epoch}/{training.epochs}, batch {batch}/{batches}"
+            status.progress = ((epoch - 1) + batch / batches) / epochs
+            status.message = f"epoch {epoch}/{epochs}, batch {batch}/{batches}"
             status.write()
 
     status.message = "labelling and cutting windows"
     status.write()
     result = train_and_evaluate(
-        data,
-        spec["train_ids"],
-        spec["test_ids"],
-        window,
-        spec["architecture"],
-        training,
-        out_dir=Path(spec["out_dir"]),
-        on_epoch=on_epoch,
-        on_batch=on_batch,
-        preset=spec.get("preset"),
-    )
+        data, spec.train_ids, spec.test_ids, spec.settings, out_dir=Path(spec.out_dir), on_epoch=on_epoch, on_batch=on_batch,
+        preset=spec.preset,
+    )  # fmt: skip
     test = result.metrics["test"]
-    return {
-        "model_dir": spec["out_dir"],
-        "test_accuracy": test["accuracy"],
-        "test_macro_f1": test["macro_f1"],
-        "cancelled": result.cancelled,
-    }
+    return {"model_dir": spec.out_dir, "test_accuracy": test["accuracy"], "test_macro_f1": test["macro_f1"], "cancelled": result.cancelled}
 
 
-def _ablate(spec: dict[str, Any], status: JobStatus, cancelled) -> dict[str, Any]:
-    from intent_core.ablation import run_ablation
+def _ablate(spec: AblationJobSpec, status: JobStatus, cancelled: Callable[[], bool]) -> dict[str, Any]:
+    from intent_core.experiments.ablation import run_ablation
 
     def done(row: dict[str, Any], finished: int, total: int) -> None:
         status.history.append(row)
@@ -288,19 +276,8 @@ def _ablate(spec: dict[str, Any], status: JobStatus, cancelled) -> dict[str, Any
         status.message = f"{finished}/{total} runs done"
         status.write()
 
-    run_ablation(
-        Path(spec["data_dir"]),
-        spec["train_ids"],
-        spec["test_ids"],
-        Path(spec["out_dir"]),
-        roadmaps=[Path(p) for p in spec.get("roadmaps", [])],
-        epochs=spec["epochs"],
-        seeds=spec.get("seeds", 1),
-        only=spec.get("only"),
-        jobs=spec.get("jobs"),
-        on_done=done,
-    )
-    return {"results_dir": spec["out_dir"]}
+    run_ablation(spec, on_done=done)
+    return {"results_dir": spec.out_dir}
 
 
 def run_job(folder: Path) -> int:
@@ -314,7 +291,8 @@ def run_job(folder: Path) -> int:
         return (folder / "cancel").exists()
 
     try:
-        result = (_train if spec["kind"] == "train" else _ablate)(spec, status, cancelled)
+        typed = job_spec_from_dict(spec)
+        result = _train(typed, status, cancelled) if isinstance(typed, TrainJobSpec) else _ablate(typed, status, cancelled)
     except IntentError as error:
         status.state, status.error = STATE_FAILED, str(error)
     except Exception as error:

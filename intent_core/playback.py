@@ -12,7 +12,8 @@ from functools import cached_property
 import numpy as np
 import pandas as pd
 
-from intent_core.constants import ROAD_UNKNOWN, VRU_CLASSES
+from intent_core.constants import ROAD_UNKNOWN
+from intent_core.data.agents import agent_type_of_tracks, is_vulnerable
 from intent_core.data.recording import Recording
 
 
@@ -29,6 +30,9 @@ class FrameAgents:
     width_m: np.ndarray
     speed_mps: np.ndarray
     agent_class: np.ndarray
+    """The dataset's own class names (shown and filtered by)."""
+    agent_type: np.ndarray
+    """The canonical :class:`~intent_core.data.agents.AgentType` values (drawn by)."""
     road: np.ndarray
     excluded: np.ndarray
 
@@ -40,10 +44,22 @@ class FrameAgents:
 
     @property
     def is_vru(self) -> np.ndarray:
-        return np.isin(self.agent_class, list(VRU_CLASSES))
+        return is_vulnerable(self.agent_type)
 
 
-_ARRAY_FIELDS = ("track_id", "x_m", "y_m", "heading_deg", "length_m", "width_m", "speed_mps", "agent_class", "road", "excluded")
+_ARRAY_FIELDS = (
+    "track_id",
+    "x_m",
+    "y_m",
+    "heading_deg",
+    "length_m",
+    "width_m",
+    "speed_mps",
+    "agent_class",
+    "agent_type",
+    "road",
+    "excluded",
+)
 
 
 class PlaybackScene:
@@ -58,6 +74,7 @@ class PlaybackScene:
         order = np.argsort(frames, kind="stable")
         self._frame_starts = np.searchsorted(frames[order], np.arange(self.num_frames + 1))
         classes = tracks["trackId"].map(recording.tracks_meta.set_index("trackId")["class"]).astype(str).to_numpy()
+        types = tracks["trackId"].map(agent_type_of_tracks(recording.tracks_meta)).astype(str).to_numpy()
         road = np.asarray(roads, dtype=object) if roads is not None else np.full(len(tracks), ROAD_UNKNOWN, dtype=object)
         excluded_rows = (
             tracks["trackId"].map(excluded).fillna("").astype(str).to_numpy(dtype=object)
@@ -75,6 +92,7 @@ class PlaybackScene:
             "width_m": tracks["width"].to_numpy()[order],
             "speed_mps": np.hypot(tracks["xVelocity"].to_numpy(), tracks["yVelocity"].to_numpy())[order],
             "agent_class": classes[order],
+            "agent_type": types[order],
             "road": road[order],
             "excluded": excluded_rows[order],
         }
@@ -137,9 +155,9 @@ def box_outlines(agents: FrameAgents) -> tuple[np.ndarray, np.ndarray]:
     return corners[:, :, 0].ravel(), corners[:, :, 1].ravel()
 
 
-def intention_arrows(agents: FrameAgents, turn_deg: np.ndarray, length_m: float = 7.0) -> tuple[np.ndarray, np.ndarray]:
-    """Segments from each vehicle's front along its heading turned by ``turn_deg`` (left positive),
-    as x and y with NaN between segments (length 3 * A)."""
+def intention_arrows(agents: FrameAgents, turn_deg: np.ndarray, length_m: float | np.ndarray = 7.0) -> tuple[np.ndarray, np.ndarray]:
+    """Segments from each vehicle's front along its heading turned by ``turn_deg`` (A,) (left
+    positive), ``length_m`` long (one value or (A,)), as x and y with NaN between segments (3 * A)."""
     count = len(agents)
     if count == 0:
         return np.zeros(0), np.zeros(0)
@@ -148,6 +166,7 @@ def intention_arrows(agents: FrameAgents, turn_deg: np.ndarray, length_m: float 
         [np.cos(heading), np.sin(heading)], axis=1
     )
     direction = heading + np.radians(turn_deg)
-    end = start + length_m * np.stack([np.cos(direction), np.sin(direction)], axis=1)
+    lengths = np.broadcast_to(np.asarray(length_m, dtype=float), (count,))[:, None]
+    end = start + lengths * np.stack([np.cos(direction), np.sin(direction)], axis=1)
     points = np.stack([start, end, np.full((count, 2), np.nan)], axis=1)
     return points[:, :, 0].ravel(), points[:, :, 1].ravel()

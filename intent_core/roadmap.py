@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
@@ -32,10 +33,11 @@ from intent_core.constants import (
 )
 from intent_core.errors import RoadmapError
 from intent_core.fileio import atomic_write_text
+from intent_core.workspace import Workspace
 
 ROADMAP_FORMAT: Final[str] = "intent-roadmap/1"
 FULL_CIRCLE_DEG: Final[float] = 360.0
-WORKSPACE_ROADMAPS_DIR: Final[str] = "roadmaps"
+BACKUP_SUFFIX: Final[str] = ".bak"
 
 # Limits: far above any real junction (the lasso draws at most 40 vertices, inD's largest location
 # has about 20 roads), low enough that validating and labelling stay well under a second.
@@ -50,10 +52,15 @@ def roadmap_filename(location_id: int) -> str:
     return f"location_{location_id}.roadmap.json"
 
 
-def find_roadmap_path(location_id: int, data_dir: Path | str, workspace: Path | str) -> Path | None:
+def workspace_roadmap_path(location_id: int, workspace: Workspace) -> Path:
+    """Where the Roads page saves a location's roadmap."""
+    return workspace.roadmaps_dir / roadmap_filename(location_id)
+
+
+def find_roadmap_path(location_id: int, data_dir: Path | str, workspace: Workspace) -> Path | None:
     """The roadmap to use for a location: an edited one in the workspace wins over the data folder's."""
     for candidate in (
-        Path(workspace) / WORKSPACE_ROADMAPS_DIR / roadmap_filename(location_id),
+        workspace_roadmap_path(location_id, workspace),
         Path(data_dir) / roadmap_filename(location_id),
     ):
         if candidate.is_file():
@@ -262,6 +269,16 @@ class Roadmap:
     def save(self, path: Path | str) -> None:
         """Write atomically: a crash mid-write leaves the previous file intact."""
         atomic_write_text(path, self.dumps())
+
+    def save_with_backup(self, path: Path | str) -> Path | None:
+        """Save atomically, first copying the file it replaces to ``<name>.bak``; returns the backup."""
+        path = Path(path)
+        backup = None
+        if path.exists():
+            backup = path.with_suffix(path.suffix + BACKUP_SUFFIX)
+            shutil.copy2(path, backup)
+        self.save(path)
+        return backup
 
 
 def _json_depth(data: Any) -> int:

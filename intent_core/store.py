@@ -22,14 +22,10 @@ from typing import Any, Final
 import numpy as np
 import pandas as pd
 
-from intent_core.constants import MANEUVERS
+from intent_core.constants import MANEUVERS, STATUS_AUTO, STATUS_CORRECTED, STATUSES
 from intent_core.errors import IntentError
-from intent_core.labelling.labels_csv import LABEL_COLUMNS, STATUS_AUTO, STATUSES
+from intent_core.labelling.labels_csv import LABEL_COLUMNS
 
-STORE_FILE: Final[str] = "labels.sqlite"
-STATUS_ACCEPTED: Final[str] = "accepted"
-STATUS_CORRECTED: Final[str] = "corrected"
-STATUS_REJECTED: Final[str] = "rejected"
 _SCHEMA: Final[str] = """
 CREATE TABLE IF NOT EXISTS labels (
     recording_id INTEGER NOT NULL, track_id INTEGER NOT NULL, class TEXT NOT NULL DEFAULT '',
@@ -69,6 +65,8 @@ class StaleEditError(IntentError):
 
 @dataclass(frozen=True)
 class TrackLabel:
+    """One track's row in the label store, with its version."""
+
     recording_id: int
     track_id: int
     values: dict[str, Any]

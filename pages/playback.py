@@ -1,78 +1,116 @@
-"""Playback: a recording over its map, with road labels and live intention probabilities."""
+"""Playback: a recording over its map, with road labels and live intention probabilities.
+
+The options, the model and the controls are ``*_ui`` functions; the map is a fragment that reruns
+on its own while playing.
+"""
 
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import streamlit as st
 
+from intent_core.data import Recording
 from intent_core.errors import IntentError
 from intent_core.experiments import model_data_notes
-from intent_core.intent_model import PROBABILITY_COLUMNS
+from intent_core.labelling import LabelResult
+from intent_core.model.inference import PROBABILITY_COLUMNS, FramePredictions
 from intent_core.roadmap import roadmap_filename
-from studio import context
-from studio.figures import background_data_uri, map_figure, probability_timeline_figure, track_series_figure
-from studio.keyboard import keyboard_shortcuts
-from studio.navigation import ensure_app_navigation
-from studio.playback_state import SPEEDS, TICK_S, PlaybackState, advance, format_time, jump_to_time, step, toggle_play, unanchored
-from studio.raster import MapRenderer, timeline_strip
-from studio.selection import clicked_track
+from ui import context, state
+from ui.figures import background_data_uri, map_figure, probability_timeline_figure, track_series_figure
+from ui.keyboard import keyboard_shortcuts
+from ui.navigation import ensure_app_navigation
+from ui.playback_state import SPEEDS, TICK_S, PlaybackState, advance, format_time, jump_to_time, step, toggle_play, unanchored
+from ui.raster import MapRenderer, timeline_strip
+from ui.selection import clicked_track
+
+
+@dataclass(frozen=True)
+class MapOptions:
+    """What the options above the map choose: they change what is drawn, not the position."""
+
+    shown_classes: list[str]
+    model_choice: str
+    trail_s: float
+    show_excluded: bool
+    show_ids: bool
+
+
+def road_labels_ui(ctx: context.StudioContext, recording: Recording) -> tuple[LabelResult | None, Path | None]:
+    """The recording's road labels (None without a roadmap, with the reason shown)."""
+    roadmap_path = ctx.roadmap_path(recording.location_id)
+    if roadmap_path is None:
+        st.warning(
+            f"No roadmap for location {recording.location_id} ({roadmap_filename(recording.location_id)}): "
+            "the recording plays without road labels, exclusions or predictions. Draw one on the Roads page."
+        )
+        return None, None
+    try:
+        return context.labels_cached(ctx.source, recording, roadmap_path), roadmap_path
+    except IntentError as error:
+        st.error(f"Road labels are off: {error}")
+        return None, roadmap_path
+
+
+def options_ui(recording: Recording, models: list[Path], has_labels: bool) -> MapOptions:
+    """Classes, model, trails and toggles above the map."""
+    columns = st.columns([2, 2, 1.2, 1.2, 1.2])
+    classes_present = sorted(recording.tracks_meta["class"].astype(str).unique())
+    return MapOptions(
+        shown_classes=columns[0].multiselect("Classes", classes_present, default=classes_present, key="pb_classes"),
+        model_choice=columns[1].selectbox(
+            "Intention model",
+            ["none", *[str(path) for path in models]],
+            index=1 if models and has_labels else 0,
+            format_func=lambda value: "no predictions" if value == "none" else Path(value).name,
+            key="pb_model",
+        ),
+        trail_s=columns[2].slider("Trails (s)", 0.0, 5.0, 2.0, 0.5, key="pb_trails"),
+        show_excluded=columns[3].toggle("Show excluded", value=True, key="pb_excluded"),
+        show_ids=columns[4].toggle("Track ids", value=True, key="pb_ids"),
+    )
+
+
+def predictions_ui(
+    ctx: context.StudioContext, recording: Recording, labels: LabelResult | None, models: list[Path], choice: str
+) -> FramePredictions | None:
+    """The chosen model's per-frame predictions, with its notes; None without a usable one."""
+    if choice == "none":
+        if not models:
+            st.caption(
+                "No model found in data/models or the workspace: train one on the Models page or with `python -m intent_core train`."
+            )
+        return None
+    if labels is None:
+        st.info("Predictions need the location's roadmap (to know which vehicles are eligible).")
+        return None
+    try:
+        model_dir = next(path for path in models if str(path) == choice)
+        model = context.load_model_cached(model_dir)
+        predictor = context.predictor_cached(model, model_dir, recording, labels)
+    except (IntentError, StopIteration) as error:
+        st.error(f"The model cannot be used: {error or 'it is gone from its folder'}")
+        return None
+    for note in model_data_notes(model, ctx.data_dir, [recording]) + predictor.notes:
+        st.caption(f"⚠ {note}")
+    return context.frame_predictions(predictor, model_dir, recording)
+
 
 ensure_app_navigation()
 st.title("Playback")
-ctx, recording = context.page_recording("No recording to play in `{data_dir}`. Choose a folder of inD recordings in the sidebar.")
-
-roadmap_path = context.roadmap_path_for(recording.location_id, ctx.data_dir)
-labels = None
-if roadmap_path is None:
-    st.warning(
-        f"No roadmap for location {recording.location_id} ({roadmap_filename(recording.location_id)}): "
-        "the recording plays without road labels, exclusions or predictions. Draw one on the Roads page."
-    )
-else:
-    try:
-        labels = context.labels_cached(ctx.source, roadmap_path)
-    except IntentError as error:
-        st.error(f"Road labels are off: {error}")
+ctx, recording = context.page_recording("No recording to play in `{data_dir}`. Choose a folder of recordings in the sidebar.")
+labels, roadmap_path = road_labels_ui(ctx, recording)
 scene = context.scene_cached(recording, labels, roadmap_path)
-
-# Options above the map: they change what is drawn, not the playback position.
-models = context.model_dirs()
-option_columns = st.columns([2, 2, 1.2, 1.2, 1.2])
-classes_present = sorted(recording.tracks_meta["class"].astype(str).unique())
-shown_classes = option_columns[0].multiselect("Classes", classes_present, default=classes_present, key="pb_classes")
-model_choice = option_columns[1].selectbox(
-    "Intention model",
-    ["none", *[str(path) for path in models]],
-    index=1 if models and labels is not None else 0,
-    format_func=lambda value: "no predictions" if value == "none" else value.rsplit("/", 2)[-1],
-    key="pb_model",
-)
-trail_s = option_columns[2].slider("Trails (s)", 0.0, 5.0, 2.0, 0.5, key="pb_trails")
-show_excluded = option_columns[3].toggle("Show excluded", value=True, key="pb_excluded")
-show_ids = option_columns[4].toggle("Track ids", value=True, key="pb_ids")
-
-predictor = None
-if model_choice != "none":
-    if labels is None:
-        st.info("Predictions need the location's roadmap (to know which vehicles are eligible).")
-    else:
-        try:
-            model_dir = next(path for path in models if str(path) == model_choice)
-            model = context.load_model_cached(model_dir)
-            predictor = context.predictor_cached(model, model_dir, recording, labels)
-            for note in model_data_notes(model, ctx.data_dir, [recording]) + predictor.notes:
-                st.caption(f"⚠ {note}")
-        except IntentError as error:
-            st.error(f"The model cannot be used: {error}")
-elif not models:
-    st.caption("No model found in data/models or the workspace: train one on the Models page or with `python -m intent_core train`.")
-
-state_key = f"pb_state_{ctx.source.folder}_{ctx.source.key}"
-if state_key not in st.session_state:
-    st.session_state[state_key] = PlaybackState()
+models = ctx.workspace.model_dirs()
+options = options_ui(recording, models, labels is not None)
+shown_classes, trail_s, show_excluded, show_ids = options.shown_classes, options.trail_s, options.show_excluded, options.show_ids
+predictions_cache = predictions_ui(ctx, recording, labels, models, options.model_choice)
+predictor = predictions_cache.predictor if predictions_cache is not None else None
+source = ctx.source
 background = background_data_uri(recording) if recording.background_path else None
 renderer = MapRenderer(recording)
 frame_rate = recording.meta.frame_rate_hz
@@ -81,34 +119,34 @@ track_labels = labels.labels.set_index("trackId") if labels is not None else Non
 
 
 def _set_state(new_state: PlaybackState) -> None:
-    st.session_state[state_key] = new_state
+    state.set_playback_state(source, new_state)
 
 
 def _on_speed() -> None:
     if st.session_state["pb_speed"] is not None:
-        _set_state(unanchored(st.session_state[state_key], speed=float(st.session_state["pb_speed"])))
+        _set_state(unanchored(state.playback_state(source), speed=float(st.session_state["pb_speed"])))
 
 
 def _toggle() -> None:
-    _set_state(toggle_play(st.session_state[state_key], num_frames))
+    _set_state(toggle_play(state.playback_state(source), num_frames))
 
 
 def _step(frames: int) -> None:
-    _set_state(step(st.session_state[state_key], frames, num_frames))
+    _set_state(step(state.playback_state(source), frames, num_frames))
 
 
 def _jump() -> None:
     if st.session_state["pb_jump"] is not None:
-        _set_state(jump_to_time(st.session_state[state_key], st.session_state["pb_jump"], frame_rate, num_frames))
+        _set_state(jump_to_time(state.playback_state(source), st.session_state["pb_jump"], frame_rate, num_frames))
 
 
 def _drag() -> None:
-    _set_state(unanchored(st.session_state[state_key], frame=int(st.session_state["pb_frame"])))
+    _set_state(unanchored(state.playback_state(source), frame=int(st.session_state["pb_frame"])))
 
 
 # The controls sit outside the map fragment: while playing, the fragment holds only what changes
 # (progress, frame, caption), because every element it re-creates costs the browser time.
-state_now = st.session_state[state_key]
+state_now = state.playback_state(source)
 controls = st.columns([0.6, 0.6, 0.6, 0.6, 2.3, 1.3])
 for column, frames, label in zip(controls[0:4], (-25, -1, 1, 25), ("−25", "−1", "+1", "+25"), strict=True):
     column.button(label, key=f"pb_step_{frames}", width="stretch", help=f"{frames:+d} frames", on_click=_step, args=(frames,))
@@ -137,26 +175,26 @@ playing = state_now.playing
 def player() -> None:
     started = time.perf_counter()
     st.session_state["pb_updates"] = st.session_state.get("pb_updates", 0) + 1
-    state = advance(st.session_state[state_key], time.monotonic(), frame_rate, num_frames)
-    _set_state(state)
-    if state.playing != playing:  # reached the end: stop the timer, bring the controls back
+    current = advance(state.playback_state(source), time.monotonic(), frame_rate, num_frames)
+    _set_state(current)
+    if current.playing != playing:  # reached the end: stop the timer, bring the controls back
         st.rerun()
     # Play/Pause lives inside the fragment: a click outside it can race with the timer's fragment
     # reruns and be lost, while a click here is handled by the next fragment run.
-    if st.button("Pause" if state.playing else "Play", key="pb_play", type="primary", on_click=_toggle):
+    if st.button("Pause" if current.playing else "Play", key="pb_play", type="primary", on_click=_toggle):
         st.rerun()
-    if state.playing:
-        st.progress(state.frame / max(num_frames - 1, 1))
+    if current.playing:
+        st.progress(current.frame / max(num_frames - 1, 1))
 
-    agents = scene.agents_at(state.frame)
+    agents = scene.agents_at(current.frame)
     keep = np.isin(agents.agent_class, shown_classes)
     if not show_excluded:
         keep &= agents.excluded == ""
     agents = agents.subset(keep)
-    trails = scene.trails(state.frame, int(trail_s * frame_rate), agents.track_id) if trail_s > 0 else None
-    predictions = frame_predictions(state.frame) if predictor is not None else None
-    selected = st.session_state.get("pb_selected_track")
-    if state.playing:
+    trails = scene.trails(current.frame, int(trail_s * frame_rate), agents.track_id) if trail_s > 0 else None
+    predictions = predictions_cache.at(current.frame) if predictions_cache is not None else None
+    selected = st.session_state.get(state.SELECTED_TRACK)
+    if current.playing:
         # While playing, stream server-drawn frames: the browser swaps images far faster than it
         # redraws an interactive chart. Pausing brings the interactive map back.
         st.image(
@@ -171,25 +209,25 @@ def player() -> None:
         )
         clicked = clicked_track(event)
         if clicked is not None and clicked != selected:
-            st.session_state["pb_selected_track"] = clicked
+            st.session_state[state.SELECTED_TRACK] = clicked
     server_ms = (time.perf_counter() - started) * 1000
     st.caption(
-        f"frame {state.frame} / {num_frames - 1} · {format_time(state.frame, frame_rate)} · {len(agents)} agents · "
-        f"{'playing' if state.playing else 'paused'} ×{state.speed:g} · update {st.session_state['pb_updates']} · server {server_ms:.0f} ms",
+        f"frame {current.frame} / {num_frames - 1} · {format_time(current.frame, frame_rate)} · {len(agents)} agents · "
+        f"{'playing' if current.playing else 'paused'} ×{current.speed:g} · update {st.session_state['pb_updates']} · server {server_ms:.0f} ms",
         help="Updates count the map redraws of this session; server time is what the last one took to compute.",
     )
-    track_details(state.frame, state.playing)
+    track_details(current.frame, current.playing)
 
 
 def _on_pick() -> None:
-    st.session_state["pb_selected_track"] = st.session_state["pb_track_picker"]
+    st.session_state[state.SELECTED_TRACK] = st.session_state["pb_track_picker"]
 
 
 def track_details(frame: int, playing: bool) -> None:
     """Time series of the selected track, below the map."""
     tracks = recording.tracks
     ids = [int(t) for t in recording.tracks_meta["trackId"]]
-    selected = st.session_state.get("pb_selected_track")
+    selected = st.session_state.get(state.SELECTED_TRACK)
     if selected not in ids:
         selected = None
     if not playing:
@@ -223,7 +261,7 @@ def track_details(frame: int, playing: bool) -> None:
             f"{f' · event at frame {event_frame}' if event_frame is not None else ''}"
         )
     has_timeline = predictor is not None and selected in set(predictor.track_ids.tolist())
-    timeline = timeline_cached(selected) if has_timeline else None
+    timeline = predictions_cache.timeline(selected, stride_frames=5) if has_timeline else None
     if playing:
         st.image(
             timeline_strip(
@@ -252,31 +290,6 @@ def track_details(frame: int, playing: bool) -> None:
         right.caption(" · ".join(f"{column[2:]} {current[column]:.0%}" for column in PROBABILITY_COLUMNS))
     elif predictor is not None:
         right.info("This track is excluded from prediction (pedestrian, bicycle or parked).")
-
-
-PREDICTION_BLOCK_FRAMES = 25
-
-
-def frame_predictions(frame: int) -> pd.DataFrame:
-    """Predictions of one frame, computed a block of frames at a time (one batch per second of
-    playback instead of one per update)."""
-    cache = st.session_state.setdefault("pb_prediction_blocks", {})
-    key = (state_key, model_choice, frame // PREDICTION_BLOCK_FRAMES)
-    if key not in cache:
-        if len(cache) > 8:
-            cache.clear()
-        first = key[2] * PREDICTION_BLOCK_FRAMES
-        cache[key] = predictor.frames_probabilities(np.arange(first, min(first + PREDICTION_BLOCK_FRAMES, num_frames)))
-    block = cache[key]
-    return block[block["frame"].to_numpy() == frame].drop(columns="frame")
-
-
-def timeline_cached(track_id: int) -> pd.DataFrame:
-    cache = st.session_state.setdefault("pb_timelines", {})
-    key = (state_key, model_choice, track_id)
-    if key not in cache:
-        cache[key] = predictor.track_timeline(track_id, stride_frames=5)
-    return cache[key]
 
 
 keyboard_shortcuts(

@@ -9,40 +9,39 @@ import numpy as np
 import pandas as pd
 import streamlit as st
 
-from intent_core.constants import MANEUVERS
+from intent_core.constants import MANEUVERS, STATUSES
 from intent_core.errors import IntentError
 from intent_core.experiments import model_data_notes
 from intent_core.labelling import write_frames_csv
-from intent_core.labelling.labels_csv import STATUSES, labels_csv_text
+from intent_core.labelling.labels_csv import labels_csv_text
 from intent_core.labelling.pipeline import frames_table
-from intent_core.metrics import classification_metrics
+from intent_core.model.inference import ReviewPredictions, labels_fingerprint, mispredicted_windows, review_predictions
+from intent_core.model.metrics import classification_metrics
 from intent_core.roadmap import roadmap_filename
-from intent_core.store import STORE_FILE, LabelStore, StaleEditError
-from intent_core.windows import build_windows
-from studio import context
-from studio.keyboard import keyboard_shortcuts
-from studio.model_views import confusion_figure
-from studio.navigation import ensure_app_navigation
-from studio.playback_state import PlaybackState
-from studio.raster import MapRenderer
-from studio.review import filter_queue, mispredicted_windows, road_runs, table_edits, track_predictions
+from intent_core.store import LabelStore, StaleEditError
+from ui import context, state
+from ui.keyboard import keyboard_shortcuts
+from ui.model_views import confusion_figure
+from ui.navigation import ensure_app_navigation
+from ui.raster import MapRenderer
+from ui.review import filter_queue, road_runs, table_edits
 
 ensure_app_navigation()
 st.title("Review")
 ctx, recording = context.page_recording("No recording to review in `{data_dir}`.")
-roadmap_path = context.roadmap_path_for(recording.location_id, ctx.data_dir)
+roadmap_path = ctx.roadmap_path(recording.location_id)
 if roadmap_path is None:
     st.warning(
         f"No roadmap for location {recording.location_id} ({roadmap_filename(recording.location_id)}): draw one on the Roads page first."
     )
     st.stop()
 try:
-    result = context.labels_cached(ctx.source, roadmap_path)
+    result = context.labels_cached(ctx.source, recording, roadmap_path)
 except IntentError as error:
     st.error(str(error))
     st.stop()
 
-store = LabelStore(ctx.workspace / STORE_FILE)
+store = LabelStore(ctx.workspace.store_path)
 # Notices come and go; one fixed slot keeps the elements after it (the tabs) the same elements, so
 # entering a name does not re-create the tabs (which would flicker and reset the open tab).
 notices = st.container()
@@ -62,34 +61,19 @@ progress = store.progress(rid)
 reviewed, total = (int(progress.loc[rid, "reviewed"]), int(progress.loc[rid, "total"])) if rid in progress.index else (0, 0)
 st.progress(reviewed / max(total, 1), text=f"recording {rid:02d}: {reviewed} / {total} tracks reviewed")
 
-models = context.model_dirs()
+models = ctx.workspace.model_dirs()
 review_tab, table_tab, export_tab, mistakes_tab = st.tabs(["Review", "Table", "Export", "Mispredictions"])
 
 
-def _predictions(model_choice: str | None) -> tuple[pd.DataFrame | None, object, np.ndarray | None]:
-    """Per-track predictions (last window before the horizon) of the chosen model on the current labels."""
+def predictions_ui(model_choice: str | None) -> ReviewPredictions | None:
+    """The chosen model's predictions on this recording's current labels (computed again only
+    when the model or the labels change: every decision reruns the page)."""
     if not model_choice:
-        return None, None, None
+        return None
     labels = store.labels(rid)
-    # Every decision reruns the page; predict again only when the model or the labels changed.
-    key = (
-        model_choice,
-        str(ctx.source.folder),
-        rid,
-        int(pd.util.hash_pandas_object(labels[["trackId", "maneuver", "eventFrame", "excluded"]]).sum()),
-    )
-    cached = st.session_state.get("rv_prediction_cache")
-    if cached is not None and cached[0] == key:
-        return cached[1]
+    key = (model_choice, str(ctx.source.folder), rid, labels_fingerprint(labels))
     model = context.load_model_cached(Path(model_choice))
-    windows = build_windows(recording, labels, model.window)
-    if len(windows) == 0:
-        result = (None, windows, np.zeros((0, 3)))
-    else:
-        probabilities = model.predict_raw(windows.features)
-        result = (track_predictions(probabilities, windows.track_id, windows.end_frame), windows, probabilities)
-    st.session_state["rv_prediction_cache"] = (key, result)
-    return result
+    return state.session_object(key, lambda: review_predictions(model, recording, labels), slot="rv_predictions")
 
 
 with review_tab:
@@ -105,7 +89,8 @@ with review_tab:
     disagree_only, max_confidence = False, 1.0
     predictions = None
     if model_choice:
-        predictions, _, _ = _predictions(model_choice)
+        predicted = predictions_ui(model_choice)
+        predictions = predicted.per_track if predicted is not None and len(predicted.windows) else None
         left, right = st.columns(2)
         disagree_only = left.toggle("Only where the model disagrees", key="rv_disagree")
         max_confidence = right.slider("Model confidence at most", 0.34, 1.0, 1.0, 0.01, key="rv_confidence")
@@ -116,7 +101,7 @@ with review_tab:
     if not queue:
         st.info("No track matches these filters.")
     else:
-        position = int(st.session_state.get("rv_position", 0)) % len(queue)
+        position = int(st.session_state.get(state.REVIEW_POSITION, 0)) % len(queue)
         track_id = queue[position]
         row = table.set_index("track_id").loc[track_id]
 
@@ -128,26 +113,24 @@ with review_tab:
                     what += f" as {change['maneuver']}"
                 if saved.values["decision"] is None:
                     what = "nothing changed"
-                st.session_state["rv_message"] = ("success", f"Track {track_id}: {what}")
+                state.flash("rv", "success", f"Track {track_id}: {what}")
                 if "note" not in change and "event_frame" not in change:
-                    st.session_state["rv_position"] = position + 1
+                    st.session_state[state.REVIEW_POSITION] = position + 1
             except StaleEditError as error:
-                st.session_state["rv_message"] = ("error", str(error))
+                state.flash("rv", "error", str(error))
             except IntentError as error:
-                st.session_state["rv_message"] = ("error", str(error))
+                state.flash("rv", "error", str(error))
 
         def move(step: int) -> None:
-            st.session_state["rv_position"] = position + step
+            st.session_state[state.REVIEW_POSITION] = position + step
 
         def undo() -> None:
             undone = store.undo_last(annotator) if annotator else None
-            st.session_state["rv_message"] = (
-                ("success", f"Undid the last decision on track {undone.track_id}.") if undone else ("info", "Nothing to undo.")
+            state.flash(
+                "rv", *(("success", f"Undid the last decision on track {undone.track_id}.") if undone else ("info", "Nothing to undo."))
             )
 
-        message = st.session_state.pop("rv_message", None)
-        if message:
-            getattr(st, message[0])(message[1])
+        state.show_flash("rv")
 
         st.markdown(
             f"### Track {track_id} · {row['class']} · {position + 1} of {len(queue)}\n"
@@ -297,7 +280,7 @@ with export_tab:
         key="rv_dl_all",
     )
     if st.button("Prepare the per-frame CSV of this recording", key="rv_frames"):
-        path = ctx.workspace / "exports" / f"{rid:02d}_frames.csv"
+        path = ctx.workspace.exports_dir / f"{rid:02d}_frames.csv"
         write_frames_csv(frames_table(recording, result.roads, store.labels(rid)), path)
         st.session_state["rv_frames_path"] = str(path)
     frames_path = st.session_state.get("rv_frames_path")
@@ -321,7 +304,8 @@ with mistakes_tab:
         key="rv_mis_model",
     )
     if chosen:
-        _, windows, probabilities = _predictions(chosen)
+        predicted = predictions_ui(chosen)
+        windows, probabilities = predicted.windows, predicted.probabilities
         for note in model_data_notes(context.load_model_cached(Path(chosen)), ctx.data_dir, [recording]):
             st.warning(note)
         if windows is None or len(windows) == 0:
@@ -340,6 +324,4 @@ with mistakes_tab:
             if picked:
                 pick = wrong.iloc[picked[0]]
                 if right.button(f"Open track {int(pick['trackId'])} at frame {int(pick['endFrame'])} in Playback", key="rv_open"):
-                    st.session_state[f"pb_state_{ctx.source.folder}_{ctx.source.key}"] = PlaybackState(frame=int(pick["endFrame"]))
-                    st.session_state["pb_selected_track"] = int(pick["trackId"])
-                    st.switch_page(context.PLAYBACK_PAGE)
+                    state.open_in_playback(ctx.source, int(pick["endFrame"]), int(pick["trackId"]))

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import copy
 import json
-import shutil
 
 import numpy as np
 import pandas as pd
@@ -15,20 +14,20 @@ from intent_core.errors import IntentError, RoadmapError
 from intent_core.labelling import label_recording, suggest_for_polygon
 from intent_core.labelling.coverage import changed_tracks, coverage
 from intent_core.labelling.headings import moving_vehicle_headings
-from intent_core.roadmap import WORKSPACE_ROADMAPS_DIR, HeadingRange, Roadmap, roadmap_filename
-from studio import context
-from studio.figures import background_data_uri
-from studio.navigation import ensure_app_navigation
-from studio.road_figures import heading_rose, region_map_figure
-from studio.roads import add_road, delete_road, duplicate_road, empty_roadmap, lasso_to_polygon, set_transition, update_road
+from intent_core.roadmap import HeadingRange, Roadmap, roadmap_filename, workspace_roadmap_path
+from ui import context, state
+from ui.figures import background_data_uri
+from ui.navigation import ensure_app_navigation
+from ui.road_figures import heading_rose, region_map_figure
+from ui.roads import add_road, delete_road, duplicate_road, empty_roadmap, lasso_to_polygon, set_transition, update_road
 
 ensure_app_navigation()
 st.title("Roads")
 ctx, recording = context.page_recording("No recording in `{data_dir}`: the editor draws on a recording of the location.")
 
 location = recording.location_id
-saved_path = context.roadmap_path_for(location, ctx.data_dir)
-target_path = ctx.workspace / WORKSPACE_ROADMAPS_DIR / roadmap_filename(location)
+saved_path = ctx.roadmap_path(location)
+target_path = workspace_roadmap_path(location, ctx.workspace)
 work_key, saved_key = f"rd_work_{location}", f"rd_saved_{location}"
 if work_key not in st.session_state:
     try:
@@ -48,9 +47,9 @@ def _apply(change, *args, **kwargs) -> None:
     """Run one edit on the working roadmap; a rejected edit leaves it untouched."""
     try:
         _set_work(change(st.session_state[work_key], *args, **kwargs))
-        st.session_state["rd_message"] = ("success", "Roadmap updated (not saved yet).")
+        state.flash("rd", "success", "Roadmap updated (not saved yet).")
     except (RoadmapError, ValueError, StopIteration) as error:
-        st.session_state["rd_message"] = ("error", str(error))
+        state.flash("rd", "error", str(error))
 
 
 st.caption(
@@ -58,19 +57,14 @@ st.caption(
     + (f"saved in `{saved_path}`" if saved_path else "no roadmap saved yet: draw one from nothing")
     + (" · **unsaved changes**" if work != st.session_state[saved_key] else "")
 )
-message = st.session_state.pop("rd_message", None)
-if message:
-    getattr(st, message[0])(message[1])
+state.show_flash("rd")
 
 files = st.columns([1, 1, 1, 2])
 if files[0].button("Save", type="primary", key="rd_save"):
     try:
-        roadmap = Roadmap.from_dict(copy.deepcopy(work), source=target_path.name)
-        if target_path.exists():
-            shutil.copy2(target_path, target_path.with_suffix(target_path.suffix + ".bak"))
-        roadmap.save(target_path)
+        backup = Roadmap.from_dict(copy.deepcopy(work), source=target_path.name).save_with_backup(target_path)
         st.session_state[saved_key] = copy.deepcopy(work)
-        st.success(f"Saved to {target_path} (the previous version, if any, is in {target_path.name}.bak).")
+        st.success(f"Saved to {target_path}" + (f" (the previous version is in {backup.name})." if backup else "."))
     except (RoadmapError, OSError) as error:
         st.error(f"Not saved: {error}")
 files[1].download_button(
@@ -87,9 +81,9 @@ if upload is not None and st.session_state.get("rd_uploaded") != upload.file_id:
         if uploaded.location_id != location:
             raise RoadmapError(f"{upload.name} is for location {uploaded.location_id}, not {location}.")
         _set_work(uploaded.to_dict())
-        st.session_state["rd_message"] = ("success", f"Loaded {upload.name}; save to keep it.")
+        state.flash("rd", "success", f"Loaded {upload.name}; save to keep it.")
     except IntentError as error:  # every project error of an upload, not only a bad roadmap
-        st.session_state["rd_message"] = ("error", f"Upload refused, the current roadmap is unchanged: {error}")
+        state.flash("rd", "error", f"Upload refused, the current roadmap is unchanged: {error}")
     st.rerun()
 
 # Live labels of this recording with the working roadmap, against the saved one.
@@ -151,7 +145,7 @@ with side:
         add, discard = st.columns(2)
         if add.button("Add region", type="primary", key="rd_add", disabled=not name.strip()):
             _apply(add_road, name, pending, HeadingRange(float(lo), float(hi)))
-            if st.session_state.get("rd_message", ("",))[0] == "success":
+            if st.session_state.get("rd_message", ("",))[0] == "success":  # the edit was taken (state.flash's slot)
                 st.session_state.pop("rd_pending", None)
             st.rerun()
         if discard.button("Discard", key="rd_discard"):

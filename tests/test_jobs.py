@@ -8,8 +8,7 @@ from pathlib import Path
 import pytest
 
 from intent_core.jobs import STATE_CANCELLED, STATE_DONE, STATE_FAILED, JobBusyError, JobManager, JobStatus
-from intent_core.training import TrainConfig
-from intent_core.windows import WindowConfig
+from intent_core.model.settings import TrainConfig, WindowConfig
 
 
 def _train_spec(data_dir: Path, out_dir: Path, epochs: int) -> dict:

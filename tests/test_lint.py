@@ -11,3 +11,10 @@ from intent_core.workspace import REPO_ROOT
 def test_ruff_check_passes() -> None:
     result = subprocess.run([sys.executable, "-m", "ruff", "check", "."], cwd=REPO_ROOT, capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_mypy_passes_on_the_core() -> None:
+    """Types are checked on intent_core (settings in pyproject.toml; the restructured packages
+    are held to the strict flags)."""
+    result = subprocess.run([sys.executable, "-m", "mypy"], cwd=REPO_ROOT, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stdout + result.stderr

@@ -1,37 +1,27 @@
-"""Dataset access: find recordings in a folder and load them, whatever the adapter."""
+"""Dataset access: find recordings in a folder and load them, whatever the adapter.
+
+Every function takes ``dataset`` (a registry name); without one the dataset is detected from the
+folder.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from intent_core.data.adapter import DatasetAdapter, RecordingSource
-from intent_core.data.ind import IndAdapter
-from intent_core.data.recording import (
-    Recording,
-    RecordingMeta,
-    background_px_to_meters,
-    meters_to_background_px,
-)
+from intent_core.data.agents import AGENT_TYPE_COLUMN, AgentType
+from intent_core.data.recording import Recording, RecordingMeta, background_px_to_meters, meters_to_background_px
+from intent_core.data.registry import ADAPTERS, DEFAULT_DATASET, adapter_for, detect_dataset, get_adapter, register_adapter
 from intent_core.errors import DatasetFolderError
-from intent_core.workspace import cache_dir
-
-ADAPTERS: dict[str, DatasetAdapter] = {IndAdapter.name: IndAdapter()}
-DEFAULT_DATASET = IndAdapter.name
+from intent_core.workspace import Workspace
 
 
-def get_adapter(dataset: str = DEFAULT_DATASET) -> DatasetAdapter:
-    try:
-        return ADAPTERS[dataset]
-    except KeyError:
-        raise ValueError(f"Unknown dataset format {dataset!r} (known: {', '.join(sorted(ADAPTERS))}).") from None
-
-
-def find_recordings(folder: Path | str, dataset: str = DEFAULT_DATASET) -> list[RecordingSource]:
+def find_recordings(folder: Path | str, dataset: str | None = None) -> list[RecordingSource]:
     """The recordings in ``folder``, sorted by id."""
-    return get_adapter(dataset).find_recordings(Path(folder))
+    return adapter_for(folder, dataset).find_recordings(Path(folder))
 
 
-def find_recording(folder: Path | str, recording_id: int | str, dataset: str = DEFAULT_DATASET) -> RecordingSource:
+def find_recording(folder: Path | str, recording_id: int | str, dataset: str | None = None) -> RecordingSource:
     """One recording of ``folder`` by id (``7`` or ``"07"``)."""
     sources = find_recordings(folder, dataset)
     wanted = int(recording_id)
@@ -42,30 +32,42 @@ def find_recording(folder: Path | str, recording_id: int | str, dataset: str = D
     raise DatasetFolderError(f"No recording {wanted:02d} in {folder} (found: {available}).")
 
 
+def load_source(source: RecordingSource, workspace: Workspace | None = None, use_cache: bool = True) -> Recording:
+    """Load a found recording with its own adapter, through the workspace's Parquet cache."""
+    cache = (workspace or Workspace.resolve()).cache_dir if use_cache else None
+    return get_adapter(source.dataset).load(source, cache)
+
+
 def load_recording(
     folder: Path | str,
     recording_id: int | str,
     *,
-    workspace: Path | str | None = None,
+    workspace: Workspace | Path | str | None = None,
     use_cache: bool = True,
-    dataset: str = DEFAULT_DATASET,
+    dataset: str | None = None,
 ) -> Recording:
     """Load and validate one recording, through the workspace's Parquet cache."""
-    source = find_recording(folder, recording_id, dataset)
-    return get_adapter(dataset).load(source, cache_dir(workspace) if use_cache else None)
+    chosen = workspace if isinstance(workspace, Workspace) else Workspace.resolve(workspace)
+    return load_source(find_recording(folder, recording_id, dataset), chosen, use_cache)
 
 
 __all__ = [
     "ADAPTERS",
+    "AGENT_TYPE_COLUMN",
+    "DEFAULT_DATASET",
+    "AgentType",
     "DatasetAdapter",
-    "IndAdapter",
     "Recording",
     "RecordingMeta",
     "RecordingSource",
+    "adapter_for",
     "background_px_to_meters",
+    "detect_dataset",
     "find_recording",
     "find_recordings",
     "get_adapter",
     "load_recording",
+    "load_source",
     "meters_to_background_px",
+    "register_adapter",
 ]

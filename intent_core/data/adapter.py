@@ -1,17 +1,21 @@
-"""The small interface every dataset adapter implements.
+"""The small interface every dataset adapter implements, with the facts each one owns.
 
-inD is the first adapter; rounD, exiD or SinD go beside it as further subclasses, and the rest of
-the package only talks to :class:`DatasetAdapter`.
+inD is the first adapter; rounD, exiD or SinD go beside it as further subclasses (one module and
+one line in :mod:`intent_core.data.registry`), and the rest of the package only talks to
+:class:`DatasetAdapter`.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar
 
+from intent_core.data.agents import AgentType
 from intent_core.data.recording import Recording, RecordingMeta
+from intent_core.errors import DatasetFolderError
 
 
 @dataclass(frozen=True)
@@ -25,13 +29,36 @@ class RecordingSource:
 
     @property
     def recording_id(self) -> int:
+        """The recording's number (the key as an integer)."""
         return int(self.key)
 
 
 class DatasetAdapter(ABC):
-    """Finds and loads the recordings of one dataset format."""
+    """Finds and loads the recordings of one dataset format, and knows that format's facts."""
 
     name: ClassVar[str]
+    """Registry name and ``--dataset`` value, e.g. ``"ind"``."""
+    title: ClassVar[str]
+    """Name shown to people, e.g. ``"inD"``."""
+    frame_rate_hz: ClassVar[float]
+    """The nominal frame rate (each recording's meta has the authoritative one)."""
+    background_scale_down: ClassVar[float] = 1.0
+    """Background image pixels are this many ortho pixels (inD: 12)."""
+    class_map: ClassVar[Mapping[str, AgentType]]
+    """The dataset's class names and the canonical agent type of each."""
+    location_names: ClassVar[Mapping[int, str]] = {}
+    """Human names of the dataset's locations, where it has them."""
+
+    def location_name(self, location_id: int) -> str:
+        """``location_names``' entry, else ``location <id>``."""
+        return self.location_names.get(location_id, f"location {location_id}")
+
+    def detect(self, folder: Path) -> bool:
+        """Whether ``folder`` holds recordings of this format."""
+        try:
+            return bool(self.find_recordings(folder))
+        except DatasetFolderError:
+            return False
 
     @abstractmethod
     def find_recordings(self, folder: Path) -> list[RecordingSource]:
@@ -43,4 +70,5 @@ class DatasetAdapter(ABC):
 
     @abstractmethod
     def load(self, source: RecordingSource, cache_dir: Path | None = None) -> Recording:
-        """Load and validate one recording; raises DataFormatError on a broken file."""
+        """Load and validate one recording; raises DataFormatError on a broken file. The
+        recording's tracksMeta carries the ``agentType`` column (see :mod:`~intent_core.data.agents`)."""

@@ -22,13 +22,27 @@ import pyarrow as pa
 import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
 
-from intent_core.constants import IND_CLASSES, VRU_CLASSES
 from intent_core.data.adapter import DatasetAdapter, RecordingSource
+from intent_core.data.agents import AGENT_TYPE_COLUMN, AgentType, agent_types, is_vulnerable
 from intent_core.data.recording import Recording, RecordingMeta, track_runs
 from intent_core.errors import DataFormatError, DatasetFolderError
 from intent_core.fileio import atomic_write, atomic_write_text, first_non_utf8_line
 
 ColumnKind = Literal["int", "float", "str"]
+
+IND_FRAME_RATE_HZ: Final[float] = 25.0
+"""inD's nominal frame rate; the authoritative value is each recording's ``frameRate``."""
+IND_BACKGROUND_SCALE_DOWN: Final[float] = 12.0
+"""Scale-down factor of the official inD background images against ``orthoPxToMeter``."""
+IND_CLASS_MAP: Final[dict[str, AgentType]] = {
+    "car": AgentType.CAR,
+    "truck_bus": AgentType.TRUCK_BUS,
+    "pedestrian": AgentType.PEDESTRIAN,
+    "bicycle": AgentType.BICYCLE,
+}
+IND_CLASSES: Final[tuple[str, ...]] = tuple(IND_CLASS_MAP)
+IND_LOCATION_NAMES: Final[dict[int, str]] = {1: "Bendplatz", 2: "Frankenburg", 3: "Heckstrasse", 4: "Aseag"}
+"""inD's four intersections, by locationId."""
 
 
 @dataclass(frozen=True)
@@ -303,6 +317,7 @@ def _parse_recording_meta(path: Path) -> RecordingMeta:
         y_utm_origin=float(row["yUtmOrigin"]),
         ortho_px_to_meter=float(row["orthoPxToMeter"]),
         extra={key: row[key] for key in frame.columns if key not in known},
+        background_scale_down=IND_BACKGROUND_SCALE_DOWN,
     )
 
 
@@ -322,17 +337,17 @@ def _parse_tracks_meta(path: Path, meta: RecordingMeta, meta_path: Path) -> pd.D
     _refuse_first(
         path, ~np.isin(classes, IND_CLASSES), lambda i: f"unknown class {classes[i]!r} (inD's classes are {', '.join(IND_CLASSES)})", "class"
     )
-    vehicle = ~np.isin(classes, list(VRU_CLASSES))
+    vehicle = ~is_vulnerable(agent_types(classes, IND_CLASS_MAP))
     for column in ("width", "length"):
         sizes = frame[column].to_numpy()
-        _refuse_first(path, vehicle & ~(sizes > 0), lambda i, c=column, v=sizes: f"{c} {v[i]} of a {classes[i]} (expected a positive size in metres)", column)
+        _refuse_first(path, vehicle & ~(sizes > 0), lambda i, c=column, v=sizes: f"{c} {v[i]} of a {classes[i]} (expected a positive size in metres)", column)  # type: ignore[misc]
     initial, final, count = (frame[c].to_numpy() for c in ("initialFrame", "finalFrame", "numFrames"))
     for column, bad, expected in (
         ("finalFrame", final < initial, "at least initialFrame"),
         ("numFrames", count != final - initial + 1, "finalFrame - initialFrame + 1"),
     ):
         values = frame[column].to_numpy()
-        _refuse_first(path, bad, lambda i, v=values, e=expected: f"found {v[i]} (expected {e})", column)
+        _refuse_first(path, bad, lambda i, v=values, e=expected: f"found {v[i]} (expected {e})", column)  # type: ignore[misc]
     return frame.iloc[order].reset_index(drop=True)
 
 
@@ -374,12 +389,12 @@ def _parse_tracks(path: Path, meta: RecordingMeta, meta_path: Path, tracks_meta:
             column="frame",
             line=_line_of(index),
         )
-    vehicle_ids = tracks_meta.loc[~tracks_meta["class"].isin(list(VRU_CLASSES)), "trackId"].to_numpy()
+    vehicle_ids = tracks_meta.loc[~is_vulnerable(agent_types(tracks_meta["class"], IND_CLASS_MAP)), "trackId"].to_numpy()
     is_vehicle = np.isin(track_ids, vehicle_ids)
     for column in ("width", "length"):
         sizes = frame[column].to_numpy()
         _refuse_first(
-            path, is_vehicle & ~(sizes > 0), lambda i, c=column, v=sizes: f"{c} {v[i]} of vehicle track {track_ids[i]} (expected a positive size in metres)", column
+            path, is_vehicle & ~(sizes > 0), lambda i, c=column, v=sizes: f"{c} {v[i]} of vehicle track {track_ids[i]} (expected a positive size in metres)", column  # type: ignore[misc]
         )
     _check_frame_bound(path, frames, meta)
     _check_against_tracks_meta(path, sorted_ids, sorted_frames, order, tracks_meta, tracks_meta_path)
@@ -418,7 +433,7 @@ def _check_against_tracks_meta(
         expected = tracks_meta[column].to_numpy()
         _refuse_first(
             tracks_meta_path, actual != expected,
-            lambda i, c=column, e=expected, a=actual: f"trackId {meta_ids[i]} has {c} {e[i]}, but its rows in {path.name} give {a[i]}",
+            lambda i, c=column, e=expected, a=actual: f"trackId {meta_ids[i]} has {c} {e[i]}, but its rows in {path.name} give {a[i]}",  # type: ignore[misc]
             column,
         )  # fmt: skip
 
@@ -435,6 +450,11 @@ class IndAdapter(DatasetAdapter):
     """Reads the inD format (and levelXdata files with extra columns)."""
 
     name: ClassVar[str] = "ind"
+    title: ClassVar[str] = "inD"
+    frame_rate_hz: ClassVar[float] = IND_FRAME_RATE_HZ
+    background_scale_down: ClassVar[float] = IND_BACKGROUND_SCALE_DOWN
+    class_map: ClassVar[dict[str, AgentType]] = IND_CLASS_MAP
+    location_names: ClassVar[dict[int, str]] = IND_LOCATION_NAMES
 
     def find_recordings(self, folder: Path) -> list[RecordingSource]:
         folder = Path(folder)
@@ -508,6 +528,7 @@ class IndAdapter(DatasetAdapter):
                 warnings.append(f"{files[BACKGROUND_KIND].name}: {problem}; the map is drawn without it.")
         if tracks_meta.empty:
             warnings.append(f"{tracks_path.name}: no tracks (the recording is empty).")
+        tracks_meta = tracks_meta.assign(**{AGENT_TYPE_COLUMN: agent_types(tracks_meta["class"], self.class_map)})
         return Recording(
             meta=meta,
             tracks_meta=tracks_meta,
@@ -515,6 +536,7 @@ class IndAdapter(DatasetAdapter):
             background_path=background,
             source_dir=source.folder,
             warnings=warnings,
+            dataset=self.name,
         )
 
     @staticmethod

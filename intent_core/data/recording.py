@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from intent_core.constants import IND_BACKGROUND_SCALE_DOWN, VRU_CLASSES
+from intent_core.data.agents import AGENT_TYPE_COLUMN, agent_types, is_vulnerable
 
 
 @dataclass(frozen=True)
@@ -35,34 +35,31 @@ class RecordingMeta:
     y_utm_origin: float
     ortho_px_to_meter: float
     extra: dict[str, object] = field(default_factory=dict)
+    background_scale_down: float = 1.0
+    """Background pixels per ortho pixel, a fact of the dataset (inD: 12), set by its adapter."""
 
     @property
     def background_m_per_px(self) -> float:
-        """Metres per pixel of the downscaled background image."""
-        return self.ortho_px_to_meter * IND_BACKGROUND_SCALE_DOWN
+        """Metres per pixel of the (downscaled) background image."""
+        return self.ortho_px_to_meter * self.background_scale_down
 
 
-def meters_to_background_px(
-    x_m: np.ndarray | float, y_m: np.ndarray | float, ortho_px_to_meter: float
-) -> tuple[np.ndarray, np.ndarray]:
+def meters_to_background_px(x_m: np.ndarray | float, y_m: np.ndarray | float, m_per_px: float) -> tuple[np.ndarray, np.ndarray]:
     """Map dataset metres to background-image pixels.
 
     Args:
         x_m, y_m: positions in the frame of ``xCenter``/``yCenter``, any shape (y grows upward).
-        ortho_px_to_meter: the recording's ``orthoPxToMeter``.
+        m_per_px: metres per background pixel (``RecordingMeta.background_m_per_px``; inD:
+            ``orthoPxToMeter * 12``).
 
     Returns:
         (u_px, v_px), same shape as the input; v grows downward as in image rows.
     """
-    m_per_px = ortho_px_to_meter * IND_BACKGROUND_SCALE_DOWN
     return np.asarray(x_m, dtype=float) / m_per_px, -np.asarray(y_m, dtype=float) / m_per_px
 
 
-def background_px_to_meters(
-    u_px: np.ndarray | float, v_px: np.ndarray | float, ortho_px_to_meter: float
-) -> tuple[np.ndarray, np.ndarray]:
+def background_px_to_meters(u_px: np.ndarray | float, v_px: np.ndarray | float, m_per_px: float) -> tuple[np.ndarray, np.ndarray]:
     """Inverse of :func:`meters_to_background_px`."""
-    m_per_px = ortho_px_to_meter * IND_BACKGROUND_SCALE_DOWN
     return np.asarray(u_px, dtype=float) * m_per_px, -np.asarray(v_px, dtype=float) * m_per_px
 
 
@@ -71,7 +68,9 @@ class Recording:
     """One recording: its meta, the per-track meta, the per-frame tracks and the background.
 
     ``tracks`` has one row per (trackId, frame), sorted by trackId then frame, with the inD column
-    names (xCenter, yCenter, heading, ...). ``tracks_meta`` has one row per trackId, sorted.
+    names (xCenter, yCenter, heading, ...). ``tracks_meta`` has one row per trackId, sorted, with
+    the dataset's ``class`` and the canonical ``agentType`` (added from ``class`` by canonical
+    name when an adapter did not set it).
     """
 
     meta: RecordingMeta
@@ -81,6 +80,12 @@ class Recording:
     source_dir: Path | None = None
     warnings: list[str] = field(default_factory=list)
     """Problems the recording loads despite (a broken background image, no tracks): shown to the user."""
+    dataset: str = ""
+    """The registry name of the adapter that loaded it."""
+
+    def __post_init__(self) -> None:
+        if AGENT_TYPE_COLUMN not in self.tracks_meta.columns:
+            self.tracks_meta = self.tracks_meta.assign(**{AGENT_TYPE_COLUMN: agent_types(self.tracks_meta["class"])})
 
     @property
     def recording_id(self) -> int:
@@ -108,7 +113,7 @@ class Recording:
 
     @property
     def num_vrus(self) -> int:
-        return int(self.tracks_meta["class"].isin(VRU_CLASSES).sum())
+        return int(is_vulnerable(self.tracks_meta[AGENT_TYPE_COLUMN].to_numpy()).sum())
 
     @cached_property
     def background_image(self) -> np.ndarray | None:
@@ -127,7 +132,7 @@ class Recording:
 
     def to_background_px(self, x_m: np.ndarray, y_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pixel position on this recording's background of dataset positions (metres)."""
-        return meters_to_background_px(x_m, y_m, self.meta.ortho_px_to_meter)
+        return meters_to_background_px(x_m, y_m, self.meta.background_m_per_px)
 
 
 def track_runs(track_ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -7,14 +7,14 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from intent_core.constants import EXCLUDED_NONE, MANEUVER_UNKNOWN, ROAD_UNKNOWN
+from intent_core.constants import EXCLUDED_NONE, MANEUVER_UNKNOWN, MOVING_MIN_SPEED_MPS, ROAD_UNKNOWN
 from intent_core.labelling.pipeline import LabelResult
-
-MOVING_MIN_SPEED_MPS = 1.0
 
 
 @dataclass(frozen=True)
 class Coverage:
+    """How well a roadmap covers a recording: labels per maneuver, unknown moving rows, tracks without roads."""
+
     unknown_row_share: float
     """Share of the kept vehicles' moving rows (speed > 1 m/s) that are on no road."""
     without_entry: list[int]
@@ -23,6 +23,7 @@ class Coverage:
 
 
 def coverage(result: LabelResult) -> Coverage:
+    """The coverage report of one labelling result."""
     labels = result.labels
     kept = labels[labels["excluded"] == EXCLUDED_NONE]
     tracks = result.recording.tracks

@@ -16,11 +16,11 @@ import numpy as np
 import pandas as pd
 import shapely
 
-from intent_core.constants import VRU_CLASSES
+from intent_core.constants import MOVING_MIN_SPEED_MPS
+from intent_core.data.agents import agent_type_of_tracks, is_vulnerable
 from intent_core.roadmap import HeadingRange
 
 DEFAULT_COVERAGE: Final[float] = 0.95
-MOVING_MIN_SPEED_MPS: Final[float] = 1.0
 MIN_GAP_DEG: Final[float] = 30.0
 MIN_MODE_SHARE: Final[float] = 0.1
 MAX_MODES: Final[int] = 2
@@ -46,7 +46,8 @@ def moving_vehicle_headings(
     speed = np.hypot(tracks["xVelocity"].to_numpy(), tracks["yVelocity"].to_numpy())
     keep = speed > min_speed_mps
     if tracks_meta is not None:
-        vru_ids = tracks_meta.loc[tracks_meta["class"].isin(VRU_CLASSES), "trackId"].to_numpy()
+        types = agent_type_of_tracks(tracks_meta)
+        vru_ids = types.index.to_numpy()[is_vulnerable(types.to_numpy())]
         keep &= ~np.isin(tracks["trackId"].to_numpy(), vru_ids)
     x, y = tracks["xCenter"].to_numpy(), tracks["yCenter"].to_numpy()
     min_x, min_y, max_x, max_y = shape.bounds

@@ -11,14 +11,15 @@ import pyarrow as pa
 import pyarrow.csv as pa_csv
 
 from intent_core.constants import (
-    CLASS_BICYCLE,
-    CLASS_PEDESTRIAN,
     EXCLUDED_BICYCLE,
     EXCLUDED_NONE,
     EXCLUDED_PEDESTRIAN,
     EXCLUDED_STATIONARY,
     MANEUVERS,
+    STATUS_AUTO,
+    STATUSES,
 )
+from intent_core.data.agents import AgentType, agent_types
 from intent_core.errors import DataFormatError
 from intent_core.fileio import atomic_write, first_non_utf8_line
 
@@ -38,8 +39,6 @@ LABEL_COLUMNS: Final[tuple[str, ...]] = (
     "updatedAt",
     "note",
 )
-STATUS_AUTO: Final[str] = "auto"
-STATUSES: Final[tuple[str, ...]] = (STATUS_AUTO, "accepted", "corrected", "rejected")
 EXCLUDED_REASONS: Final[tuple[str, ...]] = (EXCLUDED_NONE, EXCLUDED_PEDESTRIAN, EXCLUDED_BICYCLE, EXCLUDED_STATIONARY)
 MAX_LABELS_CSV_BYTES: Final[int] = 50 * 1024 * 1024
 """Largest labels CSV read (one row per track: all of inD is about 1 MB)."""
@@ -139,11 +138,13 @@ def read_labels_csv(path: Path | str) -> pd.DataFrame:
         (frame["updatedAt"] == "").to_numpy() | _is_iso_time(frame["updatedAt"]),
         "an ISO 8601 time such as 2026-05-01T12:00:00+00:00",
     )
-    for agent_class, reason in ((CLASS_PEDESTRIAN, EXCLUDED_PEDESTRIAN), (CLASS_BICYCLE, EXCLUDED_BICYCLE)):
+    # The CSV's class is the dataset's own name: read by canonical name, as without an adapter.
+    types = agent_types(frame["class"])
+    for agent_type, reason in ((AgentType.PEDESTRIAN, EXCLUDED_PEDESTRIAN), (AgentType.BICYCLE, EXCLUDED_BICYCLE)):
         check(
             "excluded",
-            ((frame["class"] != agent_class) | (frame["excluded"] == reason)).to_numpy(),
-            f"{reason!r} for a {agent_class} track",
+            (types != agent_type.value) | (frame["excluded"] == reason).to_numpy(),
+            f"{reason!r} for a {agent_type.value} track",
         )
 
     typed = frame[list(LABEL_COLUMNS)].copy()

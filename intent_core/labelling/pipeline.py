@@ -8,11 +8,11 @@ from functools import cached_property
 import numpy as np
 import pandas as pd
 
-from intent_core.constants import EXCLUDED_NONE
+from intent_core.constants import EXCLUDED_NONE, STATUS_AUTO
 from intent_core.data.recording import Recording
 from intent_core.errors import IntentError
 from intent_core.labelling.gtl import NO_EVENT_FRAME, ground_truth
-from intent_core.labelling.labels_csv import LABEL_COLUMNS, STATUS_AUTO
+from intent_core.labelling.labels_csv import LABEL_COLUMNS
 from intent_core.labelling.rla import RoadLabels, label_roads
 from intent_core.labelling.vfa import exclusion_reasons
 from intent_core.roadmap import Roadmap

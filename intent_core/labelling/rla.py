@@ -99,7 +99,7 @@ class CompiledRoadmap:
             lo = np.floor((road_bounds[:2] - self.origin) / self.cell_m).astype(int)
             hi = np.minimum(np.floor((road_bounds[2:] - self.origin) / self.cell_m).astype(int), self.shape - 1)
             ix, iy = np.meshgrid(np.arange(lo[0], hi[0] + 1), np.arange(lo[1], hi[1] + 1), indexing="ij")
-            ix, iy = ix.ravel(), iy.ravel()
+            ix, iy = ix.ravel(), iy.ravel()  # type: ignore[assignment]
             x0, y0 = self.origin[0] + ix * self.cell_m, self.origin[1] + iy * self.cell_m
             boxes = shapely.box(x0, y0, x0 + self.cell_m, y0 + self.cell_m)
             # A closed cell inside the interior holds only contained points; a cell that does not

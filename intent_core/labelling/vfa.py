@@ -1,6 +1,6 @@
 """VFA, the vehicle filtering algorithm (paper II-B): which tracks stay out of the training data.
 
-Pedestrians and bicycles are excluded by class. A vehicle is *stationary* (parked) when, over its
+Pedestrians and bicycles are excluded by their canonical agent type. A vehicle is *stationary* (parked) when, over its
 whole track, it never gets further than STATIONARY_MAX_EXTENT_M from its first position and its
 mean speed stays below STATIONARY_MAX_SPEED_MPS. A car that waits 30 s at a stop line still drives
 into or out of the view, so it travels far more than that and stays in; the mean, unlike the
@@ -14,14 +14,8 @@ from typing import Final
 import numpy as np
 import pandas as pd
 
-from intent_core.constants import (
-    CLASS_BICYCLE,
-    CLASS_PEDESTRIAN,
-    EXCLUDED_BICYCLE,
-    EXCLUDED_NONE,
-    EXCLUDED_PEDESTRIAN,
-    EXCLUDED_STATIONARY,
-)
+from intent_core.constants import EXCLUDED_BICYCLE, EXCLUDED_NONE, EXCLUDED_PEDESTRIAN, EXCLUDED_STATIONARY
+from intent_core.data.agents import AgentType, agent_type_of_tracks
 
 STATIONARY_MAX_EXTENT_M: Final[float] = 2.0
 STATIONARY_MAX_SPEED_MPS: Final[float] = 1.0
@@ -32,10 +26,10 @@ def exclusion_reasons(tracks: pd.DataFrame, tracks_meta: pd.DataFrame) -> pd.Ser
 
     ``tracks`` must be sorted by trackId (as loaded recordings are).
     """
-    classes = tracks_meta.set_index("trackId")["class"].astype(str)
-    reasons = pd.Series(EXCLUDED_NONE, index=classes.index, name="excluded", dtype=object)
-    reasons[classes == CLASS_PEDESTRIAN] = EXCLUDED_PEDESTRIAN
-    reasons[classes == CLASS_BICYCLE] = EXCLUDED_BICYCLE
+    types = agent_type_of_tracks(tracks_meta)
+    reasons = pd.Series(EXCLUDED_NONE, index=types.index, name="excluded", dtype=object)
+    reasons[types == AgentType.PEDESTRIAN] = EXCLUDED_PEDESTRIAN
+    reasons[types == AgentType.BICYCLE] = EXCLUDED_BICYCLE
     if tracks.empty:
         return reasons
 

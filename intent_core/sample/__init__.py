@@ -15,8 +15,8 @@ from typing import Final
 import numpy as np
 import pandas as pd
 
-from intent_core.constants import CLASS_CAR, IND_FRAME_RATE_HZ, VRU_CLASSES
-from intent_core.data.ind import RECORDING_META_COLUMNS, TRACKS_COLUMNS, TRACKS_META_COLUMNS
+from intent_core.data.agents import VULNERABLE_VALUES, AgentType
+from intent_core.data.ind import IND_FRAME_RATE_HZ, RECORDING_META_COLUMNS, TRACKS_COLUMNS, TRACKS_META_COLUMNS
 from intent_core.roadmap import Roadmap, roadmap_filename
 from intent_core.sample.geometry import SAMPLE_LOCATIONS, Location
 from intent_core.sample.render import write_background
@@ -51,6 +51,7 @@ TRUTH_COLUMNS: Final[tuple[str, ...]] = (
 
 
 def truth_filename(recording_key: str) -> str:
+    """The file the generator writes each agent's true maneuver to."""
     return f"{recording_key}_truth.csv"
 
 
@@ -74,6 +75,8 @@ def grouped_gradient(values: np.ndarray, group: np.ndarray) -> np.ndarray:
 
 @dataclass
 class GeneratedRecording:
+    """The inD tables of one generated recording and its truth table."""
+
     recording_meta: pd.DataFrame
     tracks_meta: pd.DataFrame
     tracks: pd.DataFrame
@@ -165,7 +168,7 @@ def generate_recording(
         truth_rows.append(
             {
                 "agent": agent,
-                "class": CLASS_CAR,
+                "class": AgentType.CAR.value,
                 "entryArm": "",
                 "exitArm": "",
                 "maneuver": "",
@@ -180,7 +183,7 @@ def generate_recording(
     length_of = np.array([p.length_m for p in plans] + [c.length_m for c in parked], dtype=float)
     width_of = np.array([p.width_m for p in plans] + [c.width_m for c in parked], dtype=float)
     classes = {row["agent"]: row["class"] for row in truth_rows}
-    vru_of = np.array([classes.get(a) in VRU_CLASSES for a in range(agent_count)], dtype=bool)
+    vru_of = np.array([classes.get(a) in VULNERABLE_VALUES for a in range(agent_count)], dtype=bool)
 
     # Track ids follow the order of appearance, as in inD.
     firsts = sorted((int(piece["frame"][0]), int(piece["agent"][0])) for piece in pieces)
@@ -238,7 +241,7 @@ def generate_recording(
     truth["recordingId"] = recording_id
     truth = truth.sort_values("trackId")[list(TRUTH_COLUMNS)].reset_index(drop=True)
 
-    num_vrus = int(tracks_meta["class"].isin(VRU_CLASSES).sum())
+    num_vrus = int(tracks_meta["class"].isin(VULNERABLE_VALUES).sum())
     recording_meta = pd.DataFrame(
         [
             {
@@ -264,6 +267,7 @@ def generate_recording(
 
 
 def write_recording(recording: GeneratedRecording, out_dir: Path, key: str) -> None:
+    """Write a generated recording as inD files ``<key>_*.csv`` into ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     recording.recording_meta.to_csv(out_dir / f"{key}_recordingMeta.csv", index=False)
     recording.tracks_meta.to_csv(out_dir / f"{key}_tracksMeta.csv", index=False)
@@ -318,6 +322,7 @@ def load_truth(data_dir: Path | str, recording_id: int) -> pd.DataFrame:
 
 
 def sample_roadmap(location_id: int) -> Roadmap:
+    """The roadmap the generator ships for a sample location."""
     for location in SAMPLE_LOCATIONS:
         if location.location_id == location_id:
             return location.roadmap()

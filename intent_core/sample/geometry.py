@@ -17,7 +17,7 @@ from typing import Final
 
 import numpy as np
 
-from intent_core.constants import IND_BACKGROUND_SCALE_DOWN
+from intent_core.data.ind import IND_BACKGROUND_SCALE_DOWN
 from intent_core.roadmap import HeadingRange, Road, Roadmap, maneuver_from_turn, wrap_deg_signed
 
 PATH_SAMPLE_SPACING_M: Final[float] = 0.25
@@ -30,11 +30,13 @@ ROADMAP_JUNCTION_OVERRUN_M: Final[float] = 2.0
 
 
 def unit(angle_deg: float) -> np.ndarray:
+    """The unit vector (2,) at ``angle_deg`` (counter-clockwise from +x)."""
     rad = math.radians(angle_deg)
     return np.array([math.cos(rad), math.sin(rad)])
 
 
 def left_normal(direction: np.ndarray) -> np.ndarray:
+    """``direction`` (2,) turned 90 degrees to the left."""
     return np.array([-direction[1], direction[0]])
 
 

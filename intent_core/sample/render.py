@@ -35,7 +35,7 @@ class _Canvas:
 
     def px(self, points_m: np.ndarray) -> list[tuple[float, float]]:
         points = np.atleast_2d(points_m)
-        u, v = meters_to_background_px(points[:, 0], points[:, 1], self.location.ortho_px_to_meter)
+        u, v = meters_to_background_px(points[:, 0], points[:, 1], self.location.background_m_per_px)
         return [(float(a) * SUPERSAMPLING, float(b) * SUPERSAMPLING) for a, b in zip(u, v, strict=True)]
 
     def polygon(self, points_m: np.ndarray, fill: tuple[int, int, int]) -> None:
@@ -53,7 +53,7 @@ class _Canvas:
         self.polygon(np.array([start_m + half, end_m + half, end_m - half, start_m - half]), fill)
 
     def finish(self) -> Image.Image:
-        return self.image.resize(self.size_px, Image.LANCZOS)
+        return self.image.resize(self.size_px, Image.Resampling.LANCZOS)
 
 
 def _arm_frame(location: Location, angle_deg: float) -> tuple[np.ndarray, np.ndarray]:
@@ -134,4 +134,5 @@ def render_background(location: Location) -> Image.Image:
 
 
 def write_background(location: Location, path: FilePath) -> None:
+    """Draw a location's background image and write it as PNG."""
     render_background(location).save(path, format="PNG", optimize=True)

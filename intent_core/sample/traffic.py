@@ -15,7 +15,7 @@ from typing import Final
 
 import numpy as np
 
-from intent_core.constants import CLASS_BICYCLE, CLASS_CAR, CLASS_PEDESTRIAN, CLASS_TRUCK_BUS
+from intent_core.data.agents import AgentType
 from intent_core.sample.geometry import Arm, Location, Path, polyline_path, unit, vehicle_path
 
 IDM_TIME_HEADWAY_S: Final[float] = 1.2
@@ -237,6 +237,7 @@ def _poisson_times(rng: np.random.Generator, rate_per_s: float, start_s: float, 
 
 
 def plan_vehicles(location: Location, rng: np.random.Generator, settings: TrafficSettings, duration_s: float) -> list[AgentPlan]:
+    """Arrivals, routes and speeds of the cars and trucks of one recording."""
     plans: list[AgentPlan] = []
     long_wait_assigned = False
     for arm_index, entry in enumerate(location.arms):
@@ -263,7 +264,7 @@ def plan_vehicles(location: Location, rng: np.random.Generator, settings: Traffi
                 stop, dwell = False, 0.0
             plans.append(
                 AgentPlan(
-                    agent_class=CLASS_TRUCK_BUS if is_truck else CLASS_CAR,
+                    agent_class=AgentType.TRUCK_BUS.value if is_truck else AgentType.CAR.value,
                     path=vehicle_path(location, entry, exit_),
                     length_m=float(length),
                     width_m=float(width),
@@ -288,13 +289,14 @@ def plan_vehicles(location: Location, rng: np.random.Generator, settings: Traffi
 
 
 def plan_bicycles(location: Location, rng: np.random.Generator, settings: TrafficSettings, duration_s: float) -> list[AgentPlan]:
+    """Arrivals and routes of the bicycles of one recording."""
     plans = []
     routes = location.routes()
     for spawn_time in _poisson_times(rng, settings.bicycle_rate_per_s * settings.scale, -WARMUP_S, duration_s):
         entry, exit_ = routes[rng.integers(len(routes))]
         plans.append(
             AgentPlan(
-                agent_class=CLASS_BICYCLE,
+                agent_class=AgentType.BICYCLE.value,
                 path=vehicle_path(location, entry, exit_, lateral_m=1.1),
                 length_m=0.0,
                 width_m=0.0,
@@ -338,7 +340,7 @@ def plan_pedestrians(location: Location, rng: np.random.Generator, settings: Tra
         path = Path(points_m=path.points_m, entry_end_m=kerb_arc, exit_start_m=float("inf"))
         plans.append(
             AgentPlan(
-                agent_class=CLASS_PEDESTRIAN,
+                agent_class=AgentType.PEDESTRIAN.value,
                 path=path,
                 length_m=0.0,
                 width_m=0.0,
@@ -360,6 +362,8 @@ def plan_pedestrians(location: Location, rng: np.random.Generator, settings: Tra
 
 @dataclass(frozen=True)
 class ParkedCar:
+    """A car that stands still for the whole recording (VFA must exclude it)."""
+
     position_m: np.ndarray
     heading_deg: float
     length_m: float
@@ -374,10 +378,12 @@ def parking_spots(location: Location) -> list[tuple[Arm, float]]:
 
 
 def parking_lateral_m(location: Location) -> float:
+    """How far from the road's centre line parked cars stand."""
     return location.lane_width_m / 2 + 1.3
 
 
 def plan_parked(location: Location, rng: np.random.Generator) -> list[ParkedCar]:
+    """The parked cars of one recording."""
     spots = parking_spots(location)
     chosen = rng.choice(len(spots), size=int(rng.integers(1, 3)), replace=False)
     cars = []

@@ -12,13 +12,20 @@ from intent_core.sample.render import ASPHALT_RGB, GRASS_RGB, TREE_RGB
 
 
 def test_pixel_mapping_matches_design_formula() -> None:
-    u, v = meters_to_background_px(np.array([0.0, 9.768, 48.84]), np.array([0.0, -9.768, -19.536]), 0.00814)
     # u = x / (orthoPxToMeter * 12), v = -y / (orthoPxToMeter * 12); 0.00814 * 12 = 0.09768 m/px
+    m_per_px = 0.00814 * 12
+    u, v = meters_to_background_px(np.array([0.0, 9.768, 48.84]), np.array([0.0, -9.768, -19.536]), m_per_px)
     np.testing.assert_allclose(u, [0.0, 100.0, 500.0])
     np.testing.assert_allclose(v, [0.0, 100.0, 200.0])
-    x, y = background_px_to_meters(u, v, 0.00814)
+    x, y = background_px_to_meters(u, v, m_per_px)
     np.testing.assert_allclose(x, [0.0, 9.768, 48.84])
     np.testing.assert_allclose(y, [0.0, -9.768, -19.536])
+
+
+def test_the_ind_adapter_sets_the_background_scale(sample_dir: Path) -> None:
+    recording = load_recording(sample_dir, 1, use_cache=False)
+    assert recording.meta.background_scale_down == 12.0
+    assert recording.meta.background_m_per_px == pytest.approx(recording.meta.ortho_px_to_meter * 12)
 
 
 def test_moving_cars_are_drawn_on_asphalt(sample_dir: Path) -> None:

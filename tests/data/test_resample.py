@@ -53,7 +53,7 @@ def test_event_frames_follow_the_rate() -> None:
 
 
 def test_a_model_reads_a_recording_at_another_rate(small_dataset_dir: Path) -> None:
-    from intent_core.intent_model import IntentModel
+    from intent_core.model.checkpoint import IntentModel
     from intent_core.workspace import SHIPPED_MODELS_DIR
 
     model = IntentModel.load(SHIPPED_MODELS_DIR / "intent-base")

@@ -13,7 +13,7 @@ from intent_core.data import load_recording
 from intent_core.labelling import label_recording, suggest_for_polygon
 from intent_core.labelling.coverage import agreement, changed_tracks, coverage
 from intent_core.roadmap import HeadingRange, Roadmap, roadmap_filename
-from studio.roads import add_road, empty_roadmap, lasso_to_polygon
+from ui.roads import add_road, empty_roadmap, lasso_to_polygon
 
 SUGGESTION_MARGIN_DEG = 8.0
 

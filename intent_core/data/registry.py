@@ -1,0 +1,50 @@
+"""Every dataset adapter by name, and which one a folder holds.
+
+Adding a dataset is one adapter module plus one line in ``_BUILT_IN`` (or a call to
+:func:`register_adapter`, as a test's fake adapter does).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from intent_core.data.adapter import DatasetAdapter
+from intent_core.data.ind import IndAdapter
+from intent_core.errors import DatasetFolderError
+
+_BUILT_IN: tuple[DatasetAdapter, ...] = (IndAdapter(),)
+ADAPTERS: dict[str, DatasetAdapter] = {adapter.name: adapter for adapter in _BUILT_IN}
+DEFAULT_DATASET: str = IndAdapter.name
+
+
+def register_adapter(adapter: DatasetAdapter) -> None:
+    """Make ``adapter`` known by its name (replacing one of the same name)."""
+    ADAPTERS[adapter.name] = adapter
+
+
+def dataset_names() -> tuple[str, ...]:
+    """The registered datasets' names, in registration order."""
+    return tuple(ADAPTERS)
+
+
+def get_adapter(dataset: str = DEFAULT_DATASET) -> DatasetAdapter:
+    """The adapter registered as ``dataset``; ValueError naming the known ones otherwise."""
+    try:
+        return ADAPTERS[dataset]
+    except KeyError:
+        raise ValueError(f"Unknown dataset format {dataset!r} (known: {', '.join(ADAPTERS)}).") from None
+
+
+def detect_dataset(folder: Path | str) -> str:
+    """The name of the dataset whose recordings ``folder`` holds; the default one's error when none does."""
+    folder = Path(folder)
+    for name, adapter in ADAPTERS.items():
+        if adapter.detect(folder):
+            return name
+    get_adapter(DEFAULT_DATASET).find_recordings(folder)  # raises its one-sentence DatasetFolderError
+    raise DatasetFolderError(f"No recording of a known dataset ({', '.join(ADAPTERS)}) in {folder}.")
+
+
+def adapter_for(folder: Path | str, dataset: str | None = None) -> DatasetAdapter:
+    """The named adapter, or the one detected from ``folder``."""
+    return get_adapter(dataset or detect_dataset(folder))

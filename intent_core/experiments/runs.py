@@ -1,0 +1,392 @@
+"""Train and evaluate on labelled recordings: what the CLI, the jobs and the Models page run.
+
+Labels come from the automatic pipeline with each location's roadmap, or from labels CSV files
+(for example corrected ones exported from the Review page), per recording.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any, Final
+
+import numpy as np
+import pandas as pd
+
+from intent_core import __version__
+from intent_core.data import Recording, adapter_for, find_recording, load_recording
+from intent_core.data.resample import resample_labels, resample_recording
+from intent_core.errors import IntentError
+from intent_core.fileio import atomic_write_text, require_empty_folder, staged_folder
+from intent_core.labelling import label_recording, read_labels_csv
+from intent_core.model.checkpoint import CURVES_FILE, METRICS_FILE, IntentModel
+from intent_core.model.features import MANEUVER_CLASSES
+from intent_core.model.metrics import KinematicBaseline, MajorityBaseline, TreesBaseline, classification_metrics, one_hot
+from intent_core.model.network import ModelConfig
+from intent_core.model.settings import ModelSettings, TrainConfig, WindowConfig
+from intent_core.model.training import BatchCallback, EpochCallback, train_model
+from intent_core.model.windows import WindowSet, build_windows, split_train_val, undersample_majority
+from intent_core.roadmap import Roadmap, find_roadmap_path, roadmap_filename
+from intent_core.workspace import Workspace
+
+MODEL_NAME_PATTERN: Final[str] = r"[A-Za-z0-9_-]+"
+SPLITS_FILE: Final[str] = "splits.json"
+
+
+@dataclass
+class DataSpec:
+    """Where recordings and their labels come from."""
+
+    data_dir: Path
+    roadmaps: list[Path] = field(default_factory=list)
+    labels_csvs: list[Path] = field(default_factory=list)
+    workspace: Workspace | Path | str | None = None
+    dataset: str | None = None
+    """The adapter's name; None detects it from ``data_dir``."""
+
+    def __post_init__(self) -> None:
+        self.data_dir = Path(self.data_dir)
+        self.roadmaps = [Path(p) for p in self.roadmaps]
+        self.labels_csvs = [Path(p) for p in self.labels_csvs]
+        if not isinstance(self.workspace, Workspace):
+            self.workspace = Workspace.resolve(self.workspace)
+
+    @property
+    def space(self) -> Workspace:
+        """The workspace (always a :class:`Workspace` after construction)."""
+        assert isinstance(self.workspace, Workspace)
+        return self.workspace
+
+    @property
+    def dataset_name(self) -> str:
+        """The dataset's registry name, given or detected from the folder."""
+        return self.dataset or adapter_for(self.data_dir).name
+
+    def roadmap_path_for(self, location_id: int) -> Path:
+        """The roadmap file of a location: a given --roadmap of that location, else the usual lookup."""
+        for path in self.roadmaps:
+            if Roadmap.load(path).location_id == location_id:
+                return Path(path)
+        found = find_roadmap_path(location_id, self.data_dir, self.space)
+        if found is None:
+            given = f" (given: {', '.join(str(p) for p in self.roadmaps)})" if self.roadmaps else ""
+            raise IntentError(
+                f"No roadmap for location {location_id}{given}: pass --roadmap FILE or add {roadmap_filename(location_id)} to {self.data_dir}."
+            )
+        return found
+
+    def roadmap_for(self, location_id: int) -> Roadmap:
+        """The roadmap of a location (see :meth:`roadmap_path_for`)."""
+        return Roadmap.load(self.roadmap_path_for(location_id))
+
+    def csv_labels(self) -> pd.DataFrame | None:
+        """Every given labels CSV as one labels table, or None without any."""
+        if not self.labels_csvs:
+            return None
+        return pd.concat([read_labels_csv(path) for path in self.labels_csvs], ignore_index=True)
+
+    def frame_rate_of(self, recording_id: int) -> float:
+        """A recording's frame rate, from its meta alone (no tracks are read)."""
+        source = find_recording(self.data_dir, recording_id, self.dataset)
+        return adapter_for(self.data_dir, self.dataset).read_meta(source).frame_rate_hz
+
+    def labelled(self, recording_ids: Sequence[int], frame_rate_hz: float | None = None) -> list[tuple[Recording, pd.DataFrame]]:
+        """Each recording with its labels table (from a labels CSV when one covers it), resampled
+        to ``frame_rate_hz`` when given and different (the labels' frames follow)."""
+        from_csv = self.csv_labels()
+        result = []
+        for recording_id in recording_ids:
+            recording = load_recording(self.data_dir, recording_id, workspace=self.space, dataset=self.dataset)
+            if from_csv is not None and (from_csv["recordingId"] == recording.recording_id).any():
+                labels = from_csv[from_csv["recordingId"] == recording.recording_id].reset_index(drop=True)
+            else:
+                labels = label_recording(recording, self.roadmap_for(recording.location_id)).labels
+            if frame_rate_hz is not None and recording.meta.frame_rate_hz != frame_rate_hz:
+                labels = resample_labels(labels, recording.meta.frame_rate_hz, frame_rate_hz)
+                recording = resample_recording(recording, frame_rate_hz)
+            result.append((recording, labels))
+        return result
+
+    def provenance(self, labelled: list[tuple[Recording, pd.DataFrame]]) -> dict[str, Any]:
+        """Where the labelled recordings came from: folder, locations, roadmaps (sha256), labels."""
+        locations = sorted({recording.location_id for recording, _ in labelled})
+        roadmaps = {}
+        for location in locations:
+            try:
+                path = self.roadmap_path_for(location)
+            except IntentError:
+                continue  # labelled from a CSV only
+            roadmaps[str(location)] = {"path": str(path), "sha256": _sha256(path)}
+        return {
+            "dataset": self.dataset_name,
+            "data_dir": str(Path(self.data_dir).resolve()),
+            "locations": {str(recording.recording_id): recording.location_id for recording, _ in labelled},
+            "roadmaps": roadmaps,
+            "label_source": (
+                [{"path": str(p), "sha256": _sha256(Path(p))} for p in self.labels_csvs]
+                if self.labels_csvs
+                else "automatic (RLA, GTL, VFA)"
+            ),
+        }
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def windows_of(labelled: list[tuple[Recording, pd.DataFrame]], window: WindowConfig) -> WindowSet:
+    """All windows of labelled recordings, in one set."""
+    return WindowSet.concat(
+        [build_windows(recording, labels, window) for recording, labels in labelled], window.columns, window.window_frames
+    )
+
+
+@dataclass
+class RunResult:
+    """A trained model with its metrics, its epoch history and how long the run took."""
+
+    model: IntentModel
+    metrics: dict[str, Any]
+    history: list[dict[str, Any]]
+    seconds: float
+    cancelled: bool = False
+
+
+def _evaluation(model: IntentModel, windows: WindowSet) -> dict[str, Any]:
+    return classification_metrics(windows.label, model.predict_raw(windows.features), windows.time_to_event_s)
+
+
+def baseline_metrics(train: WindowSet, test: WindowSet, seed: int = 0) -> dict[str, Any]:
+    """The three baselines fitted on the (balanced) training windows, scored on ``test``."""
+    majority = MajorityBaseline.fit(train.label)
+    kinematic = KinematicBaseline.fit(train.features, train.label, train.columns)
+    trees = TreesBaseline.fit(train.features, train.label, train.columns, seed=seed)
+    return {
+        "trees": classification_metrics(test.label, trees.predict_proba(test.features, test.columns), test.time_to_event_s),
+        "majority": {
+            **classification_metrics(test.label, one_hot(majority.predict(len(test))), test.time_to_event_s),
+            "class": MANEUVER_CLASSES[majority.majority],
+        },
+        "kinematic": {
+            **classification_metrics(test.label, one_hot(kinematic.predict(test.features, test.columns)), test.time_to_event_s),
+            "threshold_deg": kinematic.threshold_deg,
+        },
+    }
+
+
+def train_and_evaluate(
+    spec: DataSpec,
+    train_ids: Sequence[int],
+    test_ids: Sequence[int],
+    settings: ModelSettings,
+    out_dir: Path | None = None,
+    on_epoch: EpochCallback | None = None,
+    on_batch: BatchCallback | None = None,
+    force: bool = False,
+    preset: str | None = None,
+) -> RunResult:
+    """Windows from the training recordings (split into train/val), training, then metrics on the
+    validation split and on the held-out test recordings, with the baselines. Saves to ``out_dir``
+    (which must be empty unless ``force``; written whole or not at all)."""
+    started = time.perf_counter()
+    check_split(train_ids, test_ids)
+    architecture, training = settings.architecture, settings.training
+    if out_dir is not None:
+        require_empty_folder(out_dir, force, "model")
+    # The model's rate is its first training recording's; every other recording is resampled to it.
+    window = settings.window.at_frame_rate(spec.frame_rate_of(train_ids[0]))
+    train_labelled = spec.labelled(train_ids, window.frame_rate_hz)
+    all_train = windows_of(train_labelled, window)
+    test = windows_of(spec.labelled(test_ids, window.frame_rate_hz), window)
+    if len(all_train) == 0:
+        raise IntentError(
+            f"Recordings {', '.join(map(str, train_ids))} give no training windows (no straight/left/right track with an event frame)."
+        )
+    model_config = ModelConfig.of(architecture, len(window.input_names))
+    # An ensemble's members differ in seed, hence in their train/val split, undersampling and
+    # initialisation. The first member's split is the one reported (val, train, baselines).
+    members: list[IntentModel] = []
+    cancelled = False
+    for offset in range(training.ensemble):
+        member_training = replace(training, seed=training.seed + offset, ensemble=1)
+        train_index, val_index = split_train_val(all_train, training.val_fraction, member_training.seed, training.split)
+        member_train, member_val = all_train.subset(train_index), all_train.subset(val_index)
+        if training.balance:
+            member_train = member_train.subset(undersample_majority(member_train.label, member_training.seed))
+        trained_member = train_model(
+            member_train.encoded(window), member_val.encoded(window), model_config, member_training, on_epoch=on_epoch, on_batch=on_batch
+        )
+        cancelled = cancelled or trained_member.cancelled
+        if offset == 0:
+            trained, train, val = trained_member, member_train, member_val
+        elif trained_member.cancelled:
+            break  # a half-trained member would only blur the others
+        members.append(
+            IntentModel(network=trained_member.model, window=window, standardiser=trained_member.standardiser, training=member_training)
+        )
+        if trained_member.cancelled:
+            break
+    info = {
+        "data": {
+            **spec.provenance(train_labelled),
+            "train_recordings": list(map(int, train_ids)),
+            "val": f"{training.val_fraction:.0%} of the training recordings' tracks (split {training.split}, seed {training.seed})",
+            "test_recordings": list(map(int, test_ids)),
+            "frame_rate_hz": window.frame_rate_hz,
+            "windows": {"train": len(train), "val": len(val), "test": len(test)},
+            "train_classes": train.class_counts(),
+        },
+        "preset": preset,
+        "seed": training.seed,
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
+        "project_version": __version__,
+    }
+    model = IntentModel(
+        network=trained.model, window=window, standardiser=trained.standardiser, training=training, info=info, members=members[1:]
+    )
+    single = members[0] if model.members else model  # the first member alone, on its own split
+    metrics = {
+        "test": _evaluation(model, test),
+        "val": _evaluation(single, val),
+        "train": {key: value for key, value in _evaluation(single, train).items() if key in ("n", "accuracy", "macro_f1", "loss")},
+        "baselines": baseline_metrics(train, test, seed=training.seed),
+        "epochs_run": len(trained.history),
+        "stopped_early": trained.stopped_early,
+        "cancelled": cancelled,
+        "ensemble": 1 + len(model.members),
+    }
+    history = [vars(record) for record in trained.history]
+    if out_dir is not None:
+        with staged_folder(out_dir) as staging:
+            model.save(staging, metrics=metrics, history=history)
+            plot_history(history, staging / CURVES_FILE)
+    return RunResult(model=model, metrics=metrics, history=history, seconds=time.perf_counter() - started, cancelled=cancelled)
+
+
+def model_data_notes(model: IntentModel, data_dir: Path | str, recordings: Sequence[Recording]) -> list[str]:
+    """Plain sentences on what a model is applied to: recordings it was trained on, locations it
+    never saw, data resampled to its rate, and a model too old to know its own data."""
+    data = model.info.get("data", {})
+    notes = []
+    if "frame_rate_hz" not in data:
+        notes.append("This model predates provenance records: frame rate assumed 25 Hz, training data unknown.")
+    trained_dir = data.get("data_dir")
+    same_folder = trained_dir is not None and Path(trained_dir).resolve() == Path(data_dir).resolve()
+    trained = sorted(set(map(int, data.get("train_recordings", []))) & {r.recording_id for r in recordings}) if same_folder else []
+    if trained:
+        listed = ", ".join(f"{r:02d}" for r in trained)
+        notes.append(f"Recording {listed} was used to train this model: its scores are not a held-out test.")
+    seen = set(map(int, (data.get("locations") or {}).values()))
+    unseen = sorted({r.location_id for r in recordings} - seen) if seen else []
+    if unseen:
+        notes.append(f"Location {', '.join(map(str, unseen))} was never seen in training: expect lower accuracy than on a known junction.")
+    notes += sorted({w for r in recordings for w in r.warnings if w.startswith("Recorded at ")})
+    return notes
+
+
+def check_split(train_ids: Sequence[int], test_ids: Sequence[int]) -> None:
+    """Training and test recordings must be disjoint: "test" metrics on training data mean nothing."""
+    overlap = sorted(set(map(int, train_ids)) & set(map(int, test_ids)))
+    if overlap:
+        raise IntentError(
+            f"Recording {', '.join(f'{r:02d}' for r in overlap)} is both a training and a test recording: test on held-out recordings only."
+        )
+    if not list(train_ids) or not list(test_ids):
+        raise IntentError("Pick at least one training and one test recording.")
+
+
+def evaluate_model(model: IntentModel, spec: DataSpec, test_ids: Sequence[int]) -> dict[str, Any]:
+    """Test metrics of ``model`` on ``test_ids``, with the baselines fitted on the model's own
+    training recordings when they can still be found (they are named in its config)."""
+    test_labelled = spec.labelled(test_ids, model.window.frame_rate_hz)
+    test = windows_of(test_labelled, model.window)
+    notes = model_data_notes(model, spec.data_dir, [recording for recording, _ in test_labelled])
+    result: dict[str, Any] = {"test": {**_evaluation(model, test), "recordings": list(map(int, test_ids)), "notes": notes}}
+    data = model.info.get("data", {})
+    train_ids, train_dir = data.get("train_recordings"), data.get("data_dir")
+    if train_ids and train_dir and Path(train_dir).is_dir():
+        try:
+            train_spec = DataSpec(Path(train_dir), spec.roadmaps, spec.labels_csvs, spec.workspace, data.get("dataset"))
+            train = windows_of(train_spec.labelled(train_ids, model.window.frame_rate_hz), model.window)
+            if len(train) and len(test):
+                # The training procedure's own split and balancing, so the baselines match train's.
+                procedure = model.training or TrainConfig()
+                train = train.subset(split_train_val(train, procedure.val_fraction, procedure.seed, procedure.split)[0])
+                if procedure.balance:
+                    train = train.subset(undersample_majority(train.label, procedure.seed))
+                result["baselines"] = baseline_metrics(train, test, seed=procedure.seed)
+        except IntentError:
+            pass  # the baselines are context; the model's own metrics stand without them
+    return result
+
+
+def evaluate_saved(model_dir: Path, spec: DataSpec, test_ids: Sequence[int], write: bool = True) -> dict[str, Any]:
+    """Metrics of a saved model on ``test_ids``; written into its metrics.json (test, baselines)."""
+    from intent_core.model.checkpoint import read_metrics
+
+    model = IntentModel.load(model_dir)
+    metrics = read_metrics(model_dir) or {}
+    metrics.update(evaluate_model(model, spec, test_ids))
+    if write:
+        atomic_write_text(Path(model_dir) / METRICS_FILE, json.dumps(metrics, indent=2) + "\n")
+    return metrics
+
+
+def plot_history(history: list[dict[str, Any]], path: Path, title: str | None = None) -> None:
+    """Training curves (loss and accuracy, train and validation) as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    epochs = [record["epoch"] for record in history]
+    figure, (loss_axis, accuracy_axis) = plt.subplots(1, 2, figsize=(9, 3.4))
+    for key, label in (("train_loss", "train"), ("val_loss", "validation")):
+        values = [record[key] for record in history]
+        if any(v is not None for v in values):
+            loss_axis.plot(epochs, [np.nan if v is None else v for v in values], label=label)
+    for key, label in (("train_accuracy", "train"), ("val_accuracy", "validation")):
+        values = [record[key] for record in history]
+        if any(v is not None for v in values):
+            accuracy_axis.plot(epochs, [np.nan if v is None else v for v in values], label=label)
+    loss_axis.set(xlabel="epoch", ylabel="loss", title="loss")
+    accuracy_axis.set(xlabel="epoch", ylabel="accuracy", title="accuracy", ylim=(0, 1.02))
+    loss_axis.legend()
+    accuracy_axis.legend()
+    if title:
+        figure.suptitle(title)
+    figure.tight_layout()
+    figure.savefig(path, dpi=90)
+    plt.close(figure)
+
+
+def check_model_name(name: str, workspace: Workspace) -> Path:
+    """The folder a new model called ``name`` goes to; IntentError for a bad or taken name."""
+    if not re.fullmatch(MODEL_NAME_PATTERN, name or ""):
+        raise IntentError(f"Model name {name!r} may only hold letters, digits, '-' and '_'.")
+    folder = workspace.model_dir(name)
+    if folder.exists():
+        raise IntentError(f"A model named {name!r} exists already in {workspace.models_dir}: choose another name.")
+    return folder
+
+
+def default_split(data_dir: Path | str, recording_ids: Sequence[int]) -> tuple[list[int], list[int]]:
+    """Training and test recordings to offer first: the data folder's splits.json when it has a
+    readable one (the bundled sample does), else every recording but the last, and the last."""
+    ids = [int(r) for r in recording_ids]
+    path = Path(data_dir) / SPLITS_FILE
+    if path.is_file():
+        try:
+            splits = json.loads(path.read_text(encoding="utf-8"))
+            train, test = [i for i in splits["train"] if i in ids], [i for i in splits["test"] if i in ids]
+            if train and test:
+                return train, test
+        except (ValueError, KeyError, TypeError, UnicodeDecodeError):
+            pass  # a broken splits.json only loses the suggestion
+    return ids[:-1], ids[-1:]

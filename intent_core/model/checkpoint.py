@@ -1,0 +1,230 @@
+"""A trained intention model on disk: its folder's files, loading and saving, and their errors.
+
+A model folder holds config.json (window, architecture, normalisation, training, provenance),
+weights.safetensors (no code is executed on load), and optionally metrics.json, history.json and
+an ensemble's further members under ``members/<k>``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Final
+
+import numpy as np
+import pandas as pd
+import torch
+
+from intent_core.errors import IntentError
+from intent_core.model.features import MANEUVER_CLASSES
+from intent_core.model.inference import predict_proba
+from intent_core.model.network import IntentLSTM, ModelConfig
+from intent_core.model.settings import MAX_ENSEMBLE, TrainConfig, WindowConfig
+from intent_core.model.windows import Standardiser
+
+if TYPE_CHECKING:
+    from intent_core.data.recording import Recording
+    from intent_core.model.inference import RecordingPredictor
+
+MODEL_FORMAT: Final[str] = "intent-model/1"
+WEIGHTS_FILE: Final[str] = "weights.safetensors"
+CONFIG_FILE: Final[str] = "config.json"
+METRICS_FILE: Final[str] = "metrics.json"
+HISTORY_FILE: Final[str] = "history.json"
+CURVES_FILE: Final[str] = "curves.png"
+MEMBERS_DIR: Final[str] = "members"
+
+
+class ModelFileError(IntentError, ValueError):
+    """A model folder or checkpoint is missing, corrupt or does not match its config."""
+
+
+def save_weights(model: IntentLSTM, path: Path) -> None:
+    """Write the network's weights as a safetensors file."""
+    from safetensors.torch import save_file
+
+    save_file({name: tensor.detach().cpu().contiguous() for name, tensor in model.state_dict().items()}, str(path))
+
+
+def load_weights(model: IntentLSTM, path: Path) -> None:
+    """Load safetensors weights into ``model``; a clear ModelFileError on any mismatch."""
+    from safetensors import SafetensorError
+    from safetensors.torch import load_file
+
+    if not path.is_file():
+        raise ModelFileError(f"Model weights {path} are missing (expected {WEIGHTS_FILE} beside {CONFIG_FILE}).")
+    try:
+        state = load_file(str(path))
+    except (SafetensorError, OSError, ValueError) as error:
+        raise ModelFileError(f"Model weights {path} are corrupt or not a safetensors file ({error}).") from None
+    expected = model.state_dict()
+    missing = sorted(set(expected) - set(state))
+    unexpected = sorted(set(state) - set(expected))
+    if missing or unexpected:
+        raise ModelFileError(
+            f"Model weights {path} do not match {CONFIG_FILE}: missing {missing[:3] or 'none'}, unexpected {unexpected[:3] or 'none'}."
+        )
+    for name, tensor in state.items():
+        if tuple(tensor.shape) != tuple(expected[name].shape):
+            raise ModelFileError(
+                f"Model weights {path} do not match {CONFIG_FILE}: {name} has shape {tuple(tensor.shape)}, expected {tuple(expected[name].shape)}."
+            )
+    broken = [name for name, tensor in state.items() if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all())]
+    if broken:
+        raise ModelFileError(f"Model weights {path} are broken: {broken[0]} holds NaN or infinite values (retrain the model).")
+    model.load_state_dict(state)
+
+
+def read_json(path: Path, what: str) -> dict[str, Any]:
+    """A JSON object from ``path``; ModelFileError naming ``what`` when it is missing or broken."""
+    if not path.is_file():
+        raise ModelFileError(f"{what} {path} is missing.")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise ModelFileError(f"{what} {path} is not valid JSON ({error}).") from None
+    if not isinstance(data, dict):
+        raise ModelFileError(f"{what} {path} must hold a JSON object.")
+    return data
+
+
+@dataclass
+class IntentModel:
+    """A trained model: network, window settings, standardiser, training settings and provenance."""
+
+    network: IntentLSTM
+    window: WindowConfig
+    standardiser: Standardiser
+    training: TrainConfig | None = None
+    info: dict[str, Any] = field(default_factory=dict)
+    members: list[IntentModel] = field(default_factory=list)
+    """Further models of a seed ensemble: their probabilities are averaged with this one's. Each
+    keeps its own standardiser (it was trained on its own split of the training tracks)."""
+
+    @property
+    def architecture(self) -> ModelConfig:
+        """The network's config (architecture and input size)."""
+        return self.network.config
+
+    def prepare(self, features: np.ndarray) -> np.ndarray:
+        """Network inputs of raw windows (N, W, F) in dataset units: encoded, then standardised."""
+        return self.standardiser.transform(self.window.encode(features))
+
+    def predict_raw(self, features: np.ndarray) -> np.ndarray:
+        """Probabilities (N, classes) of raw windows (N, W, F) in dataset units (an ensemble's mean)."""
+        probabilities = predict_proba(self.network, self.prepare(features))
+        for member in self.members:
+            probabilities = probabilities + member.predict_raw(features)
+        return probabilities / (1 + len(self.members))
+
+    def config_dict(self) -> dict[str, Any]:
+        """The config.json content (without the save time)."""
+        return {
+            "format": MODEL_FORMAT,
+            "classes": list(MANEUVER_CLASSES),
+            "features": list(self.window.columns),
+            "inputs": list(self.window.input_names),
+            "window": self.window.to_dict(),
+            "architecture": self.architecture.to_dict(),
+            "normalisation": self.standardiser.to_dict(),
+            "training": self.training.to_dict() if self.training else None,
+            **self.info,
+        }
+
+    def save(self, folder: Path | str, metrics: dict[str, Any] | None = None, history: list[dict[str, Any]] | None = None) -> Path:
+        """Write the model folder (weights, config, optional metrics and history, ensemble members)."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        save_weights(self.network, folder / WEIGHTS_FILE)
+        info = {**self.config_dict(), "saved": datetime.now(UTC).isoformat(timespec="seconds")}
+        if self.members:
+            # The folder stays a valid single model (this member) for any reader of the contract.
+            info["ensemble_members"] = [f"{MEMBERS_DIR}/{index}" for index in range(1, len(self.members) + 1)]
+        (folder / CONFIG_FILE).write_text(json.dumps(info, indent=2) + "\n")
+        if metrics is not None:
+            (folder / METRICS_FILE).write_text(json.dumps(metrics, indent=2) + "\n")
+        if history is not None:
+            (folder / HISTORY_FILE).write_text(json.dumps(history, indent=2) + "\n")
+        for index, member in enumerate(self.members, start=1):
+            member.save(folder / MEMBERS_DIR / str(index))
+        return folder
+
+    @classmethod
+    def load(cls, folder: Path | str) -> IntentModel:
+        """Load a model folder; every problem is one ModelFileError sentence."""
+        folder = Path(folder)
+        if not folder.is_dir():
+            raise ModelFileError(f"Model folder {folder} does not exist (expected {CONFIG_FILE} and {WEIGHTS_FILE} in it).")
+        config = read_json(folder / CONFIG_FILE, "Model config")
+        if config.get("format") != MODEL_FORMAT:
+            raise ModelFileError(f"Model config {folder / CONFIG_FILE} has format {config.get('format')!r} (expected {MODEL_FORMAT!r}).")
+        if tuple(config.get("classes", ())) != MANEUVER_CLASSES:
+            raise ModelFileError(
+                f"Model config {folder / CONFIG_FILE} has classes {config.get('classes')} (expected {list(MANEUVER_CLASSES)})."
+            )
+        try:
+            window = WindowConfig.from_dict(config["window"])
+            architecture = ModelConfig.from_dict(config["architecture"])
+            standardiser = Standardiser.from_dict(config["normalisation"])
+            training = TrainConfig.from_dict(config["training"]) if config.get("training") else None
+        except (KeyError, TypeError, ValueError, OverflowError) as error:
+            raise ModelFileError(
+                f"Model config {folder / CONFIG_FILE} is incomplete or invalid ({type(error).__name__}: {error})."
+            ) from None
+        if len(standardiser.mean) != architecture.input_size or len(window.input_names) != architecture.input_size:
+            raise ModelFileError(
+                f"Model config {folder / CONFIG_FILE} is inconsistent: {len(window.input_names)} inputs, "
+                f"{len(standardiser.mean)} normalisation values, input size {architecture.input_size}."
+            )
+        if "features" in config and list(config["features"]) != list(window.columns):
+            raise ModelFileError(
+                f"Model config {folder / CONFIG_FILE} lists features {config['features']}, but feature set {window.feature_set} "
+                f"is {list(window.columns)}."
+            )
+        network = IntentLSTM(architecture)
+        load_weights(network, folder / WEIGHTS_FILE)
+        network.eval()
+        with torch.inference_mode():
+            probe = torch.softmax(network(torch.zeros(2, window.window_frames, architecture.input_size)), dim=1)
+        if not bool(torch.isfinite(probe).all()):
+            raise ModelFileError(f"Model {folder} is broken: its outputs are NaN for a plain input (retrain the model).")
+        known = {
+            "format",
+            "classes",
+            "features",
+            "inputs",
+            "window",
+            "architecture",
+            "normalisation",
+            "training",
+            "saved",
+            "ensemble_members",
+        }
+        members = []
+        for relative in config.get("ensemble_members", [])[:MAX_ENSEMBLE]:
+            member = cls.load(folder / str(relative)) if str(relative).startswith(f"{MEMBERS_DIR}/") else None
+            if member is None or member.window != window:
+                raise ModelFileError(f"Model {folder}: ensemble member {relative!r} is missing or has another window than the model.")
+            members.append(member)
+        return cls(
+            network=network,
+            window=window,
+            standardiser=standardiser,
+            training=training,
+            info={k: v for k, v in config.items() if k not in known},
+            members=members,
+        )
+
+    def predictor(self, recording: Recording, excluded: pd.Series | None = None) -> RecordingPredictor:
+        """Batched predictions over ``recording`` (see :class:`~intent_core.model.inference.RecordingPredictor`)."""
+        from intent_core.model.inference import RecordingPredictor
+
+        return RecordingPredictor(self, recording, excluded)
+
+
+def read_metrics(folder: Path | str) -> dict[str, Any] | None:
+    """A model folder's metrics.json, or None when it has none."""
+    path = Path(folder) / METRICS_FILE
+    return read_json(path, "Metrics") if path.is_file() else None

@@ -1,0 +1,221 @@
+"""Predictions of a trained model: batched probabilities, per-frame playback predictions, and the
+per-track and per-window predictions the Review page shows."""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Final
+
+import numpy as np
+import pandas as pd
+import torch
+
+from intent_core.constants import EXCLUDED_NONE
+from intent_core.data.recording import Recording, track_runs
+from intent_core.data.resample import resample_recording, resampled_note
+from intent_core.labelling.vfa import exclusion_reasons
+from intent_core.model.features import MANEUVER_CLASSES
+from intent_core.model.network import IntentLSTM
+from intent_core.model.windows import WindowSet, build_windows, window_row_index
+
+if TYPE_CHECKING:
+    from intent_core.model.checkpoint import IntentModel
+
+PREDICT_BATCH: Final[int] = 1024
+PROBABILITY_COLUMNS: Final[tuple[str, ...]] = tuple(f"p_{name}" for name in MANEUVER_CLASSES)
+PREDICTION_BLOCK_FRAMES: Final[int] = 25
+"""Playback predicts this many frames in one batch (one batch per second of playback at 25 Hz)."""
+
+
+@torch.no_grad()
+def predict_proba(model: IntentLSTM, standardised: np.ndarray, device: torch.device | None = None) -> np.ndarray:
+    """Class probabilities (N, classes) of standardised windows (N, W, F), in eval mode."""
+    device = device or next(model.parameters()).device
+    model.eval()
+    outputs = []
+    for start in range(0, len(standardised), PREDICT_BATCH):
+        batch = torch.from_numpy(standardised[start : start + PREDICT_BATCH]).to(device)
+        outputs.append(torch.softmax(model(batch), dim=1).cpu().numpy())
+    if not outputs:
+        return np.zeros((0, model.config.num_classes), dtype=np.float32)
+    return np.concatenate(outputs)
+
+
+class RecordingPredictor:
+    """Batched predictions over one recording, at the recording's own frames.
+
+    A recording at another frame rate than the model's is resampled to the model's rate inside
+    (``notes`` says so); frames asked for and returned are always the recording's own.
+    """
+
+    def __init__(self, model: IntentModel, recording: Recording, excluded: pd.Series | None = None) -> None:
+        self.model = model
+        self.source_recording = recording
+        self.source_hz = recording.meta.frame_rate_hz
+        self.model_hz = model.window.frame_rate_hz
+        reasons = exclusion_reasons(recording.tracks, recording.tracks_meta) if excluded is None else excluded
+        self.recording = resample_recording(recording, self.model_hz)
+        self.notes = [resampled_note(self.source_hz, self.model_hz)] if self.source_hz != self.model_hz else []
+        tracks = self.recording.tracks
+        self.values = tracks[list(model.window.columns)].to_numpy(dtype=np.float32)
+        track_ids = tracks["trackId"].to_numpy()
+        frames = tracks["frame"].to_numpy()
+        starts, ends = track_runs(track_ids)
+        eligible = reasons.reindex(track_ids[starts]).fillna(EXCLUDED_NONE).to_numpy() == EXCLUDED_NONE
+        self.track_ids = track_ids[starts][eligible]
+        self.start_rows = starts[eligible]
+        self.first_frames = frames[starts][eligible]  # at the model's rate
+        self.last_frames = frames[ends][eligible]
+        if self.recording is recording:
+            self.source_first, self.source_last = self.first_frames, self.last_frames
+        else:  # each track's span in the recording's own frames, from its rows
+            spans = recording.tracks.groupby("trackId")["frame"].agg(["min", "max"]).reindex(self.track_ids)
+            self.source_first, self.source_last = spans["min"].to_numpy(), spans["max"].to_numpy()
+
+    def _model_frames(self, positions: np.ndarray, source_frames: np.ndarray) -> np.ndarray:
+        """Window end frames at the model's rate for recording frames, kept inside each track."""
+        if self.source_hz == self.model_hz:
+            return source_frames
+        mapped = np.rint(source_frames * (self.model_hz / self.source_hz)).astype(np.int64)
+        return np.clip(mapped, self.first_frames[positions], self.last_frames[positions])
+
+    def _probabilities(self, positions: np.ndarray, source_frames: np.ndarray) -> np.ndarray:
+        end_frames = self._model_frames(positions, source_frames)
+        rows, _ = window_row_index(self.start_rows[positions], self.first_frames[positions], end_frames, self.model.window.window_frames)
+        with torch.inference_mode():
+            return self.model.predict_raw(self.values[rows])
+
+    def visible_at(self, frame: int) -> np.ndarray:
+        """Positions (into the eligible tracks) of the vehicles present at recording ``frame``."""
+        return np.flatnonzero((self.source_first <= frame) & (self.source_last >= frame))
+
+    def frame_probabilities(self, frame: int) -> pd.DataFrame:
+        """trackId and p_straight/p_left/p_right of every eligible vehicle visible at ``frame``,
+        each from its last W frames (edge-padded when it has fewer)."""
+        positions = self.visible_at(frame)
+        probabilities = (
+            self._probabilities(positions, np.full(len(positions), frame)) if len(positions) else np.zeros((0, len(MANEUVER_CLASSES)))
+        )
+        result = pd.DataFrame(probabilities, columns=list(PROBABILITY_COLUMNS))
+        result.insert(0, "trackId", self.track_ids[positions])
+        return result
+
+    def frames_probabilities(self, frames: np.ndarray) -> pd.DataFrame:
+        """frame, trackId and probabilities for every eligible vehicle visible at each of ``frames``,
+        in one batch (playback predicts a block of frames at once)."""
+        frames = np.asarray(frames, dtype=np.int64)
+        visible = (self.source_first[None, :] <= frames[:, None]) & (self.source_last[None, :] >= frames[:, None])
+        frame_index, positions = np.nonzero(visible)
+        end_frames = frames[frame_index]
+        probabilities = self._probabilities(positions, end_frames) if len(positions) else np.zeros((0, len(MANEUVER_CLASSES)))
+        result = pd.DataFrame(probabilities, columns=list(PROBABILITY_COLUMNS))
+        result.insert(0, "trackId", self.track_ids[positions])
+        result.insert(0, "frame", end_frames)
+        return result
+
+    def track_timeline(self, track_id: int, stride_frames: int = 5) -> pd.DataFrame:
+        """Probabilities over a track's life every ``stride_frames`` recording frames (and at its last frame)."""
+        matches = np.flatnonzero(self.track_ids == track_id)
+        if len(matches) == 0:
+            return pd.DataFrame(columns=["frame", *PROBABILITY_COLUMNS])
+        position = int(matches[0])
+        frames = np.arange(self.source_first[position], self.source_last[position] + 1, stride_frames)
+        if frames[-1] != self.source_last[position]:
+            frames = np.append(frames, self.source_last[position])
+        probabilities = self._probabilities(np.full(len(frames), position), frames)
+        result = pd.DataFrame(probabilities, columns=list(PROBABILITY_COLUMNS))
+        result.insert(0, "frame", frames)
+        return result
+
+
+class FramePredictions:
+    """Per-frame probabilities of one predictor, computed a block of frames at a time and kept
+    for the last few blocks (playback asks for every frame in order; a block is one batch)."""
+
+    def __init__(self, predictor: RecordingPredictor, num_frames: int, block_frames: int = PREDICTION_BLOCK_FRAMES, kept_blocks: int = 8):
+        self.predictor = predictor
+        self.num_frames = num_frames
+        self.block_frames = block_frames
+        self.kept_blocks = kept_blocks
+        self._blocks: OrderedDict[int, pd.DataFrame] = OrderedDict()
+        self._timelines: dict[tuple[int, int], pd.DataFrame] = {}
+
+    def at(self, frame: int) -> pd.DataFrame:
+        """trackId and probabilities of every eligible vehicle visible at ``frame``."""
+        block_index = frame // self.block_frames
+        block = self._blocks.get(block_index)
+        if block is None:
+            first = block_index * self.block_frames
+            block = self.predictor.frames_probabilities(np.arange(first, min(first + self.block_frames, self.num_frames)))
+            self._blocks[block_index] = block
+            while len(self._blocks) > self.kept_blocks:
+                self._blocks.popitem(last=False)
+        else:
+            self._blocks.move_to_end(block_index)
+        return block[block["frame"].to_numpy() == frame].drop(columns="frame").reset_index(drop=True)
+
+    def timeline(self, track_id: int, stride_frames: int = 5) -> pd.DataFrame:
+        """A track's probability timeline (see :meth:`RecordingPredictor.track_timeline`), kept."""
+        key = (track_id, stride_frames)
+        if key not in self._timelines:
+            self._timelines[key] = self.predictor.track_timeline(track_id, stride_frames)
+        return self._timelines[key]
+
+
+def track_predictions(probabilities: np.ndarray, track_ids: np.ndarray, end_frames: np.ndarray) -> pd.DataFrame:
+    """Per track, the prediction of its last window (the one closest to the horizon): trackId,
+    predicted (a maneuver) and confidence. ``probabilities`` (N, classes); the others (N,)."""
+    frame = pd.DataFrame({"trackId": track_ids, "end": end_frames, "index": np.arange(len(track_ids))})
+    last = frame.sort_values(["trackId", "end"]).groupby("trackId").tail(1)
+    chosen = probabilities[last["index"].to_numpy()]
+    return pd.DataFrame(
+        {
+            "trackId": last["trackId"].to_numpy(),
+            "predicted": np.array(MANEUVER_CLASSES)[chosen.argmax(axis=1)] if len(chosen) else np.array([], dtype=object),
+            "confidence": chosen.max(axis=1) if len(chosen) else np.array([]),
+        }
+    )
+
+
+def mispredicted_windows(windows: WindowSet, probabilities: np.ndarray) -> pd.DataFrame:
+    """Every window whose prediction differs from its label, surest mistakes first."""
+    predicted = probabilities.argmax(axis=1) if len(probabilities) else np.zeros(0, dtype=int)
+    wrong = predicted != windows.label
+    names = np.array(MANEUVER_CLASSES)
+    table = pd.DataFrame(
+        {
+            "trackId": windows.track_id[wrong],
+            "endFrame": windows.end_frame[wrong],
+            "label": names[windows.label[wrong]],
+            "predicted": names[predicted[wrong]],
+            "confidence": probabilities[wrong].max(axis=1) if wrong.any() else np.zeros(0),
+            "timeToEvent_s": np.round(windows.time_to_event_s[wrong], 2),
+        }
+    )
+    return table.sort_values("confidence", ascending=False).reset_index(drop=True)
+
+
+@dataclass(frozen=True)
+class ReviewPredictions:
+    """A model on one recording's current labels: every window with its probabilities, and per
+    track the prediction of its last window before the horizon."""
+
+    windows: WindowSet
+    probabilities: np.ndarray
+    """(N, classes), one row per window."""
+    per_track: pd.DataFrame
+    """trackId, predicted, confidence."""
+
+
+def review_predictions(model: IntentModel, recording: Recording, labels: pd.DataFrame) -> ReviewPredictions:
+    """The model's predictions on the windows of ``labels`` (a labels table of ``recording``)."""
+    windows = build_windows(recording, labels, model.window)
+    empty = np.zeros((0, len(MANEUVER_CLASSES)), dtype=np.float32)
+    probabilities = model.predict_raw(windows.features) if len(windows) else empty
+    return ReviewPredictions(windows, probabilities, track_predictions(probabilities, windows.track_id, windows.end_frame))
+
+
+def labels_fingerprint(labels: pd.DataFrame) -> int:
+    """A number that changes whenever a labels table's windows would (maneuver, event, exclusion)."""
+    return int(pd.util.hash_pandas_object(labels[["trackId", "maneuver", "eventFrame", "excluded"]], index=False).sum())

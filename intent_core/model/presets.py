@@ -1,0 +1,58 @@
+"""Named training recipes: ``paper`` is the paper exactly; ``best`` is this project's own.
+
+A preset is a whole :class:`~intent_core.model.settings.ModelSettings`. The CLI and the Models
+page start from one and let the user override any setting.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Final
+
+from intent_core.model.features import ENCODING_RELATIVE_FOURIER
+from intent_core.model.settings import (
+    DEFAULT_PRESET_NAME,
+    MONITOR_VAL_MACRO_F1,
+    ArchitectureConfig,
+    ModelSettings,
+    TrainConfig,
+    WindowConfig,
+)
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A named recipe with a one-line summary."""
+
+    name: str
+    summary: str
+    settings: ModelSettings
+
+
+PRESETS: Final[dict[str, Preset]] = {
+    "paper": Preset(
+        name="paper",
+        summary="the paper exactly: 11 features, 0.8 s windows every 0.48 s, 3x128 relu LSTM, Adam 1e-3, batch 32, 50 epochs",
+        settings=ModelSettings(),
+    ),
+    "best": Preset(
+        name="best",
+        summary=(
+            "heading as sin/cos, the motion relative to the window's last frame and the position as sin/cos at 3-48 m "
+            "wavelengths; windows every 0.16 s; dropout 0.2; early stopping on the validation macro-F1; the mean of 3 seeds"
+        ),
+        settings=ModelSettings(
+            window=WindowConfig(encoding=ENCODING_RELATIVE_FOURIER, stride_frames=4),
+            architecture=ArchitectureConfig(dropout=0.2),
+            training=TrainConfig(patience=12, monitor=MONITOR_VAL_MACRO_F1, ensemble=3),
+        ),
+    ),
+}
+DEFAULT_PRESET: Final[str] = DEFAULT_PRESET_NAME
+
+
+def get_preset(name: str) -> Preset:
+    """The preset called ``name``; ValueError naming the presets otherwise."""
+    if name not in PRESETS:
+        raise ValueError(f"Unknown preset {name!r} (the presets are {', '.join(PRESETS)}).")
+    return PRESETS[name]

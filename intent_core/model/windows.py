@@ -1,0 +1,245 @@
+"""Training windows from labelled recordings (paper II-D, "input preparation" and "reshaping").
+
+A window is W consecutive frames of one track's features. Windows start at the track's first
+frame and advance by the stride; the last frame of every window lies at least the horizon H
+before the track's event frame (W = 20, stride 12 and H = 2 s = 50 frames at 25 Hz in the paper).
+
+Padding: a track whose history before its last allowed end frame is shorter than W gives one
+window ending there, padded at the front by repeating its first observed frame ("edge" padding).
+Unlike zeros, a repeated frame is a plausible state (a vehicle standing where it was first seen),
+and it stays a plausible input after standardisation. The inference API pads the same way.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pandas as pd
+
+from intent_core.constants import EXCLUDED_NONE
+from intent_core.data.recording import Recording, track_runs
+from intent_core.model.features import ENCODING_RAW, MANEUVER_CLASSES
+from intent_core.model.settings import SPLIT_BY_TRACK, SPLIT_RANDOM_WINDOW, SPLITS
+
+if TYPE_CHECKING:
+    from intent_core.model.settings import WindowConfig
+
+
+@dataclass
+class WindowSet:
+    """N windows. ``features`` (N, W, F) float32 in dataset units; ``label`` (N,) class index into
+    MANEUVER_CLASSES; the rest (N,) trace every window back to its track and frame."""
+
+    features: np.ndarray
+    label: np.ndarray
+    recording_id: np.ndarray
+    track_id: np.ndarray
+    end_frame: np.ndarray
+    time_to_event_s: np.ndarray
+    padded_frames: np.ndarray
+    columns: tuple[str, ...] = field(default=())
+
+    def __len__(self) -> int:
+        return len(self.label)
+
+    def subset(self, index: np.ndarray) -> WindowSet:
+        """The windows at ``index`` (a boolean mask or positions)."""
+        return WindowSet(
+            features=self.features[index],
+            label=self.label[index],
+            recording_id=self.recording_id[index],
+            track_id=self.track_id[index],
+            end_frame=self.end_frame[index],
+            time_to_event_s=self.time_to_event_s[index],
+            padded_frames=self.padded_frames[index],
+            columns=self.columns,
+        )
+
+    def encoded(self, config: WindowConfig) -> WindowSet:
+        """The same windows with ``features`` as the network's inputs (before standardisation)."""
+        if config.encoding == ENCODING_RAW:
+            return self
+        return replace(self, features=config.encode(self.features), columns=config.input_names)
+
+    @staticmethod
+    def concat(sets: list[WindowSet], columns: tuple[str, ...], window_frames: int) -> WindowSet:
+        """Several window sets as one (an empty set when there are none)."""
+        if not sets:
+            return WindowSet.empty(columns, window_frames)
+        return WindowSet(
+            features=np.concatenate([s.features for s in sets]),
+            label=np.concatenate([s.label for s in sets]),
+            recording_id=np.concatenate([s.recording_id for s in sets]),
+            track_id=np.concatenate([s.track_id for s in sets]),
+            end_frame=np.concatenate([s.end_frame for s in sets]),
+            time_to_event_s=np.concatenate([s.time_to_event_s for s in sets]),
+            padded_frames=np.concatenate([s.padded_frames for s in sets]),
+            columns=columns,
+        )
+
+    @staticmethod
+    def empty(columns: tuple[str, ...], window_frames: int) -> WindowSet:
+        """No windows, with the given columns and window length."""
+        nothing = np.zeros(0, dtype=np.int64)
+        return WindowSet(
+            features=np.zeros((0, window_frames, len(columns)), dtype=np.float32),
+            label=nothing,
+            recording_id=nothing,
+            track_id=nothing,
+            end_frame=nothing,
+            time_to_event_s=np.zeros(0),
+            padded_frames=nothing,
+            columns=columns,
+        )
+
+    def class_counts(self) -> dict[str, int]:
+        """Windows per maneuver class."""
+        counts = np.bincount(self.label, minlength=len(MANEUVER_CLASSES))
+        return {name: int(count) for name, count in zip(MANEUVER_CLASSES, counts, strict=True)}
+
+    def track_keys(self) -> np.ndarray:
+        """One int64 key per window identifying its (recording, track)."""
+        return self.recording_id.astype(np.int64) * 1_000_000 + self.track_id.astype(np.int64)
+
+
+def window_row_index(
+    track_rows: np.ndarray, track_first_frame: np.ndarray, end_frames: np.ndarray, window_frames: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Row indices (N, W) of windows ending at ``end_frames``, edge-padded before the track start.
+
+    ``track_rows`` (N,) is the row of each window's track's first frame and ``track_first_frame``
+    (N,) that frame; a track's rows hold consecutive frames. Returns the indices and the number
+    of padded frames per window (N,).
+    """
+    offsets = np.arange(-window_frames + 1, 1)
+    frames = end_frames[:, None] + offsets[None, :]
+    relative = frames - track_first_frame[:, None]
+    padded = np.maximum(0, -relative.min(axis=1))
+    return track_rows[:, None] + np.maximum(relative, 0), padded
+
+
+def build_windows(recording: Recording, labels: pd.DataFrame, config: WindowConfig) -> WindowSet:
+    """Windows of every kept track whose maneuver is straight, left or right and has an event frame.
+
+    ``labels`` is a labels table (trackId, excluded, maneuver, eventFrame) of this recording.
+    """
+    columns = config.columns
+    tracks = recording.tracks
+    usable = labels[
+        (labels["excluded"].fillna("") == EXCLUDED_NONE) & labels["maneuver"].isin(MANEUVER_CLASSES) & labels["eventFrame"].notna()
+    ]
+    if usable.empty or tracks.empty:
+        return WindowSet.empty(columns, config.window_frames)
+
+    track_ids = tracks["trackId"].to_numpy()
+    starts, ends = track_runs(track_ids)
+    start_of = pd.Series(starts, index=track_ids[starts])
+    first_frame_of = pd.Series(tracks["frame"].to_numpy()[starts], index=track_ids[starts])
+    last_frame_of = pd.Series(tracks["frame"].to_numpy()[ends], index=track_ids[starts])
+    usable = usable[usable["trackId"].isin(start_of.index)]
+    track = usable["trackId"].to_numpy()
+    first = first_frame_of.reindex(track).to_numpy()
+    row0 = start_of.reindex(track).to_numpy()
+    event = usable["eventFrame"].to_numpy(dtype=np.int64)
+    # A corrected event frame may lie past the track's end; windows never leave the track.
+    last_end = np.minimum(event - config.horizon_frames(recording.meta.frame_rate_hz), last_frame_of.reindex(track).to_numpy())
+    first_full_end = first + config.window_frames - 1
+    # Full windows from the track start, every stride frames; otherwise one padded window.
+    full_count = np.where(last_end >= first_full_end, (last_end - first_full_end) // config.stride_frames + 1, 0)
+    count = np.where(full_count > 0, full_count, (last_end >= first).astype(np.int64))
+    if count.sum() == 0:
+        return WindowSet.empty(columns, config.window_frames)
+    owner = np.repeat(np.arange(len(track)), count)
+    step = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+    end_frame = np.where(full_count[owner] > 0, first_full_end[owner] + step * config.stride_frames, last_end[owner])
+
+    rows, padded = window_row_index(row0[owner], first[owner], end_frame, config.window_frames)
+    values = tracks[list(columns)].to_numpy(dtype=np.float32)
+    label_index = {name: index for index, name in enumerate(MANEUVER_CLASSES)}
+    labels_per_track = usable["maneuver"].map(label_index).to_numpy(dtype=np.int64)
+    return WindowSet(
+        features=values[rows],
+        label=labels_per_track[owner],
+        recording_id=np.full(len(owner), recording.recording_id, dtype=np.int64),
+        track_id=track[owner].astype(np.int64),
+        end_frame=end_frame.astype(np.int64),
+        time_to_event_s=(event[owner] - end_frame) / recording.meta.frame_rate_hz,
+        padded_frames=padded.astype(np.int64),
+        columns=columns,
+    )
+
+
+def split_train_val(windows: WindowSet, val_fraction: float, seed: int, split: str = SPLIT_BY_TRACK) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of the training and validation windows.
+
+    ``track`` (default) puts whole tracks on one side; ``random-window`` reproduces the paper's
+    random window split, which lets overlapping windows of one track land on both sides.
+    """
+    if not 0.0 <= val_fraction < 1.0:
+        raise ValueError(f"val_fraction must be in [0, 1), got {val_fraction}")
+    if split not in SPLITS:
+        raise ValueError(f"Unknown split {split!r} (expected one of {', '.join(SPLITS)}).")
+    rng = np.random.default_rng(seed)
+    count = len(windows)
+    if split == SPLIT_RANDOM_WINDOW:
+        order = rng.permutation(count)
+        val_size = int(round(val_fraction * count))
+        return np.sort(order[val_size:]), np.sort(order[:val_size])
+    keys = windows.track_keys()
+    unique_keys = np.unique(keys)
+    shuffled = rng.permutation(unique_keys)
+    val_keys = shuffled[: int(round(val_fraction * len(unique_keys)))]
+    is_val = np.isin(keys, val_keys)
+    return np.flatnonzero(~is_val), np.flatnonzero(is_val)
+
+
+def undersample_majority(labels: np.ndarray, seed: int) -> np.ndarray:
+    """Indices that keep every window except a random part of the majority class, which is cut to
+    the size of the next largest class (training data only)."""
+    counts = np.bincount(labels, minlength=len(MANEUVER_CLASSES))
+    present = np.flatnonzero(counts)
+    if len(present) < 2:
+        return np.arange(len(labels))
+    order = np.argsort(counts)[::-1]
+    majority, runner_up = order[0], counts[order[1]]
+    rng = np.random.default_rng(seed)
+    majority_rows = np.flatnonzero(labels == majority)
+    kept_majority = rng.choice(majority_rows, size=runner_up, replace=False)
+    return np.sort(np.concatenate([np.flatnonzero(labels != majority), kept_majority]))
+
+
+@dataclass(frozen=True)
+class Standardiser:
+    """Per-feature mean and standard deviation, fitted on training windows only."""
+
+    mean: tuple[float, ...]
+    std: tuple[float, ...]
+
+    @classmethod
+    def fit(cls, features: np.ndarray) -> Standardiser:
+        """Fit on (N, W, F) windows; a constant feature gets std 1 so it maps to 0."""
+        flat = features.reshape(-1, features.shape[-1]).astype(np.float64)
+        mean = flat.mean(axis=0) if len(flat) else np.zeros(features.shape[-1])
+        std = flat.std(axis=0) if len(flat) else np.ones(features.shape[-1])
+        std = np.where(std > 1e-9, std, 1.0)
+        return cls(mean=tuple(float(m) for m in mean), std=tuple(float(s) for s in std))
+
+    def transform(self, features: np.ndarray) -> np.ndarray:
+        """Standardised copies (float32) of features (..., F)."""
+        mean = np.asarray(self.mean, dtype=np.float32)
+        std = np.asarray(self.std, dtype=np.float32)
+        return ((features - mean) / std).astype(np.float32)
+
+    def to_dict(self) -> dict[str, list[float]]:
+        """config.json's ``normalisation``."""
+        return {"mean": list(self.mean), "std": list(self.std)}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Standardiser:
+        """Inverse of :meth:`to_dict`; ValueError for non-finite or non-positive values."""
+        mean, std = tuple(float(v) for v in data["mean"]), tuple(float(v) for v in data["std"])
+        if len(mean) != len(std) or not all(np.isfinite(mean)) or not all(np.isfinite(s) and s > 0 for s in std):
+            raise ValueError(f"normalisation needs as many finite means as positive, finite deviations, got {list(mean)} and {list(std)}")
+        return cls(mean=mean, std=std)

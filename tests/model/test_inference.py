@@ -1,0 +1,105 @@
+"""The inference API: per-frame probabilities for every eligible vehicle, per-track timelines."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from intent_core.data import load_recording
+from intent_core.labelling.vfa import exclusion_reasons
+from intent_core.model.checkpoint import IntentModel
+from intent_core.model.inference import PROBABILITY_COLUMNS
+from intent_core.model.network import IntentLSTM, ModelConfig
+from intent_core.model.settings import WindowConfig
+from intent_core.model.windows import Standardiser, window_row_index
+
+
+@pytest.fixture(scope="module")
+def model() -> IntentModel:
+    torch.manual_seed(0)
+    window = WindowConfig()
+    network = IntentLSTM(ModelConfig(input_size=len(window.columns), layers=2, units=16))
+    network.eval()
+    return IntentModel(network=network, window=window, standardiser=Standardiser((0.0,) * 11, (10.0,) * 11))
+
+
+def test_frame_probabilities_cover_eligible_visible_vehicles(model: IntentModel, small_dataset_dir: Path) -> None:
+    recording = load_recording(small_dataset_dir, 7, use_cache=False)
+    predictor = model.predictor(recording)
+    frame = 400
+    result = predictor.frame_probabilities(frame)
+    visible = recording.tracks.loc[recording.tracks["frame"] == frame, "trackId"]
+    reasons = exclusion_reasons(recording.tracks, recording.tracks_meta)
+    expected = sorted(t for t in visible if reasons[t] == "")
+    assert sorted(result["trackId"]) == expected and len(expected) > 3
+    np.testing.assert_allclose(result[list(PROBABILITY_COLUMNS)].sum(axis=1), 1.0, atol=1e-5)
+
+    # The same probabilities as predicting the raw windows directly.
+    first = predictor.first_frames[predictor.visible_at(frame)]
+    rows, _ = window_row_index(predictor.start_rows[predictor.visible_at(frame)], first, np.full(len(first), frame), 20)
+    raw = recording.tracks[list(model.window.columns)].to_numpy(dtype=np.float32)[rows]
+    np.testing.assert_allclose(result[list(PROBABILITY_COLUMNS)].to_numpy(), model.predict_raw(raw), atol=1e-5)
+    assert predictor.frame_probabilities(10**6).empty
+
+
+def test_track_timeline(model: IntentModel, small_dataset_dir: Path) -> None:
+    recording = load_recording(small_dataset_dir, 7, use_cache=False)
+    predictor = model.predictor(recording)
+    track_id = int(predictor.track_ids[0])
+    frames = recording.tracks.loc[recording.tracks["trackId"] == track_id, "frame"]
+    timeline = predictor.track_timeline(track_id, stride_frames=10)
+    assert timeline["frame"].iloc[0] == frames.min() and timeline["frame"].iloc[-1] == frames.max()
+    assert (np.diff(timeline["frame"].to_numpy())[:-1] == 10).all()
+    np.testing.assert_allclose(timeline[list(PROBABILITY_COLUMNS)].sum(axis=1), 1.0, atol=1e-5)
+    assert predictor.track_timeline(999_999).empty
+
+
+def test_block_of_frames_equals_frame_by_frame(model: IntentModel, small_dataset_dir: Path) -> None:
+    recording = load_recording(small_dataset_dir, 7, use_cache=False)
+    predictor = model.predictor(recording)
+    block = predictor.frames_probabilities(np.arange(400, 410))
+    for frame in (400, 405, 409):
+        single = predictor.frame_probabilities(frame)
+        part = block[block["frame"] == frame].drop(columns="frame").reset_index(drop=True)
+        np.testing.assert_allclose(part.to_numpy(dtype=float), single.to_numpy(dtype=float), atol=1e-5)
+
+
+def test_frame_predictions_cache_blocks_and_answers_like_the_predictor(model: IntentModel, small_dataset_dir: Path) -> None:
+    from intent_core.model.inference import FramePredictions
+
+    recording = load_recording(small_dataset_dir, 7, use_cache=False)
+    predictor = model.predictor(recording)
+    calls: list[int] = []
+    original = predictor.frames_probabilities
+
+    def counted(frames: np.ndarray):
+        calls.append(len(frames))
+        return original(frames)
+
+    predictor.frames_probabilities = counted  # type: ignore[method-assign]
+    cache = FramePredictions(predictor, recording.num_frames, block_frames=25, kept_blocks=2)
+    for frame in (400, 401, 424):  # one block
+        expected = predictor.frame_probabilities(frame).reset_index(drop=True)
+        got = cache.at(frame)
+        assert got["trackId"].tolist() == expected["trackId"].tolist()
+        np.testing.assert_allclose(got[list(PROBABILITY_COLUMNS)].to_numpy(), expected[list(PROBABILITY_COLUMNS)].to_numpy(), atol=1e-5)
+    assert calls == [25]
+    cache.at(425), cache.at(450), cache.at(400)  # two new blocks push the first out: it is computed again
+    assert calls == [25, 25, 25, 25]
+
+
+def test_review_predictions_per_track_is_the_last_window(model: IntentModel, small_dataset_dir: Path) -> None:
+    from intent_core.labelling import label_recording
+    from intent_core.model.inference import review_predictions
+    from intent_core.roadmap import Roadmap
+
+    recording = load_recording(small_dataset_dir, 7, use_cache=False)
+    labels = label_recording(recording, Roadmap.load(small_dataset_dir / "location_101.roadmap.json")).labels
+    result = review_predictions(model, recording, labels)
+    assert len(result.windows) == len(result.probabilities) > 0
+    track = int(result.per_track["trackId"].iloc[0])
+    last = int(np.flatnonzero(result.windows.track_id == track)[np.argmax(result.windows.end_frame[result.windows.track_id == track])])
+    assert result.per_track.set_index("trackId").loc[track, "confidence"] == pytest.approx(result.probabilities[last].max())

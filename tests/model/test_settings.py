@@ -1,0 +1,61 @@
+"""Settings defined once: round trips, seconds, unknown names, and the CLI, ablation and job specs built from them."""
+
+from __future__ import annotations
+
+import pytest
+
+from intent_core.cli import build_parser
+from intent_core.errors import IntentError
+from intent_core.experiments.specs import AblationJobSpec, TrainJobSpec, job_spec_from_dict
+from intent_core.experiments.variants import VARIANTS
+from intent_core.model.presets import PRESETS
+from intent_core.model.settings import CONFIG_PARTS, ModelSettings, TrainConfig, WindowConfig, settings_of
+
+
+def test_model_settings_round_trip_through_dicts() -> None:
+    settings = PRESETS["best"].settings
+    assert ModelSettings.from_dict(settings.to_dict()) == settings
+
+
+def test_seconds_set_frames_at_the_window_rate() -> None:
+    window = WindowConfig().with_values(window_s=1.0, stride_s=0.2)
+    assert (window.window_frames, window.stride_frames) == (25, 5)
+    assert WindowConfig(frame_rate_hz=10.0).with_values(window_s=1.0).window_frames == 10
+
+
+def test_an_unknown_setting_is_named() -> None:
+    with pytest.raises(ValueError, match="Unknown setting\\(s\\) wingspan"):
+        ModelSettings().with_values({"wingspan": 3})
+
+
+def test_class_weights_replace_undersampling_and_zero_patience_is_off() -> None:
+    training = TrainConfig().with_values(class_weights=True, patience=0)
+    assert (training.class_weights, training.balance, training.patience) == (True, False, None)
+
+
+def test_every_setting_has_its_cli_flag() -> None:
+    parser = build_parser()
+    train = parser._subparsers._group_actions[0].choices["train"]  # type: ignore[union-attr]
+    flags = {flag for action in train._actions for flag in action.option_strings}
+    for part in CONFIG_PARTS:
+        for setting in settings_of(part):
+            assert setting.flag in flags, setting.name
+    assert {"--no-balance", "--bidirectional", "--lr", "--features", "--window-s"} <= flags
+    args = parser.parse_args(["train", "--data", "d", "--train", "1", "--test", "2", "--out", "o", "--no-balance", "--lr", "0.01"])
+    assert (args.balance, args.learning_rate, args.epochs) == (False, 0.01, None)
+
+
+def test_the_best_variant_is_the_best_preset() -> None:
+    best = next(v for v in VARIANTS if v.name == "best")
+    assert best.settings() == PRESETS["best"].settings
+    window_25 = next(v for v in VARIANTS if v.name == "window_25")
+    assert window_25.settings().window.window_frames == 25
+
+
+def test_job_specs_round_trip_and_an_incomplete_one_is_one_sentence() -> None:
+    train = TrainJobSpec(data_dir="d", train_ids=(1, 2), test_ids=(3,), out_dir="o", settings=PRESETS["best"].settings, preset="best")
+    assert job_spec_from_dict(train.to_dict()) == train
+    ablation = AblationJobSpec(data_dir="d", train_ids=(1,), test_ids=(2,), out_dir="o", labels_csvs=("l.csv",), workspace="w", epochs=3)
+    assert job_spec_from_dict(ablation.to_dict()) == ablation  # labels and workspace survive (they were dropped before)
+    with pytest.raises(IntentError, match="The train job spec lacks test_ids, out_dir"):
+        job_spec_from_dict({"kind": "train", "data_dir": "d", "train_ids": [1], "window": {}, "architecture": {}, "training": {}})

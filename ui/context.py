@@ -1,0 +1,222 @@
+"""The app's shared sidebar and cached loaders. Every page calls :func:`sidebar` first."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+import streamlit as st
+
+from intent_core.data import Recording, RecordingSource, detect_dataset, find_recordings, get_adapter, load_source
+from intent_core.data.registry import dataset_names
+from intent_core.errors import IntentError
+from intent_core.labelling import LabelResult, label_recording
+from intent_core.model.checkpoint import WEIGHTS_FILE, IntentModel
+from intent_core.model.inference import FramePredictions, RecordingPredictor
+from intent_core.playback import PlaybackScene
+from intent_core.roadmap import Roadmap, find_roadmap_path
+from intent_core.workspace import SAMPLE_DATA_DIR, Workspace
+from ui import state
+
+AUTO_DATASET = "detect"
+
+
+def data_dir_from_argv(argv: list[str]) -> Path:
+    """The ``--data DIR`` given after ``--`` to ``streamlit run``; the bundled sample otherwise."""
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument("--data", type=Path, default=SAMPLE_DATA_DIR)
+    known, _ = parser.parse_known_args(argv)
+    return known.data
+
+
+@dataclass(frozen=True)
+class StudioContext:
+    """What the sidebar chose: the data folder and its dataset, the recording, the annotator."""
+
+    data_dir: Path
+    workspace: Workspace
+    source: RecordingSource | None
+    annotator: str
+    recordings: pd.DataFrame
+    dataset: str | None = None
+
+    def roadmap_path(self, location_id: int) -> Path | None:
+        """The roadmap a location uses: the workspace's, else the data folder's, else none."""
+        return find_roadmap_path(location_id, self.data_dir, self.workspace)
+
+    def find_source(self, key: str) -> RecordingSource:
+        """The data folder's recording with file prefix ``key``."""
+        return next(s for s in find_recordings(self.data_dir, self.dataset) if s.key == key)
+
+
+def _mtime(path: Path | None) -> float:
+    return path.stat().st_mtime if path is not None and path.exists() else 0.0
+
+
+@st.cache_data(show_spinner=False)
+def recording_list(folder: str, dataset: str | None) -> tuple[pd.DataFrame, list[str]]:
+    """One row per recording (from its small meta file only), and one message per unreadable one."""
+    rows, problems = [], []
+    for source in find_recordings(folder, dataset):
+        try:
+            meta = get_adapter(source.dataset).read_meta(source)
+        except IntentError as error:
+            problems.append(f"Recording {source.key}: {error}")
+            continue
+        rows.append({"key": source.key, "recordingId": meta.recording_id, "location": meta.location_id, "duration_s": meta.duration_s})
+    return pd.DataFrame(rows, columns=["key", "recordingId", "location", "duration_s"]), problems
+
+
+def _format_recording(row: pd.Series) -> str:
+    duration = row["duration_s"]
+    length = f"{int(duration // 60)}:{int(duration % 60):02d}" if duration == duration else "?"
+    return f"{row['key']} · location {row['location']} · {length}"
+
+
+def _dataset_ui(data_dir: Path) -> str | None:
+    """The dataset picker: detected from the folder unless the user names one."""
+    state.restore(state.DATASET, AUTO_DATASET)
+    names = [AUTO_DATASET, *dataset_names()]
+    if st.session_state[state.DATASET] not in names:
+        state.set_kept(state.DATASET, AUTO_DATASET)
+    try:
+        detected = detect_dataset(data_dir)
+    except IntentError:
+        detected = None
+    st.selectbox(
+        "Dataset", names, key=state.DATASET, on_change=state.keep, args=(state.DATASET,),
+        format_func=lambda name: f"detect ({get_adapter(detected).title if detected else 'none found'})" if name == AUTO_DATASET else get_adapter(name).title,
+        help="The recordings' format; detected from the folder's files unless you pick one.",
+    )  # fmt: skip
+    chosen = st.session_state[state.DATASET]
+    return None if chosen == AUTO_DATASET else chosen
+
+
+def sidebar() -> StudioContext:
+    """Data folder, dataset, recording and annotator; remembered for the browser session, across pages."""
+    session = st.session_state
+    state.restore(state.DATA_DIR, str(data_dir_from_argv(sys.argv[1:])))
+    state.restore(state.ANNOTATOR, "")
+    recordings = pd.DataFrame(columns=["key", "recordingId", "location", "duration_s"])
+    source = None
+    dataset = None
+    with st.sidebar:
+        st.text_input(
+            "Data folder", key=state.DATA_DIR, on_change=state.keep, args=(state.DATA_DIR,),
+            help="A folder of recordings: inD (XX_tracks.csv, XX_tracksMeta.csv, ...) or another registered dataset.",
+        )  # fmt: skip
+        data_dir = Path(session[state.DATA_DIR]).expanduser()
+        dataset = _dataset_ui(data_dir)
+        problems: list[str] = []
+        try:
+            recordings, problems = recording_list(str(data_dir), dataset)
+        except (IntentError, ValueError) as error:
+            st.error(str(error))
+        for problem in problems:
+            st.warning(problem)
+        if not recordings.empty:
+            keys = recordings["key"].tolist()
+            state.restore(state.RECORDING, keys[0])
+            if session[state.RECORDING] not in keys:
+                state.set_kept(state.RECORDING, keys[0])
+            labels = {row["key"]: _format_recording(row) for _, row in recordings.iterrows()}
+            key = st.selectbox(
+                "Recording", keys, key=state.RECORDING, format_func=labels.get, on_change=state.keep, args=(state.RECORDING,)
+            )
+            source = next(s for s in find_recordings(data_dir, dataset) if s.key == key)
+        st.text_input(
+            "Annotator", key=state.ANNOTATOR, placeholder="your name", on_change=state.keep, args=(state.ANNOTATOR,),
+            help="Stored with every label decision you make.",
+        )  # fmt: skip
+    return StudioContext(
+        data_dir=data_dir, workspace=Workspace.resolve(), source=source, annotator=session[state.ANNOTATOR].strip(),
+        recordings=recordings, dataset=dataset,
+    )  # fmt: skip
+
+
+def page_recording(missing_message: str) -> tuple[StudioContext, Recording]:
+    """The sidebar and the chosen recording, or a message in the page and a stop: no recording
+    in the folder gives ``missing_message`` (with ``{data_dir}`` filled in), a broken one its
+    one-sentence error."""
+    ctx = sidebar()
+    if ctx.source is None:
+        st.info(missing_message.format(data_dir=ctx.data_dir))
+        st.stop()
+    try:
+        recording = load_recording_cached(ctx.source, ctx.workspace)
+    except IntentError as error:
+        st.error(str(error))
+        st.stop()
+    for warning in recording.warnings:
+        st.warning(warning)
+    return ctx, recording
+
+
+def _fingerprint(source: RecordingSource) -> tuple[tuple[str, float, int], ...]:
+    return tuple((kind, _mtime(path), path.stat().st_size if path.exists() else -1) for kind, path in sorted(source.files.items()))
+
+
+@st.cache_resource(show_spinner="Loading recording…", max_entries=4)
+def _load(_source: RecordingSource, source_key: tuple[str, str, str], fingerprint: tuple, workspace_root: str) -> Recording:
+    return load_source(_source, Workspace(Path(workspace_root)))
+
+
+def load_recording_cached(source: RecordingSource, workspace: Workspace) -> Recording:
+    """The recording, cached while its files stay unchanged."""
+    return _load(source, (source.dataset, str(source.folder), source.key), _fingerprint(source), str(workspace.root))
+
+
+@st.cache_resource(show_spinner="Labelling…", max_entries=8)
+def _labels(_recording: Recording, recording_key: tuple, roadmap_path: str, roadmap_mtime: float) -> LabelResult:
+    return label_recording(_recording, Roadmap.load(roadmap_path))
+
+
+def labels_cached(source: RecordingSource, recording: Recording, roadmap_path: Path) -> LabelResult:
+    """The automatic labels of a recording with a roadmap, cached while both stay unchanged."""
+    key = (source.dataset, str(source.folder), source.key, _fingerprint(source))
+    return _labels(recording, key, str(roadmap_path), _mtime(roadmap_path))
+
+
+@st.cache_resource(show_spinner=False, max_entries=8)
+def _scene(_recording: Recording, scene_key: tuple, _labels_result: LabelResult | None) -> PlaybackScene:
+    if _labels_result is None:
+        return PlaybackScene(_recording)
+    excluded = _labels_result.labels.set_index("trackId")["excluded"]
+    return PlaybackScene(_recording, roads=_labels_result.roads.road.astype(str).to_numpy(), excluded=excluded)
+
+
+def scene_cached(recording: Recording, labels: LabelResult | None, roadmap_path: Path | None) -> PlaybackScene:
+    """The playback arrays of a recording (with its road labels when given), cached."""
+    key = (str(recording.source_dir), recording.recording_id, str(roadmap_path), _mtime(roadmap_path), id(labels))
+    return _scene(recording, key, labels)
+
+
+@st.cache_resource(show_spinner="Loading model…", max_entries=4)
+def _model(folder: str, mtime: float) -> IntentModel:
+    return IntentModel.load(folder)
+
+
+def load_model_cached(folder: Path) -> IntentModel:
+    """A saved model, cached while its weights stay unchanged."""
+    return _model(str(folder), _mtime(Path(folder) / WEIGHTS_FILE))
+
+
+@st.cache_resource(show_spinner=False, max_entries=4)
+def _predictor(_model_object: IntentModel, _recording: Recording, key: tuple, _excluded: pd.Series | None) -> RecordingPredictor:
+    return _model_object.predictor(_recording, _excluded)
+
+
+def predictor_cached(model: IntentModel, model_dir: Path, recording: Recording, labels: LabelResult | None) -> RecordingPredictor:
+    """A model's batched predictor over a recording, cached per model version and recording."""
+    excluded = labels.labels.set_index("trackId")["excluded"] if labels is not None else None
+    key = (str(model_dir), _mtime(Path(model_dir) / WEIGHTS_FILE), str(recording.source_dir), recording.recording_id, id(labels))
+    return _predictor(model, recording, key, excluded)
+
+
+def frame_predictions(predictor: RecordingPredictor, model_dir: Path, recording: Recording) -> FramePredictions:
+    """This session's block cache of per-frame predictions for one model and recording."""
+    key = (str(model_dir), _mtime(Path(model_dir) / WEIGHTS_FILE), str(recording.source_dir), recording.recording_id, id(predictor))
+    return state.session_object(key, lambda: FramePredictions(predictor, recording.num_frames), slot="pb_frame_predictions")

@@ -1,0 +1,41 @@
+"""The app's pages and navigation, shared by app.py and the pages' own guard."""
+
+from __future__ import annotations
+
+import streamlit as st
+import torch
+
+from intent_core.workspace import PAGES_DIR
+
+
+def run_navigation() -> None:
+    """Page settings, the navigation, then the page the URL asks for."""
+    # The browser shares these cores during playback: one thread keeps inference from starving it.
+    torch.set_num_threads(1)
+    st.set_page_config(page_title="INTENT Studio", layout="wide")
+    pages_dir = PAGES_DIR
+    navigation = st.navigation(
+        [
+            st.Page(pages_dir / "playback.py", title="Playback", default=True),
+            st.Page(pages_dir / "roads.py", title="Roads"),
+            st.Page(pages_dir / "review.py", title="Review"),
+            st.Page(pages_dir / "models.py", title="Models"),
+            st.Page(pages_dir / "recordings.py", title="Recordings"),
+        ]
+    )
+    navigation.run()
+
+
+def ensure_app_navigation() -> None:
+    """Run every page through the app's navigation.
+
+    A ``pages/`` folder beside app.py makes Streamlit, until ``st.navigation`` has run once in the
+    server process, execute a page's URL directly (multipage "v1"), skipping app.py: a refresh of
+    /models right after a restart would lose the navigation and page settings. Then the page runs
+    the navigation itself, which runs this same page again inside it, and stops its own run.
+    """
+    from streamlit.runtime.pages_manager import PagesManager
+
+    if PagesManager.uses_pages_directory:
+        run_navigation()
+        st.stop()

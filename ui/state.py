@@ -1,0 +1,96 @@
+"""Every session-state key the app keeps outside a widget, and the actions across pages.
+
+Widget keys stay beside their widgets, named ``<page prefix>_<what>``: ``pb_`` Playback, ``rd_``
+Roads, ``rv_`` Review, ``train_``/``eval_``/``ablation_`` Models. The keys here are the ones a
+page reads back later or another page writes, so they are spelled once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, Final, TypeVar
+
+import streamlit as st
+
+from intent_core.data import RecordingSource
+from intent_core.workspace import PAGES_DIR
+from ui.playback_state import PlaybackState
+
+PLAYBACK_PAGE: Final[str] = str(PAGES_DIR / "playback.py")
+KEPT_PREFIX: Final[str] = "_kept_"
+"""Widgets are per page, so their state is dropped on a page switch: a copy lives under this prefix."""
+
+DATA_DIR: Final[str] = "data_dir"
+DATASET: Final[str] = "dataset"
+RECORDING: Final[str] = "recording_key"
+ANNOTATOR: Final[str] = "annotator"
+SELECTED_TRACK: Final[str] = "pb_selected_track"
+REVIEW_POSITION: Final[str] = "rv_position"
+EVALUATION: Final[str] = "eval_result"
+
+T = TypeVar("T")
+
+
+def restore(key: str, default: object) -> None:
+    """Give a sidebar widget back the value kept for it (``default`` the first time)."""
+    state = st.session_state
+    state.setdefault(KEPT_PREFIX + key, default)
+    state[key] = state[KEPT_PREFIX + key]
+
+
+def keep(key: str) -> None:
+    """Keep a sidebar widget's value for the next page (its on_change callback)."""
+    st.session_state[KEPT_PREFIX + key] = st.session_state[key]
+
+
+def set_kept(key: str, value: object) -> None:
+    """Set a sidebar widget's value and its kept copy."""
+    st.session_state[key] = st.session_state[KEPT_PREFIX + key] = value
+
+
+def _source_key(source: RecordingSource) -> str:
+    return f"{source.dataset}:{source.folder}:{source.key}"
+
+
+def playback_state_key(source: RecordingSource) -> str:
+    """Where the playback position of one recording lives."""
+    return f"pb_state_{_source_key(source)}"
+
+
+def playback_state(source: RecordingSource) -> PlaybackState:
+    """The recording's playback state (a fresh one at frame 0 the first time)."""
+    return st.session_state.setdefault(playback_state_key(source), PlaybackState())
+
+
+def set_playback_state(source: RecordingSource, state: PlaybackState) -> None:
+    """Store the recording's playback state."""
+    st.session_state[playback_state_key(source)] = state
+
+
+def open_in_playback(source: RecordingSource, frame: int, track: int | None = None) -> None:
+    """Switch to Playback, paused at ``frame`` of ``source`` with ``track`` selected."""
+    set_playback_state(source, PlaybackState(frame=int(frame)))
+    st.session_state[SELECTED_TRACK] = None if track is None else int(track)
+    st.switch_page(PLAYBACK_PAGE)
+
+
+def flash(page: str, kind: str, text: str) -> None:
+    """A message (``kind`` success, info, warning or error) to show once on ``page``'s next run."""
+    st.session_state[f"{page}_message"] = (kind, text)
+
+
+def show_flash(page: str) -> None:
+    """Show and forget ``page``'s pending message, if any."""
+    message = st.session_state.pop(f"{page}_message", None)
+    if message:
+        getattr(st, message[0])(message[1])
+
+
+def session_object(key: tuple[Any, ...], make: Callable[[], T], slot: str) -> T:
+    """One object per session for ``key`` in ``slot`` (made again when the key changes): for
+    per-session caches such as a playback's prediction blocks."""
+    held = st.session_state.get(slot)
+    if held is None or held[0] != key:
+        held = (key, make())
+        st.session_state[slot] = held
+    return held[1]
