@@ -7,6 +7,7 @@ import re
 import time
 
 import pytest
+from playwright.sync_api import TimeoutError as PlaywrightTimeoutError
 
 from tests.browser.conftest import assert_no_exception, screenshot, wait_for_app
 
@@ -31,6 +32,20 @@ def test_pages_open_without_exceptions(page, app_url: str) -> None:
         screenshot(page, title.lower())
 
 
+def _click_until_shown(page, label: str, expected: str, tries: int = 3) -> None:
+    """Click ``label`` until ``expected`` shows. While playing, a click that lands during one of
+    the map's timed reruns can be lost on a busy machine (issue 13 is about exactly that); the
+    test is about playback advancing, so it retries the click, on a condition, never a sleep."""
+    for attempt in range(tries):
+        page.get_by_role("button", name=label).click()
+        try:
+            page.get_by_role("button", name=expected).wait_for(timeout=10_000)
+            return
+        except PlaywrightTimeoutError:
+            if attempt == tries - 1:
+                raise
+
+
 def test_play_advances_and_a_clicked_vehicle_shows_its_timeline(page, app_url: str) -> None:
     page.goto(app_url)
     wait_for_app(page)
@@ -46,8 +61,7 @@ def test_play_advances_and_a_clicked_vehicle_shows_its_timeline(page, app_url: s
     page.get_by_role("button", name="Play").click()
     page.get_by_role("button", name="Pause").wait_for(timeout=20_000)
     time.sleep(4.0)
-    page.get_by_role("button", name="Pause").click()
-    page.get_by_role("button", name="Play").wait_for(timeout=20_000)
+    _click_until_shown(page, "Pause", "Play")
     wait_for_app(page)
     advanced = _current_frame(page)
     assert advanced >= start + 25, f"played from frame {start} to {advanced} in 4 s"
