@@ -23,6 +23,7 @@ from intent_core.model.inference import predict_proba
 from intent_core.model.network import IntentLSTM, ModelConfig
 from intent_core.model.settings import MAX_ENSEMBLE, TrainConfig, WindowConfig
 from intent_core.model.windows import Standardiser
+from intent_core.workspace import MODEL_CONFIG_FILE
 
 if TYPE_CHECKING:
     from intent_core.data.recording import Recording
@@ -30,7 +31,7 @@ if TYPE_CHECKING:
 
 MODEL_FORMAT: Final[str] = "intent-model/1"
 WEIGHTS_FILE: Final[str] = "weights.safetensors"
-CONFIG_FILE: Final[str] = "config.json"
+CONFIG_FILE: Final[str] = MODEL_CONFIG_FILE  # spelled once, in the torch-free workspace module
 METRICS_FILE: Final[str] = "metrics.json"
 HISTORY_FILE: Final[str] = "history.json"
 CURVES_FILE: Final[str] = "curves.png"

@@ -163,7 +163,6 @@ __all__ = [
     "BatchCallback",
     "EpochCallback",
     "EpochRecord",
-    "TrainConfig",
     "TrainedModel",
     "resolve_device",
     "seed_everything",
