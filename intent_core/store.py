@@ -193,6 +193,14 @@ class LabelStore:
         with self._connect() as connection:
             return pd.read_sql_query(f"SELECT * FROM audit{where} ORDER BY id", connection, params=params)
 
+    def annotators(self) -> list[str]:
+        """Everyone who has made a decision in this store, most recent first."""
+        with self._connect() as connection:
+            rows = connection.execute(
+                "SELECT annotator, MAX(id) AS last FROM audit WHERE annotator != '' GROUP BY annotator ORDER BY last DESC"
+            ).fetchall()
+        return [str(row["annotator"]) for row in rows]
+
     def progress(self, recording_id: int | None = None) -> pd.DataFrame:
         """Per recording: tracks to review (not excluded), reviewed (status not auto), flagged."""
         frame = self.table(recording_id)

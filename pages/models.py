@@ -93,7 +93,7 @@ def train_form_ui(ctx: context.StudioContext, recording_ids: list[int]) -> Train
             help="Letters, digits, '-' and '_'; saved under the workspace's models folder.",
         )
         values = settings_form_ui(TRAIN_PREFIX)
-        submitted = st.form_submit_button("Start training", type="primary")
+        submitted = st.form_submit_button("Start training", type="primary", key="train_submit")
     if not submitted:
         return None
     try:
@@ -112,6 +112,7 @@ def train_form_ui(ctx: context.StudioContext, recording_ids: list[int]) -> Train
 def evaluate_ui(ctx: context.StudioContext, recording_ids: list[int]) -> None:
     """Evaluate a saved model on chosen recordings: metrics, per class, confusion, earliness."""
     models = ctx.workspace.model_dirs()
+    context.watch_models(ctx.workspace, models)
     if not models:
         st.info("No saved model yet: train one in the Train tab.")
         return
@@ -162,7 +163,7 @@ def ablation_form_ui(ctx: context.StudioContext, recording_ids: list[int]) -> Ab
         epochs = columns[0].number_input("Epochs", 1, 500, 20, key="ablation_epochs")
         seeds = columns[1].number_input("Seeds", 1, 10, 1, key="ablation_seeds")
         only = columns[2].multiselect("Variants (empty = all)", VARIANT_NAMES, key="ablation_only")
-        submitted = st.form_submit_button("Run ablation")
+        submitted = st.form_submit_button("Run ablation", key="ablation_submit")
     if not submitted:
         return None
     try:

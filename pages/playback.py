@@ -1,14 +1,15 @@
 """Playback: a recording over its map, with road labels and live intention probabilities.
 
-The options, the model and the controls are ``*_ui`` functions; the map is a fragment that reruns
-on its own while playing.
+The options, the model and the track details are ``*_ui`` functions. The map is the browser
+player (``ui.player``): the browser animates a stretch of frames and reports play, pause, steps,
+seeks and clicks; the fragment around it reruns only then, or to send the next stretch.
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -21,12 +22,10 @@ from intent_core.labelling import LabelResult
 from intent_core.model.inference import PROBABILITY_COLUMNS, FramePredictions
 from intent_core.roadmap import roadmap_filename
 from ui import context, state
-from ui.figures import background_data_uri, map_figure, probability_timeline_figure, track_series_figure
-from ui.keyboard import keyboard_shortcuts
+from ui.figures import background_data_uri, map_extent_m, probability_timeline_figure, track_series_figure
 from ui.navigation import ensure_app_navigation
-from ui.playback_state import SPEEDS, TICK_S, PlaybackState, advance, format_time, jump_to_time, step, toggle_play, unanchored
-from ui.raster import MapRenderer, timeline_strip
-from ui.selection import clicked_track
+from ui.playback_state import SPEEDS, PlaybackState, jump_to_time
+from ui.player import MAX_TRAIL_S, pack_timeline, pack_window, player, read_event, style, window_frames
 
 
 @dataclass(frozen=True)
@@ -38,6 +37,8 @@ class MapOptions:
     trail_s: float
     show_excluded: bool
     show_ids: bool
+    jump_column: Any
+    """Where the page puts its jump-to-second box (beside the options, to leave the map room)."""
 
 
 def road_labels_ui(ctx: context.StudioContext, recording: Recording) -> tuple[LabelResult | None, Path | None]:
@@ -58,10 +59,12 @@ def road_labels_ui(ctx: context.StudioContext, recording: Recording) -> tuple[La
 
 def options_ui(recording: Recording, models: list[Path], has_labels: bool) -> MapOptions:
     """Classes, model, trails and toggles above the map."""
-    columns = st.columns([2, 2, 1.2, 1.2, 1.2])
+    columns = st.columns([2.8, 1.7, 1.1, 0.9, 0.8, 0.9])
     classes_present = sorted(recording.tracks_meta["class"].astype(str).unique())
     return MapOptions(
-        shown_classes=columns[0].multiselect("Classes", classes_present, default=classes_present, key="pb_classes"),
+        shown_classes=columns[0].pills(
+            "Classes", classes_present, selection_mode="multi", default=classes_present, key="pb_classes", wrap=True
+        ),
         model_choice=columns[1].selectbox(
             "Intention model",
             ["none", *[str(path) for path in models]],
@@ -69,9 +72,12 @@ def options_ui(recording: Recording, models: list[Path], has_labels: bool) -> Ma
             format_func=lambda value: "no predictions" if value == "none" else Path(value).name,
             key="pb_model",
         ),
-        trail_s=columns[2].slider("Trails (s)", 0.0, 5.0, 2.0, 0.5, key="pb_trails"),
-        show_excluded=columns[3].toggle("Show excluded", value=True, key="pb_excluded"),
-        show_ids=columns[4].toggle("Track ids", value=True, key="pb_ids"),
+        trail_s=columns[2].slider("Trails (s)", 0.0, MAX_TRAIL_S, 2.0, 0.5, key="pb_trails"),
+        show_excluded=columns[3].toggle(
+            "Excluded", value=True, key="pb_excluded", help="Show the agents the labelling excludes (pedestrians, bicycles, parked cars)"
+        ),
+        show_ids=columns[4].toggle("Ids", value=True, key="pb_ids", help="Track ids over the agents"),
+        jump_column=columns[5],
     )
 
 
@@ -100,145 +106,27 @@ def predictions_ui(
     return context.frame_predictions(predictor, model_dir, recording)
 
 
-ensure_app_navigation()
-st.title("Playback")
-ctx, recording = context.page_recording("No recording to play in `{data_dir}`. Choose a folder of recordings in the sidebar.")
-labels, roadmap_path = road_labels_ui(ctx, recording)
-scene = context.scene_cached(recording, labels, roadmap_path)
-models = ctx.workspace.model_dirs()
-options = options_ui(recording, models, labels is not None)
-shown_classes, trail_s, show_excluded, show_ids = options.shown_classes, options.trail_s, options.show_excluded, options.show_ids
-predictions_cache = predictions_ui(ctx, recording, labels, models, options.model_choice)
-predictor = predictions_cache.predictor if predictions_cache is not None else None
-source = ctx.source
-background = background_data_uri(recording) if recording.background_path else None
-renderer = MapRenderer(recording)
-frame_rate = recording.meta.frame_rate_hz
-num_frames = recording.num_frames
-track_labels = labels.labels.set_index("trackId") if labels is not None else None
-
-
-def _set_state(new_state: PlaybackState) -> None:
-    state.set_playback_state(source, new_state)
-
-
-def _on_speed() -> None:
-    if st.session_state["pb_speed"] is not None:
-        _set_state(unanchored(state.playback_state(source), speed=float(st.session_state["pb_speed"])))
-
-
-def _toggle() -> None:
-    _set_state(toggle_play(state.playback_state(source), num_frames))
-
-
-def _step(frames: int) -> None:
-    _set_state(step(state.playback_state(source), frames, num_frames))
-
-
-def _jump() -> None:
-    if st.session_state["pb_jump"] is not None:
-        _set_state(jump_to_time(state.playback_state(source), st.session_state["pb_jump"], frame_rate, num_frames))
-
-
-def _drag() -> None:
-    _set_state(unanchored(state.playback_state(source), frame=int(st.session_state["pb_frame"])))
-
-
-# The controls sit outside the map fragment: while playing, the fragment holds only what changes
-# (progress, frame, caption), because every element it re-creates costs the browser time.
-state_now = state.playback_state(source)
-controls = st.columns([0.6, 0.6, 0.6, 0.6, 2.3, 1.3])
-for column, frames, label in zip(controls[0:4], (-25, -1, 1, 25), ("−25", "−1", "+1", "+25"), strict=True):
-    column.button(label, key=f"pb_step_{frames}", width="stretch", help=f"{frames:+d} frames", on_click=_step, args=(frames,))
-st.session_state.setdefault("pb_speed", state_now.speed)
-controls[4].segmented_control(
-    "Speed", SPEEDS, key="pb_speed", format_func=lambda s: f"×{s:g}", on_change=_on_speed, label_visibility="collapsed"
-)
-controls[5].number_input(
-    "Jump to (s)",
-    0.0,
-    num_frames / frame_rate,
-    value=None,
-    step=1.0,
-    key="pb_jump",
-    placeholder="jump to s",
-    label_visibility="collapsed",
-    on_change=_jump,
-)
-if not state_now.playing:
-    st.session_state["pb_frame"] = state_now.frame
-    st.slider("Frame", 0, max(num_frames - 1, 0), key="pb_frame", label_visibility="collapsed", on_change=_drag)
-playing = state_now.playing
-
-
-@st.fragment(run_every=TICK_S if playing else None)
-def player() -> None:
-    started = time.perf_counter()
-    st.session_state["pb_updates"] = st.session_state.get("pb_updates", 0) + 1
-    current = advance(state.playback_state(source), time.monotonic(), frame_rate, num_frames)
-    _set_state(current)
-    if current.playing != playing:  # reached the end: stop the timer, bring the controls back
-        st.rerun()
-    # Play/Pause lives inside the fragment: a click outside it can race with the timer's fragment
-    # reruns and be lost, while a click here is handled by the next fragment run.
-    if st.button("Pause" if current.playing else "Play", key="pb_play", type="primary", on_click=_toggle):
-        st.rerun()
-    if current.playing:
-        st.progress(current.frame / max(num_frames - 1, 1))
-
-    agents = scene.agents_at(current.frame)
-    keep = np.isin(agents.agent_class, shown_classes)
-    if not show_excluded:
-        keep &= agents.excluded == ""
-    agents = agents.subset(keep)
-    trails = scene.trails(current.frame, int(trail_s * frame_rate), agents.track_id) if trail_s > 0 else None
-    predictions = predictions_cache.at(current.frame) if predictions_cache is not None else None
-    selected = st.session_state.get(state.SELECTED_TRACK)
-    if current.playing:
-        # While playing, stream server-drawn frames: the browser swaps images far faster than it
-        # redraws an interactive chart. Pausing brings the interactive map back.
-        st.image(
-            renderer.render(agents, trails=trails, predictions=predictions, selected_track=selected, show_ids=show_ids), width="stretch"
-        )
-    else:
-        figure = map_figure(
-            recording, agents, background=background, trails=trails, predictions=predictions, selected_track=selected, show_ids=show_ids
-        )
-        event = st.plotly_chart(
-            figure, key="pb_map", on_select="rerun", selection_mode="points", config={"displaylogo": False, "scrollZoom": True}
-        )
-        clicked = clicked_track(event)
-        if clicked is not None and clicked != selected:
-            st.session_state[state.SELECTED_TRACK] = clicked
-    server_ms = (time.perf_counter() - started) * 1000
-    st.caption(
-        f"frame {current.frame} / {num_frames - 1} · {format_time(current.frame, frame_rate)} · {len(agents)} agents · "
-        f"{'playing' if current.playing else 'paused'} ×{current.speed:g} · update {st.session_state['pb_updates']} · server {server_ms:.0f} ms",
-        help="Updates count the map redraws of this session; server time is what the last one took to compute.",
-    )
-    track_details(current.frame, current.playing)
-
-
-def _on_pick() -> None:
-    st.session_state[state.SELECTED_TRACK] = st.session_state["pb_track_picker"]
-
-
-def track_details(frame: int, playing: bool) -> None:
-    """Time series of the selected track, below the map."""
+def track_details_ui(
+    recording: Recording,
+    labels: LabelResult | None,
+    predictions_cache: FramePredictions | None,
+    frame: int,
+) -> None:
+    """The selected track below the map: its roads and label, speed and heading over time, and its
+    intention probabilities with the event and the last scored window end marked."""
     tracks = recording.tracks
     ids = [int(t) for t in recording.tracks_meta["trackId"]]
     selected = st.session_state.get(state.SELECTED_TRACK)
     if selected not in ids:
         selected = None
-    if not playing:
-        st.session_state["pb_track_picker"] = selected
-        st.selectbox(
-            "Selected track (or click a vehicle on the map)",
-            [None, *ids],
-            key="pb_track_picker",
-            format_func=lambda t: "none" if t is None else f"track {t}",
-            on_change=_on_pick,
-        )
+    st.session_state["pb_track_picker"] = selected
+    st.selectbox(
+        "Selected track (or click a vehicle on the map)",
+        [None, *ids],
+        key="pb_track_picker",
+        format_func=lambda t: "none" if t is None else f"track {t}",
+        on_change=_on_pick,
+    )
     if selected is None:
         return
     rows = tracks[tracks["trackId"] == selected]
@@ -250,56 +138,177 @@ def track_details(frame: int, playing: bool) -> None:
             "road": scene.road_of_rows(rows.index.to_numpy()),
         }
     )
-    event_frame = truth = None
-    if track_labels is not None and selected in track_labels.index:
-        row = track_labels.loc[selected]
-        event_frame = None if pd.isna(row["eventFrame"]) else int(row["eventFrame"])
-        truth = row["maneuver"] or None
+    event_frame, truth = _label_of(labels, selected)
+    if labels is not None and selected in set(labels.labels["trackId"]):
+        row = labels.labels.set_index("trackId").loc[selected]
         st.markdown(
             f"**Track {selected}** · {row['class']} · entry `{row['entryRoad'] or '–'}` → exit `{row['exitRoad'] or '–'}` · "
             f"maneuver **{row['maneuver'] or '–'}**{' · excluded: ' + row['excluded'] if row['excluded'] else ''}"
             f"{f' · event at frame {event_frame}' if event_frame is not None else ''}"
         )
-    has_timeline = predictor is not None and selected in set(predictor.track_ids.tolist())
-    timeline = predictions_cache.timeline(selected, stride_frames=5) if has_timeline else None
-    if playing:
-        st.image(
-            timeline_strip(
-                series["frame"].to_numpy(),
-                {"speed": series["speed"].to_numpy(), "heading": series["heading"].to_numpy()},
-                frame=frame,
-                event_frame=event_frame,
-            ),
-            caption="speed (grey) and heading (purple); red: event, black: now",
-        )
-        if timeline is not None:
-            probabilities = {column: timeline[column].to_numpy() for column in PROBABILITY_COLUMNS}
-            st.image(
-                timeline_strip(timeline["frame"].to_numpy(), probabilities, frame=frame, event_frame=event_frame),
-                caption=f"p(straight) blue, p(left) pink, p(right) yellow; labelled maneuver: {truth or '–'}",
-            )
-        return
+    else:
+        st.markdown(f"**Track {selected}**")
     left, right = st.columns(2)
     left.plotly_chart(track_series_figure(series, frame=frame, event_frame=event_frame, frame_rate_hz=frame_rate), key="pb_series")
+    timeline = _timeline_of(predictions_cache, selected)
     if timeline is not None:
         right.plotly_chart(
-            probability_timeline_figure(timeline, frame=frame, event_frame=event_frame, truth=truth, frame_rate_hz=frame_rate),
+            probability_timeline_figure(
+                timeline,
+                frame=frame,
+                event_frame=event_frame,
+                truth=truth,
+                frame_rate_hz=frame_rate,
+                last_counted_frame=_last_counted(predictions_cache, event_frame),
+            ),
             key="pb_timeline",
         )
         current = timeline.iloc[int(np.argmin(np.abs(timeline["frame"].to_numpy() - frame)))]
         right.caption(" · ".join(f"{column[2:]} {current[column]:.0%}" for column in PROBABILITY_COLUMNS))
-    elif predictor is not None:
+    elif predictions_cache is not None:
         right.info("This track is excluded from prediction (pedestrian, bicycle or parked).")
 
 
-keyboard_shortcuts(
-    {
-        "Space": ["Play", "Pause"],
-        "ArrowLeft": ["−1"],
-        "ArrowRight": ["+1"],
-        "Shift+ArrowLeft": ["−25"],
-        "Shift+ArrowRight": ["+25"],
-    }
+def _label_of(labels: LabelResult | None, track_id: int) -> tuple[int | None, str | None]:
+    """The track's event frame and labelled maneuver (None where it has none)."""
+    if labels is None:
+        return None, None
+    table = labels.labels.set_index("trackId")
+    if track_id not in table.index:
+        return None, None
+    row = table.loc[track_id]
+    return (None if pd.isna(row["eventFrame"]) else int(row["eventFrame"])), (row["maneuver"] or None)
+
+
+def _timeline_of(predictions_cache: FramePredictions | None, track_id: int) -> pd.DataFrame | None:
+    if predictions_cache is None or track_id not in set(predictions_cache.predictor.track_ids.tolist()):
+        return None
+    return predictions_cache.timeline(track_id, stride_frames=5)
+
+
+def _last_counted(predictions_cache: FramePredictions | None, event_frame: int | None) -> int | None:
+    """The last window end that evaluation scores: the model's horizon before the event."""
+    if predictions_cache is None or event_frame is None:
+        return None
+    return event_frame - predictions_cache.predictor.model.window.horizon_frames(frame_rate)
+
+
+ensure_app_navigation()
+st.title("Playback")
+ctx, recording = context.page_recording("No recording to play in `{data_dir}`. Choose a folder of recordings in the sidebar.")
+labels, roadmap_path = road_labels_ui(ctx, recording)
+scene = context.scene_cached(recording, labels, roadmap_path)
+models = ctx.workspace.model_dirs()
+context.watch_models(ctx.workspace, models)
+options = options_ui(recording, models, labels is not None)
+predictions_cache = predictions_ui(ctx, recording, labels, models, options.model_choice)
+source = ctx.source
+background = background_data_uri(recording) if recording.background_path else None
+frame_rate = recording.meta.frame_rate_hz
+num_frames = recording.num_frames
+START_TOKEN_KEY = "pb_start_token"
+
+
+def _on_position() -> None:
+    event = read_event(st.session_state.get("pb_player"))
+    if event.frame is not None:
+        current = state.playback_state(source)
+        state.set_playback_state(
+            source,
+            PlaybackState(
+                frame=event.frame,
+                playing=bool(event.playing),
+                speed=event.speed if event.speed is not None else current.speed,
+            ),
+        )
+
+
+def _on_click() -> None:
+    event = read_event(st.session_state.get("pb_player"))
+    if event.clicked_track is not None:
+        st.session_state[state.SELECTED_TRACK] = event.clicked_track
+        current = state.playback_state(source)
+        if event.clicked_frame is not None and not current.playing:
+            state.set_playback_state(source, PlaybackState(frame=event.clicked_frame, playing=False, speed=current.speed))
+
+
+def _on_pick() -> None:
+    st.session_state[state.SELECTED_TRACK] = st.session_state["pb_track_picker"]
+
+
+def _jump() -> None:
+    if st.session_state["pb_jump"] is not None:
+        current = state.playback_state(source)
+        state.set_playback_state(
+            source,
+            jump_to_time(PlaybackState(frame=current.frame, speed=current.speed), st.session_state["pb_jump"], frame_rate, num_frames),
+        )
+        # The browser owns the position while it plays: a new token tells it to take this one.
+        st.session_state[START_TOKEN_KEY] = st.session_state.get(START_TOKEN_KEY, 0) + 1
+
+
+options.jump_column.number_input(
+    "Jump to (s)",
+    0.0,
+    num_frames / frame_rate,
+    value=None,
+    step=1.0,
+    key="pb_jump",
+    placeholder="second…",
+    on_change=_jump,
 )
-st.caption("Keys: space play/pause · ← → one frame · shift+← → 25 frames · click a vehicle to follow it")
-player()
+
+
+@st.fragment
+def player_ui() -> None:
+    """The browser player and the selected track's details; reruns on the player's reports."""
+    current = state.playback_state(source)
+    selected = st.session_state.get(state.SELECTED_TRACK)
+    frames = window_frames(current.frame, current.speed if current.playing else 1.0, frame_rate, num_frames)
+    window = pack_window(
+        scene, frames, shown_classes=options.shown_classes, show_excluded=options.show_excluded, predictions=predictions_cache
+    )
+    timeline = None
+    if selected is not None:
+        event_frame, truth = _label_of(labels, int(selected))
+        timeline = pack_timeline(
+            _timeline_of(predictions_cache, int(selected)),
+            track_id=int(selected),
+            event_frame=event_frame,
+            last_counted_frame=_last_counted(predictions_cache, event_frame),
+            truth=truth,
+        )
+    player(
+        "pb_player",
+        {
+            "id": f"{source.key}|{recording.recording_id}",
+            "extent": list(map_extent_m(recording)),
+            "background": background,
+            "backgroundKey": f"{source.key}|{recording.recording_id}|{background is not None}",
+            "frameRate": frame_rate,
+            "numFrames": num_frames,
+            "window": window,
+            "style": style(),
+            "trailFrames": int(options.trail_s * frame_rate),
+            "showIds": options.show_ids,
+            "selected": selected,
+            "timeline": timeline,
+            "start": {
+                "token": st.session_state.setdefault(START_TOKEN_KEY, 0),
+                "frame": current.frame,
+                "playing": current.playing,
+                "speed": current.speed,
+            },
+            "loop": None,
+            "keys": "playback",
+            "speeds": list(SPEEDS),
+            "maxHeightShare": 0.56,
+        },
+        on_position=_on_position,
+        on_click=_on_click,
+    )
+    track_details_ui(recording, labels, predictions_cache, current.frame)
+
+
+player_ui()
+st.caption("Keys: space play/pause · ← → one frame · shift+← → 25 frames · click a vehicle to follow it, also while it plays")

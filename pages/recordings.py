@@ -40,6 +40,8 @@ for source_key in ctx.recordings["key"]:
 for message in errors:
     st.error(message)
 table = pd.DataFrame(rows)
-class_columns = [c for c in table.columns if c not in {"recording", "location", "duration (s)", "frames", "tracks", "roadmap", "background"}]
+class_columns = [
+    c for c in table.columns if c not in {"recording", "location", "duration (s)", "frames", "tracks", "roadmap", "background"}
+]
 table[class_columns] = table[class_columns].fillna(0).astype(int)  # a class absent from a recording has 0 tracks
 st.dataframe(table, hide_index=True, width="stretch")

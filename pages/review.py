@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 import streamlit as st
 
@@ -20,10 +18,11 @@ from intent_core.model.metrics import classification_metrics
 from intent_core.roadmap import roadmap_filename
 from intent_core.store import LabelStore, StaleEditError
 from ui import context, state
+from ui.figures import background_data_uri, map_extent_m
 from ui.keyboard import keyboard_shortcuts
 from ui.model_views import confusion_figure
 from ui.navigation import ensure_app_navigation
-from ui.raster import MapRenderer
+from ui.player import REVIEW_SPEEDS, pack_window, player, read_event, review_loop_speed, style, window_frames
 from ui.review import filter_queue, road_runs, table_edits
 
 ensure_app_navigation()
@@ -41,6 +40,7 @@ except IntentError as error:
     st.error(str(error))
     st.stop()
 
+REVIEW_FOCUS_TRACK = "rv_focus_track"
 store = LabelStore(ctx.workspace.store_path)
 # Notices come and go; one fixed slot keeps the elements after it (the tabs) the same elements, so
 # entering a name does not re-create the tabs (which would flicker and reset the open tab).
@@ -62,6 +62,7 @@ reviewed, total = (int(progress.loc[rid, "reviewed"]), int(progress.loc[rid, "to
 st.progress(reviewed / max(total, 1), text=f"recording {rid:02d}: {reviewed} / {total} tracks reviewed")
 
 models = ctx.workspace.model_dirs()
+context.watch_models(ctx.workspace, models)
 review_tab, table_tab, export_tab, mistakes_tab = st.tabs(["Review", "Table", "Export", "Mispredictions"])
 
 
@@ -77,11 +78,19 @@ def predictions_ui(model_choice: str | None) -> ReviewPredictions | None:
 
 
 with review_tab:
-    columns = st.columns([1.3, 1.3, 1.3, 1.0, 1.6])
-    statuses = columns[0].multiselect("Status", STATUSES, default=["auto", "accepted", "corrected", "rejected"], key="rv_status")
-    maneuvers = columns[1].multiselect("Maneuver", MANEUVERS, default=list(MANEUVERS), key="rv_maneuvers")
+    # Pills wrap onto a second line instead of cutting chips off.
+    columns = st.columns([1.4, 1.8, 1.4, 0.8, 1.4])
+    statuses = columns[0].pills(
+        "Status",
+        STATUSES,
+        selection_mode="multi",
+        default=["auto", "accepted", "corrected", "rejected"],
+        key="rv_status",
+        wrap=True,
+    )
+    maneuvers = columns[1].pills("Maneuver", MANEUVERS, selection_mode="multi", default=list(MANEUVERS), key="rv_maneuvers", wrap=True)
     class_options = sorted(table["class"].unique())
-    classes = columns[2].multiselect("Class", class_options, default=class_options, key="rv_classes")
+    classes = columns[2].pills("Class", class_options, selection_mode="multi", default=class_options, key="rv_classes", wrap=True)
     flagged_only = columns[3].toggle("Flagged only", key="rv_flagged")
     model_choice = columns[4].selectbox(
         "Model", [None, *[str(m) for m in models]], format_func=lambda p: "no model" if p is None else Path(p).name, key="rv_model"
@@ -101,6 +110,9 @@ with review_tab:
     if not queue:
         st.info("No track matches these filters.")
     else:
+        focus = st.session_state.pop(REVIEW_FOCUS_TRACK, None)
+        if focus in queue:  # undo: back to the track undone
+            st.session_state[state.REVIEW_POSITION] = queue.index(focus)
         position = int(st.session_state.get(state.REVIEW_POSITION, 0)) % len(queue)
         track_id = queue[position]
         row = table.set_index("track_id").loc[track_id]
@@ -126,26 +138,13 @@ with review_tab:
 
         def undo() -> None:
             undone = store.undo_last(annotator) if annotator else None
+            if undone is not None and undone.recording_id == rid:
+                st.session_state[REVIEW_FOCUS_TRACK] = undone.track_id
             state.flash(
                 "rv", *(("success", f"Undid the last decision on track {undone.track_id}.") if undone else ("info", "Nothing to undo."))
             )
 
-        state.show_flash("rv")
-
-        st.markdown(
-            f"### Track {track_id} · {row['class']} · {position + 1} of {len(queue)}\n"
-            f"status **{row['status']}**{' · ⚑ flagged: the automatic label changed' if row['needs_review'] else ''} · "
-            f"automatic: **{row['auto_maneuver'] or '–'}** (event {row['auto_event_frame'] if pd.notna(row['auto_event_frame']) else '–'}) · "
-            f"current: **{row['maneuver'] or '–'}** (event {row['event_frame'] if pd.notna(row['event_frame']) else '–'})"
-            f"{' · by ' + row['annotator'] if row['annotator'] else ''}{' · excluded: ' + row['excluded'] if row['excluded'] else ''}"
-        )
-        rows = recording.tracks.index[recording.tracks["trackId"] == track_id].to_numpy()
-        frames = recording.tracks["frame"].to_numpy()[rows]
-        roads = result.roads.road.astype(str).to_numpy()[rows]
-        st.caption("Roads: " + " → ".join(f"{label} ({last - first + 1} frames)" for label, first, last in road_runs(roads, frames)))
-        if predictions is not None and track_id in set(predictions["trackId"]):
-            prediction = predictions.set_index("trackId").loc[track_id]
-            st.caption(f"Model: **{prediction['predicted']}** ({prediction['confidence']:.0%}) on the last window before the horizon")
+        state.show_flash("rv", toast=True)
 
         actions = st.columns(10)
         actions[0].button(
@@ -187,40 +186,70 @@ with review_tab:
             }
         )
         st.caption("Keys: a accept · s/l/r straight/left/right · t u-turn · k unknown · x reject · n/→ next · p/← previous · u undo")
+        # The track's header comes after the buttons, so they stay in place from track to track.
+        st.markdown(
+            f"### Track {track_id} · {row['class']} · {position + 1} of {len(queue)}\n"
+            f"status **{row['status']}**{' · ⚑ flagged: the automatic label changed' if row['needs_review'] else ''} · "
+            f"automatic: **{row['auto_maneuver'] or '–'}** (event {row['auto_event_frame'] if pd.notna(row['auto_event_frame']) else '–'}) · "
+            f"current: **{row['maneuver'] or '–'}** (event {row['event_frame'] if pd.notna(row['event_frame']) else '–'})"
+            f"{' · by ' + row['annotator'] if row['annotator'] else ''}{' · excluded: ' + row['excluded'] if row['excluded'] else ''}"
+        )
+        rows = recording.tracks.index[recording.tracks["trackId"] == track_id].to_numpy()
+        frames = recording.tracks["frame"].to_numpy()[rows]
+        roads = result.roads.road.astype(str).to_numpy()[rows]
+        st.caption("Roads: " + " → ".join(f"{label} ({last - first + 1} frames)" for label, first, last in road_runs(roads, frames)))
+        if predictions is not None and track_id in set(predictions["trackId"]):
+            prediction = predictions.set_index("trackId").loc[track_id]
+            st.caption(f"Model: **{prediction['predicted']}** ({prediction['confidence']:.0%}) on the last window before the horizon")
 
-        renderer = MapRenderer(recording, width_px=900)
         scene = context.scene_cached(recording, result, roadmap_path)
         first, last = int(frames.min()), int(frames.max())
+        loop_frame = int(st.session_state.get("rv_frame", first))
+        if not first <= loop_frame <= last:
+            loop_frame = first
 
-        @st.fragment(run_every=0.12 if st.session_state.get("rv_loop", False) else None)
-        def loop_view() -> None:
-            """The track from entry to exit as a short loop (about 6 s), or one frame when paused."""
-            looping = st.session_state.get("rv_loop", False)
-            if looping:
-                span = max(last - first, 1)
-                step = max(1, span // 50)
-                frame = first + (int(time.monotonic() / 0.12) * step) % (span + 1)
-                st.session_state["rv_frame"] = frame
-            else:
-                frame = int(st.session_state.get("rv_frame", first))
-            agents = scene.agents_at(frame)
-            st.image(
-                renderer.render(agents, trails=scene.trails(frame, 50, np.array([track_id])), selected_track=track_id), width="stretch"
-            )
-            st.caption(f"frame {frame} ({first}–{last})")
+        def _on_loop_position() -> None:
+            event = read_event(st.session_state.get("rv_player"))
+            if event.frame is not None:
+                st.session_state["rv_frame"] = event.frame
 
         left, right = st.columns([3, 1])
         with left:
-            loop_view()
-        with right:
-            st.toggle(
-                "Loop",
-                value=False,
-                key="rv_loop",
-                help="Plays the track from entry to exit. While it loops, pause it before deciding: a click can be lost to its reruns.",
+            # The same player as Playback, looping the track from entry to exit: the browser plays
+            # it, so no rerun can swallow a click on the buttons beside it.
+            player(
+                "rv_player",
+                {
+                    "id": f"{ctx.source.key}|{rid}|{track_id}",
+                    "extent": list(map_extent_m(recording)),
+                    "background": background_data_uri(recording) if recording.background_path else None,
+                    "backgroundKey": f"{ctx.source.key}|{rid}",
+                    "frameRate": recording.meta.frame_rate_hz,
+                    "numFrames": recording.num_frames,
+                    "window": pack_window(
+                        scene, window_frames(loop_frame, 1.0, recording.meta.frame_rate_hz, recording.num_frames, loop=(first, last))
+                    ),
+                    "style": style(),
+                    "trailFrames": int(2 * recording.meta.frame_rate_hz),
+                    "showIds": True,
+                    "selected": int(track_id),
+                    "timeline": None,
+                    "start": {
+                        "token": 0,
+                        "frame": loop_frame,
+                        "playing": False,
+                        "speed": review_loop_speed(first, last, recording.meta.frame_rate_hz),
+                    },
+                    "loop": [first, last],
+                    "keys": "review",
+                    "speeds": list(REVIEW_SPEEDS),
+                    "maxHeightShare": 0.5,
+                },
+                on_position=_on_loop_position,
+                on_click=lambda: None,
             )
-            if not st.session_state.get("rv_loop", False):
-                st.slider("Frame", first, max(last, first + 1), key="rv_frame")
+        with right:
+            st.caption("Space plays or pauses the loop; pause where the event is, then set it.")
             chosen_frame = int(st.session_state.get("rv_frame", first))
             st.button(
                 f"Set event frame to {chosen_frame}",

@@ -13,7 +13,7 @@ from intent_core.constants import MANEUVERS
 from intent_core.errors import IntentError, RoadmapError
 from intent_core.labelling import label_recording, suggest_for_polygon
 from intent_core.labelling.coverage import changed_tracks, coverage
-from intent_core.labelling.headings import moving_vehicle_headings
+from intent_core.labelling.headings import DEFAULT_MARGIN_DEG, DEFAULT_MIN_WIDTH_DEG, moving_vehicle_headings
 from intent_core.roadmap import HeadingRange, Roadmap, roadmap_filename, workspace_roadmap_path
 from ui import context, state
 from ui.figures import background_data_uri
@@ -135,7 +135,13 @@ with side:
         st.session_state.setdefault("rd_hi", 360.0)
         for index, suggestion in enumerate(suggestions):
             lo, hi = suggestion.heading.lo_deg, suggestion.heading.hi_deg
-            if st.button(f"Use {lo:g}°–{hi:g}° ({suggestion.share:.0%} of {len(headings)} headings)", key=f"rd_suggest_{index}"):
+            if st.button(
+                f"Use {suggestion.describe()}",
+                key=f"rd_suggest_{index}",
+                help=f"The shortest range over 99% of this direction's moving rows ({suggestion.share:.0%} of the "
+                f"{len(headings):,} in the region), widened by {DEFAULT_MARGIN_DEG:g}° each side and at least "
+                f"{DEFAULT_MIN_WIDTH_DEG:g}° wide: vehicles turning out at the junction edge head off the road's axis.",
+            ):
                 st.session_state["rd_lo"], st.session_state["rd_hi"] = lo, hi
         left, right = st.columns(2)
         lo = left.number_input("Heading from (°)", 0.0, 360.0, key="rd_lo", step=1.0)

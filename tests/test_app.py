@@ -19,18 +19,30 @@ def _caption_with(app: AppTest, text: str) -> str:
     return next(caption.value for caption in app.caption if caption.value.startswith(text))
 
 
-def test_playback_page_opens_on_the_sample_and_steps() -> None:
+PLAYBACK_STATE_01 = "pb_state_ind:" + str(REPO_ROOT / "data" / "sample") + ":01"
+
+
+def _player_data(app: AppTest) -> dict:
+    """The data the page sent to the browser player (AppTest cannot run the player itself)."""
+    import json
+
+    (component,) = [element for element in app.main if element.type == "bidi_component"]
+    return json.loads(component.proto.json)
+
+
+def test_playback_page_opens_on_the_sample_and_jumps() -> None:
     app = _app().run()
     assert not app.exception
     assert app.title[0].value == "Playback"
-    assert _caption_with(app, "frame ").startswith("frame 0 / 3749")
-    app.button(key="pb_step_25").click().run()
-    assert _caption_with(app, "frame ").startswith("frame 25 / 3749")
-    app.button(key="pb_step_-1").click().run()
-    assert _caption_with(app, "frame ").startswith("frame 24 / 3749")
-    app.button(key="pb_play").click().run()
+    data = _player_data(app)
+    assert data["numFrames"] == 3750 and data["start"] == {"token": 0, "frame": 0, "playing": False, "speed": 1.0}
+    assert data["window"]["frames"][0] == 0 and data["window"]["frames"][-1] == 150, "6 s ahead at x1"
+    app.number_input(key="pb_jump").set_value(12.5).run()
     assert not app.exception
-    assert [b.label for b in app.button if b.key == "pb_play"] == ["Pause"]
+    assert app.session_state[PLAYBACK_STATE_01].frame == 312
+    data = _player_data(app)
+    assert data["start"]["token"] == 1 and data["start"]["frame"] == 312, "a jump is a new start for the browser"
+    assert 312 in data["window"]["frames"] and data["window"]["frames"][0] == 312 - 125, "5 s of trail frames before it"
 
 
 def test_playback_shows_a_picked_tracks_details() -> None:
@@ -71,7 +83,7 @@ def test_a_folder_without_roadmap_still_plays(small_dataset_dir: Path, tmp_path:
     app.run()
     assert not app.exception
     assert any("No roadmap for location 101" in warning.value for warning in app.warning)
-    assert _caption_with(app, "frame ").startswith("frame 0 / 749")
+    assert _player_data(app)["numFrames"] == 750
 
 
 def test_models_page_trains_a_tiny_model_and_lists_it(tmp_path: Path, monkeypatch) -> None:
@@ -89,7 +101,7 @@ def test_models_page_trains_a_tiny_model_and_lists_it(tmp_path: Path, monkeypatc
     app.number_input(key="train_epochs").set_value(1)
     app.number_input(key="train_layers").set_value(1)
     app.number_input(key="train_units").set_value(8)
-    app.button[[b.label for b in app.button].index("Start training")].click().run()
+    app.button(key="train_submit").click().run()
     assert not app.exception and not app.error
     manager = JobManager(tmp_path / "ws")
     job = manager.jobs()[0]
@@ -103,7 +115,7 @@ def test_models_page_trains_a_tiny_model_and_lists_it(tmp_path: Path, monkeypatc
 
     # The same name again is refused with one sentence.
     app.text_input(key="train_name").set_value("apptest-tiny")
-    app.button[[b.label for b in app.button].index("Start training")].click().run()
+    app.button(key="train_submit").click().run()
     assert any("exists already" in error.value for error in app.error)
 
 

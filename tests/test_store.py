@@ -244,3 +244,15 @@ def test_import_refuses_unknown_tracks_and_frames_and_stays_atomic(
     done = cli(early, "--annotator", "dana")
     assert done.returncode == 0 and "wrote 1 track(s)" in done.stdout
     assert store.audit(7).iloc[-1][["annotator", "field", "new"]].tolist() == ["dana", "note", "changed"]
+
+
+def test_annotators_are_everyone_who_decided_most_recent_first(auto_labels: pd.DataFrame, tmp_path: Path) -> None:
+    store = LabelStore(tmp_path / "labels.sqlite")
+    store.import_auto(auto_labels)
+    assert store.annotators() == []
+    first, second = _vehicle(auto_labels, 0), _vehicle(auto_labels, 1)
+    store.decide(7, first, expected_version=store.get(7, first).version, annotator="ann", status="accepted")
+    store.decide(7, second, expected_version=store.get(7, second).version, annotator="bob", status="accepted")
+    assert store.annotators() == ["bob", "ann"]
+    store.decide(7, first, expected_version=store.get(7, first).version, annotator="ann", maneuver="right", status="corrected")
+    assert store.annotators() == ["ann", "bob"]

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import sqlite3
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Final
 
 import pandas as pd
 import streamlit as st
@@ -18,8 +20,13 @@ from intent_core.model.checkpoint import WEIGHTS_FILE, IntentModel
 from intent_core.model.inference import FramePredictions, RecordingPredictor
 from intent_core.playback import PlaybackScene
 from intent_core.roadmap import Roadmap, find_roadmap_path
+from intent_core.store import LabelStore
 from intent_core.workspace import SAMPLE_DATA_DIR, Workspace
 from ui import state
+
+KNOWN_ANNOTATORS_SHOWN: Final[int] = 6
+MODEL_WATCH_S: Final[float] = 3.0
+"""How often a page with a model list looks for models a job has just written."""
 
 AUTO_DATASET = "detect"
 
@@ -95,11 +102,45 @@ def _dataset_ui(data_dir: Path) -> str | None:
     return None if chosen == AUTO_DATASET else chosen
 
 
+def _keep_annotator() -> None:
+    st.session_state[state.ANNOTATOR] = state.clean_annotator(st.session_state[state.ANNOTATOR])
+    state.keep(state.ANNOTATOR)
+
+
+def _annotator_to_url(name: str) -> None:
+    """Keep ``?annotator=`` equal to the name (page links drop query parameters)."""
+    name = state.clean_annotator(name)
+    if st.query_params.get(state.ANNOTATOR_QUERY_PARAM) != (name or None):
+        if name:
+            st.query_params[state.ANNOTATOR_QUERY_PARAM] = name
+        else:
+            st.query_params.pop(state.ANNOTATOR_QUERY_PARAM, None)
+
+
+def _pick_annotator() -> None:
+    picked = st.session_state.get("annotator_known")
+    if picked:
+        state.set_kept(state.ANNOTATOR, picked)
+    st.session_state["annotator_known"] = None
+
+
+def _known_annotators_ui(workspace: Workspace) -> None:
+    """The names already in the label store, one click each (hidden when the name is one of them)."""
+    try:
+        names = LabelStore(workspace.store_path).annotators() if workspace.store_path.exists() else []
+    except (IntentError, OSError, sqlite3.Error):
+        return
+    others = [name for name in names if name != st.session_state.get(state.ANNOTATOR)][:KNOWN_ANNOTATORS_SHOWN]
+    if others:
+        st.pills("Known annotators", others, key="annotator_known", on_change=_pick_annotator, label_visibility="collapsed")
+
+
 def sidebar() -> StudioContext:
     """Data folder, dataset, recording and annotator; remembered for the browser session, across pages."""
     session = st.session_state
     state.restore(state.DATA_DIR, str(data_dir_from_argv(sys.argv[1:])))
-    state.restore(state.ANNOTATOR, "")
+    # The name lives in the URL too (?annotator=...): a bookmark, a new tab or a refresh keeps it.
+    state.restore(state.ANNOTATOR, state.clean_annotator(st.query_params.get(state.ANNOTATOR_QUERY_PARAM, "")))
     recordings = pd.DataFrame(columns=["key", "recordingId", "location", "duration_s"])
     source = None
     dataset = None
@@ -128,9 +169,11 @@ def sidebar() -> StudioContext:
             )
             source = next(s for s in find_recordings(data_dir, dataset) if s.key == key)
         st.text_input(
-            "Annotator", key=state.ANNOTATOR, placeholder="your name", on_change=state.keep, args=(state.ANNOTATOR,),
-            help="Stored with every label decision you make.",
+            "Annotator", key=state.ANNOTATOR, placeholder="your name", on_change=_keep_annotator,
+            help="Stored with every label decision you make, and kept in the page's address (bookmark it).",
         )  # fmt: skip
+        _known_annotators_ui(Workspace.resolve())
+    _annotator_to_url(session[state.ANNOTATOR])
     return StudioContext(
         data_dir=data_dir, workspace=Workspace.resolve(), source=source, annotator=session[state.ANNOTATOR].strip(),
         recordings=recordings, dataset=dataset,
@@ -220,3 +263,16 @@ def frame_predictions(predictor: RecordingPredictor, model_dir: Path, recording:
     """This session's block cache of per-frame predictions for one model and recording."""
     key = (str(model_dir), _mtime(Path(model_dir) / WEIGHTS_FILE), str(recording.source_dir), recording.recording_id, id(predictor))
     return state.session_object(key, lambda: FramePredictions(predictor, recording.num_frames), slot="pb_frame_predictions")
+
+
+def watch_models(workspace: Workspace, shown: list[Path]) -> None:
+    """Rerun the page as soon as the workspace's models differ from the ``shown`` list (a training
+    job finished, or a model folder was removed), so every model list is current without a reload."""
+    signature = tuple(str(path) for path in shown)
+
+    @st.fragment(run_every=MODEL_WATCH_S)
+    def model_watcher() -> None:
+        if tuple(str(path) for path in workspace.model_dirs()) != signature:
+            st.rerun()
+
+    model_watcher()

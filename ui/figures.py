@@ -16,9 +16,7 @@ from PIL import Image
 
 from intent_core.data.recording import Recording
 from intent_core.model.features import MANEUVER_CLASSES
-from intent_core.model.inference import PROBABILITY_COLUMNS
-from intent_core.playback import FrameAgents, box_outlines
-from ui.map_style import INTENTION_COLOURS, agent_colour, intention_arrow_lines
+from ui.map_style import INTENTION_COLOURS
 
 BACKGROUND_MAX_WIDTH_PX: Final[int] = 1400
 MAP_HEIGHT_PX: Final[int] = 640
@@ -55,183 +53,21 @@ def map_extent_m(recording: Recording) -> tuple[float, float, float, float]:
     )
 
 
-def _list(values: np.ndarray) -> list:
-    """NaN-safe list for JSON (Plotly reads None as a gap)."""
-    return [None if value != value else round(float(value), 3) for value in values]
+HEADING_AXIS_MIN_SPAN_DEG: Final[float] = 20.0
 
 
-def map_figure(
-    recording: Recording,
-    agents: FrameAgents,
-    *,
-    background: str | None,
-    trails: tuple[np.ndarray, np.ndarray] | None = None,
-    predictions: pd.DataFrame | None = None,
-    selected_track: int | None = None,
-    show_ids: bool = True,
-    height_px: int = MAP_HEIGHT_PX,
-) -> dict[str, Any]:
-    """The playback map of one frame.
-
-    ``predictions`` has trackId and p_straight/p_left/p_right per vehicle. The last trace holds one
-    invisible marker per agent with the hover text and the trackId as customdata: clicking it
-    selects the track.
-    """
-    x0, x1, y0, y1 = map_extent_m(recording)
-    traces: list[dict[str, Any]] = []
-    if trails is not None and len(trails[0]):
-        traces.append(
-            {
-                "type": "scatter",
-                "x": _list(trails[0]),
-                "y": _list(trails[1]),
-                "mode": "lines",
-                "line": {"color": "rgba(255,255,255,0.55)", "width": 1.5},
-                "hoverinfo": "skip",
-                "showlegend": False,
-                "name": "trails",
-            }
-        )
-    vehicles = agents.subset(~agents.is_vru)
-    vrus = agents.subset(agents.is_vru)
-    for name in sorted(set(vehicles.agent_type)):
-        of_class = vehicles.subset(vehicles.agent_type == name)
-        xs, ys = box_outlines(of_class)
-        colour = agent_colour(name)
-        traces.append(
-            {
-                "type": "scatter",
-                "x": _list(xs),
-                "y": _list(ys),
-                "mode": "lines",
-                "fill": "toself",
-                "fillcolor": colour,
-                "line": {"color": "#111111", "width": 1},
-                "hoverinfo": "skip",
-                "name": name,
-                "legendgroup": name,
-            }
-        )
-    for name in sorted(set(vrus.agent_type)):
-        of_class = vrus.subset(vrus.agent_type == name)
-        traces.append(
-            {
-                "type": "scatter",
-                "x": _list(of_class.x_m),
-                "y": _list(of_class.y_m),
-                "mode": "markers",
-                "marker": {"size": 9, "color": agent_colour(name), "line": {"color": "#111111", "width": 1}},
-                "hoverinfo": "skip",
-                "name": name,
-                "legendgroup": name,
-            }
-        )
-
-    probability_text = np.full(len(agents), "", dtype=object)
-    if predictions is not None and len(predictions):
-        by_track = predictions.set_index("trackId")
-        for name, xs, ys in intention_arrow_lines(vehicles, predictions):
-            traces.append(
-                {
-                    "type": "scatter",
-                    "x": _list(xs),
-                    "y": _list(ys),
-                    "mode": "lines",
-                    "line": {"color": INTENTION_COLOURS[name], "width": 4},
-                    "hoverinfo": "skip",
-                    "name": f"→ {name}",
-                    "legendgroup": "intent",
-                }
-            )
-        lookup = {int(t): row for t, row in zip(by_track.index, by_track[list(PROBABILITY_COLUMNS)].to_numpy(), strict=True)}
-        for i, track in enumerate(agents.track_id):
-            if int(track) in lookup:
-                p = lookup[int(track)]
-                probability_text[i] = "<br>straight {:.0%} · left {:.0%} · right {:.0%}".format(*p)
-
-    if selected_track is not None and selected_track in set(agents.track_id.tolist()):
-        chosen = agents.subset(agents.track_id == selected_track)
-        traces.append(
-            {
-                "type": "scatter",
-                "x": _list(chosen.x_m),
-                "y": _list(chosen.y_m),
-                "mode": "markers",
-                "marker": {"size": 26, "color": "rgba(0,0,0,0)", "line": {"color": "#ffffff", "width": 3}},
-                "hoverinfo": "skip",
-                "showlegend": False,
-                "name": "selected",
-            }
-        )
-
-    if show_ids and len(agents):
-        traces.append(
-            {
-                "type": "scatter",
-                "x": _list(agents.x_m),
-                "y": _list(agents.y_m + 2.2),
-                "mode": "text",
-                "text": [str(int(t)) for t in agents.track_id],
-                "textfont": {"color": "#ffffff", "size": 12, "family": "Arial Black"},
-                "hoverinfo": "skip",
-                "showlegend": False,
-                "name": "ids",
-            }
-        )
-    hover = [
-        f"track {int(t)} · {c}<br>road {r}<br>{s:.1f} m/s · heading {h:.0f}°{' · excluded: ' + e if e else ''}{p}"
-        for t, c, r, s, h, e, p in zip(
-            agents.track_id,
-            agents.agent_class,
-            agents.road,
-            agents.speed_mps,
-            agents.heading_deg,
-            agents.excluded,
-            probability_text,
-            strict=True,
-        )
-    ]
-    traces.append(
-        {
-            "type": "scatter",
-            "x": _list(agents.x_m),
-            "y": _list(agents.y_m),
-            "mode": "markers",
-            "marker": {"size": 18, "color": "rgba(0,0,0,0.01)"},
-            "customdata": [int(t) for t in agents.track_id],
-            "hovertext": hover,
-            "hoverinfo": "text",
-            "showlegend": False,
-            "name": "agents",
-        }
-    )
-
-    layout: dict[str, Any] = {
-        "height": height_px,
-        "margin": {"l": 0, "r": 0, "t": 0, "b": 0},
-        "xaxis": {"range": [x0, x1], "visible": False, "constrain": "domain"},
-        "yaxis": {"range": [y0, y1], "visible": False, "scaleanchor": "x", "scaleratio": 1},
-        "plot_bgcolor": "#5f7452",
-        "legend": {"orientation": "h", "y": 0.01, "x": 0.01, "bgcolor": "rgba(255,255,255,0.7)"},
-        "uirevision": "map",
-        "dragmode": "pan",
-        "clickmode": "event+select",
-    }
-    if background is not None:
-        layout["images"] = [
-            {
-                "source": background,
-                "xref": "x",
-                "yref": "y",
-                "x": x0,
-                "y": y1,
-                "sizex": x1 - x0,
-                "sizey": y1 - y0,
-                "sizing": "stretch",
-                "layer": "below",
-            }
-        ]
-    return {"data": traces, "layout": layout}
+def heading_axis_range(heading_deg: np.ndarray) -> list[float] | None:
+    """The heading axis: at least HEADING_AXIS_MIN_SPAN_DEG wide around the data, whole degrees,
+    so a straight drive reads 282-302 rather than ticks like 291.995; None without data."""
+    values = np.asarray(heading_deg, dtype=float)
+    values = values[np.isfinite(values)]
+    if not len(values):
+        return None
+    low, high = float(values.min()), float(values.max())
+    if high - low < HEADING_AXIS_MIN_SPAN_DEG:
+        middle = (low + high) / 2
+        low, high = middle - HEADING_AXIS_MIN_SPAN_DEG / 2, middle + HEADING_AXIS_MIN_SPAN_DEG / 2
+    return [float(np.floor(low)), float(np.ceil(high))]
 
 
 def track_series_figure(series: pd.DataFrame, *, frame: int, event_frame: int | None, frame_rate_hz: float) -> dict[str, Any]:
@@ -283,7 +119,13 @@ def track_series_figure(series: pd.DataFrame, *, frame: int, event_frame: int | 
             "annotations": annotations,
             "xaxis": {"title": {"text": "time (s)"}},
             "yaxis": {"title": {"text": "speed (m/s)"}, "domain": [0.0, 0.82]},
-            "yaxis2": {"title": {"text": "heading (°)"}, "overlaying": "y", "side": "right"},
+            "yaxis2": {
+                "title": {"text": "heading (°)"},
+                "overlaying": "y",
+                "side": "right",
+                "tickformat": ".0f",
+                "range": heading_axis_range(series["heading"].to_numpy()),
+            },
             "yaxis3": {"domain": [0.86, 0.95], "visible": False, "range": [0, 1]},
             "legend": {"orientation": "h", "y": -0.3},
         },
@@ -291,9 +133,19 @@ def track_series_figure(series: pd.DataFrame, *, frame: int, event_frame: int | 
 
 
 def probability_timeline_figure(
-    timeline: pd.DataFrame, *, frame: int, event_frame: int | None, truth: str | None, frame_rate_hz: float
+    timeline: pd.DataFrame,
+    *,
+    frame: int,
+    event_frame: int | None,
+    truth: str | None,
+    frame_rate_hz: float,
+    last_counted_frame: int | None = None,
 ) -> dict[str, Any]:
-    """Predicted straight / left / right over a track's life against its labelled maneuver."""
+    """Predicted straight / left / right over a track's life against its labelled maneuver.
+
+    After the event the prediction no longer counts (the maneuver is done): that part is shaded.
+    ``last_counted_frame`` (the event minus the model's horizon) is the last window end that
+    evaluation scores, marked with a dashed grey line."""
     time_s = (timeline["frame"] / frame_rate_hz).round(3).tolist()
     traces = [
         {
@@ -306,7 +158,27 @@ def probability_timeline_figure(
         for name in MANEUVER_CLASSES
     ]
     shapes = _time_markers(frame, event_frame, frame_rate_hz)
+    if event_frame is not None and len(timeline):
+        end_s = float(max(timeline["frame"].max(), event_frame)) / frame_rate_hz
+        shapes.insert(
+            0,
+            {
+                "type": "rect",
+                "x0": event_frame / frame_rate_hz,
+                "x1": end_s,
+                "yref": "paper",
+                "y0": 0,
+                "y1": 1,
+                "fillcolor": "rgba(120,120,130,0.18)",
+                "line": {"width": 0},
+                "layer": "below",
+            },
+        )
+    if last_counted_frame is not None:
+        shapes.append(_vline(last_counted_frame / frame_rate_hz, "#555555", "dash"))
     title = f"labelled maneuver: {truth}" if truth else "no labelled maneuver"
+    if last_counted_frame is not None:
+        title += " · dashed: last window end scored · shaded: after the event"
     return {
         "data": traces,
         "layout": {

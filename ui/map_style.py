@@ -1,17 +1,13 @@
-"""How the map looks, for both the interactive Plotly map and the server-drawn frames: colours
-by agent type and maneuver, and the intention-arrow rule (one place for both)."""
+"""How the map looks: colours by agent type and maneuver, and the intention-arrow rule. The
+browser player (``ui.player``) draws with these, and tests check the rule here."""
 
 from __future__ import annotations
 
 from typing import Final
 
 import numpy as np
-import pandas as pd
 
 from intent_core.data.agents import AgentType
-from intent_core.model.features import MANEUVER_CLASSES
-from intent_core.model.inference import PROBABILITY_COLUMNS
-from intent_core.playback import FrameAgents, intention_arrows
 
 AGENT_COLOURS: Final[dict[str, str]] = {
     AgentType.CAR: "#e4572e",
@@ -43,26 +39,3 @@ def hex_to_rgb(colour: str) -> tuple[int, int, int]:
 def arrow_lengths_m(confidence: np.ndarray) -> np.ndarray:
     """Each arrow's length (A,) from its vehicle's confidence (A,): longer when surer."""
     return ARROW_MIN_LENGTH_M + ARROW_LENGTH_PER_CONFIDENCE_M * np.asarray(confidence, dtype=float)
-
-
-def intention_arrow_lines(vehicles: FrameAgents, predictions: pd.DataFrame | None) -> list[tuple[str, np.ndarray, np.ndarray]]:
-    """Per predicted maneuver, the arrows of the vehicles predicted to take it: (maneuver, x, y)
-    with NaN between arrows. Each arrow turns by the maneuver and is as long as its own vehicle's
-    confidence says; vehicles without a prediction get none."""
-    if predictions is None or not len(predictions) or not len(vehicles):
-        return []
-    by_track = predictions.set_index("trackId")
-    predicted = vehicles.subset(np.isin(vehicles.track_id, by_track.index.to_numpy()))
-    if not len(predicted):
-        return []
-    probabilities = by_track.loc[predicted.track_id, list(PROBABILITY_COLUMNS)].to_numpy()
-    winner = probabilities.argmax(axis=1)
-    lines = []
-    for index, maneuver in enumerate(MANEUVER_CLASSES):
-        chosen = winner == index
-        if chosen.any():
-            of_maneuver = predicted.subset(chosen)
-            turn = np.full(len(of_maneuver), INTENTION_TURN_DEG[maneuver])
-            xs, ys = intention_arrows(of_maneuver, turn, length_m=arrow_lengths_m(probabilities[chosen, index]))
-            lines.append((maneuver, xs, ys))
-    return lines

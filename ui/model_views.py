@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import pandas as pd
 
 from intent_core.model.features import MANEUVER_CLASSES
+
+
+def epoch_tick_step(epochs: int) -> int:
+    """Whole-epoch ticks, about ten of them at most (never epoch 1.2)."""
+    return max(1, math.ceil(epochs / 10))
 
 
 def history_figure(history: list[dict[str, Any]]) -> dict[str, Any]:
@@ -27,7 +33,7 @@ def history_figure(history: list[dict[str, Any]]) -> dict[str, Any]:
         "layout": {
             "height": 300,
             "margin": {"l": 50, "r": 50, "t": 20, "b": 40},
-            "xaxis": {"title": {"text": "epoch"}},
+            "xaxis": {"title": {"text": "epoch"}, "tickformat": "d", "dtick": epoch_tick_step(len(epochs)), "tick0": 1},
             "yaxis": {"title": {"text": "loss"}},
             "yaxis2": {"title": {"text": "accuracy"}, "overlaying": "y", "side": "right", "range": [0, 1.02]},
             "legend": {"orientation": "h", "y": -0.25},

@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
+from typing import Final
+
 import streamlit as st
 import torch
 
 from intent_core.workspace import PAGES_DIR
+
+APP_TITLE: Final[str] = "INTENT Studio"
+TOP_PADDING_REM: Final[float] = 2.5
 
 
 def run_navigation() -> None:
     """Page settings, the navigation, then the page the URL asks for."""
     # The browser shares these cores during playback: one thread keeps inference from starving it.
     torch.set_num_threads(1)
-    st.set_page_config(page_title="INTENT Studio", layout="wide")
     pages_dir = PAGES_DIR
     navigation = st.navigation(
         [
@@ -23,6 +27,10 @@ def run_navigation() -> None:
             st.Page(pages_dir / "recordings.py", title="Recordings"),
         ]
     )
+    # Each browser tab says which page it holds ("Review · INTENT Studio").
+    st.set_page_config(page_title=f"{navigation.title} · {APP_TITLE}", layout="wide")
+    # Less empty space above the title, so the map and its controls fit a 1366x768 window.
+    st.html(f"<style>[data-testid='stMainBlockContainer'] {{ padding-top: {TOP_PADDING_REM}rem; }}</style>")
     navigation.run()
 
 

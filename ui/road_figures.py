@@ -25,6 +25,26 @@ REGION_COLOURS: Final[tuple[str, ...]] = (
 LASSO_GRID_STEP_M: Final[float] = 1.5
 
 
+def region_labels(roads: list[dict[str, Any]]) -> list[tuple[float, float, str]]:
+    """One label per polygon (x, y, text): roads drawn on the same polygon (an entry and an exit
+    lane of one arm) share it, so their names do not print over each other. "N_in" and "N_out"
+    on one polygon read "N in / out"; other names are joined with " / "."""
+    groups: dict[tuple[tuple[float, float], ...], list[str]] = {}
+    for road in roads:
+        key = tuple((round(float(x), 2), round(float(y), 2)) for x, y in road["polygon"])
+        groups.setdefault(key, []).append(str(road["id"]))
+    labels = []
+    for polygon, names in groups.items():
+        centre = shapely.Polygon(polygon).representative_point()
+        prefixes = {name.rsplit("_", 1)[0] for name in names}
+        if len(names) > 1 and len(prefixes) == 1 and all("_" in name for name in names):
+            text = f"{prefixes.pop()} " + " / ".join(name.rsplit("_", 1)[1] for name in names)
+        else:
+            text = " / ".join(names)
+        labels.append((float(centre.x), float(centre.y), text))
+    return labels
+
+
 def region_map_figure(
     recording: Recording,
     roads: list[dict[str, Any]],
@@ -45,7 +65,6 @@ def region_map_figure(
     for index, road in enumerate(roads):
         colour = REGION_COLOURS[index % len(REGION_COLOURS)]
         ring = road["polygon"] + road["polygon"][:1]
-        centre = shapely.Polygon(road["polygon"]).representative_point()
         lo, hi = road["heading"]
         traces.append(
             {
@@ -60,13 +79,14 @@ def region_map_figure(
                 "hovertemplate": f"{road['id']}<br>heading {lo:g}°–{hi:g}°<extra></extra>",
             }
         )
+    for x, y, text in region_labels(roads):
         traces.append(
             {
                 "type": "scatter",
-                "x": [centre.x],
-                "y": [centre.y],
+                "x": [x],
+                "y": [y],
                 "mode": "text",
-                "text": [road["id"]],
+                "text": [text],
                 "showlegend": False,
                 "textfont": {"color": "#ffffff", "size": 13, "family": "Arial Black"},
                 "hoverinfo": "skip",

@@ -31,6 +31,19 @@ EVALUATION: Final[str] = "eval_result"
 T = TypeVar("T")
 
 
+ANNOTATOR_QUERY_PARAM: Final[str] = "annotator"
+MAX_ANNOTATOR_CHARS: Final[int] = 80
+
+
+def clean_annotator(name: object) -> str:
+    """An annotator name as stored: printable, trimmed, at most MAX_ANNOTATOR_CHARS long ("" for
+    anything else, such as a list from a repeated URL parameter)."""
+    if not isinstance(name, str):
+        return ""
+    printable = "".join(character for character in name if character.isprintable())
+    return printable.strip()[:MAX_ANNOTATOR_CHARS].strip()
+
+
 def restore(key: str, default: object) -> None:
     """Give a sidebar widget back the value kept for it (``default`` the first time)."""
     state = st.session_state
@@ -79,11 +92,20 @@ def flash(page: str, kind: str, text: str) -> None:
     st.session_state[f"{page}_message"] = (kind, text)
 
 
-def show_flash(page: str) -> None:
-    """Show and forget ``page``'s pending message, if any."""
+TOAST_ICONS: Final[dict[str, str]] = {"success": "✅", "info": "ℹ️", "warning": "⚠️", "error": "⚠️"}
+
+
+def show_flash(page: str, *, toast: bool = False) -> None:
+    """Show and forget ``page``'s pending message, if any: as a box, or with ``toast`` as a toast
+    that leaves the layout alone (errors stay up longer)."""
     message = st.session_state.pop(f"{page}_message", None)
-    if message:
-        getattr(st, message[0])(message[1])
+    if not message:
+        return
+    kind, text = message
+    if toast:
+        st.toast(text, icon=TOAST_ICONS.get(kind), duration="long" if kind in ("warning", "error") else "short")
+    else:
+        getattr(st, kind)(text)
 
 
 def session_object(key: tuple[Any, ...], make: Callable[[], T], slot: str) -> T:

@@ -2,7 +2,10 @@
 
 The headings of moving vehicles inside the polygon are split into modes at circular gaps wider
 than ``min_gap_deg`` (a two-way road gives two modes about 180 degrees apart). For each mode the
-suggestion is the shortest circular range that covers ``coverage`` of that mode's headings.
+suggestion is the shortest circular range that covers ``coverage`` of that mode's headings,
+widened by ``margin_deg`` on both sides and never narrower than ``min_width_deg``: a vehicle turning
+out of the region at its junction edge heads well off the road's axis, and a range that fits only
+the straight rows (2-4 degrees on a straight road) leaves those rows on no road.
 """
 
 from __future__ import annotations
@@ -20,7 +23,11 @@ from intent_core.constants import MOVING_MIN_SPEED_MPS
 from intent_core.data.agents import agent_type_of_tracks, is_vulnerable
 from intent_core.roadmap import HeadingRange
 
-DEFAULT_COVERAGE: Final[float] = 0.95
+DEFAULT_COVERAGE: Final[float] = 0.99
+DEFAULT_MARGIN_DEG: Final[float] = 10.0
+"""Added on both sides of the covering range."""
+DEFAULT_MIN_WIDTH_DEG: Final[float] = 40.0
+"""No suggested range is narrower (the shipped sample roadmaps use 70 degrees)."""
 MIN_GAP_DEG: Final[float] = 30.0
 MIN_MODE_SHARE: Final[float] = 0.1
 MAX_MODES: Final[int] = 2
@@ -28,11 +35,17 @@ MAX_MODES: Final[int] = 2
 
 @dataclass(frozen=True)
 class HeadingSuggestion:
-    """A proposed range, with the share of the polygon's moving headings in its mode."""
+    """A proposed range: ``share`` of the polygon's moving headings are in its mode (``samples``
+    rows), and the range covers ``covered`` of that mode's rows."""
 
     heading: HeadingRange
     share: float
     samples: int
+    covered: float = 1.0
+
+    def describe(self) -> str:
+        """E.g. "285°–338° · covers 99.3% of 1,204 rows"."""
+        return f"{self.heading.lo_deg:g}°–{self.heading.hi_deg:g}° · covers {self.covered:.1%} of {self.samples:,} rows"
 
 
 def moving_vehicle_headings(
@@ -59,12 +72,23 @@ def moving_vehicle_headings(
 
 
 def _shortest_cover(unwrapped_deg: np.ndarray, coverage: float) -> tuple[float, float]:
-    """Shortest window of sorted, unwrapped headings holding ``coverage`` of them: (lo, hi) in [0, 360)."""
+    """Shortest window of sorted, unwrapped headings holding ``coverage`` of them: (lo, hi), unwrapped."""
     count = len(unwrapped_deg)
     keep = max(1, min(count, math.ceil(coverage * count - 1e-9)))
     spans = unwrapped_deg[keep - 1 :] - unwrapped_deg[: count - keep + 1]
     start = int(np.argmin(spans))
-    return float(unwrapped_deg[start] % 360.0), float(unwrapped_deg[start + keep - 1] % 360.0)
+    return float(unwrapped_deg[start]), float(unwrapped_deg[start + keep - 1])
+
+
+def _widened(lo_unwrapped: float, hi_unwrapped: float, margin_deg: float, min_width_deg: float) -> tuple[float, float]:
+    """(lo, hi) unwrapped, ``margin_deg`` wider on each side and at least ``min_width_deg`` wide."""
+    lo, hi = lo_unwrapped - margin_deg, hi_unwrapped + margin_deg
+    if hi - lo < min_width_deg:
+        centre = (lo + hi) / 2
+        lo, hi = centre - min_width_deg / 2, centre + min_width_deg / 2
+    if hi - lo >= 360.0:
+        return 0.0, 360.0
+    return lo, hi
 
 
 def suggest_heading_ranges(
@@ -72,10 +96,16 @@ def suggest_heading_ranges(
     coverage: float = DEFAULT_COVERAGE,
     min_gap_deg: float = MIN_GAP_DEG,
     min_mode_share: float = MIN_MODE_SHARE,
+    margin_deg: float = DEFAULT_MARGIN_DEG,
+    min_width_deg: float = DEFAULT_MIN_WIDTH_DEG,
 ) -> list[HeadingSuggestion]:
     """One suggestion per heading mode (at most two), largest mode first; [] without headings."""
     if not 0.0 < coverage <= 1.0:
         raise ValueError(f"coverage must be in (0, 1], got {coverage}")
+    if not 0.0 <= margin_deg < 180.0:
+        raise ValueError(f"margin_deg must be in [0, 180), got {margin_deg}")
+    if not 0.0 <= min_width_deg <= 360.0:
+        raise ValueError(f"min_width_deg must be in [0, 360], got {min_width_deg}")
     headings = np.sort(np.mod(np.asarray(headings_deg, dtype=float), 360.0))
     total = len(headings)
     if total == 0:
@@ -91,8 +121,11 @@ def suggest_heading_ranges(
     modes = sorted(modes, key=len, reverse=True)[:MAX_MODES]
     suggestions = []
     for mode in modes:
-        lo, hi = _shortest_cover(mode, coverage)
-        suggestions.append(HeadingSuggestion(HeadingRange(round(lo, 1), round(hi, 1)), share=len(mode) / total, samples=len(mode)))
+        lo, hi = _widened(*_shortest_cover(mode, coverage), margin_deg, min_width_deg)
+        lo, hi = math.floor(lo) % 360.0, math.ceil(hi) % 360.0 if hi - lo < 360.0 else 360.0
+        heading = HeadingRange(float(lo), float(hi))
+        covered = float(np.mean(heading.contains(np.mod(mode, 360.0))))
+        suggestions.append(HeadingSuggestion(heading, share=len(mode) / total, samples=len(mode), covered=covered))
     return suggestions
 
 
@@ -101,6 +134,9 @@ def suggest_for_polygon(
     tracks: pd.DataFrame,
     tracks_meta: pd.DataFrame | None = None,
     coverage: float = DEFAULT_COVERAGE,
+    margin_deg: float = DEFAULT_MARGIN_DEG,
+    min_width_deg: float = DEFAULT_MIN_WIDTH_DEG,
 ) -> list[HeadingSuggestion]:
     """The road editor's call: suggestions from the moving vehicles inside a drawn polygon."""
-    return suggest_heading_ranges(moving_vehicle_headings(polygon, tracks, tracks_meta), coverage=coverage)
+    headings = moving_vehicle_headings(polygon, tracks, tracks_meta)
+    return suggest_heading_ranges(headings, coverage=coverage, margin_deg=margin_deg, min_width_deg=min_width_deg)

@@ -25,6 +25,8 @@ if TYPE_CHECKING:
 PREDICT_BATCH: Final[int] = 1024
 PROBABILITY_COLUMNS: Final[tuple[str, ...]] = tuple(f"p_{name}" for name in MANEUVER_CLASSES)
 PREDICTION_BLOCK_FRAMES: Final[int] = 25
+KEPT_WINDOW_FRAMES: Final[int] = 3000
+"""Per-frame predictions kept for the browser player (two minutes at 25 Hz)."""
 """Playback predicts this many frames in one batch (one batch per second of playback at 25 Hz)."""
 
 
@@ -139,6 +141,7 @@ class FramePredictions:
         self.block_frames = block_frames
         self.kept_blocks = kept_blocks
         self._blocks: OrderedDict[int, pd.DataFrame] = OrderedDict()
+        self._frames: OrderedDict[int, tuple[np.ndarray, np.ndarray]] = OrderedDict()
         self._timelines: dict[tuple[int, int], pd.DataFrame] = {}
 
     def at(self, frame: int) -> pd.DataFrame:
@@ -154,6 +157,32 @@ class FramePredictions:
         else:
             self._blocks.move_to_end(block_index)
         return block[block["frame"].to_numpy() == frame].drop(columns="frame").reset_index(drop=True)
+
+    def window(self, frames: np.ndarray, kept_frames: int = KEPT_WINDOW_FRAMES) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """frame (R,), trackId (R,) and probabilities (R, classes) of every eligible vehicle visible
+        at each of ``frames`` (ascending), frame by frame. Only frames not asked for recently are
+        computed, in one batch: the browser player asks for overlapping stretches of frames, at
+        every n-th frame when it plays fast."""
+        frames = np.asarray(frames, dtype=np.int64)
+        missing = [int(frame) for frame in frames if int(frame) not in self._frames]
+        if missing:
+            computed = self.predictor.frames_probabilities(np.array(missing))
+            computed_frames = computed["frame"].to_numpy()
+            track_ids = computed["trackId"].to_numpy()
+            probabilities = computed[list(PROBABILITY_COLUMNS)].to_numpy(dtype=np.float32)
+            starts = np.searchsorted(computed_frames, missing, side="left")
+            stops = np.searchsorted(computed_frames, missing, side="right")
+            for frame, start, stop in zip(missing, starts, stops, strict=True):
+                self._frames[frame] = (track_ids[start:stop], probabilities[start:stop])
+        for frame in frames.tolist():
+            self._frames.move_to_end(frame)
+        while len(self._frames) > max(kept_frames, len(frames)):
+            self._frames.popitem(last=False)
+        parts = [self._frames[frame] for frame in frames.tolist()]
+        counts = np.array([len(ids) for ids, _ in parts], dtype=np.int64)
+        if not len(parts) or counts.sum() == 0:
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, len(MANEUVER_CLASSES)), dtype=np.float32)
+        return np.repeat(frames, counts), np.concatenate([ids for ids, _ in parts]), np.concatenate([p for _, p in parts])
 
     def timeline(self, track_id: int, stride_frames: int = 5) -> pd.DataFrame:
         """A track's probability timeline (see :meth:`RecordingPredictor.track_timeline`), kept."""

@@ -3,8 +3,14 @@
 Vehicles follow their path with the Intelligent Driver Model: they keep their distance to the
 vehicle ahead on the same lane, slow down for curves (a speed profile bounded by a lateral
 acceleration, with a braking look-ahead), and some stop at the line to yield for a while.
-Lateral wander is a slow sinusoid along the path, so a stopped car does not drift. The simulation
-steps all agents at once, vectorised; its only loop is over time steps.
+Lateral wander is a slow sinusoid along the path, so a stopped car does not drift.
+
+Inside the junction vehicles yield by gap acceptance: a vehicle may enter (commit) only when no
+vehicle on a conflicting route is in the junction and no conflicting vehicle of higher priority
+reaches its line within GAP_ACCEPT_S. Priority: the major road's straight and right traffic, then
+its left turns (they wait for oncoming traffic), then the minor arms. Routes conflict where their
+paths through the junction come closer than CONFLICT_DISTANCE_M, or where they join one exit.
+The simulation steps all agents at once, vectorised; its loop is over time steps.
 """
 
 from __future__ import annotations
@@ -27,6 +33,19 @@ STOPPED_SPEED_MPS: Final[float] = 0.3
 WARMUP_S: Final[float] = 40.0
 TURN_BIAS_RAMP_M: Final[float] = 35.0
 NO_LANE: Final[int] = -1
+GAP_ACCEPT_S: Final[float] = 4.0
+"""A conflicting vehicle of higher priority this close to its line (in time) is waited for."""
+CONFLICT_DISTANCE_M: Final[float] = 3.2
+"""Paths closer than this in the junction conflict (lane centres of opposite lanes are 3.5 m apart)."""
+JUNCTION_CLEAR_M: Final[float] = 2.0
+"""A committed vehicle holds its conflicts until its rear is this far past the junction."""
+SPAWN_MIN_ROOM_M: Final[float] = 8.0
+COMMIT_MARGIN_M: Final[float] = 2.0
+"""Added to the comfortable stopping distance: closer than that to its line, a vehicle is committed."""
+PRIORITY_MAJOR: Final[int] = 3
+PRIORITY_MAJOR_LEFT: Final[int] = 2
+PRIORITY_MINOR_RIGHT: Final[int] = 1
+PRIORITY_MINOR: Final[int] = 0
 
 
 @dataclass
@@ -53,6 +72,7 @@ class AgentPlan:
     entry_arm: str = ""
     exit_arm: str = ""
     maneuver: str = ""
+    priority: int = PRIORITY_MAJOR
     speed_profile_mps: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -104,6 +124,38 @@ class SimulationResult:
     """Longest time each agent stood still, shape (A,)."""
 
 
+def _junction_points(path: Path) -> np.ndarray:
+    """A path's points from its stop line to a little past the junction, shape (P, 2)."""
+    arc = path.arc_m
+    inside = (arc >= path.entry_end_m) & (arc <= path.exit_start_m + 2.0)
+    return path.points_m[inside]
+
+
+def route_conflicts(plans: list[AgentPlan]) -> np.ndarray:
+    """Which agents' routes conflict in the junction, shape (A, A) boolean.
+
+    Agents without lanes (pedestrians, bicycles) conflict with nobody; routes from the same entry
+    lane never conflict (car following keeps them apart).
+    """
+    count = len(plans)
+    routes = [(p.entry_lane, p.exit_lane) if p.entry_lane != NO_LANE else None for p in plans]
+    unique = sorted({route for route in routes if route is not None})
+    points = {route: _junction_points(next(p.path for p, r in zip(plans, routes, strict=True) if r == route)) for route in unique}
+    route_conflict = np.zeros((len(unique), len(unique)), dtype=bool)
+    for i, first in enumerate(unique):
+        for j, second in enumerate(unique):
+            if j <= i or first[0] == second[0]:
+                continue
+            a, b = points[first], points[second]
+            near = len(a) and len(b) and float(np.min(np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2))) < CONFLICT_DISTANCE_M
+            route_conflict[i, j] = route_conflict[j, i] = bool(near) or first[1] == second[1]
+    index = np.array([unique.index(route) if route is not None else -1 for route in routes], dtype=np.int64)
+    conflicts = np.zeros((count, count), dtype=bool)
+    laned = np.flatnonzero(index >= 0)
+    conflicts[np.ix_(laned, laned)] = route_conflict[np.ix_(index[laned], index[laned])]
+    return conflicts
+
+
 def simulate(plans: list[AgentPlan], start_s: float, end_s: float, dt_s: float) -> SimulationResult:
     """Step all agents from ``start_s`` to ``end_s`` (exclusive)."""
     count = len(plans)
@@ -122,6 +174,9 @@ def simulate(plans: list[AgentPlan], start_s: float, end_s: float, dt_s: float) 
     must_stop = np.array([p.stop_at_line for p in plans])
     dwell = np.array([p.dwell_s for p in plans])
     cruise = np.array([p.cruise_mps for p in plans])
+    priority = np.array([p.priority for p in plans], dtype=np.int64)
+    conflicts = route_conflicts(plans)
+    laned = entry_lane != NO_LANE
     # Speed profiles on a common uniform arc grid, so the step can look them up without a loop.
     grid_step_m = 0.25
     grid_size = int(path_length.max(initial=0.0) / grid_step_m) + 2
@@ -134,6 +189,7 @@ def simulate(plans: list[AgentPlan], start_s: float, end_s: float, dt_s: float) 
     spawned = np.zeros(count, dtype=bool)
     finished = np.zeros(count, dtype=bool)
     released = ~must_stop
+    committed = ~laned  # agents without lanes never wait for the junction
     stopped_for = np.zeros(count)
     waited = np.zeros(count)
     order = np.argsort(spawn, kind="stable")
@@ -144,17 +200,21 @@ def simulate(plans: list[AgentPlan], start_s: float, end_s: float, dt_s: float) 
         blocked_lanes: set[int] = set()
         for index in due:
             lane = entry_lane[index]
+            entry_speed = min(cruise[index], plans[index].speed_profile_mps[0])
             if lane != NO_LANE:
                 if lane in blocked_lanes:
                     continue
                 same_lane = active & (entry_lane == lane) & (arc < entry_end + 2.0)
-                if np.any(arc[same_lane] - (length[same_lane] + length[index]) / 2 < 8.0):
+                room = float(np.min(arc[same_lane] - (length[same_lane] + length[index]) / 2, initial=np.inf))
+                if room < SPAWN_MIN_ROOM_M:
                     blocked_lanes.add(lane)
                     continue
                 blocked_lanes.add(lane)
+                # A queue that reaches the edge of the view: come in slowly enough to stop behind it.
+                entry_speed = min(entry_speed, math.sqrt(2 * IDM_COMFORT_DECEL_MPS2 * max(room - IDM_MIN_GAP_M, 0.0)))
             spawned[index] = active[index] = True
             arc[index] = 0.0
-            speed[index] = min(cruise[index], plans[index].speed_profile_mps[0])
+            speed[index] = entry_speed
 
         idx = np.flatnonzero(active)
         if idx.size:
@@ -173,16 +233,34 @@ def simulate(plans: list[AgentPlan], start_s: float, end_s: float, dt_s: float) 
             follower, leader = follower[pair], leader[pair]
             gap[follower] = coord[leader] - coord[follower] - (length[idx[leader]] + length[idx[follower]]) / 2
             leader_speed[follower] = speed[idx[leader]]
+            lane_leader = np.full(idx.size, -1)
+            lane_leader[follower] = idx[leader]
+            # The same route is one path: a follower still in the junction keeps seeing the leader
+            # that has already reached the exit lane.
+            route_key = np.where(laned[idx], entry_lane[idx] * 1000 + exit_lane[idx], NO_LANE)
+            by_route = np.lexsort((arc[idx], route_key))
+            route_follower, route_leader = by_route[:-1], by_route[1:]
+            same_route = (route_key[route_follower] == route_key[route_leader]) & (route_key[route_follower] != NO_LANE)
+            route_follower, route_leader = route_follower[same_route], route_leader[same_route]
+            route_gap = arc[idx[route_leader]] - arc[idx[route_follower]] - (length[idx[route_leader]] + length[idx[route_follower]]) / 2
+            closer = route_gap < gap[route_follower]
+            gap[route_follower[closer]] = route_gap[closer]
+            leader_speed[route_follower[closer]] = speed[idx[route_leader[closer]]]
 
-            waiting = ~released[idx]
+            v = speed[idx]
+            a_max = accel[idx]
             line_gap = entry_end[idx] - arc[idx] - length[idx] / 2 - 0.3
+            committed[idx[~committed[idx] & (line_gap < -0.5)]] = True  # past the line: in the junction already
+            permitted = _junction_permissions(
+                idx, line_gap, v, lane_leader, released, committed, priority, conflicts, arc, length, exit_start
+            )
+
+            waiting = ~released[idx] | ~permitted
             use_line = waiting & (line_gap < gap)
             gap = np.where(use_line, line_gap, gap)
             leader_speed = np.where(use_line, 0.0, leader_speed)
 
-            v = speed[idx]
             desired = profiles[idx, np.minimum((arc[idx] / grid_step_m).astype(int), grid_size - 1)]
-            a_max = accel[idx]
             closing = v - leader_speed
             braking_term = v * closing / (2 * np.sqrt(a_max * IDM_COMFORT_DECEL_MPS2))
             wanted_gap = IDM_MIN_GAP_M + np.maximum(0.0, v * IDM_TIME_HEADWAY_S + braking_term)
@@ -207,6 +285,54 @@ def simulate(plans: list[AgentPlan], start_s: float, end_s: float, dt_s: float) 
         arc_history[step] = arc
         active_history[step] = active
     return SimulationResult(times_s=times, arc_m=arc_history, active=active_history, waited_s=waited)
+
+
+def _junction_permissions(
+    idx: np.ndarray,
+    line_gap: np.ndarray,
+    speed: np.ndarray,
+    lane_leader: np.ndarray,
+    released: np.ndarray,
+    committed: np.ndarray,
+    priority: np.ndarray,
+    conflicts: np.ndarray,
+    arc: np.ndarray,
+    length: np.ndarray,
+    exit_start: np.ndarray,
+) -> np.ndarray:
+    """Which active vehicles may pass their line this step, shape (N,) like ``idx``.
+
+    A vehicle at its point of no return (it could not stop comfortably any more) is committed
+    (``committed`` is updated in place) and then always may; the others are decided afresh each
+    step, highest priority first: not while a conflicting vehicle is committed and still in the
+    junction, nor while a conflicting one of higher priority is within GAP_ACCEPT_S of its line.
+    """
+    permitted = committed[idx].copy()
+    front = (lane_leader < 0) | committed[np.maximum(lane_leader, 0)]
+    deciding = ~permitted & released[idx] & front
+    if not deciding.any():
+        return permitted
+    occupying = committed[idx] & (arc[idx] - length[idx] / 2 < exit_start[idx] + JUNCTION_CLEAR_M)
+    time_to_line = np.maximum(line_gap, 0.0) / np.maximum(speed, 2.0)
+    # Only who could go next counts: the front of each queue, done with its stop at the line.
+    approaching = deciding & (time_to_line < GAP_ACCEPT_S)
+    no_return = line_gap < speed * speed / (2 * IDM_COMFORT_DECEL_MPS2) + COMMIT_MARGIN_M
+    # A strict order (priority, then who reaches the line first, then index), so two vehicles can
+    # never wait for each other.
+    rank = np.lexsort((-idx, -time_to_line, priority[idx]))
+    position = np.empty(idx.size, dtype=np.int64)
+    position[rank] = np.arange(idx.size)
+    for local in np.flatnonzero(deciding)[np.argsort(-position[deciding])]:  # highest rank first
+        conflicting = conflicts[idx[local], idx]
+        if np.any(conflicting & occupying) or np.any(conflicting & approaching & (position > position[local])):
+            approaching[local] = False  # it waits this step, so it does not hold up anyone below it
+            continue
+        permitted[local] = True
+        if no_return[local]:
+            committed[idx[local]] = True
+            occupying[local] = True
+            approaching[local] = False
+    return permitted
 
 
 @dataclass(frozen=True)
@@ -262,6 +388,10 @@ def plan_vehicles(location: Location, rng: np.random.Generator, settings: Traffi
                 stop, dwell = rng.random() < 0.35, rng.uniform(1.0, 5.0)
             else:
                 stop, dwell = False, 0.0
+            if entry.minor:
+                priority = PRIORITY_MINOR_RIGHT if maneuver == "right" else PRIORITY_MINOR
+            else:
+                priority = PRIORITY_MAJOR_LEFT if maneuver == "left" else PRIORITY_MAJOR
             plans.append(
                 AgentPlan(
                     agent_class=AgentType.TRUCK_BUS.value if is_truck else AgentType.CAR.value,
@@ -283,6 +413,7 @@ def plan_vehicles(location: Location, rng: np.random.Generator, settings: Traffi
                     entry_arm=entry.name,
                     exit_arm=exit_.name,
                     maneuver=maneuver,
+                    priority=priority,
                 )
             )
     return plans

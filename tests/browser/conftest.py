@@ -149,3 +149,11 @@ def wait_for_app(page, timeout_ms: int = 60_000) -> None:
 
 def assert_no_exception(page) -> None:
     assert page.locator('[data-testid="stException"]').count() == 0, page.locator('[data-testid="stException"]').first.inner_text()
+
+
+def by_key(page, key: str, inner: str = ""):
+    """The visible widget with Streamlit key ``key`` (its container carries the class
+    ``st-key-<key>``; a rerun can leave a hidden stale copy beside it), or the ``inner`` element
+    inside it, e.g. "input" or "button"."""
+    locator = page.locator(f".st-key-{key}:visible")
+    return locator.locator(f"{inner}:visible") if inner else locator

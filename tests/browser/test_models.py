@@ -4,28 +4,36 @@ from __future__ import annotations
 
 import pytest
 
-from tests.browser.conftest import assert_no_exception, screenshot, wait_for_app
+from tests.browser.conftest import assert_no_exception, by_key, screenshot, wait_for_app
 
 pytestmark = pytest.mark.browser
 
 
-def _fill_number(page, label: str, value: str) -> None:
-    field = page.get_by_role("spinbutton", name=label, exact=True)
+def _fill(page, key: str, value: str) -> None:
+    field = by_key(page, key, "input")
     field.fill(value)
     field.press("Tab")
 
 
 def test_train_a_tiny_model_in_the_browser(page, app_url: str) -> None:
+    # A Playback tab opened before the training: it must list the new model without a reload.
+    playback_tab = page.context.new_page()
+    playback_tab.goto(app_url)
+    wait_for_app(playback_tab)
+    playback_tab.locator('[data-player="root"]').wait_for(timeout=60_000)
     page.goto(f"{app_url}/models")
     wait_for_app(page)
     page.get_by_role("heading", name="Models").wait_for(timeout=60_000)
     assert_no_exception(page)
-    page.get_by_role("textbox", name="Model name").fill("browser-tiny")
-    _fill_number(page, "Epochs", "2")
-    _fill_number(page, "LSTM layers", "1")
-    _fill_number(page, "Units", "8")
-    page.get_by_role("button", name="Start training").click()
+    _fill(page, "train_name", "browser-tiny")
+    _fill(page, "train_epochs", "2")
+    _fill(page, "train_layers", "1")
+    _fill(page, "train_units", "8")
+    by_key(page, "train_submit", "button").click()
     page.get_by_text("train finished", exact=False).wait_for(timeout=180_000)
+    # The finished job is a small table of the model against its baselines, never a raw dict.
+    assert page.get_by_text("{'", exact=False).count() == 0
+    page.locator('[data-testid="stDataFrame"]').first.wait_for(timeout=30_000)
     assert page.locator('[data-testid="stPlotlyChart"]').count() >= 1, "live training curves"
     screenshot(page, "models-trained")
     page.get_by_role("tab", name="Saved models").click()
@@ -33,12 +41,11 @@ def test_train_a_tiny_model_in_the_browser(page, app_url: str) -> None:
     assert_no_exception(page)
     screenshot(page, "models-saved")
 
-    page.goto(app_url)
+    page = playback_tab  # no reload: the page noticed the new model folder by itself
+    page.bring_to_front()
+    by_key(page, "pb_model").click()
+    page.get_by_role("option", name="browser-tiny").click(timeout=30_000)
     wait_for_app(page)
-    page.locator('[data-testid="stPlotlyChart"]').first.wait_for(timeout=60_000)
-    page.get_by_label("Intention model").click()
-    page.get_by_role("option", name="browser-tiny").click()
-    wait_for_app(page)
-    page.locator('[data-testid="stPlotlyChart"]').first.wait_for(timeout=60_000)
+    page.wait_for_function("() => Number(document.querySelector('[data-player=\"root\"]')?.dataset.draws) > 0", timeout=60_000)
     assert_no_exception(page)
     screenshot(page, "playback-with-new-model")

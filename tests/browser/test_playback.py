@@ -1,25 +1,53 @@
-"""Playback in a real browser: every page opens cleanly, playing advances, a clicked vehicle's
-timeline appears."""
+"""Playback in a real browser: the browser player animates smoothly, keeps its size, takes clicks
+and keys while it plays, and every page opens cleanly."""
 
 from __future__ import annotations
 
-import re
-import time
+import subprocess
+import sys
 
 import pytest
-from playwright.sync_api import TimeoutError as PlaywrightTimeoutError
 
+from intent_core.workspace import REPO_ROOT, SAMPLE_DATA_DIR
 from tests.browser.conftest import assert_no_exception, screenshot, wait_for_app
 
 pytestmark = pytest.mark.browser
-FRAME_PATTERN = re.compile(r"frame (\d+) / (\d+)")
+PLAYER = '[data-player="root"]'
+MIN_DISPLAYED_FPS = 25.0
+
+# Counts, in the page, the animation frames whose picture changed: each requestAnimationFrame the
+# map canvas is scaled down to 96x64 and compared with the last one (apart from the player's code).
+COUNT_CHANGED_FRAMES = """async (seconds) => {
+    const canvas = document.querySelector('[data-player="map"]');
+    const probe = document.createElement('canvas');
+    probe.width = 96; probe.height = 64;
+    const context = probe.getContext('2d', {willReadFrequently: true});
+    let last = null, changed = 0;
+    const start = performance.now();
+    await new Promise((done) => {
+        const step = (now) => {
+            context.drawImage(canvas, 0, 0, 96, 64);
+            const pixels = context.getImageData(0, 0, 96, 64).data;
+            let sum = 0;
+            for (let i = 0; i < pixels.length; i += 3) { sum = (sum * 31 + pixels[i]) % 1000000007; }
+            if (last !== null && sum !== last) { changed += 1; }
+            last = sum;
+            if (now - start < seconds * 1000) { requestAnimationFrame(step); } else { done(); }
+        };
+        requestAnimationFrame(step);
+    });
+    return changed / ((performance.now() - start) / 1000);
+}"""
 
 
-def _current_frame(page) -> int:
-    text = page.locator('[data-testid="stCaptionContainer"]', has_text="frame ").last.inner_text()
-    match = FRAME_PATTERN.search(text)
-    assert match, text
-    return int(match.group(1))
+def _player_frame(page) -> int:
+    return int(page.locator(PLAYER).get_attribute("data-frame"))
+
+
+def _open_player(page, url: str) -> None:
+    page.goto(url)
+    wait_for_app(page)
+    page.wait_for_function(f"() => Number(document.querySelector('{PLAYER}')?.dataset.draws) > 0", timeout=60_000)
 
 
 def test_pages_open_without_exceptions(page, app_url: str) -> None:
@@ -27,66 +55,81 @@ def test_pages_open_without_exceptions(page, app_url: str) -> None:
         page.goto(f"{app_url}/{path}")
         wait_for_app(page)
         page.get_by_role("heading", name=title).wait_for(timeout=60_000)
-        page.wait_for_timeout(500)
         assert_no_exception(page)
+        assert page.title() == f"{title} · INTENT Studio", "each tab says which page it holds"
+        assert page.get_by_role("button", name="Deploy").count() == 0, "no Deploy button on a local tool"
         screenshot(page, title.lower())
 
 
-def _click_until_shown(page, label: str, expected: str, tries: int = 3) -> None:
-    """Click ``label`` until ``expected`` shows. While playing, a click that lands during one of
-    the map's timed reruns can be lost on a busy machine (issue 13 is about exactly that); the
-    test is about playback advancing, so it retries the click, on a condition, never a sleep."""
-    for attempt in range(tries):
-        page.get_by_role("button", name=label).click()
-        try:
-            page.get_by_role("button", name=expected).wait_for(timeout=10_000)
-            return
-        except PlaywrightTimeoutError:
-            if attempt == tries - 1:
-                raise
-
-
-def test_play_advances_and_a_clicked_vehicle_shows_its_timeline(page, app_url: str) -> None:
-    page.goto(app_url)
-    wait_for_app(page)
-    page.locator('[data-testid="stPlotlyChart"]').first.wait_for(timeout=60_000)
-    start = _current_frame(page)
-    page.wait_for_function("() => typeof document.__intentKeys === 'function'", timeout=30_000)
+def test_play_keys_and_a_vehicle_clicked_while_playing(page, app_url: str) -> None:
+    _open_player(page, app_url)
     page.keyboard.press("ArrowRight")
-    page.wait_for_function(
-        "() => [...document.querySelectorAll('[data-testid=\"stCaptionContainer\"]')].some(e => e.innerText.startsWith('frame 1 /'))"
-    )
-    start = _current_frame(page)
-    assert start == 1, "the right arrow key steps one frame"
-    page.get_by_role("button", name="Play").click()
-    page.get_by_role("button", name="Pause").wait_for(timeout=20_000)
-    time.sleep(4.0)
-    _click_until_shown(page, "Pause", "Play")
-    wait_for_app(page)
-    advanced = _current_frame(page)
-    assert advanced >= start + 25, f"played from frame {start} to {advanced} in 4 s"
-    assert_no_exception(page)
+    page.wait_for_function(f"() => document.querySelector('{PLAYER}').dataset.frame === '1'")
+    paused_box = page.locator('[data-player="stage"]').bounding_box()
+    page.keyboard.press("Space")
+    page.wait_for_function(f"() => document.querySelector('{PLAYER}').dataset.playing === 'true'")
+    fps = page.evaluate(COUNT_CHANGED_FRAMES, 3)
+    playing_box = page.locator('[data-player="stage"]').bounding_box()
+    for key in ("x", "y", "width", "height"):
+        assert abs(playing_box[key] - paused_box[key]) <= 0.02 * max(paused_box["width"], paused_box["height"]), key
+    assert fps >= MIN_DISPLAYED_FPS, f"{fps:.1f} displayed frames/s"
+    assert _player_frame(page) >= 40, "about 3 s at x1 from frame 1"
 
-    # Click the first vehicle on the map at its true position (Plotly's axis transforms).
+    # Click the first vehicle where the player draws it, while it plays.
     target = page.evaluate(
         """() => {
-            const graph = document.querySelector('[data-testid="stPlotlyChart"] .js-plotly-plot');
-            const agents = graph.data.find(t => t.name === 'agents');
-            const box = graph.querySelector('.nsewdrag').getBoundingClientRect();
-            const xa = graph._fullLayout.xaxis, ya = graph._fullLayout.yaxis;
-            return {x: box.left + xa.l2p(agents.x[0]), y: box.top + ya.l2p(agents.y[0]), track: agents.customdata[0]};
+            const root = document.querySelector('[data-player="root"]');
+            const player = root.__player, w = player.window;
+            const index = w.frames.indexOf(Number(root.dataset.frame));
+            for (let row = w.offsets[index]; row < w.offsets[index + 1]; row++) {
+                if (w.length[row] > 0 && w.types[w.type[row]] === 'car') {
+                    const box = player.canvas.getBoundingClientRect();
+                    const [u, v] = player.toPx(w.x[row], w.y[row]);
+                    return {x: box.left + u / player.ratio, y: box.top + v / player.ratio, track: w.track[row]};
+                }
+            }
+            return null;
         }"""
     )
+    assert target is not None, "a car on the map"
+    page.evaluate("() => { document.querySelector('[data-player=\"root\"]').__player.state.speed = 0.5; }")  # it moves less
     page.mouse.click(target["x"], target["y"])
-    try:
-        page.get_by_text(f"Track {target['track']}", exact=True).first.wait_for(timeout=30_000)
-    finally:
-        screenshot(page, "playback-after-click")
-    wait_for_app(page)
+    selected = page.locator(PLAYER).get_attribute("data-selected")
+    assert selected == str(target["track"]), "ringed at once, in the browser"
+    page.get_by_text(f"Track {target['track']}", exact=True).first.wait_for(timeout=30_000)
+    page.wait_for_function(f"() => document.querySelector('{PLAYER}').dataset.strip === '{target['track']}'", timeout=30_000)
+    assert page.locator(PLAYER).get_attribute("data-playing") == "true", "the click did not stop playback"
+    screenshot(page, "playback-clicked-while-playing")
+    page.keyboard.press("Space")
+    page.wait_for_function(f"() => document.querySelector('{PLAYER}').dataset.playing === 'false'")
+    paused_at = _player_frame(page)
     page.get_by_text("speed (m/s)").first.wait_for(timeout=30_000)
-    assert page.locator('[data-testid="stPlotlyChart"]').count() >= 2, "the selected track's time series is shown"
+    assert page.locator('[data-testid="stPlotlyChart"]').count() >= 1, "the selected track's time series"
     assert_no_exception(page)
-    screenshot(page, "playback-selected-track")
+    page.wait_for_timeout(0)
+    assert _player_frame(page) == paused_at, "paused means paused"
+
+
+def test_space_toggles_on_the_first_press_while_a_training_job_runs(page, app_url: str, tmp_path) -> None:
+    """Twenty presses, each must toggle at once, while a training run keeps both cores busy."""
+    training = subprocess.Popen(
+        [sys.executable, "-m", "intent_core", "train", "--data", str(SAMPLE_DATA_DIR), "--train", "1,2", "--test", "3",
+         "--epochs", "50", "--out", str(tmp_path / "busy-model")],
+        cwd=REPO_ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    try:
+        _open_player(page, app_url)
+        for press in range(20):
+            before = page.locator(PLAYER).get_attribute("data-playing")
+            page.keyboard.press("Space")
+            after = page.evaluate(f"() => document.querySelector('{PLAYER}').dataset.playing")
+            # The player toggles in the key handler and marks it on its next animation frame.
+            page.wait_for_function(f"(before) => document.querySelector('{PLAYER}').dataset.playing !== before", arg=before, timeout=2_000)
+            assert after is not None, press
+        assert training.poll() is None, "the training job was running the whole time"
+    finally:
+        training.kill()
+        training.wait()
 
 
 def test_a_page_url_opened_first_goes_through_the_app_navigation(browser, tmp_path) -> None:
@@ -101,4 +144,17 @@ def test_a_page_url_opened_first_goes_through_the_app_navigation(browser, tmp_pa
         navigation = page.locator('[data-testid="stSidebarNav"]').inner_text().split()
         assert navigation == ["Playback", "Roads", "Review", "Models", "Recordings"]
         assert_no_exception(page)
+        page.close()
+
+
+@pytest.mark.parametrize(("width", "height"), [(1600, 1000), (1366, 768)])
+def test_the_map_and_its_controls_fit_the_window(browser, app_url: str, width: int, height: int) -> None:
+    page = browser.new_page(viewport={"width": width, "height": height})
+    try:
+        _open_player(page, app_url)
+        stage = page.locator('[data-player="stage"]').bounding_box()
+        play = page.locator('[data-player-action="play"]').bounding_box()
+        assert stage["y"] + stage["height"] <= height, f"the map ends at {stage['y'] + stage['height']:.0f} px of {height}"
+        assert play["y"] >= 0 and play["y"] + play["height"] <= stage["y"], "the controls above the map are in view"
+    finally:
         page.close()

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
-from tests.browser.conftest import assert_no_exception, private_app, screenshot, wait_for_app
+from tests.browser.conftest import assert_no_exception, by_key, private_app, screenshot, wait_for_app
 
 pytestmark = pytest.mark.browser
 
@@ -35,14 +37,19 @@ def test_draw_a_region_with_the_lasso_save_and_reload(browser, tmp_path) -> None
             page.mouse.move(*point, steps=3)
         page.mouse.up()
         page.get_by_text("New region").first.wait_for(timeout=30_000)
-        page.get_by_role("button", name="Use ").first.click()
+        suggestion = by_key(page, "rd_suggest_0", "button")
+        assert re.search(r"covers \d+\.\d% of [\d,]+ rows", suggestion.inner_text()), suggestion.inner_text()
+        suggestion.click()
         wait_for_app(page)
-        page.get_by_role("textbox", name="Region name").fill("X_centre")
-        page.get_by_role("textbox", name="Region name").press("Tab")
+        low, high = float(by_key(page, "rd_lo", "input").input_value()), float(by_key(page, "rd_hi", "input").input_value())
+        width = 360.0 if high - low >= 360.0 else (high - low) % 360.0
+        assert width >= 40.0, "a suggested range is at least 40 degrees wide"
+        by_key(page, "rd_name", "input").fill("X_centre")
+        by_key(page, "rd_name", "input").press("Tab")
         wait_for_app(page)
-        page.get_by_role("button", name="Add region").click()
+        by_key(page, "rd_add", "button").click()
         page.get_by_text("9 regions").first.wait_for(timeout=30_000)
-        page.get_by_role("button", name="Save", exact=True).click()
+        by_key(page, "rd_save", "button").click()
         page.get_by_text("Saved to").first.wait_for(timeout=30_000)
         assert_no_exception(page)
 

@@ -187,7 +187,7 @@ CORRUPTIONS = {
     ),
     "finalFrame and numFrames disagree with the rows": (
         lambda d: (_set_cell(d / "07_tracksMeta.csv", 2, "finalFrame", "95"), _set_cell(d / "07_tracksMeta.csv", 2, "numFrames", "96")),
-        ["07_tracksMeta.csv", "column 'finalFrame'", "line 2", "trackId 0 has finalFrame 95, but its rows in 07_tracks.csv give 92"],
+        ["07_tracksMeta.csv", "column 'finalFrame'", "line 2", "trackId 0 has finalFrame 95, but its rows in 07_tracks.csv give {final_frame_0}"],
     ),
     "header-only tracks file with listed tracks": (
         lambda d: _rewrite(d / "07_tracks.csv", lambda lines: lines[:1]),
@@ -239,6 +239,9 @@ def test_each_corruption_gives_one_clear_error(recording_copy: Path, corruption:
     message = str(caught.value)
     assert "\n" not in message
     for part in expected_parts:
+        if "{final_frame_0}" in part:  # the last frame of track 0, read from the rows themselves
+            tracks = pd.read_csv(recording_copy / "07_tracks.csv")
+            part = part.format(final_frame_0=int(tracks.loc[tracks["trackId"] == 0, "frame"].max()))
         assert part in message, f"{part!r} not in {message!r}"
 
 

@@ -12,10 +12,11 @@ import pytest
 from intent_core.data import load_recording
 from intent_core.labelling import label_recording, suggest_for_polygon
 from intent_core.labelling.coverage import agreement, changed_tracks, coverage
-from intent_core.roadmap import HeadingRange, Roadmap, roadmap_filename
+from intent_core.roadmap import Roadmap, roadmap_filename
 from ui.roads import add_road, empty_roadmap, lasso_to_polygon
 
-SUGGESTION_MARGIN_DEG = 8.0
+NO_ROAD_TOLERANCE = 0.01
+"""Suggested ranges may leave at most one point more of the moving rows on no road than the shipped ones."""
 
 
 def _hand_drawn(polygon: tuple[tuple[float, float], ...], rng: np.random.Generator) -> tuple[list[float], list[float]]:
@@ -28,20 +29,24 @@ def _hand_drawn(polygon: tuple[tuple[float, float], ...], rng: np.random.Generat
 
 @pytest.mark.parametrize(("recording_id", "location_id"), [(4, 102), (1, 101)])
 def test_a_roadmap_drawn_from_nothing_matches_the_shipped_labels(sample_dir: Path, recording_id: int, location_id: int) -> None:
+    """Lasso each shipped road by hand and take "Use suggested range" as it is: the labels agree with
+    the shipped roadmap's, and no more than one point more of the moving rows is on no road."""
     recording = load_recording(sample_dir, recording_id, use_cache=False)
     shipped = Roadmap.load(sample_dir / roadmap_filename(location_id))
     rng = np.random.default_rng(recording_id)
     drawn = empty_roadmap(location_id)
     for road in shipped.roads:
         polygon = lasso_to_polygon(*_hand_drawn(road.polygon, rng))
-        suggestion = suggest_for_polygon(polygon, recording.tracks, recording.tracks_meta)[0].heading
-        heading = HeadingRange(
-            round((suggestion.lo_deg - SUGGESTION_MARGIN_DEG) % 360, 1), round((suggestion.hi_deg + SUGGESTION_MARGIN_DEG) % 360, 1)
-        )
-        drawn = add_road(drawn, road.id, polygon, heading)
-    reference = label_recording(recording, shipped).labels
-    candidate = label_recording(recording, Roadmap.from_dict(drawn)).labels
-    assert agreement(reference, candidate) >= 0.98
+        suggestion = suggest_for_polygon(polygon, recording.tracks, recording.tracks_meta)[0]
+        assert suggestion.covered >= 0.99 and suggestion.heading.width_deg >= 40.0
+        drawn = add_road(drawn, road.id, polygon, suggestion.heading)
+    reference = label_recording(recording, shipped)
+    candidate = label_recording(recording, Roadmap.from_dict(drawn))
+    assert agreement(reference.labels, candidate.labels) >= 0.98
+    shipped_no_road, suggested_no_road = coverage(reference).unknown_row_share, coverage(candidate).unknown_row_share
+    assert suggested_no_road <= shipped_no_road + NO_ROAD_TOLERANCE, (
+        f"no road: shipped {shipped_no_road:.2%}, suggested {suggested_no_road:.2%}"
+    )
 
 
 def test_coverage_and_changes(sample_dir: Path) -> None:

@@ -1,4 +1,5 @@
-"""Heading-range suggestions: shortest 95% cover, wrap through 0, two modes on two-way roads."""
+"""Heading-range suggestions: shortest 99% cover plus a margin, a minimum width, wrap through 0,
+two modes on two-way roads."""
 
 from __future__ import annotations
 
@@ -16,12 +17,33 @@ from intent_core.sample.geometry import CROSSING_101
 def test_single_mode_across_zero() -> None:
     rng = np.random.default_rng(3)
     headings = np.mod(rng.normal(0.0, 5.0, 2000), 360.0)
+    # The bare 99% cover, without margin or minimum width: about +-2.576 sigma, through 0.
+    (bare,) = suggest_heading_ranges(headings, margin_deg=0.0, min_width_deg=0.0)
+    assert bare.heading.lo_deg > 340 and bare.heading.hi_deg < 20, "the range wraps through 0"
+    assert bare.heading.width_deg == pytest.approx(2 * 2.576 * 5.0, abs=2.5)
+    # At least 99% (ends rounded outwards to whole degrees add a little).
+    assert 0.99 <= bare.covered < 0.997 and bare.heading.contains(headings).mean() == bare.covered
+    # The suggestion: that cover widened by 10 degrees on both sides, ends rounded outwards.
     (suggestion,) = suggest_heading_ranges(headings)
-    heading = suggestion.heading
-    assert heading.lo_deg > 340 and heading.hi_deg < 20, "the range wraps through 0"
-    assert heading.width_deg == pytest.approx(2 * 1.96 * 5.0, abs=2.0)
-    assert heading.contains(headings).mean() == pytest.approx(0.95, abs=0.002)
-    assert suggestion.share == 1.0 and suggestion.samples == 2000
+    assert suggestion.heading.width_deg == pytest.approx(bare.heading.width_deg + 20.0, abs=2.0)
+    assert suggestion.covered == 1.0 and suggestion.share == 1.0 and suggestion.samples == 2000
+    assert suggestion.heading.lo_deg == int(suggestion.heading.lo_deg) and suggestion.heading.hi_deg == int(suggestion.heading.hi_deg)
+    assert suggestion.describe() == f"{suggestion.heading.lo_deg:g}°–{suggestion.heading.hi_deg:g}° · covers 100.0% of 2,000 rows"
+
+
+def test_a_straight_road_gets_at_least_the_minimum_width() -> None:
+    """Vehicles on a straight road head within a degree or two: the range is still 40 degrees."""
+    rng = np.random.default_rng(6)
+    headings = rng.normal(292.0, 0.4, 1500)
+    (suggestion,) = suggest_heading_ranges(headings)
+    assert suggestion.heading.width_deg == pytest.approx(40.0, abs=1.0)
+    assert suggestion.heading.mid_deg == pytest.approx(292.0, abs=1.0)
+    (wider,) = suggest_heading_ranges(headings, min_width_deg=70.0)
+    assert wider.heading.width_deg == pytest.approx(70.0, abs=1.0)
+    with pytest.raises(ValueError, match="min_width_deg must be in \\[0, 360\\], got 400"):
+        suggest_heading_ranges(headings, min_width_deg=400.0)
+    with pytest.raises(ValueError, match="margin_deg must be in \\[0, 180\\), got -1"):
+        suggest_heading_ranges(headings, margin_deg=-1.0)
 
 
 def test_two_way_road_gives_two_ranges() -> None:
@@ -32,7 +54,8 @@ def test_two_way_road_gives_two_ranges() -> None:
     assert first.heading.mid_deg == pytest.approx(30.0, abs=1.5)
     assert second.heading.mid_deg == pytest.approx(210.0, abs=1.5)
     assert first.share == pytest.approx(0.6) and second.share == pytest.approx(0.4)
-    assert first.heading.contains(east).mean() == pytest.approx(0.95, abs=0.01)
+    assert first.heading.contains(east).mean() >= 0.99
+    assert not first.heading.contains(west).any(), "the two directions' ranges stay apart"
 
 
 def test_noise_mode_is_dropped_and_empty_input_gives_nothing() -> None:
@@ -62,4 +85,5 @@ def test_suggestion_for_a_sample_arm_matches_its_lanes(sample_dir: Path) -> None
     mids = sorted(s.heading.mid_deg for s in suggestions)
     expected = sorted([inbound.heading.mid_deg, outbound.heading.mid_deg])
     np.testing.assert_allclose(mids, expected, atol=3.0)
-    assert all(s.heading.width_deg < 2 * 35 for s in suggestions), "narrower than the shipped ranges"
+    assert all(40.0 <= s.heading.width_deg <= 2 * 35 for s in suggestions), "between the minimum and the shipped width"
+    assert all(s.covered >= 0.99 for s in suggestions)

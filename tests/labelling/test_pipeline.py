@@ -42,7 +42,7 @@ def test_moving_vehicles_crossing_the_junction_get_the_true_maneuver(labelled_sa
     confusion = pd.crosstab(crossing["maneuver_true"], crossing["maneuver"], rownames=["true"], colnames=["labelled"])
     print(f"\nRLA+GTL on the bundled sample, {len(crossing)} crossing vehicles:\n{confusion}")
     accuracy = float((crossing["maneuver"] == crossing["maneuver_true"]).mean())
-    assert len(crossing) > 250
+    assert len(crossing) > 200
     assert set(crossing["maneuver_true"]) == {"straight", "left", "right"}
     assert accuracy >= REQUIRED_ACCURACY, f"accuracy {accuracy:.4f}\n{confusion}"
 

@@ -45,7 +45,7 @@ def test_sample_layout_and_size(sample_dir: Path) -> None:
     splits = json.loads((sample_dir / "splits.json").read_text())
     assert splits == {"train": [1, 2, 4, 5], "test": [3, 6]}
     total_bytes = sum(path.stat().st_size for path in sample_dir.iterdir())
-    assert total_bytes < 25 * 1024 * 1024
+    assert total_bytes < 30 * 1024 * 1024  # queues at the junction (gap acceptance) keep vehicles in view longer
     locations = {load_recording(sample_dir, rid, use_cache=False).location_id for rid in (1, 3, 4, 6)}
     assert locations == {101, 102}
 
@@ -157,3 +157,76 @@ def test_speeds_vary_between_drivers(crossing_recording) -> None:
     top_speed = np.hypot(cars["xVelocity"], cars["yVelocity"]).groupby(cars["trackId"]).max()
     assert top_speed.std() > 0.8
     assert 7.0 < top_speed.median() < 15.0
+
+
+MOTOR_VEHICLE_CLASSES = ("car", "truck_bus", "van", "motorcycle")
+
+
+def _overlapping_pairs(tracks: pd.DataFrame, motor_tracks: set[int]) -> list[tuple[int, int, int]]:
+    """(frame, track, track) of every pair of motor-vehicle boxes that intersect, computed with
+    shapely from the written tracks (apart from the simulation)."""
+    import shapely
+
+    rows = tracks[tracks["trackId"].isin(motor_tracks)].sort_values(["frame", "trackId"])
+    frames = rows["frame"].to_numpy()
+    x, y = rows["xCenter"].to_numpy(), rows["yCenter"].to_numpy()
+    # Pairs within one frame whose centres are closer than the longest possible half diagonals.
+    half_diagonal = np.hypot(rows["length"].to_numpy(), rows["width"].to_numpy()) / 2
+    starts = np.searchsorted(frames, np.unique(frames))
+    ends = np.append(starts[1:], len(frames))
+    first_index, second_index = [], []
+    for start, end in zip(starts, ends, strict=True):  # per frame, a handful of agents
+        local = np.arange(start, end)
+        a, b = np.triu_indices(len(local), k=1)
+        close = np.hypot(x[local[a]] - x[local[b]], y[local[a]] - y[local[b]]) < half_diagonal[local[a]] + half_diagonal[local[b]]
+        first_index.append(local[a][close])
+        second_index.append(local[b][close])
+    first, second = np.concatenate(first_index), np.concatenate(second_index)
+    heading = np.radians(rows["heading"].to_numpy())
+    forward = np.stack([np.cos(heading), np.sin(heading)], axis=1)
+    left = np.stack([-forward[:, 1], forward[:, 0]], axis=1)
+    half_length = (rows["length"].to_numpy() / 2)[:, None]
+    half_width = (rows["width"].to_numpy() / 2)[:, None]
+    centre = np.stack([x, y], axis=1)
+    # Front left, front right, rear right, rear left.
+    corners = np.stack(
+        [centre + along * half_length * forward + side * half_width * left for along, side in ((1, 1), (1, -1), (-1, -1), (-1, 1))],
+        axis=1,
+    )
+    boxes = shapely.polygons(corners)
+    hits = shapely.intersects(boxes[first], boxes[second])
+    track = rows["trackId"].to_numpy()
+    return list(zip(frames[first[hits]].tolist(), track[first[hits]].tolist(), track[second[hits]].tolist(), strict=True))
+
+
+def test_no_two_vehicle_boxes_overlap_in_any_frame_of_the_bundled_sample(sample_dir: Path) -> None:
+    """Gap acceptance in the junction: turning traffic yields to oncoming traffic, the minor arms
+    to the major road, so no two vehicles ever drive through each other."""
+    for recording_id in range(1, 7):
+        recording = load_recording(sample_dir, recording_id, use_cache=False)
+        meta = recording.tracks_meta
+        motor = set(meta.loc[meta["class"].isin(MOTOR_VEHICLE_CLASSES), "trackId"].astype(int))
+        overlaps = _overlapping_pairs(recording.tracks, motor)
+        pairs = sorted({(a, b) for _, a, b in overlaps})
+        assert overlaps == [], f"recording {recording_id}: {len(pairs)} pairs overlap in {len(overlaps)} frames, e.g. {overlaps[:3]}"
+
+
+def test_the_overlap_check_finds_two_boxes_driven_into_each_other(sample_dir: Path) -> None:
+    recording = load_recording(sample_dir, 1, use_cache=False)
+    tracks = recording.tracks.copy()
+    meta = recording.tracks_meta
+    cars = meta.loc[meta["class"] == "car", "trackId"].astype(int).tolist()
+    first_rows = tracks[tracks["trackId"] == cars[0]]
+    # Put a second car on the first one's position, half a car length ahead, in one frame.
+    frame = int(first_rows["frame"].iloc[len(first_rows) // 2])
+    source = first_rows[first_rows["frame"] == frame].iloc[0]
+    other = tracks.index[(tracks["trackId"] == cars[1])][0]
+    heading = np.radians(source["heading"])
+    tracks.loc[other, ["frame", "xCenter", "yCenter", "heading"]] = [
+        frame,
+        source["xCenter"] + np.cos(heading) * source["length"] * 0.5,
+        source["yCenter"] + np.sin(heading) * source["length"] * 0.5,
+        source["heading"],
+    ]
+    overlaps = _overlapping_pairs(tracks, {cars[0], cars[1]})
+    assert (frame, min(cars[0], cars[1]), max(cars[0], cars[1])) in [(f, min(a, b), max(a, b)) for f, a, b in overlaps]

@@ -1,4 +1,4 @@
-"""Pure UI helpers: playback state transitions, selection parsing, scene arrays, figures."""
+"""Pure UI helpers: playback state, scene arrays, figures."""
 
 from __future__ import annotations
 
@@ -10,49 +10,15 @@ import pytest
 
 from intent_core.data import load_recording
 from intent_core.playback import PlaybackScene, box_outlines, intention_arrows
-from ui.figures import map_figure, track_series_figure
-from ui.playback_state import PlaybackState, advance, format_time, jump_to_time, step, toggle_play
-from ui.selection import clicked_track
+from ui.figures import heading_axis_range, probability_timeline_figure, track_series_figure
+from ui.playback_state import PlaybackState, format_time, jump_to_time
 
 
-def test_advance_follows_the_clock_and_speed() -> None:
-    state = PlaybackState(frame=10, playing=True, speed=2.0)
-    first = advance(state, 100.0, 25.0, 1000)
-    assert first.frame == 10 and first.anchor_s == 100.0
-    second = advance(first, 100.2, 25.0, 1000)
-    assert second.frame == 20  # 0.2 s * 25 Hz * 2
-    # Many short ticks add up to exactly the clock time (no rounding drift).
-    ticks = first
-    for step_index in range(1, 41):
-        ticks = advance(ticks, 100.0 + step_index * 0.077, 25.0, 1000)
-    assert ticks.frame == 10 + int(((100.0 + 40 * 0.077) - 100.0) * 25.0 * 2.0)
-    end = advance(PlaybackState(frame=995, playing=True, anchor_frame=995, anchor_s=0.0), 0.4, 25.0, 1000)
-    assert end.frame == 999 and not end.playing
-    assert advance(PlaybackState(frame=5, anchor_frame=1, anchor_s=1.0), 9.0, 25.0, 1000).anchor_frame is None
-
-
-def test_play_toggle_step_and_jump() -> None:
-    at_end = PlaybackState(frame=999)
-    assert toggle_play(at_end, 1000) == PlaybackState(frame=0, playing=True)
-    assert toggle_play(PlaybackState(frame=5, playing=True), 1000).playing is False
-    assert step(PlaybackState(frame=5, playing=True), -25, 1000) == PlaybackState(frame=0)
-    assert jump_to_time(PlaybackState(), 12.5, 25.0, 1000).frame == 312
+def test_jump_and_time_format() -> None:
+    assert jump_to_time(PlaybackState(playing=True), 12.5, 25.0, 1000) == PlaybackState(frame=312, playing=False)
     assert jump_to_time(PlaybackState(), 99.0, 25.0, 1000).frame == 999
+    assert jump_to_time(PlaybackState(), -3.0, 25.0, 1000).frame == 0
     assert format_time(1537, 25.0) == "1:01.48"
-
-
-@pytest.mark.parametrize(
-    ("event", "expected"),
-    [
-        (None, None),
-        ({"selection": {"points": []}}, None),
-        ({"selection": {"points": [{"customdata": 7}]}}, 7),
-        ({"selection": {"points": [{"curve_number": 1}, {"customdata": [12, "x"]}]}}, 12),
-        ({"selection": {"points": [{"customdata": "oops"}]}}, None),
-    ],
-)
-def test_clicked_track(event, expected) -> None:
-    assert clicked_track(event) == expected
 
 
 @pytest.fixture(scope="module")
@@ -94,24 +60,56 @@ def test_box_outlines_are_oriented_rectangles(scene: PlaybackScene) -> None:
     np.testing.assert_allclose(np.linalg.norm(segment[:, 1] - segment[:, 0], axis=1), 5.0)
 
 
-def test_map_figure_carries_ids_for_selection(scene: PlaybackScene) -> None:
-    agents = scene.agents_at(300)
-    figure = map_figure(scene.recording, agents, background="data:image/jpeg;base64,AAAA", selected_track=int(agents.track_id[0]))
-    names = [trace["name"] for trace in figure["data"]]
-    assert names[-1] == "agents" and "selected" in names and "car" in names
-    assert figure["data"][-1]["customdata"] == [int(t) for t in agents.track_id]
-    assert figure["layout"]["yaxis"]["scaleanchor"] == "x"
-    assert figure["layout"]["images"][0]["sizex"] == pytest.approx(scene.recording.background_image.shape[1] * 0.00814 * 12)
-    import plotly.graph_objects as go
-
-    go.Figure(figure)  # Plotly accepts it as a valid figure
-
-
 def test_track_series_figure_marks_event_and_frame(scene: PlaybackScene) -> None:
     series = pd.DataFrame({"frame": [0, 1, 2], "speed": [1.0, 2.0, 3.0], "heading": [10.0, 11.0, 12.0], "road": ["a", "a|b", "b"]})
     figure = track_series_figure(series, frame=1, event_frame=2, frame_rate_hz=25.0)
     assert [shape["x0"] for shape in figure["layout"]["shapes"]] == [0.04, 0.08]
     assert [a["text"] for a in figure["layout"]["annotations"]] == ["a", "a|b", "b"]
+
+
+def test_heading_axis_is_whole_degrees_and_at_least_twenty_wide() -> None:
+    assert heading_axis_range(np.array([291.995, 292.004, 292.0])) == [281.0, 302.0]
+    assert heading_axis_range(np.array([10.2, 80.7])) == [10.0, 81.0]
+    assert heading_axis_range(np.array([np.nan])) is None
+    figure = track_series_figure(
+        pd.DataFrame({"frame": [0, 1], "speed": [1.0, 1.0], "heading": [291.995, 292.004], "road": ["a", "a"]}),
+        frame=0,
+        event_frame=None,
+        frame_rate_hz=25.0,
+    )
+    assert figure["layout"]["yaxis2"]["tickformat"] == ".0f" and figure["layout"]["yaxis2"]["range"] == [281.0, 302.0]
+
+
+def test_probability_timeline_shades_after_the_event_and_marks_the_last_scored_window() -> None:
+    timeline = pd.DataFrame({"frame": [0, 50, 100, 150], "p_straight": 0.2, "p_left": 0.5, "p_right": 0.3})
+    figure = probability_timeline_figure(timeline, frame=50, event_frame=100, truth="left", frame_rate_hz=25.0, last_counted_frame=50)
+    shaded = [shape for shape in figure["layout"]["shapes"] if shape["type"] == "rect"]
+    assert len(shaded) == 1 and (shaded[0]["x0"], shaded[0]["x1"]) == (4.0, 6.0)
+    lines = {(shape["x0"], shape["line"]["color"]) for shape in figure["layout"]["shapes"] if shape["type"] == "line"}
+    assert lines == {(2.0, "#111111"), (4.0, "#d00000"), (2.0, "#555555")}
+    plain = probability_timeline_figure(timeline, frame=50, event_frame=None, truth=None, frame_rate_hz=25.0)
+    assert all(shape["type"] == "line" for shape in plain["layout"]["shapes"])
+
+
+def test_epoch_ticks_are_whole_numbers() -> None:
+    from ui.model_views import epoch_tick_step, history_figure
+
+    assert [epoch_tick_step(n) for n in (1, 5, 10, 11, 50)] == [1, 1, 1, 2, 5]
+    figure = history_figure([{"epoch": 1, "train_loss": 1.0}, {"epoch": 2, "train_loss": 0.8}])
+    assert figure["layout"]["xaxis"]["tickformat"] == "d" and figure["layout"]["xaxis"]["dtick"] == 1
+
+
+def test_a_shared_polygon_gets_one_label() -> None:
+    from ui.road_figures import region_labels
+
+    square = [[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]]
+    other = [[20.0, 0.0], [30.0, 0.0], [30.0, 10.0], [20.0, 10.0]]
+    roads = [{"id": "N_in", "polygon": square}, {"id": "N_out", "polygon": square}, {"id": "E_in", "polygon": other}]
+    labels = region_labels(roads)
+    assert [text for _, _, text in labels] == ["N in / out", "E_in"]
+    assert labels[0][:2] == pytest.approx((5.0, 5.0), abs=2.5)
+    mixed = region_labels([{"id": "A", "polygon": square}, {"id": "B_out", "polygon": square}])
+    assert [text for _, _, text in mixed] == ["A / B_out"]
 
 
 def _results() -> pd.DataFrame:
@@ -142,3 +140,12 @@ def test_ablation_tables_carry_the_baselines_and_best_against_base() -> None:
     markdown = results_markdown(results, epochs=50, seeds=2)
     assert "| Trees baseline accuracy | 0.7000 ± 0.0141 | 0.7100 ± 0.0141 |" in markdown
     assert "| best preset | 0.7500 ± 0.0141 | 0.7500 | 0.7200 ± 0.0141 | 0.3000 | 20.0000 |" in markdown.replace(" ± 0.0000", "")
+
+
+def test_annotator_names_from_the_url_are_cleaned() -> None:
+    from ui.state import MAX_ANNOTATOR_CHARS, clean_annotator
+
+    assert clean_annotator("  Ann Smith ") == "Ann Smith"
+    assert clean_annotator("bob\x00\n") == "bob"
+    assert clean_annotator(["a", "b"]) == "" and clean_annotator(None) == ""
+    assert len(clean_annotator("x" * 500)) == MAX_ANNOTATOR_CHARS

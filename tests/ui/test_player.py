@@ -1,0 +1,128 @@
+"""The browser player's data: stretches of frames, packed rows, predictions matched, events read."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from intent_core.data import load_recording
+from intent_core.playback import PlaybackScene
+from ui.player import MAX_TRAIL_S, WINDOW_AHEAD_S, pack_timeline, pack_window, read_event, review_loop_speed, window_frames, window_stride
+
+FRAME_RATE_HZ = 25.0
+
+
+def test_a_stretch_reaches_back_for_trails_and_ahead_by_the_speed() -> None:
+    frames = window_frames(1000, 1.0, FRAME_RATE_HZ, 5000)
+    assert frames[0] == 1000 - MAX_TRAIL_S * FRAME_RATE_HZ and frames[-1] == 1000 + WINDOW_AHEAD_S * FRAME_RATE_HZ
+    assert np.all(np.diff(frames) == 1)
+    fast = window_frames(1003, 4.0, FRAME_RATE_HZ, 5000)
+    assert window_stride(4.0) == 4 and 1003 in fast, "the current frame is always there"
+    regular = fast[fast != 1003]
+    assert np.all(regular % 4 == 0), "aligned to the stride, so stretches share frames"
+    assert 1003 + int(WINDOW_AHEAD_S * FRAME_RATE_HZ * 4) - 4 < fast[-1] <= 1003 + int(WINDOW_AHEAD_S * FRAME_RATE_HZ * 4)
+    assert window_stride(0.5) == 1 and window_stride(8.0) == 8
+    end = window_frames(4990, 1.0, FRAME_RATE_HZ, 5000)
+    assert end[-1] == 4999 and window_frames(0, 1.0, FRAME_RATE_HZ, 5000)[0] == 0
+    loop = window_frames(0, 1.0, FRAME_RATE_HZ, 5000, loop=(100, 400))
+    assert loop[0] == 100 and loop[-1] == 400 and len(loop) == 301
+
+
+def test_review_loops_take_about_six_seconds() -> None:
+    assert review_loop_speed(0, 100, FRAME_RATE_HZ) == 1.0
+    assert review_loop_speed(0, 300, FRAME_RATE_HZ) == 2.0
+    assert review_loop_speed(0, 3000, FRAME_RATE_HZ) == 4.0
+
+
+@pytest.fixture(scope="module")
+def model():
+    """A small untrained network: only the matching of its outputs to rows is under test."""
+    import torch
+
+    from intent_core.model.checkpoint import IntentModel
+    from intent_core.model.network import IntentLSTM, ModelConfig
+    from intent_core.model.settings import WindowConfig
+    from intent_core.model.windows import Standardiser
+
+    torch.manual_seed(0)
+    window = WindowConfig()
+    network = IntentLSTM(ModelConfig(input_size=len(window.columns), layers=2, units=16))
+    network.eval()
+    return IntentModel(network=network, window=window, standardiser=Standardiser((0.0,) * 11, (10.0,) * 11))
+
+
+@pytest.fixture(scope="module")
+def recording(small_dataset_dir: Path):
+    return load_recording(small_dataset_dir, 7, use_cache=False)
+
+
+def test_packed_rows_are_the_tracks_rows_of_each_frame(recording) -> None:
+    scene = PlaybackScene(recording)
+    frames = np.array([300, 301, 305])
+    packed = pack_window(scene, frames)
+    tracks = recording.tracks
+    assert packed["frames"] == [300, 301, 305]
+    for index, frame in enumerate(frames):
+        rows = slice(packed["offsets"][index], packed["offsets"][index + 1])
+        expected = tracks[tracks["frame"] == frame].sort_values("trackId")
+        assert packed["track"][rows] == expected["trackId"].tolist()
+        np.testing.assert_allclose(packed["x"][rows], expected["xCenter"].round(2), atol=1e-9)
+        np.testing.assert_allclose(packed["heading"][rows], expected["heading"].round(1), atol=1e-9)
+        names = [packed["types"][t] for t in packed["type"][rows]]
+        meta = recording.tracks_meta.set_index("trackId")["class"]
+        assert names == [str(meta[t]) for t in expected["trackId"]]
+    assert set(packed["turn"]) == {-1}, "no predictions given"
+    cars_only = pack_window(scene, frames, shown_classes=["car"])
+    assert set(cars_only["types"]) <= {"car"} and len(cars_only["track"]) < len(packed["track"])
+
+
+def test_hidden_excluded_agents_are_left_out(recording) -> None:
+    excluded = recording.tracks_meta.set_index("trackId")["class"].map(lambda c: "pedestrian" if c == "pedestrian" else "")
+    scene = PlaybackScene(recording, excluded=excluded)
+    shown = pack_window(scene, np.array([300]), show_excluded=True)
+    hidden = pack_window(scene, np.array([300]), show_excluded=False)
+    pedestrians = sum(1 for t in shown["type"] if shown["types"][t] == "pedestrian")
+    assert sum(shown["excluded"]) == pedestrians > 0
+    assert len(hidden["track"]) == len(shown["track"]) - pedestrians and sum(hidden["excluded"]) == 0
+
+
+def test_predictions_are_matched_to_their_rows(model, small_dataset_dir: Path, recording) -> None:
+    from intent_core.model.inference import FramePredictions
+
+    predictor = model.predictor(recording)
+    scene = PlaybackScene(recording)
+    packed = pack_window(scene, np.array([400, 410]), predictions=FramePredictions(predictor, recording.num_frames))
+    for index, frame in enumerate((400, 410)):
+        expected = predictor.frame_probabilities(frame).set_index("trackId")
+        for row in range(packed["offsets"][index], packed["offsets"][index + 1]):
+            track = packed["track"][row]
+            if track in expected.index:
+                probabilities = expected.loc[track].to_numpy()
+                assert packed["turn"][row] == int(np.argmax(probabilities))
+                assert packed["confidence"][row] == pytest.approx(float(probabilities.max()), abs=0.006)
+            else:
+                assert packed["turn"][row] == -1
+    assert any(turn >= 0 for turn in packed["turn"])
+
+
+def test_timeline_packing_and_events() -> None:
+    import pandas as pd
+
+    timeline = pd.DataFrame({"frame": [0, 5], "p_straight": [0.1, 0.2], "p_left": [0.3, 0.3], "p_right": [0.6, 0.5]})
+    packed = pack_timeline(timeline, track_id=4, event_frame=5, last_counted_frame=-45, truth="right")
+    assert packed == {
+        "track": 4,
+        "frames": [0, 5],
+        "p": [[0.1, 0.2], [0.3, 0.3], [0.6, 0.5]],
+        "event": 5,
+        "lastCounted": -45,
+        "truth": "right",
+    }
+    assert pack_timeline(None, track_id=4, event_frame=None, last_counted_frame=None, truth=None)["frames"] == []
+    event = read_event({"position": {"frame": 12, "playing": False, "speed": 2, "seq": 3}, "click": {"track": 7, "frame": 11}})
+    assert (event.frame, event.playing, event.speed, event.seq, event.clicked_track, event.clicked_frame) == (12, False, 2.0, 3, 7, 11)
+    for nothing in (None, {}, {"position": "x", "click": 5}, "junk"):
+        empty = read_event(nothing)
+        assert empty.frame is None and empty.clicked_track is None

@@ -1,0 +1,236 @@
+"""The browser player: the server sends a stretch of frames, the browser animates it.
+
+A Streamlit rerun per frame caps playback at about ten updates a second and loses clicks to the
+timed reruns. Here the page sends the agents of a few seconds of frames (every n-th frame when
+playing fast) to a small custom component (``player.js``, a canvas). The browser plays them at
+its own frame rate, draws boxes, trails, ids and intention arrows, answers hover and click at
+once and handles the keys itself. It talks back only when something happens: play, pause, a step
+or a seek (with the exact frame shown), a click (track and frame), or when its stretch is about to
+run out (the page then sends the next one). What it reports is what the server knows for the
+timelines, so the frame shown and the frame the server uses never differ.
+
+The packing below is pure (numpy in, JSON-ready dict out) and unit-tested; the page only calls it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from typing import Any, Final
+
+import numpy as np
+import pandas as pd
+
+from intent_core.model.features import MANEUVER_CLASSES
+from intent_core.model.inference import PROBABILITY_COLUMNS, FramePredictions
+from intent_core.playback import PlaybackScene
+from ui.map_style import (
+    AGENT_COLOURS,
+    ARROW_LENGTH_PER_CONFIDENCE_M,
+    ARROW_MIN_LENGTH_M,
+    INTENTION_COLOURS,
+    INTENTION_TURN_DEG,
+    OTHER_AGENT_COLOUR,
+)
+
+PLAYER_DIR: Final[Path] = Path(__file__).with_name("player")
+WINDOW_AHEAD_S: Final[float] = 6.0
+"""Recording time one stretch holds ahead of the current frame, at x1 (scaled by the speed)."""
+MAX_TRAIL_S: Final[float] = 5.0
+NO_PREDICTION: Final[int] = -1
+MAX_LOOP_FRAMES: Final[int] = 900
+"""A Review loop holds every frame of tracks up to this long (36 s at 25 Hz), every n-th beyond."""
+REVIEW_LOOP_S: Final[float] = 6.0
+REVIEW_SPEEDS: Final[tuple[float, ...]] = (0.5, 1.0, 2.0, 4.0)
+COORDINATE_DECIMALS: Final[int] = 2
+
+
+@dataclass(frozen=True)
+class PlayerEvent:
+    """What the browser reported since the last run: ``position`` (frame, playing, speed and a
+    sequence number) and ``click`` (a track and the frame it was clicked at, or None)."""
+
+    frame: int | None
+    playing: bool | None
+    speed: float | None
+    seq: int | None
+    clicked_track: int | None
+    clicked_frame: int | None
+
+
+def window_stride(speed: float) -> int:
+    """Every n-th frame a stretch holds: all at x1 and below, every 2nd at x2 and so on, so a
+    stretch has about the same number of frames (and bytes) at every speed."""
+    return max(1, math.floor(speed))
+
+
+def window_frames(frame: int, speed: float, frame_rate_hz: float, num_frames: int, *, loop: tuple[int, int] | None = None) -> np.ndarray:
+    """The frames of the stretch around ``frame``: from MAX_TRAIL_S back (for the trails) to
+    WINDOW_AHEAD_S ahead at ``speed``, every :func:`window_stride` frames, aligned to the stride so
+    that consecutive stretches share frames. ``loop`` (first, last): the whole loop instead."""
+    if loop is not None:
+        first, last = loop
+        stride = max(1, (last - first) // MAX_LOOP_FRAMES)
+        return np.unique(np.append(np.arange(first, last + 1, stride), last)).astype(np.int64)
+    stride = window_stride(speed)
+    back = int(MAX_TRAIL_S * frame_rate_hz)
+    ahead = int(WINDOW_AHEAD_S * frame_rate_hz * max(speed, 1.0))
+    first = max(0, (frame - back) // stride * stride)
+    last = min(num_frames - 1, frame + ahead)
+    frames = np.arange(first, last + 1, stride, dtype=np.int64)
+    # The current frame is always in, so a pause at any frame shows exactly that frame.
+    return np.unique(np.append(frames, [min(max(frame, 0), num_frames - 1)]))
+
+
+def review_loop_speed(first: int, last: int, frame_rate_hz: float) -> float:
+    """The speed (one of REVIEW_SPEEDS, x1 at least) at which a track's loop takes about REVIEW_LOOP_S."""
+    wanted = (last - first + 1) / (frame_rate_hz * REVIEW_LOOP_S)
+    return float(max((speed for speed in REVIEW_SPEEDS if speed <= max(wanted, 1.0)), default=1.0))
+
+
+def _rounded(values: np.ndarray, decimals: int) -> list[float]:
+    return np.round(np.asarray(values, dtype=float), decimals).tolist()
+
+
+def pack_window(
+    scene: PlaybackScene,
+    frames: np.ndarray,
+    *,
+    shown_classes: list[str] | None = None,
+    show_excluded: bool = True,
+    predictions: FramePredictions | None = None,
+) -> dict[str, Any]:
+    """The agents of ``frames`` (ascending) as columns for the browser.
+
+    Returns ``frames`` (F,), ``offsets`` (F + 1,: the rows of frame i are offsets[i]:offsets[i+1]),
+    and per row (R,): ``track``, ``x``, ``y`` (m), ``heading`` (deg), ``length``, ``width`` (m),
+    ``speed`` (m/s), ``type`` (index into ``types``), ``road`` (index into ``roads``),
+    ``excluded`` (0/1), ``turn`` (index into the maneuvers, -1 without a prediction) and ``confidence``.
+    Rows within a frame are ordered by track id.
+    """
+    frames = np.asarray(frames, dtype=np.int64)
+    pieces = [scene.agents_at(int(frame)) for frame in frames]
+    keep_masks = []
+    for agents in pieces:
+        keep = np.ones(len(agents), dtype=bool) if shown_classes is None else np.isin(agents.agent_class, shown_classes)
+        if not show_excluded:
+            keep &= agents.excluded == ""
+        keep_masks.append(keep)
+    pieces = [agents.subset(keep) for agents, keep in zip(pieces, keep_masks, strict=True)]
+    counts = np.array([len(agents) for agents in pieces], dtype=np.int64)
+    row_frames = np.repeat(frames, counts)
+
+    def column(name: str) -> np.ndarray:
+        return np.concatenate([getattr(agents, name) for agents in pieces]) if pieces else np.zeros(0)
+
+    track = column("track_id").astype(np.int64)
+    order = np.lexsort((track, row_frames))  # by frame, then track id
+    track, row_frames = track[order], row_frames[order]
+    agent_type = column("agent_type").astype(str)[order]
+    road = column("road").astype(str)[order]
+    types, type_index = np.unique(agent_type, return_inverse=True) if len(agent_type) else (np.zeros(0, dtype=str), np.zeros(0, dtype=int))
+    roads, road_index = np.unique(road, return_inverse=True) if len(road) else (np.zeros(0, dtype=str), np.zeros(0, dtype=int))
+    turn = np.full(len(track), NO_PREDICTION, dtype=np.int64)
+    confidence = np.zeros(len(track))
+    if predictions is not None and len(track):
+        predicted_frames, predicted_tracks, probabilities = predictions.window(frames)
+        if len(predicted_frames):
+            # Rows and predictions are both sorted by (frame, track): match them by one search.
+            keys = row_frames * (1 << 32) + track
+            predicted_keys = predicted_frames * (1 << 32) + predicted_tracks
+            sort = np.argsort(predicted_keys, kind="stable")
+            found = np.searchsorted(predicted_keys[sort], keys)
+            found = np.minimum(found, len(sort) - 1)
+            matched = predicted_keys[sort][found] == keys
+            matched_probabilities = probabilities[sort][found[matched]]
+            turn[matched] = matched_probabilities.argmax(axis=1)
+            confidence[matched] = matched_probabilities.max(axis=1)
+    return {
+        "frames": frames.tolist(),
+        "offsets": np.concatenate([[0], np.cumsum(counts)]).tolist(),
+        "track": track.tolist(),
+        "x": _rounded(column("x_m")[order], COORDINATE_DECIMALS),
+        "y": _rounded(column("y_m")[order], COORDINATE_DECIMALS),
+        "heading": _rounded(column("heading_deg")[order], 1),
+        "length": _rounded(column("length_m")[order], 2),
+        "width": _rounded(column("width_m")[order], 2),
+        "speed": _rounded(column("speed_mps")[order], 1),
+        "type": np.asarray(type_index).tolist(),
+        "types": [str(name) for name in types],
+        "road": np.asarray(road_index).tolist(),
+        "roads": [str(name) for name in roads],
+        "excluded": (column("excluded").astype(str)[order] != "").astype(int).tolist(),
+        "turn": turn.tolist(),
+        "confidence": _rounded(confidence, 2),
+    }
+
+
+def pack_timeline(
+    timeline: pd.DataFrame | None, *, track_id: int, event_frame: int | None, last_counted_frame: int | None, truth: str | None
+) -> dict[str, Any]:
+    """The selected track's probability timeline for the strip under the map."""
+    if timeline is None or not len(timeline):
+        return {"track": track_id, "frames": [], "p": [], "event": event_frame, "lastCounted": last_counted_frame, "truth": truth}
+    return {
+        "track": track_id,
+        "frames": timeline["frame"].astype(int).tolist(),
+        "p": [_rounded(timeline[column].to_numpy(), 3) for column in PROBABILITY_COLUMNS],
+        "event": event_frame,
+        "lastCounted": last_counted_frame,
+        "truth": truth,
+    }
+
+
+def style() -> dict[str, Any]:
+    """Colours and the arrow rule, the same as the Plotly map's (``ui.map_style``)."""
+    return {
+        "agentColours": {str(name): colour for name, colour in AGENT_COLOURS.items()},
+        "otherColour": OTHER_AGENT_COLOUR,
+        "maneuvers": list(MANEUVER_CLASSES),
+        "intentionColours": [INTENTION_COLOURS[name] for name in MANEUVER_CLASSES],
+        "turnDeg": [INTENTION_TURN_DEG[name] for name in MANEUVER_CLASSES],
+        "arrowMinM": ARROW_MIN_LENGTH_M,
+        "arrowPerConfidenceM": ARROW_LENGTH_PER_CONFIDENCE_M,
+    }
+
+
+@cache
+def _component() -> Any:
+    import streamlit as st
+
+    return st.components.v2.component(
+        "intent_studio.player",
+        html=(PLAYER_DIR / "player.html").read_text(encoding="utf-8"),
+        css=(PLAYER_DIR / "player.css").read_text(encoding="utf-8"),
+        js=(PLAYER_DIR / "player.js").read_text(encoding="utf-8"),
+        isolate_styles=False,
+    )
+
+
+def read_event(value: Any) -> PlayerEvent:
+    """What the player's state in ``st.session_state[key]`` says (a mapping with ``position`` and
+    ``click``; anything else reads as no event)."""
+    getter = getattr(value, "get", None)
+    position = (getter("position") if getter else None) or {}
+    click = (getter("click") if getter else None) or {}
+    if not isinstance(position, dict):
+        position = {}
+    if not isinstance(click, dict):
+        click = {}
+    return PlayerEvent(
+        frame=int(position["frame"]) if position.get("frame") is not None else None,
+        playing=bool(position["playing"]) if position.get("playing") is not None else None,
+        speed=float(position["speed"]) if position.get("speed") is not None else None,
+        seq=int(position["seq"]) if position.get("seq") is not None else None,
+        clicked_track=int(click["track"]) if click.get("track") is not None else None,
+        clicked_frame=int(click["frame"]) if click.get("frame") is not None else None,
+    )
+
+
+def player(key: str, data: dict[str, Any], *, on_position: Callable[[], None], on_click: Callable[[], None]) -> None:
+    """Mount the player with ``data`` (the fields ``player.js`` reads). Its reports arrive through
+    the callbacks, before the run they cause, with :func:`read_event` of ``st.session_state[key]``."""
+    _component()(key=key, data=data, on_position_change=on_position, on_click_change=on_click, height="content")
