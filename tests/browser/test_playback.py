@@ -3,10 +3,12 @@ and keys while it plays, and every page opens cleanly."""
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 
 import pytest
+from playwright.sync_api import expect
 
 from intent_core.workspace import REPO_ROOT, SAMPLE_DATA_DIR
 from tests.browser.conftest import assert_no_exception, screenshot, wait_for_app
@@ -106,8 +108,16 @@ def test_play_keys_and_a_vehicle_clicked_while_playing(page, app_url: str) -> No
     page.get_by_text("speed (m/s)").first.wait_for(timeout=30_000)
     assert page.locator('[data-testid="stPlotlyChart"]').count() >= 1, "the selected track's time series"
     assert_no_exception(page)
-    page.wait_for_timeout(0)
     assert _player_frame(page) == paused_at, "paused means paused"
+
+    # A seek far outside the loaded stretch: the page sends the stretch around the frame asked for.
+    scrubber = page.locator('[data-player="scrubber"]')
+    scrubber.evaluate(
+        "(range) => { range.value = '2000'; range.dispatchEvent(new Event('input')); range.dispatchEvent(new Event('change')); }"
+    )
+    page.wait_for_function(f"() => document.querySelector('{PLAYER}').dataset.frame === '2000'", timeout=30_000)
+    status = page.locator('[data-player="status"]')
+    expect(status).to_have_text(re.compile(r"^frame 2000 / 3749 · 1:20\.00 · \d+ agents · paused ×0\.5$"), timeout=30_000)
 
 
 def test_space_toggles_on_the_first_press_while_a_training_job_runs(page, app_url: str, tmp_path) -> None:

@@ -175,7 +175,8 @@ class Player {
     if (!this.setStateValue) { return; }
     this.state.seq += 1;
     this.setStateValue("position", {
-      frame: this.state.playing ? Math.floor(this.state.frame) : this.shownFrame(),
+      // Paused, the frame asked for (it may not be loaded yet); playing, the frame passed last.
+      frame: Math.floor(this.state.frame),
       playing: this.state.playing, speed: this.state.speed, seq: this.state.seq, reason,
     });
   }
