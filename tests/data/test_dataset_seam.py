@@ -71,6 +71,10 @@ def test_the_app_plays_a_toy_recording(toy_dir: Path) -> None:
     app.run()
     assert not app.exception
     recording = load_recording(toy_dir, 7)
-    caption = next(c.value for c in app.caption if c.value.startswith("frame "))
-    assert caption.startswith(f"frame 0 / {recording.num_frames - 1}")
+    import json
+
+    (player,) = [element for element in app.main if element.type == "bidi_component"]
+    data = json.loads(player.proto.json)
+    assert data["numFrames"] == recording.num_frames and data["frameRate"] == recording.meta.frame_rate_hz
+    assert data["window"]["track"], "the toy recording's agents reach the browser player"
     assert app.sidebar.selectbox(key="dataset").value == "detect"
