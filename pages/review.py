@@ -91,7 +91,7 @@ with review_tab:
     maneuvers = columns[1].pills("Maneuver", MANEUVERS, selection_mode="multi", default=list(MANEUVERS), key="rv_maneuvers", wrap=True)
     class_options = sorted(table["class"].unique())
     classes = columns[2].pills("Class", class_options, selection_mode="multi", default=class_options, key="rv_classes", wrap=True)
-    flagged_only = columns[3].toggle("Flagged only", key="rv_flagged")
+    flagged_only = columns[3].toggle("Flagged", key="rv_flagged", help="Only the tracks whose automatic label changed after a decision")
     model_choice = columns[4].selectbox(
         "Model", [None, *[str(m) for m in models]], format_func=lambda p: "no model" if p is None else Path(p).name, key="rv_model"
     )
@@ -234,6 +234,7 @@ with review_tab:
                     "showIds": True,
                     "selected": int(track_id),
                     "timeline": None,
+                    "showStrip": False,
                     "start": {
                         "token": 0,
                         "frame": loop_frame,

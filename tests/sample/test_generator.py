@@ -230,3 +230,32 @@ def test_the_overlap_check_finds_two_boxes_driven_into_each_other(sample_dir: Pa
     ]
     overlaps = _overlapping_pairs(tracks, {cars[0], cars[1]})
     assert (frame, min(cars[0], cars[1]), max(cars[0], cars[1])) in [(f, min(a, b), max(a, b)) for f, a, b in overlaps]
+
+
+def test_routes_conflict_where_they_cross_or_merge() -> None:
+    from intent_core.sample.geometry import vehicle_path
+    from intent_core.sample.traffic import AgentPlan, route_conflicts
+
+    location = CROSSING_101
+    arm = {a.name: a for a in location.arms}
+
+    def plan(entry: str, exit_: str) -> AgentPlan:
+        return AgentPlan(
+            agent_class="car", path=vehicle_path(location, arm[entry], arm[exit_]), length_m=4.5, width_m=1.8, spawn_time_s=0.0,
+            cruise_mps=12.0, lateral_accel_mps2=2.5, accel_mps2=1.5, entry_lane=location.arm_index(entry),
+            exit_lane=location.arm_index(exit_),
+        )  # fmt: skip
+
+    routes = [("W", "E"), ("E", "W"), ("N", "S"), ("W", "N"), ("W", "S"), ("S", "E")]
+    conflicts = route_conflicts([plan(*route) for route in routes])
+    index = {route: k for k, route in enumerate(routes)}
+
+    def conflict(a: tuple[str, str], b: tuple[str, str]) -> bool:
+        return bool(conflicts[index[a], index[b]])
+
+    assert not conflict(("W", "E"), ("E", "W")), "opposite straight lanes run side by side"
+    assert conflict(("W", "E"), ("N", "S")), "the minor road crosses the major one"
+    assert conflict(("W", "N"), ("E", "W")), "a left turn crosses the oncoming lane"
+    assert not conflict(("W", "E"), ("W", "N")) and not conflict(("W", "N"), ("W", "S")), "one entry lane: car following"
+    assert conflict(("S", "E"), ("W", "E")), "two entries merging into one exit lane conflict"
+    assert (conflicts == conflicts.T).all() and not conflicts.diagonal().any()

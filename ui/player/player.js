@@ -86,6 +86,7 @@ class Player {
       this.selected = data.selected;
     }
     this.buildSpeeds();
+    this.strip.hidden = data.showStrip === false;  // Review has no intention timeline to show
     const [low, high] = this.range();
     this.scrubber.min = String(low);
     this.scrubber.max = String(high);
