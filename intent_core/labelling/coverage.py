@@ -22,6 +22,17 @@ class Coverage:
     maneuver_counts: dict[str, int]
 
 
+def is_unknown_road(road: pd.Series) -> np.ndarray:
+    """Which rows are on no road, shape (N,). A categorical column is compared by its codes: turning
+    millions of categories into strings first costs hundreds of milliseconds for the same answer."""
+    if isinstance(road.dtype, pd.CategoricalDtype):
+        categories = road.cat.categories
+        if ROAD_UNKNOWN not in categories:
+            return np.zeros(len(road), dtype=bool)
+        return road.cat.codes.to_numpy() == categories.get_loc(ROAD_UNKNOWN)
+    return road.astype(str).to_numpy() == ROAD_UNKNOWN
+
+
 def coverage(result: LabelResult) -> Coverage:
     """The coverage report of one labelling result."""
     labels = result.labels
@@ -29,7 +40,7 @@ def coverage(result: LabelResult) -> Coverage:
     tracks = result.recording.tracks
     speed = np.hypot(tracks["xVelocity"].to_numpy(), tracks["yVelocity"].to_numpy())
     moving = (speed > MOVING_MIN_SPEED_MPS) & tracks["trackId"].isin(kept["trackId"]).to_numpy()
-    unknown = result.roads.road.astype(str).to_numpy() == ROAD_UNKNOWN
+    unknown = is_unknown_road(result.roads.road)
     share = float(unknown[moving].mean()) if moving.any() else 0.0
     return Coverage(
         unknown_row_share=share,

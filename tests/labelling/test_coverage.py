@@ -62,3 +62,17 @@ def test_coverage_and_changes(sample_dir: Path) -> None:
     assert len(worse.without_exit) > len(report.without_exit)
     changes = changed_tracks(full.labels, reduced.labels)
     assert len(changes) > 5 and (changes["maneuver_saved"] != changes["maneuver_now"]).any()
+
+
+def test_unknown_roads_by_categorical_codes_match_the_strings() -> None:
+    import pandas as pd
+
+    from intent_core.constants import ROAD_UNKNOWN
+    from intent_core.labelling.coverage import is_unknown_road
+
+    values = ["N_in", ROAD_UNKNOWN, "E_out", ROAD_UNKNOWN, "N_in|E_out"]
+    expected = np.array([value == ROAD_UNKNOWN for value in values])
+    np.testing.assert_array_equal(is_unknown_road(pd.Series(values)), expected)
+    np.testing.assert_array_equal(is_unknown_road(pd.Series(values, dtype="category")), expected)
+    no_unknown = pd.Series(["N_in", "E_out"], dtype="category")
+    assert not is_unknown_road(no_unknown).any()
