@@ -292,6 +292,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from intent_core.experiments import train_and_evaluate
     from intent_core.model.network import ModelConfig
     from intent_core.model.presets import get_preset
+    from intent_core.threads import configure_torch
+
+    configure_torch()  # every usable core (intent_core.threads)
 
     try:
         preset = get_preset(args.preset)
@@ -322,6 +325,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from intent_core.experiments import evaluate_saved
+    from intent_core.threads import configure_torch
+
+    configure_torch()  # every usable core (intent_core.threads)
 
     metrics = evaluate_saved(args.model, _data_spec(args), args.test, write=not args.no_write)
     test = metrics["test"]

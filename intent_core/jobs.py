@@ -28,6 +28,7 @@ from typing import Any, Final
 from intent_core.errors import IntentError
 from intent_core.experiments.specs import JOB_ABLATE, JOB_TRAIN, AblationJobSpec, JobSpec, TrainJobSpec, job_spec_from_dict
 from intent_core.fileio import atomic_write_text
+from intent_core.threads import configure_torch, run_in_background
 from intent_core.workspace import Workspace
 
 STATE_QUEUED: Final[str] = "queued"
@@ -281,7 +282,11 @@ def _ablate(spec: AblationJobSpec, status: JobStatus, cancelled: Callable[[], bo
 
 
 def run_job(folder: Path) -> int:
-    """Run the job in ``folder`` (the worker's entry point); the status file tells the outcome."""
+    """Run the job in ``folder`` (the worker's entry point); the status file tells the outcome.
+
+    The worker runs beside the app that started it: at a lower priority, leaving it one core."""
+    run_in_background()
+    configure_torch(leave_one_core=True)
     status = JobStatus.read(folder)
     spec = json.loads((folder / "spec.json").read_text(encoding="utf-8"))
     status.state, status.pid = STATE_RUNNING, os.getpid()

@@ -5,8 +5,8 @@ from __future__ import annotations
 from typing import Final
 
 import streamlit as st
-import torch
 
+from intent_core.threads import configure_torch
 from intent_core.workspace import PAGES_DIR
 
 APP_TITLE: Final[str] = "INTENT Studio"
@@ -15,8 +15,7 @@ TOP_PADDING_REM: Final[float] = 2.5
 
 def run_navigation() -> None:
     """Page settings, the navigation, then the page the URL asks for."""
-    # The browser shares these cores during playback: one thread keeps inference from starving it.
-    torch.set_num_threads(1)
+    configure_torch()
     pages_dir = PAGES_DIR
     navigation = st.navigation(
         [

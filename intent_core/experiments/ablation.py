@@ -8,7 +8,6 @@ Each variant changes the base model in one setting. Runs go to ``RESULTS_DIR/run
 from __future__ import annotations
 
 import json
-import os
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -26,6 +25,7 @@ from intent_core.experiments.variants import SAME_AS, VARIANT_NAMES, VARIANTS, V
 from intent_core.fileio import require_empty_folder
 from intent_core.model.metrics import baselines_of
 from intent_core.model.presets import PRESETS
+from intent_core.threads import configure_torch, usable_cores
 
 RUNS_DIR: Final[str] = "runs"
 RESULTS_CSV: Final[str] = "results.csv"
@@ -72,9 +72,8 @@ class _Run:
 
 def _run_one(run: _Run) -> dict[str, Any]:
     """One variant and seed; runs in a worker process."""
-    import torch
 
-    torch.set_num_threads(run.threads)
+    configure_torch(threads=run.threads)
     spec = run.spec
     data = DataSpec(
         Path(spec.data_dir), [Path(p) for p in spec.roadmaps], [Path(p) for p in spec.labels_csvs], spec.workspace, spec.dataset
@@ -118,7 +117,7 @@ def run_ablation(
     check_split(spec.train_ids, spec.test_ids)
     require_empty_folder(out_dir, force, "ablation results")
     (out_dir / RUNS_DIR).mkdir(parents=True, exist_ok=True)
-    cores = os.cpu_count() or 1
+    cores = usable_cores()
     jobs = max(1, min(spec.jobs or cores, cores))
     threads = max(1, cores // jobs)
     planned = [v for v in variants if SAME_AS.get(v.name) not in {w.name for w in variants}]
