@@ -52,6 +52,24 @@ def _apply(change, *args, **kwargs) -> None:
         state.flash("rd", "error", str(error))
 
 
+def _add_pending() -> None:
+    session = st.session_state
+    _apply(add_road, session["rd_name"], session["rd_pending"], HeadingRange(float(session["rd_lo"]), float(session["rd_hi"])))
+    if session.get("rd_message", ("",))[0] == "success":  # the edit was taken (state.flash's slot)
+        session.pop("rd_pending", None)
+
+
+def _apply_region_edit(chosen: str) -> None:
+    session = st.session_state
+    _apply(update_road, chosen, id=session[f"rd_rename_{chosen}"], heading=(session[f"rd_lo_{chosen}"], session[f"rd_hi_{chosen}"]))
+
+
+def _set_transition() -> None:
+    session = st.session_state
+    maneuver = session["rd_t_maneuver"]
+    _apply(set_transition, session["rd_t_entry"], session["rd_t_exit"], None if maneuver == "(geometry)" else maneuver)
+
+
 st.caption(
     f"Location {location} · {len(work['roads'])} regions · "
     + (f"saved in `{saved_path}`" if saved_path else "no roadmap saved yet: draw one from nothing")
@@ -86,9 +104,14 @@ if upload is not None and st.session_state.get("rd_uploaded") != upload.file_id:
         state.flash("rd", "error", f"Upload refused, the current roadmap is unchanged: {error}")
     st.rerun()
 
-# Live labels of this recording with the working roadmap, against the saved one.
+# Live labels of this recording with the working roadmap, against the saved one. They are kept by
+# the roadmap's content: a rerun that changed no region (a pick, a toggle) does not relabel.
 working_roadmap = Roadmap.from_dict(copy.deepcopy(work))
-result = label_recording(recording, working_roadmap, check_location=False)
+result = state.session_object(
+    ("rd_live", str(ctx.source.folder), ctx.source.key, json.dumps(work, sort_keys=True)),
+    lambda: label_recording(recording, working_roadmap, check_location=False),
+    slot="rd_live_labels",
+)
 saved_json = json.dumps(st.session_state[saved_key], sort_keys=True)
 saved_labels_key = f"rd_saved_labels_{location}_{ctx.source.key}"
 if st.session_state.get(saved_labels_key, (None,))[0] != saved_json:
@@ -149,14 +172,8 @@ with side:
         st.plotly_chart(heading_rose(headings, [(lo, hi)]), key="rd_rose")
         name = st.text_input("Region name", key="rd_name", placeholder="e.g. N_in")
         add, discard = st.columns(2)
-        if add.button("Add region", type="primary", key="rd_add", disabled=not name.strip()):
-            _apply(add_road, name, pending, HeadingRange(float(lo), float(hi)))
-            if st.session_state.get("rd_message", ("",))[0] == "success":  # the edit was taken (state.flash's slot)
-                st.session_state.pop("rd_pending", None)
-            st.rerun()
-        if discard.button("Discard", key="rd_discard"):
-            st.session_state.pop("rd_pending", None)
-            st.rerun()
+        add.button("Add region", type="primary", key="rd_add", disabled=not name.strip(), on_click=_add_pending)
+        discard.button("Discard", key="rd_discard", on_click=lambda: st.session_state.pop("rd_pending", None))
     elif work["roads"]:
         st.markdown("**Regions**")
         ids = [road["id"] for road in work["roads"]]
@@ -170,15 +187,11 @@ with side:
             heading_rose(moving_vehicle_headings(road["polygon"], recording.tracks, recording.tracks_meta), [(lo, hi)]), key="rd_rose_edit"
         )
         buttons = st.columns(3)
-        if buttons[0].button("Apply", key="rd_apply", type="primary"):
-            _apply(update_road, chosen, id=new_name, heading=(lo, hi))
-            st.rerun()
-        if buttons[1].button("Duplicate", key="rd_duplicate"):
-            _apply(duplicate_road, chosen)
-            st.rerun()
-        if buttons[2].button("Delete", key="rd_delete"):
-            _apply(delete_road, chosen)
-            st.rerun()
+        # Callbacks: one run per click (the edit, then the page drawn with it), reading the boxes
+        # when the button is pressed.
+        buttons[0].button("Apply", key="rd_apply", type="primary", on_click=_apply_region_edit, args=(chosen,))
+        buttons[1].button("Duplicate", key="rd_duplicate", on_click=_apply, args=(duplicate_road, chosen))
+        buttons[2].button("Delete", key="rd_delete", on_click=_apply, args=(delete_road, chosen))
     else:
         st.info("No region yet: draw the first one with the lasso.")
 
@@ -214,9 +227,7 @@ if len(work["roads"]) >= 2:
         entry = columns[0].selectbox("Entry", table.index.tolist(), key="rd_t_entry")
         exit_ = columns[1].selectbox("Exit", table.columns.tolist(), key="rd_t_exit")
         maneuver = columns[2].selectbox("Maneuver", ["(geometry)", *MANEUVERS], key="rd_t_maneuver")
-        if columns[3].button("Set", key="rd_t_set"):
-            _apply(set_transition, entry, exit_, None if maneuver == "(geometry)" else maneuver)
-            st.rerun()
+        columns[3].button("Set", key="rd_t_set", on_click=_set_transition)
 
 st.caption(f"Roadmap coordinates are dataset metres; saved to `{target_path}`, which takes precedence over the data folder's roadmap. "
            f"{np.count_nonzero(result.labels['excluded'] == '')} vehicles are labelled live on every change.")  # fmt: skip

@@ -157,6 +157,20 @@ def test_roads_page_opens_on_a_roadmap_or_from_nothing(small_dataset_dir: Path, 
     assert any("Saved to" in s.value for s in app.success)
     assert (tmp_path / "ws" / "roadmaps" / "location_101.roadmap.json").is_file()
 
+    # Edit a region by its boxes and Apply: one run takes the edit (the callback reads the boxes).
+    chosen = app.selectbox(key="rd_region").value
+    app.text_input(key=f"rd_rename_{chosen}").set_value("renamed_in")
+    app.number_input(key=f"rd_lo_{chosen}").set_value(10.0)
+    app.button(key="rd_apply").click().run()
+    assert not app.exception
+    work = app.session_state["rd_work_101"]
+    renamed = next(road for road in work["roads"] if road["id"] == "renamed_in")
+    assert renamed["heading"][0] == 10.0 and "unsaved changes" in app.caption[0].value
+    app.selectbox(key="rd_region").set_value("renamed_in").run()
+    app.button(key="rd_delete").click().run()
+    assert app.caption[0].value.startswith("Location 101 · 7 regions")
+    assert "renamed_in" not in [road["id"] for road in app.session_state["rd_work_101"]["roads"]]
+
     folder = tmp_path / "no_roadmap"
     folder.mkdir()
     for path in small_dataset_dir.glob("08_*"):
