@@ -122,8 +122,10 @@ def suggest_heading_ranges(
     suggestions = []
     for mode in modes:
         lo, hi = _widened(*_shortest_cover(mode, coverage), margin_deg, min_width_deg)
-        lo, hi = math.floor(lo) % 360.0, math.ceil(hi) % 360.0 if hi - lo < 360.0 else 360.0
-        heading = HeadingRange(float(lo), float(hi))
+        # Whole degrees, rounded outwards; a range that then spans the circle is the full circle
+        # (359.4 degrees rounded out would otherwise read 115-115, a range of nothing).
+        lo, hi = math.floor(lo), math.ceil(hi)
+        heading = HeadingRange(0.0, 360.0) if hi - lo >= 360 else HeadingRange(float(lo % 360), float(hi % 360))
         covered = float(np.mean(heading.contains(np.mod(mode, 360.0))))
         suggestions.append(HeadingSuggestion(heading, share=len(mode) / total, samples=len(mode), covered=covered))
     return suggestions

@@ -38,12 +38,23 @@ def test_draw_a_region_with_the_lasso_save_and_reload(browser, tmp_path) -> None
         page.mouse.up()
         page.get_by_text("New region").first.wait_for(timeout=30_000)
         suggestion = by_key(page, "rd_suggest_0", "button")
-        assert re.search(r"covers \d+\.\d% of [\d,]+ rows", suggestion.inner_text()), suggestion.inner_text()
+        label = suggestion.inner_text()
+        match = re.search(r"Use ([\d.]+)°–([\d.]+)° · covers \d+\.\d% of [\d,]+ rows", label)
+        assert match, label
+        low, high = float(match.group(1)), float(match.group(2))
+        width = 360.0 if high - low >= 360.0 or (low, high) == (0.0, 360.0) else (high - low) % 360.0
+        assert width >= 40.0, f"a suggested range is at least 40 degrees wide: {label}"
         suggestion.click()
+        # The boxes take the suggestion on the run the click starts: wait for their values.
+        page.wait_for_function(
+            """([low, high]) => {
+                const value = (key) => Number([...document.querySelectorAll(`.st-key-${key} input`)].find(i => i.offsetParent !== null)?.value);
+                return value('rd_lo') === low && value('rd_hi') === high;
+            }""",
+            arg=[low, high],
+            timeout=30_000,
+        )
         wait_for_app(page)
-        low, high = float(by_key(page, "rd_lo", "input").input_value()), float(by_key(page, "rd_hi", "input").input_value())
-        width = 360.0 if high - low >= 360.0 else (high - low) % 360.0
-        assert width >= 40.0, "a suggested range is at least 40 degrees wide"
         by_key(page, "rd_name", "input").fill("X_centre")
         by_key(page, "rd_name", "input").press("Tab")
         wait_for_app(page)

@@ -87,3 +87,18 @@ def test_suggestion_for_a_sample_arm_matches_its_lanes(sample_dir: Path) -> None
     np.testing.assert_allclose(mids, expected, atol=3.0)
     assert all(40.0 <= s.heading.width_deg <= 2 * 35 for s in suggestions), "between the minimum and the shipped width"
     assert all(s.covered >= 0.99 for s in suggestions)
+
+
+def test_a_range_just_short_of_the_circle_is_the_full_circle() -> None:
+    """A region in the middle of the junction: widened to just under 360 degrees and rounded
+    outwards, the range must not wrap to a range of nothing (it read 115°-115°, covering 0%)."""
+    rng = np.random.default_rng(9)
+    headings = np.mod(115.4 + rng.uniform(0.0, 340.0, 3000), 360.0)
+    (bare,) = suggest_heading_ranges(headings, margin_deg=0.0, min_width_deg=0.0, min_gap_deg=30.0)
+    # A margin that brings the range to 359.6 degrees, before rounding.
+    unrounded_width = float(np.ptp(np.sort(np.mod(headings - 115.4, 360.0))[15:-15]))
+    margin = (359.6 - unrounded_width) / 2
+    (suggestion,) = suggest_heading_ranges(headings, margin_deg=margin, min_gap_deg=30.0)
+    assert suggestion.covered == 1.0, suggestion
+    assert (suggestion.heading.lo_deg, suggestion.heading.hi_deg) == (0.0, 360.0)
+    assert bare.covered >= 0.99
