@@ -25,7 +25,17 @@ from ui import context, state
 from ui.figures import background_data_uri, map_extent_m, probability_timeline_figure, track_series_figure
 from ui.navigation import ensure_app_navigation
 from ui.playback_state import SPEEDS, PlaybackState, jump_to_time
-from ui.player import MAX_TRAIL_S, pack_timeline, pack_window, player, read_event, style, window_frames
+from ui.player import (
+    MAX_TRAIL_S,
+    PREDICTION_EVERY_FRAMES,
+    pack_timeline,
+    pack_window,
+    player,
+    read_event,
+    style,
+    window_frames,
+    window_stride,
+)
 
 
 @dataclass(frozen=True)
@@ -266,7 +276,13 @@ def player_ui() -> None:
     selected = st.session_state.get(state.SELECTED_TRACK)
     frames = window_frames(current.frame, current.speed if current.playing else 1.0, frame_rate, num_frames)
     window = pack_window(
-        scene, frames, shown_classes=options.shown_classes, show_excluded=options.show_excluded, predictions=predictions_cache
+        scene,
+        frames,
+        shown_classes=options.shown_classes,
+        show_excluded=options.show_excluded,
+        predictions=predictions_cache,
+        prediction_every=max(PREDICTION_EVERY_FRAMES, window_stride(current.speed)),
+        exact_frame=current.frame,
     )
     timeline = None
     if selected is not None:

@@ -38,6 +38,8 @@ from ui.map_style import (
 
 PLAYER_DIR: Final[Path] = Path(__file__).with_name("player")
 WINDOW_AHEAD_S: Final[float] = 6.0
+PREDICTION_EVERY_FRAMES: Final[int] = 5
+"""While playing, the model runs on every 5th frame (0.2 s at 25 Hz); paused, on the frame shown too."""
 """Recording time one stretch holds ahead of the current frame, at x1 (scaled by the speed)."""
 MAX_TRAIL_S: Final[float] = 5.0
 NO_PREDICTION: Final[int] = -1
@@ -102,8 +104,15 @@ def pack_window(
     shown_classes: list[str] | None = None,
     show_excluded: bool = True,
     predictions: FramePredictions | None = None,
+    prediction_every: int = 1,
+    exact_frame: int | None = None,
 ) -> dict[str, Any]:
     """The agents of ``frames`` (ascending) as columns for the browser.
+
+    With ``prediction_every`` n > 1 the model runs on every n-th frame only (and on
+    ``exact_frame``), and each row shows the prediction of its track at the last such frame: an
+    ensemble on 60 vehicles costs about 0.4 ms a window on one core, so predicting every frame at
+    x1 would take most of a core from the browser, for arrows that change little in 0.2 s.
 
     Returns ``frames`` (F,), ``offsets`` (F + 1,: the rows of frame i are offsets[i]:offsets[i+1]),
     and per row (R,): ``track``, ``x``, ``y`` (m), ``heading`` (deg), ``length``, ``width`` (m),
@@ -136,10 +145,17 @@ def pack_window(
     turn = np.full(len(track), NO_PREDICTION, dtype=np.int64)
     confidence = np.zeros(len(track))
     if predictions is not None and len(track):
-        predicted_frames, predicted_tracks, probabilities = predictions.window(frames)
+        every = max(1, int(prediction_every))
+        asked = np.unique(frames - frames % every)
+        if exact_frame is not None:
+            asked = np.unique(np.append(asked, int(exact_frame)))
+        asked = asked[(asked >= 0) & (asked < scene.num_frames)]
+        predicted_frames, predicted_tracks, probabilities = predictions.window(asked)
+        # Each row takes its own frame's prediction where there is one, else the last one before.
+        source_frames = np.where(np.isin(row_frames, asked), row_frames, row_frames - row_frames % every)
         if len(predicted_frames):
             # Rows and predictions are both sorted by (frame, track): match them by one search.
-            keys = row_frames * (1 << 32) + track
+            keys = source_frames * (1 << 32) + track
             predicted_keys = predicted_frames * (1 << 32) + predicted_tracks
             sort = np.argsort(predicted_keys, kind="stable")
             found = np.searchsorted(predicted_keys[sort], keys)

@@ -126,3 +126,29 @@ def test_timeline_packing_and_events() -> None:
     for nothing in (None, {}, {"position": "x", "click": 5}, "junk"):
         empty = read_event(nothing)
         assert empty.frame is None and empty.clicked_track is None
+
+
+def test_predictions_every_fifth_frame_are_held_and_the_shown_frame_is_exact(model, recording) -> None:
+    from intent_core.model.inference import FramePredictions
+
+    predictor = model.predictor(recording)
+    asked: list[list[int]] = []
+    original = predictor.frames_probabilities
+
+    def counted(frames: np.ndarray):
+        asked.append([int(f) for f in frames])
+        return original(frames)
+
+    predictor.frames_probabilities = counted  # type: ignore[method-assign]
+    scene = PlaybackScene(recording)
+    frames = np.arange(400, 410)
+    packed = pack_window(scene, frames, predictions=FramePredictions(predictor, recording.num_frames), prediction_every=5, exact_frame=407)
+    assert asked == [[400, 405, 407]], "the model runs on the grid and on the frame shown"
+    at_400 = predictor.frame_probabilities(400).set_index("trackId")
+    at_407 = predictor.frame_probabilities(407).set_index("trackId")
+    for index, frame in enumerate(frames):
+        expected = at_407 if frame == 407 else (at_400 if frame < 405 else predictor.frame_probabilities(405).set_index("trackId"))
+        for row in range(packed["offsets"][index], packed["offsets"][index + 1]):
+            track = packed["track"][row]
+            if track in expected.index:
+                assert packed["turn"][row] == int(np.argmax(expected.loc[track].to_numpy())), (frame, track)

@@ -68,9 +68,10 @@ class Player {
     if (data.backgroundKey !== this.backgroundKey) {
       this.backgroundKey = data.backgroundKey;
       this.background = null;
+      this.backgroundLayer = null;
       if (data.background) {
         const image = new Image();
-        image.onload = () => { this.background = image; this.lastDrawKey = null; };
+        image.onload = () => { this.background = image; this.backgroundLayer = null; this.lastDrawKey = null; };
         image.src = data.background;
       }
     }
@@ -391,9 +392,7 @@ class Player {
     const ctx = this.canvas.getContext("2d");
     const w = this.window, style = this.data.style, ratio = this.ratio;
     ctx.setTransform(1, 0, 0, 1, 0, 0);
-    ctx.fillStyle = "#5f7452";
-    ctx.fillRect(0, 0, this.canvas.width, this.canvas.height);
-    if (this.background) { ctx.drawImage(this.background, 0, 0, this.canvas.width, this.canvas.height); }
+    ctx.drawImage(this.backgroundAtSize(), 0, 0);
     const index = floorIndex(w.frames, this.state.frame);
     this.agentCount = 0;
     if (index < 0) { return; }
@@ -500,6 +499,23 @@ class Player {
         ctx.fillText(text, u, v);
       }
     }
+  }
+
+  // The background scaled to the canvas once per size: scaling the photo on every animation
+  // frame is most of a frame's drawing time without a GPU.
+  backgroundAtSize() {
+    const { width, height } = this.canvas;
+    if (!this.backgroundLayer || this.backgroundLayer.width !== width || this.backgroundLayer.height !== height) {
+      const layer = document.createElement("canvas");
+      layer.width = width;
+      layer.height = height;
+      const ctx = layer.getContext("2d");
+      ctx.fillStyle = "#5f7452";
+      ctx.fillRect(0, 0, width, height);
+      if (this.background) { ctx.drawImage(this.background, 0, 0, width, height); }
+      this.backgroundLayer = layer;
+    }
+    return this.backgroundLayer;
   }
 
   // The selected track's intention probabilities under the map, with the event and now marked.
