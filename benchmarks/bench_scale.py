@@ -77,9 +77,13 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--rows", default="250000,1000000,4000000", help="comma-separated row counts")
     parser.add_argument("--child", type=Path, help=argparse.SUPPRESS)
+    parser.add_argument("--write", nargs=2, metavar=("ROWS", "FOLDER"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
         print(json.dumps(measure(args.child)))
+        return
+    if args.write:
+        write_recording(int(args.write[0]), Path(args.write[1]))
         return
     from intent_core.threads import usable_cores
 
@@ -87,7 +91,10 @@ def main() -> None:
     for rows in (int(r) for r in args.rows.split(",")):
         with tempfile.TemporaryDirectory() as scratch:
             folder = Path(scratch) / "data"
-            write_recording(rows, folder)
+            # Linux keeps a process's peak memory across exec: the recording is written by a
+            # process of its own, so the measuring one starts from a small parent.
+            command = [sys.executable, "-m", "benchmarks.bench_scale"]
+            subprocess.run([*command, "--write", str(rows), str(folder)], check=True)
             result = subprocess.run(
                 [sys.executable, "-m", "benchmarks.bench_scale", "--child", str(folder)], capture_output=True, text=True, check=True
             )
