@@ -1,7 +1,7 @@
 """Per-frame arrays for playback, computed once per recording.
 
-Rows are ordered by frame once; a frame's agents are then one slice, and a trail of the last N
-seconds is one contiguous range. Nothing filters the whole recording per frame.
+Rows are ordered by frame once; a frame's agents are then one slice. Nothing filters the whole
+recording per frame. The browser player draws the boxes, trails and arrows (``ui/player``).
 """
 
 from __future__ import annotations
@@ -106,67 +106,6 @@ class PlaybackScene:
         start, stop = self._frame_starts[frame], self._frame_starts[frame + 1]
         return FrameAgents(frame, *(self._rows[name][start:stop] for name in _ARRAY_FIELDS))
 
-    def trails(self, frame: int, frames_back: int, track_ids: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Polylines of every agent's last ``frames_back`` frames: x and y with NaN between tracks."""
-        if frames_back <= 0:
-            return np.zeros(0), np.zeros(0)
-        frame = int(np.clip(frame, 0, max(self.num_frames - 1, 0)))
-        start, stop = self._frame_starts[max(frame - frames_back, 0)], self._frame_starts[frame + 1]
-        track = self._rows["track_id"][start:stop]
-        x, y = self._rows["x_m"][start:stop], self._rows["y_m"][start:stop]
-        if track_ids is not None:
-            keep = np.isin(track, track_ids)
-            track, x, y = track[keep], x[keep], y[keep]
-        order = np.argsort(track, kind="stable")  # frames stay ascending within each track
-        track, x, y = track[order], x[order], y[order]
-        breaks = np.flatnonzero(track[1:] != track[:-1]) + 1
-        return np.insert(x, breaks, np.nan), np.insert(y, breaks, np.nan)
-
     @cached_property
     def frame_rate_hz(self) -> float:
         return self.recording.meta.frame_rate_hz
-
-
-def box_outlines(agents: FrameAgents) -> tuple[np.ndarray, np.ndarray]:
-    """Closed rectangles of the oriented vehicle boxes, as x and y with NaN between boxes.
-
-    Returns arrays of length 6 * A (four corners, the first again, a NaN).
-    """
-    count = len(agents)
-    if count == 0:
-        return np.zeros(0), np.zeros(0)
-    heading = np.radians(agents.heading_deg)
-    forward = np.stack([np.cos(heading), np.sin(heading)], axis=1)
-    left = np.stack([-forward[:, 1], forward[:, 0]], axis=1)
-    half_length = np.maximum(agents.length_m, 0.5)[:, None] / 2
-    half_width = np.maximum(agents.width_m, 0.5)[:, None] / 2
-    centre = np.stack([agents.x_m, agents.y_m], axis=1)
-    corners = np.stack(
-        [
-            centre + half_length * forward + half_width * left,
-            centre - half_length * forward + half_width * left,
-            centre - half_length * forward - half_width * left,
-            centre + half_length * forward - half_width * left,
-            centre + half_length * forward + half_width * left,
-            np.full((count, 2), np.nan),
-        ],
-        axis=1,
-    )
-    return corners[:, :, 0].ravel(), corners[:, :, 1].ravel()
-
-
-def intention_arrows(agents: FrameAgents, turn_deg: np.ndarray, length_m: float | np.ndarray = 7.0) -> tuple[np.ndarray, np.ndarray]:
-    """Segments from each vehicle's front along its heading turned by ``turn_deg`` (A,) (left
-    positive), ``length_m`` long (one value or (A,)), as x and y with NaN between segments (3 * A)."""
-    count = len(agents)
-    if count == 0:
-        return np.zeros(0), np.zeros(0)
-    heading = np.radians(agents.heading_deg)
-    start = np.stack([agents.x_m, agents.y_m], axis=1) + (np.maximum(agents.length_m, 1.0) / 2)[:, None] * np.stack(
-        [np.cos(heading), np.sin(heading)], axis=1
-    )
-    direction = heading + np.radians(turn_deg)
-    lengths = np.broadcast_to(np.asarray(length_m, dtype=float), (count,))[:, None]
-    end = start + lengths * np.stack([np.cos(direction), np.sin(direction)], axis=1)
-    points = np.stack([start, end, np.full((count, 2), np.nan)], axis=1)
-    return points[:, :, 0].ravel(), points[:, :, 1].ravel()

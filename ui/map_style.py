@@ -1,11 +1,9 @@
 """How the map looks: colours by agent type and maneuver, and the intention-arrow rule. The
-browser player (``ui.player``) draws with these, and tests check the rule here."""
+browser player (``ui.player``) draws with these, sent by ``ui.player.style``."""
 
 from __future__ import annotations
 
 from typing import Final
-
-import numpy as np
 
 from intent_core.data.agents import AgentType
 
@@ -23,19 +21,3 @@ INTENTION_TURN_DEG: Final[dict[str, float]] = {"straight": 0.0, "left": 55.0, "r
 ARROW_MIN_LENGTH_M: Final[float] = 4.0
 """An arrow at zero confidence; each grows by ARROW_LENGTH_PER_CONFIDENCE_M times its own confidence."""
 ARROW_LENGTH_PER_CONFIDENCE_M: Final[float] = 5.0
-
-
-def agent_colour(agent_type: str) -> str:
-    """The fill colour of an agent type (value), with one colour for types not listed."""
-    return AGENT_COLOURS.get(agent_type, OTHER_AGENT_COLOUR)
-
-
-def hex_to_rgb(colour: str) -> tuple[int, int, int]:
-    """``#rrggbb`` -> (r, g, b)."""
-    colour = colour.lstrip("#")
-    return int(colour[0:2], 16), int(colour[2:4], 16), int(colour[4:6], 16)
-
-
-def arrow_lengths_m(confidence: np.ndarray) -> np.ndarray:
-    """Each arrow's length (A,) from its vehicle's confidence (A,): longer when surer."""
-    return ARROW_MIN_LENGTH_M + ARROW_LENGTH_PER_CONFIDENCE_M * np.asarray(confidence, dtype=float)

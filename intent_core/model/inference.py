@@ -24,7 +24,6 @@ if TYPE_CHECKING:
 
 PREDICT_BATCH: Final[int] = 1024
 PROBABILITY_COLUMNS: Final[tuple[str, ...]] = tuple(f"p_{name}" for name in MANEUVER_CLASSES)
-PREDICTION_BLOCK_FRAMES: Final[int] = 25
 KEPT_WINDOW_FRAMES: Final[int] = 3000
 """Per-frame predictions kept for the browser player (two minutes at 25 Hz)."""
 """Playback predicts this many frames in one batch (one batch per second of playback at 25 Hz)."""
@@ -132,31 +131,14 @@ class RecordingPredictor:
 
 
 class FramePredictions:
-    """Per-frame probabilities of one predictor, computed a block of frames at a time and kept
-    for the last few blocks (playback asks for every frame in order; a block is one batch)."""
+    """Per-frame probabilities of one predictor for the browser player, kept for the frames asked
+    for recently (stretches overlap, so most of a new stretch is known already)."""
 
-    def __init__(self, predictor: RecordingPredictor, num_frames: int, block_frames: int = PREDICTION_BLOCK_FRAMES, kept_blocks: int = 8):
+    def __init__(self, predictor: RecordingPredictor, num_frames: int):
         self.predictor = predictor
         self.num_frames = num_frames
-        self.block_frames = block_frames
-        self.kept_blocks = kept_blocks
-        self._blocks: OrderedDict[int, pd.DataFrame] = OrderedDict()
         self._frames: OrderedDict[int, tuple[np.ndarray, np.ndarray]] = OrderedDict()
         self._timelines: dict[tuple[int, int], pd.DataFrame] = {}
-
-    def at(self, frame: int) -> pd.DataFrame:
-        """trackId and probabilities of every eligible vehicle visible at ``frame``."""
-        block_index = frame // self.block_frames
-        block = self._blocks.get(block_index)
-        if block is None:
-            first = block_index * self.block_frames
-            block = self.predictor.frames_probabilities(np.arange(first, min(first + self.block_frames, self.num_frames)))
-            self._blocks[block_index] = block
-            while len(self._blocks) > self.kept_blocks:
-                self._blocks.popitem(last=False)
-        else:
-            self._blocks.move_to_end(block_index)
-        return block[block["frame"].to_numpy() == frame].drop(columns="frame").reset_index(drop=True)
 
     def window(self, frames: np.ndarray, kept_frames: int = KEPT_WINDOW_FRAMES) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """frame (R,), trackId (R,) and probabilities (R, classes) of every eligible vehicle visible

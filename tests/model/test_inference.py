@@ -67,28 +67,32 @@ def test_block_of_frames_equals_frame_by_frame(model: IntentModel, small_dataset
         np.testing.assert_allclose(part.to_numpy(dtype=float), single.to_numpy(dtype=float), atol=1e-5)
 
 
-def test_frame_predictions_cache_blocks_and_answers_like_the_predictor(model: IntentModel, small_dataset_dir: Path) -> None:
+def test_frame_predictions_answer_like_the_predictor_and_compute_each_frame_once(model: IntentModel, small_dataset_dir: Path) -> None:
     from intent_core.model.inference import FramePredictions
 
     recording = load_recording(small_dataset_dir, 7, use_cache=False)
     predictor = model.predictor(recording)
-    calls: list[int] = []
+    calls: list[list[int]] = []
     original = predictor.frames_probabilities
 
     def counted(frames: np.ndarray):
-        calls.append(len(frames))
+        calls.append([int(f) for f in frames])
         return original(frames)
 
     predictor.frames_probabilities = counted  # type: ignore[method-assign]
-    cache = FramePredictions(predictor, recording.num_frames, block_frames=25, kept_blocks=2)
-    for frame in (400, 401, 424):  # one block
+    cache = FramePredictions(predictor, recording.num_frames)
+    frames, tracks, probabilities = cache.window(np.array([400, 401, 424]))
+    for frame in (400, 401, 424):
         expected = predictor.frame_probabilities(frame).reset_index(drop=True)
-        got = cache.at(frame)
-        assert got["trackId"].tolist() == expected["trackId"].tolist()
-        np.testing.assert_allclose(got[list(PROBABILITY_COLUMNS)].to_numpy(), expected[list(PROBABILITY_COLUMNS)].to_numpy(), atol=1e-5)
-    assert calls == [25]
-    cache.at(425), cache.at(450), cache.at(400)  # two new blocks push the first out: it is computed again
-    assert calls == [25, 25, 25, 25]
+        assert tracks[frames == frame].tolist() == expected["trackId"].tolist()
+        np.testing.assert_allclose(probabilities[frames == frame], expected[list(PROBABILITY_COLUMNS)].to_numpy(), atol=1e-5)
+    calls.clear()
+    cache.window(np.array([401, 424, 425]))  # an overlapping stretch: only the new frame is computed
+    assert calls == [[425]]
+    cache.window(np.array([400]), kept_frames=1)  # kept: the frames asked for last
+    calls.clear()
+    cache.window(np.array([401]))
+    assert calls == [[401]], "a frame pushed out is computed again"
 
 
 def test_review_predictions_per_track_is_the_last_window(model: IntentModel, small_dataset_dir: Path) -> None:

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from intent_core.data import load_recording
-from intent_core.playback import PlaybackScene, box_outlines, intention_arrows
+from intent_core.playback import PlaybackScene
 from ui.figures import heading_axis_range, probability_timeline_figure, track_series_figure
 from ui.playback_state import PlaybackState, format_time, jump_to_time
 
@@ -35,29 +35,6 @@ def test_agents_at_a_frame_match_the_tracks(scene: PlaybackScene) -> None:
     np.testing.assert_allclose(agents.x_m[order], expected["xCenter"].to_numpy())
     assert set(agents.road) == {"unknown"}, "no roadmap given"
     assert len(scene.agents_at(10**9)) == len(scene.agents_at(scene.num_frames - 1))
-
-
-def test_trails_hold_each_tracks_recent_path(scene: PlaybackScene) -> None:
-    agents = scene.agents_at(300)
-    xs, ys = scene.trails(300, 25, agents.track_id[:2])
-    pieces = np.split(xs, np.flatnonzero(np.isnan(xs)))
-    assert len(pieces) == 2 and all(len(p[~np.isnan(p)]) == 26 for p in pieces)
-    np.testing.assert_array_equal(np.isnan(xs), np.isnan(ys))
-
-
-def test_box_outlines_are_oriented_rectangles(scene: PlaybackScene) -> None:
-    agents = scene.agents_at(300)
-    vehicles = agents.subset(~agents.is_vru)
-    xs, ys = box_outlines(vehicles)
-    assert len(xs) == 6 * len(vehicles)
-    corners = np.stack([xs, ys], axis=1).reshape(len(vehicles), 6, 2)
-    side = np.linalg.norm(corners[:, 0] - corners[:, 1], axis=1)
-    np.testing.assert_allclose(side, vehicles.length_m)
-    centre = corners[:, :4].mean(axis=1)
-    np.testing.assert_allclose(centre[:, 0], vehicles.x_m, atol=1e-9)
-    ax, ay = intention_arrows(vehicles, np.full(len(vehicles), 90.0), length_m=5.0)
-    segment = np.stack([ax, ay], axis=1).reshape(len(vehicles), 3, 2)
-    np.testing.assert_allclose(np.linalg.norm(segment[:, 1] - segment[:, 0], axis=1), 5.0)
 
 
 def test_track_series_figure_marks_event_and_frame(scene: PlaybackScene) -> None:
