@@ -7,9 +7,9 @@ seeks and clicks; the fragment around it reruns only then, or to send the next s
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -47,8 +47,6 @@ class MapOptions:
     trail_s: float
     show_excluded: bool
     show_ids: bool
-    jump_column: Any
-    """Where the page puts its jump-to-second box (beside the options, to leave the map room)."""
 
 
 def road_labels_ui(ctx: context.StudioContext, recording: Recording) -> tuple[LabelResult | None, Path | None]:
@@ -67,9 +65,20 @@ def road_labels_ui(ctx: context.StudioContext, recording: Recording) -> tuple[La
         return None, roadmap_path
 
 
-def options_ui(recording: Recording, models: list[Path], has_labels: bool) -> MapOptions:
-    """Classes, model, trails and toggles above the map."""
+def options_ui(recording: Recording, models: list[Path], has_labels: bool, on_jump: Callable[[], None]) -> MapOptions:
+    """Classes, model, trails and toggles above the map, and the jump-to-second box beside them
+    (one row, to leave the map room)."""
     columns = st.columns([2.8, 1.7, 1.1, 0.9, 0.8, 0.9])
+    columns[5].number_input(
+        "Jump to (s)",
+        0.0,
+        recording.num_frames / recording.meta.frame_rate_hz,
+        value=None,
+        step=1.0,
+        key="pb_jump",
+        placeholder="second…",
+        on_change=on_jump,
+    )
     classes_present = sorted(recording.tracks_meta["class"].astype(str).unique())
     return MapOptions(
         shown_classes=columns[0].pills(
@@ -87,7 +96,6 @@ def options_ui(recording: Recording, models: list[Path], has_labels: bool) -> Ma
             "Excluded", value=True, key="pb_excluded", help="Show the agents the labelling excludes (pedestrians, bicycles, parked cars)"
         ),
         show_ids=columns[4].toggle("Ids", value=True, key="pb_ids", help="Track ids over the agents"),
-        jump_column=columns[5],
     )
 
 
@@ -210,10 +218,7 @@ labels, roadmap_path = road_labels_ui(ctx, recording)
 scene = context.scene_cached(recording, labels, roadmap_path)
 models = ctx.workspace.model_dirs()
 context.watch_models(ctx.workspace, models)
-options = options_ui(recording, models, labels is not None)
-predictions_cache = predictions_ui(ctx, recording, labels, models, options.model_choice)
 source = ctx.source
-background = background_data_uri(recording) if recording.background_path else None
 frame_rate = recording.meta.frame_rate_hz
 num_frames = recording.num_frames
 START_TOKEN_KEY = "pb_start_token"
@@ -223,14 +228,8 @@ def _on_position() -> None:
     event = read_event(st.session_state.get("pb_player"))
     if event.frame is not None:
         current = state.playback_state(source)
-        state.set_playback_state(
-            source,
-            PlaybackState(
-                frame=event.frame,
-                playing=bool(event.playing),
-                speed=event.speed if event.speed is not None else current.speed,
-            ),
-        )
+        speed = event.speed if event.speed is not None else current.speed
+        state.set_playback_state(source, PlaybackState(frame=event.frame, playing=bool(event.playing), speed=speed))
 
 
 def _on_click() -> None:
@@ -248,25 +247,14 @@ def _on_pick() -> None:
 
 def _jump() -> None:
     if st.session_state["pb_jump"] is not None:
-        current = state.playback_state(source)
-        state.set_playback_state(
-            source,
-            jump_to_time(PlaybackState(frame=current.frame, speed=current.speed), st.session_state["pb_jump"], frame_rate, num_frames),
-        )
+        state.set_playback_state(source, jump_to_time(state.playback_state(source), st.session_state["pb_jump"], frame_rate, num_frames))
         # The browser owns the position while it plays: a new token tells it to take this one.
         st.session_state[START_TOKEN_KEY] = st.session_state.get(START_TOKEN_KEY, 0) + 1
 
 
-options.jump_column.number_input(
-    "Jump to (s)",
-    0.0,
-    num_frames / frame_rate,
-    value=None,
-    step=1.0,
-    key="pb_jump",
-    placeholder="second…",
-    on_change=_jump,
-)
+options = options_ui(recording, models, labels is not None, on_jump=_jump)
+predictions_cache = predictions_ui(ctx, recording, labels, models, options.model_choice)
+background = background_data_uri(recording) if recording.background_path else None
 
 
 @st.fragment
