@@ -29,6 +29,14 @@ class Variant:
 
 
 EXPERIMENT_FEATURES: Final[str] = "1"
+def _best_single_model() -> dict[str, object]:
+    """The best preset's settings where they differ from the paper's, but one model per seed: a
+    sweep's seeds are its members, and the shipped model averages the best runs of three seeds
+    (the preset's own ensemble would make each run three models of three seeds)."""
+    differences = PRESETS["best"].settings.differences(PRESETS["paper"].settings)
+    return {name: value for name, value in differences.items() if name != "ensemble"}
+
+
 EXPERIMENT_VARIANTS: Final[str] = "2"
 EXPERIMENT_SPLIT: Final[str] = "split"
 EXPERIMENT_OURS: Final[str] = "ours"
@@ -49,7 +57,7 @@ VARIANTS: Final[tuple[Variant, ...]] = (
     Variant("lr_0.01", EXPERIMENT_VARIANTS, "0.01 learning rate", {"learning_rate": 0.01}),
     Variant("horizon_1.5", EXPERIMENT_VARIANTS, "1.5s prediction window", {"horizon_s": 1.5}),
     Variant("random_window_split", EXPERIMENT_SPLIT, "paper's random window split", {"split": SPLIT_RANDOM_WINDOW}),
-    Variant("best", EXPERIMENT_OURS, "best preset", PRESETS["best"].settings.differences(PRESETS["paper"].settings)),
+    Variant("best", EXPERIMENT_OURS, "best preset", _best_single_model()),
 )
 VARIANT_NAMES: Final[tuple[str, ...]] = tuple(v.name for v in VARIANTS)
 VARIANT_TITLES: Final[dict[str, str]] = {v.name: v.title for v in VARIANTS}
