@@ -77,27 +77,30 @@ def test_play_keys_and_a_vehicle_clicked_while_playing(page, app_url: str) -> No
     assert fps >= MIN_DISPLAYED_FPS, f"{fps:.1f} displayed frames/s"
     assert _player_frame(page) >= 40, "about 3 s at x1 from frame 1"
 
-    # Click the first vehicle where the player draws it, while it plays.
+    # Click the slowest car where the player draws it, while it plays (slowed to x0.5 first, so
+    # it moves little between finding it and the click).
+    page.evaluate(f"() => {{ const p = document.querySelector('{PLAYER}').__player; p.state.speed = 0.5; p.anchor(); }}")
     target = page.evaluate(
         """() => {
             const root = document.querySelector('[data-player="root"]');
             const player = root.__player, w = player.window;
-            const index = w.frames.indexOf(Number(root.dataset.frame));
+            const index = w.frames.indexOf(player.shownFrame());
+            let best = null;
             for (let row = w.offsets[index]; row < w.offsets[index + 1]; row++) {
-                if (w.length[row] > 0 && w.types[w.type[row]] === 'car') {
-                    const box = player.canvas.getBoundingClientRect();
-                    const [u, v] = player.toPx(w.x[row], w.y[row]);
-                    return {x: box.left + u / player.ratio, y: box.top + v / player.ratio, track: w.track[row]};
-                }
+                if (w.length[row] > 0 && w.types[w.type[row]] === 'car' && (best === null || w.speed[row] < w.speed[best])) { best = row; }
             }
-            return null;
+            if (best === null) { return null; }
+            const box = player.canvas.getBoundingClientRect();
+            const [u, v] = player.toPx(w.x[best], w.y[best]);
+            return {x: box.left + u / player.ratio, y: box.top + v / player.ratio, track: w.track[best], speed: w.speed[best]};
         }"""
     )
     assert target is not None, "a car on the map"
-    page.evaluate("() => { document.querySelector('[data-player=\"root\"]').__player.state.speed = 0.5; }")  # it moves less
     page.mouse.click(target["x"], target["y"])
-    selected = page.locator(PLAYER).get_attribute("data-selected")
-    assert selected == str(target["track"]), "ringed at once, in the browser"
+    # Ringed at once, in the browser: the next animation frame marks it, long before the server.
+    page.wait_for_function(
+        f"(track) => document.querySelector('{PLAYER}').dataset.selected === track", arg=str(target["track"]), timeout=1_000
+    )
     page.get_by_text(f"Track {target['track']}", exact=True).first.wait_for(timeout=30_000)
     page.wait_for_function(f"() => document.querySelector('{PLAYER}').dataset.strip === '{target['track']}'", timeout=30_000)
     assert page.locator(PLAYER).get_attribute("data-playing") == "true", "the click did not stop playback"

@@ -45,9 +45,12 @@ def test_every_setting_has_its_cli_flag() -> None:
     assert (args.balance, args.learning_rate, args.epochs) == (False, 0.01, None)
 
 
-def test_the_best_variant_is_the_best_preset() -> None:
+def test_the_best_variant_is_the_best_preset_as_one_model_per_seed() -> None:
+    """A sweep's seeds are its members: each best run is one model, not the preset's ensemble of
+    three (which made every run three models and three times as long)."""
     best = next(v for v in VARIANTS if v.name == "best")
-    assert best.settings() == PRESETS["best"].settings
+    assert best.settings().training.ensemble == 1 and PRESETS["best"].settings.training.ensemble == 3
+    assert best.settings().with_values({"ensemble": 3}) == PRESETS["best"].settings, "every other setting is the preset's"
     window_25 = next(v for v in VARIANTS if v.name == "window_25")
     assert window_25.settings().window.window_frames == 25
 
