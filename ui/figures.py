@@ -174,10 +174,9 @@ def probability_timeline_figure(
                 "layer": "below",
             },
         )
-    if last_counted_frame is not None:
-        shapes.append(_vline(last_counted_frame / frame_rate_hz, "#555555", "dash"))
     title = f"labelled maneuver: {truth}" if truth else "no labelled maneuver"
     if last_counted_frame is not None:
+        shapes.append(_vline(last_counted_frame / frame_rate_hz, "#555555", "dash"))
         title += " · dashed: last window end scored · shaded: after the event"
     return {
         "data": traces,
