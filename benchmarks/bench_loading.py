@@ -49,7 +49,7 @@ def main() -> None:
 
     print(f"tracks.csv: {len(first.tracks):,} rows, {size_mb:.0f} MB")
     print(f"pandas.read_csv (baseline, no checks): {pandas_s * 1000:7.0f} ms")
-    print(f"first load (pyarrow parse + validation + Parquet cache): {first_s * 1000:7.0f} ms  ({pandas_s / first_s:.1f}x the baseline)")
+    print(f"first load (pyarrow parse + validation + Arrow cache): {first_s * 1000:7.0f} ms  ({pandas_s / first_s:.1f}x the baseline)")
     print(f"cached reload: {reload_s * 1000:7.0f} ms  ({pandas_s / reload_s:.0f}x faster than the baseline; target well under 1000 ms)")
 
 

@@ -67,6 +67,37 @@ def matmul_gflops(size: int = 1024, repeats: int = 20) -> float:
     return 2 * size**3 * repeats / (time.perf_counter() - started) / 1e9
 
 
+def dense_inference(model: IntentModel, peak_gflops: float) -> None:
+    """Per-frame inference with about 150 vehicles (goal: at most 10 ms at 2 threads), for the
+    model and for one of its networks, beside the floor the machine's matrix rate sets."""
+    import dataclasses
+
+    recording = tiled_recording(1_000_000)
+    counts_by_model = {"model": model}
+    if model.members:
+        counts_by_model["one network"] = dataclasses.replace(model, members=[])
+    for name, candidate in counts_by_model.items():
+        predictor = candidate.predictor(recording)
+        sampled = np.arange(0, recording.num_frames, 5)
+        counts = np.array([len(predictor.visible_at(f)) for f in sampled])
+        dense = sampled[(counts >= 140) & (counts <= 160)][:60]
+        for frame in dense[:3]:  # warm-up
+            predictor.frame_probabilities(int(frame))
+        latencies = []
+        for frame in dense:
+            started = time.perf_counter()
+            predictor.frame_probabilities(int(frame))
+            latencies.append(time.perf_counter() - started)
+        vehicles = int(np.median(counts[(counts >= 140) & (counts <= 160)]))
+        networks = 1 + len(candidate.members)
+        flops = networks * vehicles * flops_per_window(candidate.network.config, candidate.window.window_frames) / 3  # forward only
+        print(
+            f"per-frame inference, {vehicles} vehicles, {name} ({networks} network{'s' if networks > 1 else ''}): "
+            f"{statistics.median(latencies) * 1000:6.1f} ms median  (goal <= 10 ms; {flops / 1e9:.1f} GFLOP, "
+            f"at least {flops / peak_gflops / 1e6:.0f} ms at the measured matmul rate)"
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--model", type=Path, default=SHIPPED_MODELS_DIR / "intent-base")
@@ -117,6 +148,8 @@ def main() -> None:
         vehicles.append(len(result))
     median_ms = statistics.median(latencies) * 1000
     print(f"per-frame inference, {int(np.median(vehicles))} vehicles (median): {median_ms:6.2f} ms  (target <= 10 ms)")
+
+    dense_inference(model, peak)
 
     frame = int(busy_frames[0])
     positions = predictor.visible_at(frame)[:50]

@@ -87,7 +87,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     failures = 0
     for source in sources:
         try:
-            recording = adapter.load(source, cache_dir=None)
+            recording = adapter.load(source, cache_dir=None if args.no_cache else _workspace(args).cache_dir)
         except IntentError as error:
             failures += 1
             print(f"{source.key}  INVALID  {error}", flush=True)
@@ -444,6 +444,13 @@ def build_parser() -> argparse.ArgumentParser:
     validate = commands.add_parser("validate", help="check every recording in a folder")
     validate.add_argument("dir", type=Path, help="folder of recordings")
     _add_dataset_argument(validate)
+    validate.add_argument(
+        "--workspace",
+        type=Path,
+        default=None,
+        help="workspace whose cache of validated recordings is used and filled (default: data/workspace or $INTENT_WORKSPACE)",
+    )
+    validate.add_argument("--no-cache", action="store_true", help="parse and check every file again, ignoring the cache")
     validate.set_defaults(handler=_cmd_validate)
 
     label = commands.add_parser("label", help="label one recording automatically (RLA, GTL, VFA)")

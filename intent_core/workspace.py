@@ -41,7 +41,7 @@ class Workspace:
 
     @property
     def cache_dir(self) -> Path:
-        """Parsed-recording caches (Parquet), per dataset."""
+        """Parsed-recording caches (Arrow IPC), per dataset."""
         return self.root / "cache"
 
     @property

@@ -27,6 +27,8 @@ from ui.navigation import ensure_app_navigation
 from ui.playback_state import SPEEDS, PlaybackState, jump_to_time
 from ui.player import (
     MAX_TRAIL_S,
+    PAUSED_PREDICTION_BUDGET_WINDOWS,
+    PREDICTION_BUDGET_WINDOWS,
     PREDICTION_EVERY_FRAMES,
     pack_timeline,
     pack_window,
@@ -271,6 +273,7 @@ def player_ui() -> None:
         predictions=predictions_cache,
         prediction_every=max(PREDICTION_EVERY_FRAMES, window_stride(current.speed)),
         exact_frame=current.frame,
+        prediction_budget=PREDICTION_BUDGET_WINDOWS if current.playing else PAUSED_PREDICTION_BUDGET_WINDOWS,
     )
     timeline = None
     if selected is not None:

@@ -228,7 +228,7 @@ def _scene(_recording: Recording, scene_key: tuple, _labels_result: LabelResult 
     if _labels_result is None:
         return PlaybackScene(_recording)
     excluded = _labels_result.labels.set_index("trackId")["excluded"]
-    return PlaybackScene(_recording, roads=_labels_result.roads.road.astype(str).to_numpy(), excluded=excluded)
+    return PlaybackScene(_recording, roads=_labels_result.roads.road, excluded=excluded)
 
 
 def scene_cached(recording: Recording, labels: LabelResult | None, roadmap_path: Path | None) -> PlaybackScene:
@@ -259,10 +259,16 @@ def predictor_cached(model: IntentModel, model_dir: Path, recording: Recording, 
     return _predictor(model, recording, key, excluded)
 
 
+@st.cache_resource(show_spinner=False, max_entries=4)
+def _frame_predictions(_predictor: RecordingPredictor, key: tuple, num_frames: int) -> FramePredictions:
+    return FramePredictions(_predictor, num_frames)
+
+
 def frame_predictions(predictor: RecordingPredictor, model_dir: Path, recording: Recording) -> FramePredictions:
-    """This session's block cache of per-frame predictions for one model and recording."""
+    """The per-frame predictions of one model on one recording, shared by every session (a
+    refreshed tab, a second tab) and computed as the player asks for them."""
     key = (str(model_dir), _mtime(Path(model_dir) / WEIGHTS_FILE), str(recording.source_dir), recording.recording_id, id(predictor))
-    return state.session_object(key, lambda: FramePredictions(predictor, recording.num_frames), slot="pb_frame_predictions")
+    return _frame_predictions(predictor, key, recording.num_frames)
 
 
 def watch_models(workspace: Workspace, shown: list[Path]) -> None:

@@ -43,6 +43,13 @@ PREDICTION_EVERY_FRAMES: Final[int] = 5
 """Recording time one stretch holds ahead of the current frame, at x1 (scaled by the speed)."""
 MAX_TRAIL_S: Final[float] = 5.0
 NO_PREDICTION: Final[int] = -1
+PREDICTION_BUDGET_WINDOWS: Final[int] = 1500
+"""Most vehicle windows the model runs on for one stretch (about 0.5 s of both cores for the shipped
+three-network ensemble): in a dense scene the stretch gets predictions for the frame shown and as
+far ahead as fit, and the rest comes with the next stretch, instead of the map waiting seconds."""
+PAUSED_PREDICTION_BUDGET_WINDOWS: Final[int] = 300
+"""The budget while paused (opening a recording, stepping, seeking): the frame shown and a few
+ahead, so the map and its arrows come at once; pressing play sends a stretch with the full budget."""
 MAX_LOOP_FRAMES: Final[int] = 900
 """A Review loop holds every frame of tracks up to this long (36 s at 25 Hz), every n-th beyond."""
 REVIEW_LOOP_S: Final[float] = 6.0
@@ -106,13 +113,17 @@ def pack_window(
     predictions: FramePredictions | None = None,
     prediction_every: int = 1,
     exact_frame: int | None = None,
+    prediction_budget: int = PREDICTION_BUDGET_WINDOWS,
 ) -> dict[str, Any]:
     """The agents of ``frames`` (ascending) as columns for the browser.
 
     With ``prediction_every`` n > 1 the model runs on every n-th frame only (and on
     ``exact_frame``), and each row shows the prediction of its track at the last such frame: an
     ensemble on 60 vehicles costs about 0.4 ms a window on one core, so predicting every frame at
-    x1 would take most of a core from the browser, for arrows that change little in 0.2 s.
+    x1 would take most of a core from the browser, for arrows that change little in 0.2 s. At most
+    ``prediction_budget`` vehicle windows are run: the frame shown first, then the frames ahead,
+    then those behind it, nearest first; a row past the last predicted frame holds that frame's
+    prediction, a row before the first has none.
 
     Returns ``frames`` (F,), ``offsets`` (F + 1,: the rows of frame i are offsets[i]:offsets[i+1]),
     and per row (R,): ``track``, ``x``, ``y`` (m), ``heading`` (deg), ``length``, ``width`` (m),
@@ -150,9 +161,11 @@ def pack_window(
         if exact_frame is not None:
             asked = np.unique(np.append(asked, int(exact_frame)))
         asked = asked[(asked >= 0) & (asked < scene.num_frames)]
+        asked = _within_budget(asked, frames, counts, exact_frame, prediction_budget)
         predicted_frames, predicted_tracks, probabilities = predictions.window(asked)
         # Each row takes its own frame's prediction where there is one, else the last one before.
-        source_frames = np.where(np.isin(row_frames, asked), row_frames, row_frames - row_frames % every)
+        before = np.searchsorted(asked, row_frames, side="right") - 1
+        source_frames = np.where(before >= 0, asked[np.maximum(before, 0)], -1)
         if len(predicted_frames):
             # Rows and predictions are both sorted by (frame, track): match them by one search.
             keys = source_frames * (1 << 32) + track
@@ -182,6 +195,24 @@ def pack_window(
         "turn": turn.tolist(),
         "confidence": _rounded(confidence, 2),
     }
+
+
+def _within_budget(asked: np.ndarray, frames: np.ndarray, counts: np.ndarray, exact_frame: int | None, budget: int) -> np.ndarray:
+    """The frames of ``asked`` (ascending) to predict, their vehicles (at most the rows of each frame,
+    ``counts`` per frame of ``frames``) within ``budget``: the shown frame, then ahead, then behind."""
+    if not len(asked):
+        return asked
+    per_frame = np.zeros(len(asked), dtype=np.int64)
+    present = np.searchsorted(frames, asked)
+    inside = (present < len(frames)) & (frames[np.minimum(present, len(frames) - 1)] == asked)
+    per_frame[inside] = counts[present[inside]]
+    anchor = int(exact_frame) if exact_frame is not None else int(asked[0])
+    ahead = asked >= anchor
+    # Priority: the anchor, then ascending ahead of it, then descending behind it.
+    priority = np.where(ahead, asked - anchor, (asked.max() - anchor + 1) + (anchor - asked))
+    order = np.argsort(priority, kind="stable")
+    within = np.cumsum(per_frame[order]) <= max(budget, int(per_frame[order][0]))
+    return np.sort(asked[order][within])
 
 
 def pack_timeline(

@@ -33,7 +33,7 @@ def find_recording(folder: Path | str, recording_id: int | str, dataset: str | N
 
 
 def load_source(source: RecordingSource, workspace: Workspace | None = None, use_cache: bool = True) -> Recording:
-    """Load a found recording with its own adapter, through the workspace's Parquet cache."""
+    """Load a found recording with its own adapter, through the workspace's Arrow cache."""
     cache = (workspace or Workspace.resolve()).cache_dir if use_cache else None
     return get_adapter(source.dataset).load(source, cache)
 
@@ -46,7 +46,7 @@ def load_recording(
     use_cache: bool = True,
     dataset: str | None = None,
 ) -> Recording:
-    """Load and validate one recording, through the workspace's Parquet cache."""
+    """Load and validate one recording, through the workspace's Arrow cache."""
     chosen = workspace if isinstance(workspace, Workspace) else Workspace.resolve(workspace)
     return load_source(find_recording(folder, recording_id, dataset), chosen, use_cache)
 

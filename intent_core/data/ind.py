@@ -1,9 +1,10 @@
 """The inD adapter: find, parse, validate and cache inD-format recordings.
 
 Parsing uses pyarrow's multi-threaded CSV reader. Every check is vectorised over the rows; a row
-number is only searched for once a check has failed. A validated recording is cached as Parquet
-in the workspace, keyed by the source files' size and modification time, so a reload skips both
-parsing and validation.
+number is only searched for once a check has failed. A validated recording is cached
+in the workspace (Arrow IPC files, lz4-compressed: written and read back several times faster than
+Parquet), keyed by the source files' size and modification time, so a reload skips both parsing
+and validation.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.csv as pa_csv
-import pyarrow.parquet as pq
+import pyarrow.feather as feather
 
 from intent_core.data.adapter import DatasetAdapter, RecordingSource
 from intent_core.data.agents import AGENT_TYPE_COLUMN, AgentType, agent_types, is_vulnerable
@@ -52,6 +53,19 @@ class ColumnSpec:
     name: str
     kind: ColumnKind
     required_finite: bool = True
+    single_precision: bool = False
+    """A float kept as float32 (7 significant digits): half the memory, for quantities that a
+    drone's tracker measures far less precisely than that (headings, sizes, velocities,
+    accelerations). Positions stay float64."""
+
+    @property
+    def arrow_type(self) -> pa.DataType:
+        """The type this column is parsed to and kept as."""
+        if self.kind == "int":
+            return pa.int64()
+        if self.kind == "float":
+            return pa.float32() if self.single_precision else pa.float64()
+        return pa.string()
 
 
 TRACKS_COLUMNS: Final[tuple[ColumnSpec, ...]] = (
@@ -61,17 +75,17 @@ TRACKS_COLUMNS: Final[tuple[ColumnSpec, ...]] = (
     ColumnSpec("trackLifetime", "int"),
     ColumnSpec("xCenter", "float"),
     ColumnSpec("yCenter", "float"),
-    ColumnSpec("heading", "float"),
-    ColumnSpec("width", "float"),
-    ColumnSpec("length", "float"),
-    ColumnSpec("xVelocity", "float"),
-    ColumnSpec("yVelocity", "float"),
-    ColumnSpec("xAcceleration", "float"),
-    ColumnSpec("yAcceleration", "float"),
-    ColumnSpec("lonVelocity", "float"),
-    ColumnSpec("latVelocity", "float"),
-    ColumnSpec("lonAcceleration", "float"),
-    ColumnSpec("latAcceleration", "float"),
+    ColumnSpec("heading", "float", single_precision=True),
+    ColumnSpec("width", "float", single_precision=True),
+    ColumnSpec("length", "float", single_precision=True),
+    ColumnSpec("xVelocity", "float", single_precision=True),
+    ColumnSpec("yVelocity", "float", single_precision=True),
+    ColumnSpec("xAcceleration", "float", single_precision=True),
+    ColumnSpec("yAcceleration", "float", single_precision=True),
+    ColumnSpec("lonVelocity", "float", single_precision=True),
+    ColumnSpec("latVelocity", "float", single_precision=True),
+    ColumnSpec("lonAcceleration", "float", single_precision=True),
+    ColumnSpec("latAcceleration", "float", single_precision=True),
 )
 
 TRACKS_META_COLUMNS: Final[tuple[ColumnSpec, ...]] = (
@@ -108,7 +122,8 @@ BACKGROUND_KIND: Final[str] = "background"
 _FILE_PATTERN: Final[re.Pattern[str]] = re.compile(
     r"^(\d{2})_(recordingMeta|tracksMeta|tracks)\.csv$"
 )
-_CACHE_FORMAT_VERSION: Final[int] = 2
+_CACHE_FORMAT_VERSION: Final[int] = 3
+_CACHE_COMPRESSION: Final[str] = "lz4"
 # Plausible bounds: inD records at 25 Hz with orthoPxToMeter about 0.01; INTERACTION is 10 Hz.
 MIN_FRAME_RATE_HZ: Final[float] = 1.0
 MAX_FRAME_RATE_HZ: Final[float] = 120.0
@@ -130,9 +145,8 @@ def _line_of(row_index: int) -> int:
 
 
 def _arrow_types(specs: tuple[ColumnSpec, ...]) -> dict[str, pa.DataType]:
-    """The column types to parse with: numbers as int64 / float64, text as strings."""
-    kinds = {"int": pa.int64(), "float": pa.float64(), "str": pa.string()}
-    return {spec.name: kinds[spec.kind] for spec in specs if spec.kind in kinds}
+    """The column types to parse with: each column's own (int64, float32 or float64, string)."""
+    return {spec.name: spec.arrow_type for spec in specs}
 
 
 def _read_csv_table(path: Path, specs: tuple[ColumnSpec, ...] = ()) -> pa.Table:
@@ -213,9 +227,25 @@ def _refuse_first(path: Path, bad: np.ndarray, problem: Callable[[int], str], co
         raise DataFormatError(path, problem(index), column=column, line=_line_of(index))
 
 
-def _coerce_column(path: Path, table: pa.Table, spec: ColumnSpec) -> np.ndarray:
-    """One column as a numpy array of its kind, or a DataFormatError naming the first bad line."""
-    column = table.column(spec.name)
+def _is_parsed(column: pa.ChunkedArray, spec: ColumnSpec) -> bool:
+    """Whether the typed read already gave a numeric column its final type with every value present:
+    then only its finiteness is left to check, after the one conversion to pandas."""
+    return spec.kind != "str" and column.type == spec.arrow_type and column.null_count == 0
+
+
+def _check_finite(path: Path, values: np.ndarray, spec: ColumnSpec) -> None:
+    """A DataFormatError naming the first NaN or infinite value of a column that must be finite."""
+    if spec.required_finite and values.dtype.kind == "f":
+        non_finite = ~np.isfinite(values)
+        if non_finite.any():
+            index = _first_index(non_finite)
+            found = "an empty or NaN value" if np.isnan(values[index]) else f"{values[index]}"
+            raise DataFormatError(path, f"expected a finite number, found {found}", column=spec.name, line=_line_of(index))
+
+
+def _coerce_column(path: Path, column: pa.ChunkedArray, spec: ColumnSpec) -> np.ndarray:
+    """One column that the typed read could not give its final type (text, an untyped read, empty
+    cells) as a numpy array of its kind, or a DataFormatError naming the first bad line."""
     if spec.kind == "str":
         values = column.cast(pa.string()).to_numpy(zero_copy_only=False)
         if spec.required_finite:
@@ -230,7 +260,7 @@ def _coerce_column(path: Path, table: pa.Table, spec: ColumnSpec) -> np.ndarray:
         values = column.to_numpy()
         if pa.types.is_integer(column.type):
             # Integers are finite and integral by construction: nothing left to check.
-            return values.astype(np.int64, copy=False) if spec.kind == "int" else values.astype(np.float64)
+            return values.astype(np.int64, copy=False) if spec.kind == "int" else values.astype(spec.arrow_type.to_pandas_dtype())
         values = values.astype(np.float64, copy=False)
     elif pa.types.is_string(column.type) or pa.types.is_large_string(column.type):
         text = pd.Series(column.to_numpy(zero_copy_only=False), dtype=object)
@@ -252,12 +282,7 @@ def _coerce_column(path: Path, table: pa.Table, spec: ColumnSpec) -> np.ndarray:
     else:
         raise DataFormatError(path, f"expected numbers, found values of type {column.type}", column=spec.name)
 
-    if spec.required_finite:
-        non_finite = ~np.isfinite(values)
-        if non_finite.any():
-            index = _first_index(non_finite)
-            found = "an empty or NaN value" if np.isnan(values[index]) else f"{values[index]}"
-            raise DataFormatError(path, f"expected a finite number, found {found}", column=spec.name, line=_line_of(index))
+    _check_finite(path, values, spec)
     if spec.kind == "int":
         fractional = np.isfinite(values) & (values != np.round(values))
         if fractional.any():
@@ -271,7 +296,7 @@ def _coerce_column(path: Path, table: pa.Table, spec: ColumnSpec) -> np.ndarray:
             )
         if spec.required_finite:
             return values.astype(np.int64)
-    return values
+    return values.astype(spec.arrow_type.to_pandas_dtype()) if spec.kind == "float" else values
 
 
 def _parse_file(path: Path, specs: tuple[ColumnSpec, ...]) -> pd.DataFrame:
@@ -286,13 +311,21 @@ def _parse_file(path: Path, specs: tuple[ColumnSpec, ...]) -> pd.DataFrame:
             f"missing column{'s' if len(missing) > 1 else ''} {', '.join(repr(m) for m in missing)} "
             f"(expected the inD columns {expected})",
         )
-    columns = {spec.name: _coerce_column(path, table, spec) for spec in specs}
     known = {spec.name for spec in specs}
-    extra = [name for name in names if name not in known]
-    arrays = [pa.array(values, type=pa.string()) if values.dtype == object else pa.array(values) for values in columns.values()]
-    typed = pa.Table.from_arrays(arrays + [table.column(name) for name in extra], names=[*columns, *extra])
-    # One block per column: pandas then wraps the arrays instead of copying them into 2-D blocks.
-    return typed.to_pandas(split_blocks=True)
+    table = table.select([*(spec.name for spec in specs), *(name for name in names if name not in known)])
+    for index, spec in enumerate(specs):
+        column = table.column(index)
+        if not _is_parsed(column, spec):
+            values = _coerce_column(path, column, spec)
+            table = table.set_column(index, spec.name, pa.array(values, type=pa.string()) if values.dtype == object else pa.array(values))
+    # The one copy of the data: one block per column (pandas wraps the arrays instead of copying
+    # them into 2-D blocks), each arrow column freed as soon as it is converted.
+    frame = table.to_pandas(split_blocks=True, self_destruct=True)
+    del table
+    for spec in specs:
+        if spec.kind == "float":
+            _check_finite(path, frame[spec.name].to_numpy(), spec)
+    return frame
 
 
 def _check_single_recording_id(path: Path, frame: pd.DataFrame, expected: int, meta_path: Path) -> None:
@@ -527,7 +560,7 @@ class IndAdapter(DatasetAdapter):
     def _cache_paths(self, source: RecordingSource, cache_dir: Path) -> tuple[Path, Path, Path]:
         folder_hash = hashlib.sha1(str(source.folder.resolve()).encode()).hexdigest()[:16]
         base = cache_dir / self.name / folder_hash
-        return base / f"{source.key}_tracks.parquet", base / f"{source.key}_tracksMeta.parquet", base / f"{source.key}.json"
+        return base / f"{source.key}_tracks.arrow", base / f"{source.key}_tracksMeta.arrow", base / f"{source.key}.json"
 
     def load(self, source: RecordingSource, cache_dir: Path | None = None) -> Recording:
         files = source.files
@@ -543,8 +576,8 @@ class IndAdapter(DatasetAdapter):
         if cache_files is not None and cache_files[2].is_file():
             try:
                 if json.loads(cache_files[2].read_text()) == fingerprint:
-                    tracks = pq.read_table(cache_files[0]).to_pandas()
-                    tracks_meta = pq.read_table(cache_files[1]).to_pandas()
+                    tracks = _read_cached(cache_files[0])
+                    tracks_meta = _read_cached(cache_files[1])
             except (OSError, ValueError, pa.ArrowException):
                 tracks_meta = tracks = None  # a damaged cache is rebuilt from the source
 
@@ -577,12 +610,22 @@ class IndAdapter(DatasetAdapter):
     def _write_cache(cache_files: tuple[Path, Path, Path], tracks: pd.DataFrame, tracks_meta: pd.DataFrame, fingerprint: dict) -> None:
         tracks_file, tracks_meta_file, fingerprint_file = cache_files
         try:
-            atomic_write(tracks_file, lambda name: pq.write_table(pa.Table.from_pandas(tracks, preserve_index=False), name))
-            atomic_write(tracks_meta_file, lambda name: pq.write_table(pa.Table.from_pandas(tracks_meta, preserve_index=False), name))
+            for frame, file in ((tracks, tracks_file), (tracks_meta, tracks_meta_file)):
+                table = pa.Table.from_pandas(frame, preserve_index=False)
+
+                def write(name: str, table: pa.Table = table) -> None:
+                    feather.write_feather(table, name, compression=_CACHE_COMPRESSION)
+
+                atomic_write(file, write)
             # The fingerprint goes last: a crash before this line leaves no valid-looking cache.
             atomic_write_text(fingerprint_file, json.dumps(fingerprint))
         except OSError:
             pass  # a read-only workspace only costs speed, never correctness
+
+
+def _read_cached(path: Path) -> pd.DataFrame:
+    """A cached table as a DataFrame; the Arrow buffers are freed column by column as they convert."""
+    return feather.read_table(path, memory_map=False).to_pandas(split_blocks=True, self_destruct=True)
 
 
 def check_background(path: Path) -> str | None:

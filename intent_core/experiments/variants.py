@@ -29,6 +29,8 @@ class Variant:
 
 
 EXPERIMENT_FEATURES: Final[str] = "1"
+
+
 def _best_single_model() -> dict[str, object]:
     """The best preset's settings where they differ from the paper's, but one model per seed: a
     sweep's seeds are its members, and the shipped model averages the best runs of three seeds

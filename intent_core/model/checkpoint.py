@@ -184,7 +184,7 @@ class IntentModel:
                 f"Model config {folder / CONFIG_FILE} lists features {config['features']}, but feature set {window.feature_set} "
                 f"is {list(window.columns)}."
             )
-        network = IntentLSTM(architecture)
+        network = IntentLSTM(architecture, initialise=False)  # load_weights sets every weight (strict)
         load_weights(network, folder / WEIGHTS_FILE)
         network.eval()
         with torch.inference_mode():

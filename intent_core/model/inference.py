@@ -3,6 +3,7 @@ per-track and per-window predictions the Review page shows."""
 
 from __future__ import annotations
 
+import threading
 from collections import OrderedDict
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Final
@@ -59,7 +60,8 @@ class RecordingPredictor:
         self.recording = resample_recording(recording, self.model_hz)
         self.notes = [resampled_note(self.source_hz, self.model_hz)] if self.source_hz != self.model_hz else []
         tracks = self.recording.tracks
-        self.values = tracks[list(model.window.columns)].to_numpy(dtype=np.float32)
+        # The feature columns themselves (no copy of the rows): a window gathers its rows from them.
+        self.feature_columns = [tracks[column].to_numpy() for column in model.window.columns]
         track_ids = tracks["trackId"].to_numpy()
         frames = tracks["frame"].to_numpy()
         starts, ends = track_runs(track_ids)
@@ -85,7 +87,14 @@ class RecordingPredictor:
         end_frames = self._model_frames(positions, source_frames)
         rows, _ = window_row_index(self.start_rows[positions], self.first_frames[positions], end_frames, self.model.window.window_frames)
         with torch.inference_mode():
-            return self.model.predict_raw(self.values[rows])
+            return self.model.predict_raw(self.features_at(rows))
+
+    def features_at(self, rows: np.ndarray) -> np.ndarray:
+        """The raw features (N, W, F) float32 of the tracks rows ``rows`` (N, W)."""
+        features = np.empty((*rows.shape, len(self.feature_columns)), dtype=np.float32)
+        for index, column in enumerate(self.feature_columns):
+            features[..., index] = column[rows]
+        return features
 
     def visible_at(self, frame: int) -> np.ndarray:
         """Positions (into the eligible tracks) of the vehicles present at recording ``frame``."""
@@ -132,20 +141,25 @@ class RecordingPredictor:
 
 class FramePredictions:
     """Per-frame probabilities of one predictor for the browser player, kept for the frames asked
-    for recently (stretches overlap, so most of a new stretch is known already)."""
+    for recently (stretches overlap, so most of a new stretch is known already). Safe to share
+    between the app's sessions (a refreshed tab finds its predictions computed)."""
 
     def __init__(self, predictor: RecordingPredictor, num_frames: int):
         self.predictor = predictor
         self.num_frames = num_frames
         self._frames: OrderedDict[int, tuple[np.ndarray, np.ndarray]] = OrderedDict()
         self._timelines: dict[tuple[int, int], pd.DataFrame] = {}
+        self._lock = threading.Lock()
 
     def window(self, frames: np.ndarray, kept_frames: int = KEPT_WINDOW_FRAMES) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """frame (R,), trackId (R,) and probabilities (R, classes) of every eligible vehicle visible
         at each of ``frames`` (ascending), frame by frame. Only frames not asked for recently are
         computed, in one batch: the browser player asks for overlapping stretches of frames, at
         every n-th frame when it plays fast."""
-        frames = np.asarray(frames, dtype=np.int64)
+        with self._lock:
+            return self._window(np.asarray(frames, dtype=np.int64), kept_frames)
+
+    def _window(self, frames: np.ndarray, kept_frames: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         missing = [int(frame) for frame in frames if int(frame) not in self._frames]
         if missing:
             computed = self.predictor.frames_probabilities(np.array(missing))
@@ -169,9 +183,10 @@ class FramePredictions:
     def timeline(self, track_id: int, stride_frames: int = 5) -> pd.DataFrame:
         """A track's probability timeline (see :meth:`RecordingPredictor.track_timeline`), kept."""
         key = (track_id, stride_frames)
-        if key not in self._timelines:
-            self._timelines[key] = self.predictor.track_timeline(track_id, stride_frames)
-        return self._timelines[key]
+        with self._lock:
+            if key not in self._timelines:
+                self._timelines[key] = self.predictor.track_timeline(track_id, stride_frames)
+            return self._timelines[key]
 
 
 def track_predictions(probabilities: np.ndarray, track_ids: np.ndarray, end_frames: np.ndarray) -> pd.DataFrame:

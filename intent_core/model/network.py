@@ -259,7 +259,9 @@ def _keras_init(model: nn.Module) -> None:
 class IntentLSTM(nn.Module):
     """LSTM stack -> last step -> linear head (logits over MANEUVER_CLASSES)."""
 
-    def __init__(self, config: ModelConfig) -> None:
+    def __init__(self, config: ModelConfig, *, initialise: bool = True) -> None:
+        """``initialise`` False skips the Keras initialisation (orthogonal recurrent kernels cost
+        half a second for an ensemble): for a network whose every weight is loaded next."""
         super().__init__()
         self.config = config
         self.layers = nn.ModuleList()
@@ -276,7 +278,8 @@ class IntentLSTM(nn.Module):
                 self.norms.append(nn.BatchNorm1d(size))
         self.dropout = nn.Dropout(config.dropout)
         self.head = nn.Linear(size, config.num_classes)
-        _keras_init(self)
+        if initialise:
+            _keras_init(self)
 
     def forward(self, inputs: torch.Tensor) -> torch.Tensor:
         """(N, T, F) standardised windows -> (N, classes) logits. The layers run time-major."""

@@ -67,7 +67,7 @@ def test_load_round_trip_matches_csv(small_dataset_dir: Path) -> None:
 
 def test_cache_is_used_and_invalidated_when_source_changes(recording_copy: Path, workspace: Path) -> None:
     first = load_recording(recording_copy, 7, workspace=workspace)
-    cached = list((workspace / "cache").rglob("*.parquet"))
+    cached = list((workspace / "cache").rglob("*.arrow"))
     assert len(cached) == 2
     second = load_recording(recording_copy, 7, workspace=workspace)
     pd.testing.assert_frame_equal(first.tracks, second.tracks)
@@ -84,8 +84,8 @@ def test_cache_is_used_and_invalidated_when_source_changes(recording_copy: Path,
 
 def test_damaged_cache_is_rebuilt(recording_copy: Path, workspace: Path) -> None:
     reference = load_recording(recording_copy, 7, workspace=workspace)
-    for parquet in (workspace / "cache").rglob("*.parquet"):
-        parquet.write_bytes(b"garbage")
+    for cached in (workspace / "cache").rglob("*.arrow"):
+        cached.write_bytes(b"garbage")
     again = load_recording(recording_copy, 7, workspace=workspace)
     pd.testing.assert_frame_equal(reference.tracks, again.tracks)
 
@@ -271,6 +271,17 @@ def test_cli_validate_reports_corruption_without_traceback(recording_copy: Path,
     assert len(invalid_lines) == 1
     for part in CORRUPTIONS[corruption][1]:
         assert part in invalid_lines[0]
+
+
+def test_cli_validate_fills_and_uses_the_cache_and_sees_a_changed_file(recording_copy: Path, tmp_path: Path) -> None:
+    workspace = tmp_path / "ws"
+    result = _run_cli("validate", str(recording_copy), "--workspace", str(workspace), "--no-cache")
+    assert result.returncode == 0 and not (workspace / "cache").exists()
+    result = _run_cli("validate", str(recording_copy), "--workspace", str(workspace))
+    assert result.returncode == 0 and len(list((workspace / "cache").rglob("07_*.arrow"))) == 2
+    CORRUPTIONS["duplicate trackId and frame"][0](recording_copy)
+    result = _run_cli("validate", str(recording_copy), "--workspace", str(workspace))
+    assert result.returncode == 1 and "INVALID" in result.stdout, "a changed file is checked again, not taken from the cache"
 
 
 def test_cli_validate_missing_folder(tmp_path: Path) -> None:

@@ -147,8 +147,47 @@ def test_predictions_every_fifth_frame_are_held_and_the_shown_frame_is_exact(mod
     at_400 = predictor.frame_probabilities(400).set_index("trackId")
     at_407 = predictor.frame_probabilities(407).set_index("trackId")
     for index, frame in enumerate(frames):
-        expected = at_407 if frame == 407 else (at_400 if frame < 405 else predictor.frame_probabilities(405).set_index("trackId"))
+        expected = at_407 if frame >= 407 else (at_400 if frame < 405 else predictor.frame_probabilities(405).set_index("trackId"))
         for row in range(packed["offsets"][index], packed["offsets"][index + 1]):
             track = packed["track"][row]
             if track in expected.index:
                 assert packed["turn"][row] == int(np.argmax(expected.loc[track].to_numpy())), (frame, track)
+
+
+def test_a_prediction_budget_runs_the_shown_frame_then_ahead_and_holds_the_last(model, recording) -> None:
+    from intent_core.model.inference import FramePredictions
+
+    predictor = model.predictor(recording)
+    asked: list[list[int]] = []
+    original = predictor.frames_probabilities
+
+    def counted(frames: np.ndarray):
+        asked.append([int(f) for f in frames])
+        return original(frames)
+
+    predictor.frames_probabilities = counted  # type: ignore[method-assign]
+    scene = PlaybackScene(recording)
+    frames = np.arange(380, 430)
+    per_frame = {int(f): len(scene.agents_at(int(f))) for f in frames}
+    # Room for the shown frame and the next two grid frames ahead, not a third.
+    budget = per_frame[407] + per_frame[410] + per_frame[415]
+    assert per_frame[420] > 0 and per_frame[405] > 0
+    packed = pack_window(
+        scene,
+        frames,
+        predictions=FramePredictions(predictor, recording.num_frames),
+        prediction_every=5,
+        exact_frame=407,
+        prediction_budget=budget,
+    )
+    assert asked == [[407, 410, 415]], "the frame shown, then ahead; nothing behind it"
+    at_415 = predictor.frame_probabilities(415).set_index("trackId")
+    for index, frame in enumerate(frames):
+        rows = range(packed["offsets"][index], packed["offsets"][index + 1])
+        if frame < 407:
+            assert all(packed["turn"][row] == -1 for row in rows), frame
+        elif frame >= 415:
+            for row in rows:
+                track = packed["track"][row]
+                if track in at_415.index:
+                    assert packed["turn"][row] == int(np.argmax(at_415.loc[track].to_numpy())), "held from frame 415"
