@@ -205,13 +205,22 @@ def report_size(rows: int, rounds: int) -> None:
 
 def report_generator(sizes: list[int]) -> None:
     print("\nsample generator (--traffic-scale 6, one recording at location 101):")
+    runs = []
     for rows in sizes:
         with tempfile.TemporaryDirectory() as scratch:
-            figures = _child("generator", str(rows), str(Path(scratch) / "out"))
-        per_million = figures["peak_mb"] / figures["rows"] * 1e6
+            runs.append(_child("generator", str(rows), str(Path(scratch) / "out")))
+    for figures in runs:
         print(
-            f"  {figures['rows']:>9,} rows   {figures['seconds']:6.1f} s   peak {figures['peak_mb']:6.0f} MB"
-            f"   ({figures['seconds'] / figures['rows'] * 1e6:.0f} s and {per_million:.0f} MB per 1M rows; goal <= 1000 MB)"
+            f"  {figures['rows']:>9,} rows   {figures['seconds']:6.1f} s ({figures['seconds'] / figures['rows'] * 1e6:.0f} s per 1M rows)"
+            f"   peak {figures['peak_mb']:6.0f} MB"
+        )
+    small, large = runs[0], runs[-1]
+    extra_rows = (large["rows"] - small["rows"]) / 1e6
+    if extra_rows > 0:
+        print(
+            f"  from the smaller to the larger: {(large['seconds'] - small['seconds']) / extra_rows:.0f} s and "
+            f"{(large['peak_mb'] - small['peak_mb']) / extra_rows:.0f} MB per further 1M rows (linear when the seconds per 1M rows "
+            f"agree); goal: at most 1000 MB for 1M rows: {'met' if large['peak_mb'] <= 1000 else 'MISSED'}"
         )
 
 

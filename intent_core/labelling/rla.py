@@ -66,6 +66,29 @@ def road_membership(x_m: np.ndarray, y_m: np.ndarray, heading_deg: np.ndarray, r
     return member
 
 
+@lru_cache(maxsize=256)
+def _road_cells(polygon_points: tuple[tuple[float, ...], ...], grid: tuple[float, float, float, int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """The grid cells (flat indices) wholly inside one road's polygon, and those on its edge.
+
+    ``grid`` is (origin x, origin y, cell size in m, cells along x, cells along y)."""
+    origin, cell_m, shape = np.array(grid[:2]), grid[2], np.array(grid[3:])
+    polygon = shapely.Polygon(polygon_points)
+    shapely.prepare(polygon)
+    road_bounds = np.array(polygon.bounds)
+    lo = np.floor((road_bounds[:2] - origin) / cell_m).astype(int)
+    hi = np.minimum(np.floor((road_bounds[2:] - origin) / cell_m).astype(int), shape - 1)
+    ix, iy = np.meshgrid(np.arange(lo[0], hi[0] + 1), np.arange(lo[1], hi[1] + 1), indexing="ij")
+    ix, iy = ix.ravel(), iy.ravel()  # type: ignore[assignment]
+    x0, y0 = origin[0] + ix * cell_m, origin[1] + iy * cell_m
+    boxes = shapely.box(x0, y0, x0 + cell_m, y0 + cell_m)
+    # A closed cell inside the interior holds only contained points; a cell that does not meet
+    # the polygon holds none; every other cell needs the exact test.
+    full = shapely.contains_properly(polygon, boxes)
+    touched = shapely.intersects(polygon, boxes)
+    flat = ix * int(shape[1]) + iy
+    return flat[full], flat[touched & ~full]
+
+
 def _mask_dtype(road_count: int) -> type[np.unsignedinteger]:
     for dtype, bits in ((np.uint8, 8), (np.uint16, 16), (np.uint32, 32)):
         if road_count <= bits:
@@ -94,21 +117,14 @@ class CompiledRoadmap:
         self.outside_cell = cells
         self.cell_full = np.zeros(cells + 1, dtype=self.dtype)
         self.cell_edge = np.zeros(cells + 1, dtype=self.dtype)
-        for index, (polygon, road_bounds) in enumerate(zip(self.polygons, bounds, strict=True)):
+        grid = (float(self.origin[0]), float(self.origin[1]), self.cell_m, int(self.shape[0]), int(self.shape[1]))
+        for index, road in enumerate(roads):
             bit = self.dtype(1 << index)
-            lo = np.floor((road_bounds[:2] - self.origin) / self.cell_m).astype(int)
-            hi = np.minimum(np.floor((road_bounds[2:] - self.origin) / self.cell_m).astype(int), self.shape - 1)
-            ix, iy = np.meshgrid(np.arange(lo[0], hi[0] + 1), np.arange(lo[1], hi[1] + 1), indexing="ij")
-            ix, iy = ix.ravel(), iy.ravel()  # type: ignore[assignment]
-            x0, y0 = self.origin[0] + ix * self.cell_m, self.origin[1] + iy * self.cell_m
-            boxes = shapely.box(x0, y0, x0 + self.cell_m, y0 + self.cell_m)
-            # A closed cell inside the interior holds only contained points; a cell that does not
-            # meet the polygon holds none; every other cell needs the exact test.
-            full = shapely.contains_properly(polygon, boxes)
-            touched = shapely.intersects(polygon, boxes)
-            flat = ix * self.shape[1] + iy
-            self.cell_full[flat[full]] |= bit
-            self.cell_edge[flat[touched & ~full]] |= bit
+            # Per road and grid, cached: an Apply that changes one road's heading range or polygon
+            # rasterises only that road again.
+            full, edge = _road_cells(tuple(tuple(point) for point in road.polygon), grid)
+            self.cell_full[full] |= bit
+            self.cell_edge[edge] |= bit
         # Heading bins [b, b + 1); an extra last bin catches the rare heading that wraps to 360.0.
         self.heading_full = np.zeros(HEADING_BINS + 1, dtype=self.dtype)
         self.heading_edge = np.zeros(HEADING_BINS + 1, dtype=self.dtype)

@@ -118,16 +118,20 @@ def generate_recording(
     num_frames = int(round(duration_s * frame_rate_hz))
     warmup_steps = int(round(WARMUP_S * frame_rate_hz))
     result = simulate(plans, -WARMUP_S, duration_s, dt_s)
-    visible = result.active[warmup_steps : warmup_steps + num_frames]
-    arcs = result.arc_m[warmup_steps : warmup_steps + num_frames]
+    shown = (result.step >= warmup_steps) & (result.step < warmup_steps + num_frames)
+    # Each agent's recorded steps, in order: a stable sort by agent keeps the steps ascending.
+    by_agent = np.argsort(result.agent[shown], kind="stable")
+    shown_frames = (result.step[shown] - warmup_steps)[by_agent].astype(np.int64)
+    shown_arcs = result.arc_m[shown][by_agent]
+    bounds = np.searchsorted(result.agent[shown][by_agent], np.arange(len(plans) + 1))
 
     pieces: list[dict[str, np.ndarray]] = []
     truth_rows: list[dict[str, object]] = []
     for agent, plan in enumerate(plans):
-        frames = np.flatnonzero(visible[:, agent])
+        frames = shown_frames[bounds[agent] : bounds[agent + 1]]
         if len(frames) < MIN_TRACK_FRAMES:
             continue
-        arc = arcs[frames, agent]
+        arc = shown_arcs[bounds[agent] : bounds[agent + 1]]
         position, heading = plan.pose(arc)
         pieces.append({"frame": frames, "x": position[:, 0], "y": position[:, 1], "heading": heading, "agent": np.full(len(frames), agent)})
         vehicle_like = plan.agent_class not in ("pedestrian",)

@@ -115,11 +115,15 @@ class AgentPlan:
 
 @dataclass
 class SimulationResult:
-    """Arc length of every agent at every step. Shapes: ``arc_m`` and ``active`` (T, A)."""
+    """Arc length of every active agent at every step, one entry per (step, agent) pair while the
+    agent is in the scene, in step order (agents ascending within a step). Shapes: ``step``,
+    ``agent`` and ``arc_m`` (R,): linear in the rows written, where a (steps x agents) history
+    grew with the square of the duration (11 GB for a 4M-row recording)."""
 
     times_s: np.ndarray
+    step: np.ndarray
+    agent: np.ndarray
     arc_m: np.ndarray
-    active: np.ndarray
     waited_s: np.ndarray
     """Longest time each agent stood still, shape (A,)."""
 
@@ -160,8 +164,9 @@ def simulate(plans: list[AgentPlan], start_s: float, end_s: float, dt_s: float) 
     """Step all agents from ``start_s`` to ``end_s`` (exclusive)."""
     count = len(plans)
     times = start_s + dt_s * np.arange(int(round((end_s - start_s) / dt_s)))
-    arc_history = np.zeros((len(times), count), dtype=np.float64)
-    active_history = np.zeros((len(times), count), dtype=bool)
+    step_history: list[np.ndarray] = []
+    agent_history: list[np.ndarray] = []
+    arc_history: list[np.ndarray] = []
 
     spawn = np.array([p.spawn_time_s for p in plans])
     length = np.array([p.length_m for p in plans])
@@ -197,6 +202,14 @@ def simulate(plans: list[AgentPlan], start_s: float, end_s: float, dt_s: float) 
     for step, now in enumerate(times):
         # Spawn whoever is due, one per lane per step, and only when the lane entrance is clear.
         due = order[(spawn[order] <= now) & ~spawned[order]]
+        # Only the first due agent of each lane can enter this step (the lane is then taken or
+        # blocked for the rest of the step): skipping the queue behind it keeps a saturated lane,
+        # whose queue grows with the recording's length, from costing a loop over all of it.
+        due_lanes = entry_lane[due]
+        queued = due_lanes != NO_LANE
+        first_of_lane = np.zeros(len(due), dtype=bool)
+        first_of_lane[np.flatnonzero(queued)[np.unique(due_lanes[queued], return_index=True)[1]]] = True
+        due = due[~queued | first_of_lane]
         blocked_lanes: set[int] = set()
         for index in due:
             lane = entry_lane[index]
@@ -282,9 +295,17 @@ def simulate(plans: list[AgentPlan], start_s: float, end_s: float, dt_s: float) 
             finished[idx[gone]] = True
             active[idx[gone]] = False
 
-        arc_history[step] = arc
-        active_history[step] = active
-    return SimulationResult(times_s=times, arc_m=arc_history, active=active_history, waited_s=waited)
+        live = np.flatnonzero(active).astype(np.int32)
+        step_history.append(np.full(len(live), step, dtype=np.int32))
+        agent_history.append(live)
+        arc_history.append(arc[live])
+    return SimulationResult(
+        times_s=times,
+        step=np.concatenate(step_history) if step_history else np.zeros(0, dtype=np.int32),
+        agent=np.concatenate(agent_history) if agent_history else np.zeros(0, dtype=np.int32),
+        arc_m=np.concatenate(arc_history) if arc_history else np.zeros(0),
+        waited_s=waited,
+    )
 
 
 def _junction_permissions(

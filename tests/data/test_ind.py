@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.feather as pa_feather
 import pytest
 
 from intent_core.data import find_recordings, load_recording
@@ -65,6 +67,17 @@ def test_load_round_trip_matches_csv(small_dataset_dir: Path) -> None:
     assert image is not None and image.ndim == 3 and image.shape[2] == 3
 
 
+def test_tracks_keep_positions_in_float64_and_the_tracker_quantities_in_float32(recording_copy: Path) -> None:
+    raw = pd.read_csv(recording_copy / "07_tracks.csv")
+    tracks = load_recording(recording_copy, 7, use_cache=False).tracks
+    single = {"heading", "width", "length", *(f"{axis}{kind}" for axis in ("x", "y", "lon", "lat") for kind in ("Velocity", "Acceleration"))}
+    assert {name for name in tracks.columns if tracks[name].dtype == np.float32} == single
+    assert tracks["xCenter"].dtype == tracks["yCenter"].dtype == np.float64
+    np.testing.assert_array_equal(tracks["xCenter"].to_numpy(), raw["xCenter"].to_numpy())
+    for name in single:  # each value is the float32 nearest the file's text
+        np.testing.assert_array_equal(tracks[name].to_numpy(), raw[name].to_numpy().astype(np.float32), err_msg=name)
+
+
 def test_cache_is_used_and_invalidated_when_source_changes(recording_copy: Path, workspace: Path) -> None:
     first = load_recording(recording_copy, 7, workspace=workspace)
     cached = list((workspace / "cache").rglob("*.arrow"))
@@ -72,6 +85,11 @@ def test_cache_is_used_and_invalidated_when_source_changes(recording_copy: Path,
     second = load_recording(recording_copy, 7, workspace=workspace)
     pd.testing.assert_frame_equal(first.tracks, second.tracks)
     pd.testing.assert_frame_equal(first.tracks_meta, second.tracks_meta)
+    # The reload reads the cache, not the CSV: a cached value the CSV does not hold comes back.
+    tracks_cache = next(path for path in cached if path.name.endswith("_tracks.arrow"))
+    marked = first.tracks.assign(xCenter=first.tracks["xCenter"] + 1000.0)
+    pa_feather.write_feather(pa.Table.from_pandas(marked, preserve_index=False), tracks_cache, compression="lz4")
+    assert load_recording(recording_copy, 7, workspace=workspace).tracks["xCenter"].iloc[0] == first.tracks["xCenter"].iloc[0] + 1000.0
 
     tracks_path = recording_copy / "07_tracks.csv"
     _set_cell(tracks_path, 2, "xCenter", "12.345")

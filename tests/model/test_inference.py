@@ -95,6 +95,46 @@ def test_frame_predictions_answer_like_the_predictor_and_compute_each_frame_once
     assert calls == [[401]], "a frame pushed out is computed again"
 
 
+def test_frame_predictions_shared_by_two_sessions_compute_each_frame_once(model: IntentModel, small_dataset_dir: Path) -> None:
+    """Two sessions (threads) asking for the same stretch at once: one computes it, the other
+    waits and reads it (the app shares one FramePredictions between its sessions)."""
+    import threading
+
+    from intent_core.model.inference import FramePredictions
+
+    recording = load_recording(small_dataset_dir, 7, use_cache=False)
+    predictor = model.predictor(recording)
+    calls: list[list[int]] = []
+    second_asks = threading.Event()
+    original = predictor.frames_probabilities
+
+    def counted(frames: np.ndarray):
+        calls.append([int(f) for f in frames])
+        second_asks.wait(timeout=5)  # the other session asks while this one computes
+        return original(frames)
+
+    predictor.frames_probabilities = counted  # type: ignore[method-assign]
+    cache = FramePredictions(predictor, recording.num_frames)
+    results: dict[str, tuple] = {}
+
+    def session(name: str) -> None:
+        if name == "second":
+            second_asks.set()
+        results[name] = cache.window(np.array([400, 405, 410]))
+
+    first = threading.Thread(target=session, args=("first",))
+    first.start()
+    while not calls:  # the first session is inside the model
+        threading.Event().wait(0.001)
+    second = threading.Thread(target=session, args=("second",))
+    second.start()
+    first.join(timeout=30)
+    second.join(timeout=30)
+    assert calls == [[400, 405, 410]], "computed once, not once per session"
+    for part_first, part_second in zip(results["first"], results["second"], strict=True):
+        np.testing.assert_array_equal(part_first, part_second)
+
+
 def test_review_predictions_per_track_is_the_last_window(model: IntentModel, small_dataset_dir: Path) -> None:
     from intent_core.labelling import label_recording
     from intent_core.model.inference import review_predictions
