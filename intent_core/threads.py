@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import contextlib
 import os
+import sys
+import threading
 from typing import Final
 
 BACKGROUND_NICENESS: Final[int] = 10
@@ -43,3 +45,17 @@ def run_in_background() -> None:
     """Lower this process's priority (a background job): the app and the browser come first."""
     with contextlib.suppress(OSError):  # not permitted here: the job still runs, at normal priority
         os.nice(BACKGROUND_NICENESS)
+
+
+_warm_up: threading.Thread | None = None
+
+
+def warm_torch_in_background() -> None:
+    """Import torch and set its threads (:func:`configure_torch`) on a thread of its own, once per
+    process: the app's first page then loads the recording and its labels while torch (two
+    seconds of imports) comes in beside it, instead of before it. A page that needs a model
+    imports torch itself and simply waits for the import to finish."""
+    global _warm_up
+    if _warm_up is None and "torch" not in sys.modules:
+        _warm_up = threading.Thread(target=configure_torch, name="torch-warm-up", daemon=True)
+        _warm_up.start()

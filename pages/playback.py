@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -17,9 +18,8 @@ import streamlit as st
 
 from intent_core.data import Recording
 from intent_core.errors import IntentError
-from intent_core.experiments import model_data_notes
 from intent_core.labelling import LabelResult
-from intent_core.model.inference import PROBABILITY_COLUMNS, FramePredictions
+from intent_core.model.features import PROBABILITY_COLUMNS
 from intent_core.roadmap import roadmap_filename
 from ui import context, state
 from ui.figures import background_data_uri, map_extent_m, probability_timeline_figure, track_series_figure
@@ -38,6 +38,9 @@ from ui.player import (
     window_frames,
     window_stride,
 )
+
+if TYPE_CHECKING:  # the model (and torch) load only when predictions are shown
+    from intent_core.model.inference import FramePredictions
 
 
 @dataclass(frozen=True)
@@ -121,6 +124,8 @@ def predictions_ui(
     except (IntentError, StopIteration) as error:
         st.error(f"The model cannot be used: {error or 'it is gone from its folder'}")
         return None
+    from intent_core.experiments import model_data_notes
+
     for note in model_data_notes(model, ctx.data_dir, [recording]) + predictor.notes:
         st.caption(f"⚠ {note}")
     return context.frame_predictions(predictor, model_dir, recording)

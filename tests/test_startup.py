@@ -59,3 +59,33 @@ def test_pyarrow_returns_freed_memory_at_once_unless_the_user_chose_otherwise() 
         check=True,
     )
     assert (ours.stdout.strip(), theirs.stdout.strip()) == ("0", "25")
+
+
+def test_the_playback_and_roads_pages_load_a_recording_before_torch_is_needed() -> None:
+    """The app's first page loads and labels the recording while torch is imported beside it
+    (``warm_torch_in_background``): nothing those steps import may pull torch in first."""
+    modules = _modules_after(
+        "import ui.context, ui.player, ui.figures, ui.road_figures, ui.navigation, ui.playback_state\n"
+        "from ui.context import load_recording_cached, labels_cached, scene_cached\n"
+    )
+    assert "torch" not in modules
+
+
+def test_the_pages_name_the_weights_file_the_checkpoint_writes() -> None:
+    from intent_core.model import checkpoint
+    from ui import context
+
+    assert context.WEIGHTS_FILE == checkpoint.WEIGHTS_FILE
+
+
+def test_torch_warms_up_on_a_thread_of_its_own_once() -> None:
+    code = (
+        "import sys, threading\n"
+        "from intent_core import threads\n"
+        "threads.warm_torch_in_background(); first = threads._warm_up\n"
+        "threads.warm_torch_in_background(); assert threads._warm_up is first\n"
+        "first.join(timeout=120)\n"
+        "import torch\n"
+        "assert torch.get_num_threads() == threads.torch_threads(), torch.get_num_threads()\n"
+    )
+    assert "torch" in _modules_after(code)

@@ -7,7 +7,7 @@ import sqlite3
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Final
+from typing import TYPE_CHECKING, Final
 
 import pandas as pd
 import streamlit as st
@@ -16,13 +16,18 @@ from intent_core.data import Recording, RecordingSource, detect_dataset, find_re
 from intent_core.data.registry import dataset_names
 from intent_core.errors import IntentError
 from intent_core.labelling import LabelResult, label_recording
-from intent_core.model.checkpoint import WEIGHTS_FILE, IntentModel
-from intent_core.model.inference import FramePredictions, RecordingPredictor
 from intent_core.playback import PlaybackScene
 from intent_core.roadmap import Roadmap, find_roadmap_path
 from intent_core.store import LabelStore
 from intent_core.workspace import SAMPLE_DATA_DIR, Workspace
 from ui import state
+
+if TYPE_CHECKING:  # torch is imported once a model is needed, not with every page
+    from intent_core.model.checkpoint import IntentModel
+    from intent_core.model.inference import FramePredictions, RecordingPredictor
+
+WEIGHTS_FILE: Final[str] = "weights.safetensors"
+"""The model's weights file (``intent_core.model.checkpoint.WEIGHTS_FILE``; a test keeps them equal)."""
 
 KNOWN_ANNOTATORS_SHOWN: Final[int] = 6
 MODEL_WATCH_S: Final[float] = 3.0
@@ -239,6 +244,10 @@ def scene_cached(recording: Recording, labels: LabelResult | None, roadmap_path:
 
 @st.cache_resource(show_spinner="Loading model…", max_entries=4)
 def _model(folder: str, mtime: float) -> IntentModel:
+    from intent_core.model.checkpoint import IntentModel
+    from intent_core.threads import configure_torch
+
+    configure_torch()
     return IntentModel.load(folder)
 
 
@@ -261,6 +270,8 @@ def predictor_cached(model: IntentModel, model_dir: Path, recording: Recording, 
 
 @st.cache_resource(show_spinner=False, max_entries=4)
 def _frame_predictions(_predictor: RecordingPredictor, key: tuple, num_frames: int) -> FramePredictions:
+    from intent_core.model.inference import FramePredictions
+
     return FramePredictions(_predictor, num_frames)
 
 

@@ -6,7 +6,7 @@ from typing import Final
 
 import streamlit as st
 
-from intent_core.threads import configure_torch
+from intent_core.threads import warm_torch_in_background
 from intent_core.workspace import PAGES_DIR
 
 APP_TITLE: Final[str] = "INTENT Studio"
@@ -15,7 +15,7 @@ TOP_PADDING_REM: Final[float] = 2.5
 
 def run_navigation() -> None:
     """Page settings, the navigation, then the page the URL asks for."""
-    configure_torch()
+    warm_torch_in_background()
     pages_dir = PAGES_DIR
     navigation = st.navigation(
         [

@@ -19,13 +19,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
-from typing import Any, Final
+from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
 import pandas as pd
 
-from intent_core.model.features import MANEUVER_CLASSES
-from intent_core.model.inference import PROBABILITY_COLUMNS, FramePredictions
+from intent_core.model.features import MANEUVER_CLASSES, PROBABILITY_COLUMNS
 from intent_core.playback import PlaybackScene
 from ui.map_style import (
     AGENT_COLOURS,
@@ -35,6 +34,9 @@ from ui.map_style import (
     INTENTION_TURN_DEG,
     OTHER_AGENT_COLOUR,
 )
+
+if TYPE_CHECKING:  # torch is imported only where a model runs
+    from intent_core.model.inference import FramePredictions
 
 PLAYER_DIR: Final[Path] = Path(__file__).with_name("player")
 WINDOW_AHEAD_S: Final[float] = 6.0

@@ -9,6 +9,8 @@ import numpy as np
 from intent_core.constants import MANEUVER_LEFT, MANEUVER_RIGHT, MANEUVER_STRAIGHT
 
 MANEUVER_CLASSES: Final[tuple[str, ...]] = (MANEUVER_STRAIGHT, MANEUVER_LEFT, MANEUVER_RIGHT)
+PROBABILITY_COLUMNS: Final[tuple[str, ...]] = tuple(f"p_{name}" for name in MANEUVER_CLASSES)
+"""The columns of predicted probabilities, one per class (here, apart from torch, for the pages)."""
 """The maneuvers the model predicts, in output order (not the agent's type: see data.agents)."""
 
 _BASE_5: Final[tuple[str, ...]] = ("xCenter", "yCenter", "heading", "xVelocity", "yVelocity")

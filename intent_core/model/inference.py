@@ -16,7 +16,7 @@ from intent_core.constants import EXCLUDED_NONE
 from intent_core.data.recording import Recording, track_runs
 from intent_core.data.resample import resample_recording, resampled_note
 from intent_core.labelling.vfa import exclusion_reasons
-from intent_core.model.features import MANEUVER_CLASSES
+from intent_core.model.features import MANEUVER_CLASSES, PROBABILITY_COLUMNS
 from intent_core.model.network import IntentLSTM
 from intent_core.model.windows import WindowSet, build_windows, window_row_index
 
@@ -24,7 +24,6 @@ if TYPE_CHECKING:
     from intent_core.model.checkpoint import IntentModel
 
 PREDICT_BATCH: Final[int] = 1024
-PROBABILITY_COLUMNS: Final[tuple[str, ...]] = tuple(f"p_{name}" for name in MANEUVER_CLASSES)
 KEPT_WINDOW_FRAMES: Final[int] = 3000
 """Per-frame predictions kept for the browser player (two minutes at 25 Hz)."""
 """Playback predicts this many frames in one batch (one batch per second of playback at 25 Hz)."""
