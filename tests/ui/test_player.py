@@ -128,9 +128,8 @@ def test_timeline_packing_and_events() -> None:
         assert empty.frame is None and empty.clicked_track is None
 
 
-def test_predictions_every_fifth_frame_are_held_and_the_shown_frame_is_exact(model, recording) -> None:
-    from intent_core.model.inference import FramePredictions
-
+def _counting_predictor(model, recording):
+    """A predictor that records the frames each batch asks the model for."""
     predictor = model.predictor(recording)
     asked: list[list[int]] = []
     original = predictor.frames_probabilities
@@ -140,6 +139,13 @@ def test_predictions_every_fifth_frame_are_held_and_the_shown_frame_is_exact(mod
         return original(frames)
 
     predictor.frames_probabilities = counted  # type: ignore[method-assign]
+    return predictor, asked
+
+
+def test_predictions_every_fifth_frame_are_held_and_the_shown_frame_is_exact(model, recording) -> None:
+    from intent_core.model.inference import FramePredictions
+
+    predictor, asked = _counting_predictor(model, recording)
     scene = PlaybackScene(recording)
     frames = np.arange(400, 410)
     packed = pack_window(scene, frames, predictions=FramePredictions(predictor, recording.num_frames), prediction_every=5, exact_frame=407)
@@ -157,15 +163,7 @@ def test_predictions_every_fifth_frame_are_held_and_the_shown_frame_is_exact(mod
 def test_a_prediction_budget_runs_the_shown_frame_then_ahead_and_holds_the_last(model, recording) -> None:
     from intent_core.model.inference import FramePredictions
 
-    predictor = model.predictor(recording)
-    asked: list[list[int]] = []
-    original = predictor.frames_probabilities
-
-    def counted(frames: np.ndarray):
-        asked.append([int(f) for f in frames])
-        return original(frames)
-
-    predictor.frames_probabilities = counted  # type: ignore[method-assign]
+    predictor, asked = _counting_predictor(model, recording)
     scene = PlaybackScene(recording)
     frames = np.arange(380, 430)
     per_frame = {int(f): len(scene.agents_at(int(f))) for f in frames}
