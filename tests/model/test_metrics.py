@@ -53,6 +53,26 @@ def test_kinematic_baseline_reads_heading_change_and_lateral_motion() -> None:
     assert (baseline.predict(features, columns) == label).mean() > 0.97
 
 
+def test_kinematic_baseline_reads_lateral_motion_left_positive() -> None:
+    """No heading change at all: only the sideways velocity tells the classes apart, left
+    (positive) from right, from the velocity components and from latVelocity alike."""
+    count = 90
+    rng = np.random.default_rng(1)
+    label = np.repeat([0, 1, 2], count // 3)  # straight, left, right
+    sideways = np.array([0.0, 1.0, -1.0])[label] + rng.normal(0, 0.1, count)  # m/s, left positive
+    heading = 90.0  # facing north (+y): left is -x
+    by_components = np.zeros((count, 20, 5), dtype=np.float32)
+    by_components[:, :, 2] = heading
+    by_components[:, :, 3] = -sideways[:, None]  # xVelocity
+    by_components[:, :, 4] = 8.0  # yVelocity: forward
+    columns = ("xCenter", "yCenter", "heading", "xVelocity", "yVelocity")
+    baseline = KinematicBaseline.fit(by_components, label, columns)
+    assert (baseline.predict(by_components, columns) == label).mean() > 0.97
+    with_lateral = np.concatenate([by_components, sideways[:, None, None].repeat(20, axis=1).astype(np.float32)], axis=2)
+    lateral_columns = (*columns, "latVelocity")
+    assert (KinematicBaseline.fit(with_lateral, label, lateral_columns).predict(with_lateral, lateral_columns) == label).mean() > 0.97
+
+
 def test_window_summary_by_hand() -> None:
     from intent_core.model.metrics import window_summary
 

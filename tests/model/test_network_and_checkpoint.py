@@ -113,8 +113,17 @@ def test_training_is_deterministic_on_cpu_and_can_be_cancelled() -> None:
 def test_early_stopping_restores_the_best_epoch() -> None:
     train, val = _toy(200, 0), _toy(50, 1)
     config = ModelConfig(input_size=2, layers=1, units=8)
-    trained = train_model(train, val, config, TrainConfig(epochs=40, seed=0, learning_rate=0.05, patience=2))
+    trained = train_model(train, val, config, TrainConfig(epochs=40, seed=0, learning_rate=0.05, patience=2, monitor="val_loss"))
     assert trained.stopped_early and len(trained.history) < 40
+    losses = [record.val_loss for record in trained.history]
+    best = min(losses)
+    assert losses[-1] > best + 1e-4, "the last epoch is worse than the best (else nothing is restored)"
+    # The returned weights are the best epoch's: their validation loss, computed here by hand.
+    from intent_core.model.inference import predict_proba
+
+    probabilities = predict_proba(trained.model, trained.standardiser.transform(val.features))
+    loss = float(-np.mean(np.log(probabilities[np.arange(len(val)), val.label])))
+    assert loss == pytest.approx(best, abs=1e-4)
 
 
 def _saved_model(folder: Path) -> IntentModel:

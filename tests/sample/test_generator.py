@@ -55,20 +55,37 @@ def crossing_recording():
     return load_recording(Path(__file__).resolve().parents[2] / "data" / "sample", 1, use_cache=False)
 
 
+def _per_track_gradient(tracks, column: str) -> np.ndarray:
+    """``np.gradient`` of ``column`` over each track's own rows (frames ascending), per second:
+    computed apart from the generator's vectorised helper."""
+    derived = np.zeros(len(tracks))
+    for _, rows in tracks.groupby("trackId").indices.items():
+        if len(rows) > 1:
+            derived[rows] = np.gradient(tracks[column].to_numpy(dtype=float)[rows]) * FRAME_RATE_HZ
+    return derived
+
+
 def test_velocities_and_accelerations_are_derivatives_of_positions(crossing_recording) -> None:
     tracks = crossing_recording.tracks
     group = tracks["trackId"].to_numpy()
     interior = np.zeros(len(group), dtype=bool)
     interior[1:-1] = (group[1:-1] == group[:-2]) & (group[1:-1] == group[2:])
     for position, velocity in (("xCenter", "xVelocity"), ("yCenter", "yVelocity")):
-        derived = grouped_gradient(tracks[position].to_numpy(), group) * FRAME_RATE_HZ
-        error = np.abs(derived - tracks[velocity].to_numpy())
+        error = np.abs(_per_track_gradient(tracks, position) - tracks[velocity].to_numpy())
         assert error[interior].max() < VELOCITY_TOLERANCE_MPS
         assert error.max() < END_VELOCITY_TOLERANCE_MPS
     for velocity, acceleration in (("xVelocity", "xAcceleration"), ("yVelocity", "yAcceleration")):
-        derived = grouped_gradient(tracks[velocity].to_numpy(), group) * FRAME_RATE_HZ
         # Velocities are rounded to 1 mm/s, so their derivative carries up to 0.0125 m/s^2 of noise.
-        assert np.abs(derived - tracks[acceleration].to_numpy())[interior].max() < 0.0135
+        error = np.abs(_per_track_gradient(tracks, velocity) - tracks[acceleration].to_numpy())
+        assert error[interior].max() < 0.0135
+
+
+def test_grouped_gradient_is_numpys_gradient_within_each_group() -> None:
+    rng = np.random.default_rng(0)
+    group = np.repeat([3, 5, 6, 9], [4, 1, 2, 7])
+    values = rng.normal(size=len(group))
+    expected = np.concatenate([np.gradient(values[group == g]) if (group == g).sum() > 1 else np.zeros(1) for g in (3, 5, 6, 9)])
+    np.testing.assert_allclose(grouped_gradient(values, group), expected)
 
 
 def test_lon_lat_components_agree_with_heading(crossing_recording) -> None:
