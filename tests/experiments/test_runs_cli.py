@@ -156,6 +156,15 @@ def test_ablate_runs_chosen_variants_and_writes_tables(small_dataset_dir: Path, 
     assert base.loc["features_11", "test_accuracy"] == base.loc["base", "test_accuracy"], "features_11 is the base model"
     markdown = (out / "results.md").read_text()
     assert "| Test Accuracy |" in markdown and "Published in the paper" in markdown and "0.9151" in markdown
+    # Our own tables (each above its "Published in the paper" one) carry our numbers, not blanks.
+    ours_cells, in_ours = [], False
+    for line in markdown.splitlines():
+        in_ours = True if line.startswith("## Experiment") else (False if line.startswith("Published in the paper") else in_ours)
+        if in_ours and line.startswith("| Test Accuracy |"):
+            ours_cells += [cell.strip() for cell in line.strip("|").split("|")[1:]]
+    assert ours_cells and "–" not in ours_cells
+    tabled = results[results["variant"] != "random_window_split"]
+    assert sorted(ours_cells) == sorted(f"{accuracy:.4f}" for accuracy in tabled["test_accuracy"])
     assert "random windows" in markdown
     assert (out / "runs" / "tanh_s0" / "curves.png").is_file()
     bad = _cli("ablate", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(out), "--only", "bogus")
