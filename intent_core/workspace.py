@@ -22,6 +22,9 @@ WORKSPACE_ENV_VAR: Final[str] = "INTENT_WORKSPACE"
 MODEL_CONFIG_FILE: Final[str] = "config.json"
 """What marks a folder as a model folder (the checkpoint module's CONFIG_FILE; spelled here so the
 workspace can list models without importing torch)."""
+MODEL_WEIGHTS_FILE: Final[str] = "weights.safetensors"
+"""A model folder's weights (the checkpoint module's WEIGHTS_FILE), spelled here for the same reason:
+the pages key their model caches by it before torch is imported."""
 ABLATION_RESULTS_FILE: Final[str] = "results.csv"
 
 

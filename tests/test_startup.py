@@ -71,13 +71,6 @@ def test_the_playback_and_roads_pages_load_a_recording_before_torch_is_needed() 
     assert "torch" not in modules
 
 
-def test_the_pages_name_the_weights_file_the_checkpoint_writes() -> None:
-    from intent_core.model import checkpoint
-    from ui import context
-
-    assert context.WEIGHTS_FILE == checkpoint.WEIGHTS_FILE
-
-
 def test_torch_warms_up_on_a_thread_of_its_own_once() -> None:
     code = (
         "import sys, threading\n"

@@ -19,15 +19,12 @@ from intent_core.labelling import LabelResult, label_recording
 from intent_core.playback import PlaybackScene
 from intent_core.roadmap import Roadmap, find_roadmap_path
 from intent_core.store import LabelStore
-from intent_core.workspace import SAMPLE_DATA_DIR, Workspace
+from intent_core.workspace import MODEL_WEIGHTS_FILE, SAMPLE_DATA_DIR, Workspace
 from ui import state
 
 if TYPE_CHECKING:  # torch is imported once a model is needed, not with every page
     from intent_core.model.checkpoint import IntentModel
     from intent_core.model.inference import FramePredictions, RecordingPredictor
-
-WEIGHTS_FILE: Final[str] = "weights.safetensors"
-"""The model's weights file (``intent_core.model.checkpoint.WEIGHTS_FILE``; a test keeps them equal)."""
 
 KNOWN_ANNOTATORS_SHOWN: Final[int] = 6
 MODEL_WATCH_S: Final[float] = 3.0
@@ -253,7 +250,7 @@ def _model(folder: str, mtime: float) -> IntentModel:
 
 def load_model_cached(folder: Path) -> IntentModel:
     """A saved model, cached while its weights stay unchanged."""
-    return _model(str(folder), _mtime(Path(folder) / WEIGHTS_FILE))
+    return _model(str(folder), _mtime(Path(folder) / MODEL_WEIGHTS_FILE))
 
 
 @st.cache_resource(show_spinner=False, max_entries=4)
@@ -264,7 +261,7 @@ def _predictor(_model_object: IntentModel, _recording: Recording, key: tuple, _e
 def predictor_cached(model: IntentModel, model_dir: Path, recording: Recording, labels: LabelResult | None) -> RecordingPredictor:
     """A model's batched predictor over a recording, cached per model version and recording."""
     excluded = labels.labels.set_index("trackId")["excluded"] if labels is not None else None
-    key = (str(model_dir), _mtime(Path(model_dir) / WEIGHTS_FILE), str(recording.source_dir), recording.recording_id, id(labels))
+    key = (str(model_dir), _mtime(Path(model_dir) / MODEL_WEIGHTS_FILE), str(recording.source_dir), recording.recording_id, id(labels))
     return _predictor(model, recording, key, excluded)
 
 
@@ -278,7 +275,7 @@ def _frame_predictions(_predictor: RecordingPredictor, key: tuple, num_frames: i
 def frame_predictions(predictor: RecordingPredictor, model_dir: Path, recording: Recording) -> FramePredictions:
     """The per-frame predictions of one model on one recording, shared by every session (a
     refreshed tab, a second tab) and computed as the player asks for them."""
-    key = (str(model_dir), _mtime(Path(model_dir) / WEIGHTS_FILE), str(recording.source_dir), recording.recording_id, id(predictor))
+    key = (str(model_dir), _mtime(Path(model_dir) / MODEL_WEIGHTS_FILE), str(recording.source_dir), recording.recording_id, id(predictor))
     return _frame_predictions(predictor, key, recording.num_frames)
 
 

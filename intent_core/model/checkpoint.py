@@ -23,14 +23,14 @@ from intent_core.model.inference import predict_proba
 from intent_core.model.network import IntentLSTM, ModelConfig
 from intent_core.model.settings import MAX_ENSEMBLE, TrainConfig, WindowConfig
 from intent_core.model.windows import Standardiser
-from intent_core.workspace import MODEL_CONFIG_FILE
+from intent_core.workspace import MODEL_CONFIG_FILE, MODEL_WEIGHTS_FILE
 
 if TYPE_CHECKING:
     from intent_core.data.recording import Recording
     from intent_core.model.inference import RecordingPredictor
 
 MODEL_FORMAT: Final[str] = "intent-model/1"
-WEIGHTS_FILE: Final[str] = "weights.safetensors"
+WEIGHTS_FILE: Final[str] = MODEL_WEIGHTS_FILE
 CONFIG_FILE: Final[str] = MODEL_CONFIG_FILE  # spelled once, in the torch-free workspace module
 METRICS_FILE: Final[str] = "metrics.json"
 HISTORY_FILE: Final[str] = "history.json"
