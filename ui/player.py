@@ -201,13 +201,11 @@ def pack_window(
 
 def _within_budget(asked: np.ndarray, frames: np.ndarray, counts: np.ndarray, exact_frame: int | None, budget: int) -> np.ndarray:
     """The frames of ``asked`` (ascending) to predict, their vehicles (at most the rows of each frame,
-    ``counts`` per frame of ``frames``) within ``budget``: the shown frame, then ahead, then behind."""
+    ``counts`` per frame of ``frames``) within ``budget``: the shown frame, then ahead, then behind.
+    A grid frame between two frames of a fast stretch counts as many vehicles as the next one."""
     if not len(asked):
         return asked
-    per_frame = np.zeros(len(asked), dtype=np.int64)
-    present = np.searchsorted(frames, asked)
-    inside = (present < len(frames)) & (frames[np.minimum(present, len(frames) - 1)] == asked)
-    per_frame[inside] = counts[present[inside]]
+    per_frame = counts[np.minimum(np.searchsorted(frames, asked), len(frames) - 1)]
     anchor = int(exact_frame) if exact_frame is not None else int(asked[0])
     ahead = asked >= anchor
     # Priority: the anchor, then ascending ahead of it, then descending behind it.
