@@ -84,7 +84,6 @@ class PlaybackScene:
         by_id = np.argsort(meta_ids, kind="stable")
         self._meta_ids, self._meta_by_id = meta_ids, by_id
         self._track = {
-            "track_id": meta_ids,
             "agent_class": recording.tracks_meta["class"].astype(str).to_numpy(dtype=object),
             "agent_type": agent_type_of_tracks(recording.tracks_meta).to_numpy(dtype=object),
             "excluded": (
@@ -139,7 +138,7 @@ class PlaybackScene:
             speed_mps=np.hypot(column["x_velocity"][rows], column["y_velocity"][rows]),
             agent_class=self._track["agent_class"][tracks],
             agent_type=self._track["agent_type"][tracks],
-            road=self._road_names[self._road_codes_by_row[rows]],
+            road=self.road_of_rows(rows),
             excluded=self._track["excluded"][tracks],
         )
 

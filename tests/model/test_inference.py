@@ -15,6 +15,7 @@ from intent_core.model.inference import PROBABILITY_COLUMNS
 from intent_core.model.network import IntentLSTM, ModelConfig
 from intent_core.model.settings import WindowConfig
 from intent_core.model.windows import Standardiser, window_row_index
+from tests.fakes.counting import count_batches
 
 
 @pytest.fixture(scope="module")
@@ -72,14 +73,7 @@ def test_frame_predictions_answer_like_the_predictor_and_compute_each_frame_once
 
     recording = load_recording(small_dataset_dir, 7, use_cache=False)
     predictor = model.predictor(recording)
-    calls: list[list[int]] = []
-    original = predictor.frames_probabilities
-
-    def counted(frames: np.ndarray):
-        calls.append([int(f) for f in frames])
-        return original(frames)
-
-    predictor.frames_probabilities = counted  # type: ignore[method-assign]
+    calls = count_batches(predictor)
     cache = FramePredictions(predictor, recording.num_frames)
     frames, tracks, probabilities = cache.window(np.array([400, 401, 424]))
     for frame in (400, 401, 424):
@@ -104,16 +98,9 @@ def test_frame_predictions_shared_by_two_sessions_compute_each_frame_once(model:
 
     recording = load_recording(small_dataset_dir, 7, use_cache=False)
     predictor = model.predictor(recording)
-    calls: list[list[int]] = []
     second_asks = threading.Event()
-    original = predictor.frames_probabilities
-
-    def counted(frames: np.ndarray):
-        calls.append([int(f) for f in frames])
-        second_asks.wait(timeout=5)  # the other session asks while this one computes
-        return original(frames)
-
-    predictor.frames_probabilities = counted  # type: ignore[method-assign]
+    # The other session asks while this one computes.
+    calls = count_batches(predictor, while_computing=lambda: second_asks.wait(timeout=5))
     cache = FramePredictions(predictor, recording.num_frames)
     results: dict[str, tuple] = {}
 

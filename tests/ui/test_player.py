@@ -9,6 +9,7 @@ import pytest
 
 from intent_core.data import load_recording
 from intent_core.playback import PlaybackScene
+from tests.fakes.counting import count_batches
 from ui.player import MAX_TRAIL_S, WINDOW_AHEAD_S, pack_timeline, pack_window, read_event, review_loop_speed, window_frames, window_stride
 
 FRAME_RATE_HZ = 25.0
@@ -129,17 +130,9 @@ def test_timeline_packing_and_events() -> None:
 
 
 def _counting_predictor(model, recording):
-    """A predictor that records the frames each batch asks the model for."""
+    """A predictor and the frames each of its batches asks the model for."""
     predictor = model.predictor(recording)
-    asked: list[list[int]] = []
-    original = predictor.frames_probabilities
-
-    def counted(frames: np.ndarray):
-        asked.append([int(f) for f in frames])
-        return original(frames)
-
-    predictor.frames_probabilities = counted  # type: ignore[method-assign]
-    return predictor, asked
+    return predictor, count_batches(predictor)
 
 
 def test_predictions_every_fifth_frame_are_held_and_the_shown_frame_is_exact(model, recording) -> None:
