@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import io
 import shutil
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Final
 
+import coverage.exceptions
 import pytest
 
 from intent_core.roadmap import roadmap_filename
@@ -62,3 +66,74 @@ def _isolated_workspace(tmp_path_factory: pytest.TempPathFactory):
         os.environ.pop("INTENT_WORKSPACE", None)
     else:
         os.environ["INTENT_WORKSPACE"] = previous
+
+
+# Coverage floors per layer (issue 18), checked when the whole suite ran: the README's test command.
+# pytest-cov measures every run (pyproject's [tool.coverage] also follows the app's server and the
+# CLI's subprocesses); a run of a few tests, or one that skipped the browser, only reports.
+COVERAGE_FLOORS_PERCENT: Final[dict[str, tuple[list[str], float]]] = {
+    "intent_core": (["intent_core/*"], 95.0),
+    "ui and pages": (["ui/*", "pages/*"], 85.0),
+}
+
+
+@dataclass
+class _CoverageVerdict:
+    percent_by_layer: dict[str, float] = field(default_factory=dict)
+    not_enforced_because: str = ""
+
+
+_coverage_verdict = _CoverageVerdict()
+_skipped_tests: list[str] = []
+
+
+def _why_floors_do_not_apply(session: pytest.Session) -> str:
+    """Why this run does not count for the floors ("" when it does)."""
+    config = session.config
+    if config.option.markexpr or config.option.keyword:
+        return "tests were selected with -m or -k"
+    if any(not arg.startswith("-") for arg in config.invocation_params.args):
+        return "test paths were named"
+    if session.testsfailed:
+        return "tests failed"
+    if _skipped_tests:
+        return f"{len(_skipped_tests)} tests were skipped, e.g. {_skipped_tests[0]}"
+    return ""
+
+
+def pytest_runtest_logreport(report: pytest.TestReport) -> None:
+    if report.skipped:
+        _skipped_tests.append(report.nodeid)
+
+
+@pytest.hookimpl(wrapper=True, tryfirst=True)
+def pytest_runtestloop(session: pytest.Session):
+    # Outside pytest-cov's own wrapper: when this resumes, its data (subprocesses too) is combined.
+    result = yield
+    controller = getattr(session.config.pluginmanager.getplugin("_cov"), "cov_controller", None)
+    if controller is None or controller.cov is None:
+        return result
+    _coverage_verdict.not_enforced_because = _why_floors_do_not_apply(session)
+    for layer, (include, floor_percent) in COVERAGE_FLOORS_PERCENT.items():
+        try:
+            percent = controller.cov.report(include=include, file=io.StringIO())
+        except coverage.exceptions.NoDataError:
+            percent = 0.0
+        _coverage_verdict.percent_by_layer[layer] = percent
+        if not _coverage_verdict.not_enforced_because and percent < floor_percent:
+            session.testsfailed += 1
+    return result
+
+
+def pytest_terminal_summary(terminalreporter) -> None:
+    if not _coverage_verdict.percent_by_layer:
+        return
+    terminalreporter.write_sep("=", "coverage per layer")
+    enforced = not _coverage_verdict.not_enforced_because
+    for layer, percent in _coverage_verdict.percent_by_layer.items():
+        floor_percent = COVERAGE_FLOORS_PERCENT[layer][1]
+        below = percent < floor_percent
+        verdict = f"{'below' if below else 'at or above'} the floor of {floor_percent:.0f}%"
+        terminalreporter.write_line(f"{layer}: {percent:.1f}% ({verdict})", red=below and enforced, green=not below)
+    if not enforced:
+        terminalreporter.write_line(f"Floors not enforced: {_coverage_verdict.not_enforced_because}.")

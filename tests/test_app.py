@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
 from streamlit.testing.v1 import AppTest
 
 from intent_core.workspace import REPO_ROOT
@@ -86,6 +87,7 @@ def test_a_folder_without_roadmap_still_plays(small_dataset_dir: Path, tmp_path:
     assert _player_data(app)["numFrames"] == 750
 
 
+@pytest.mark.slow
 def test_models_page_trains_a_tiny_model_and_lists_it(tmp_path: Path, monkeypatch) -> None:
     import time
 
@@ -119,6 +121,7 @@ def test_models_page_trains_a_tiny_model_and_lists_it(tmp_path: Path, monkeypatc
     assert any("exists already" in error.value for error in app.error)
 
 
+@pytest.mark.slow
 def test_review_page_stores_decisions_and_survives_a_new_session(tmp_path: Path, monkeypatch) -> None:
     from intent_core.store import LabelStore
 

@@ -33,6 +33,7 @@ def _wait(manager: JobManager, job_id: str, timeout_s: float = 180.0) -> JobStat
     raise AssertionError(f"job {job_id} did not finish in {timeout_s} s: {manager.get(job_id)}")
 
 
+@pytest.mark.slow
 def test_training_job_reports_progress_and_saves_the_model(small_dataset_dir: Path, workspace: Path) -> None:
     manager = JobManager(workspace)
     out = workspace / "models" / "tiny"
@@ -46,6 +47,7 @@ def test_training_job_reports_progress_and_saves_the_model(small_dataset_dir: Pa
     assert manager.active() is None
 
 
+@pytest.mark.slow
 def test_one_job_at_a_time_and_cancel(small_dataset_dir: Path, workspace: Path) -> None:
     manager = JobManager(workspace)
     long_job = manager.start("train", _train_spec(small_dataset_dir, workspace / "models" / "long", epochs=400), name="long")
@@ -61,6 +63,7 @@ def test_one_job_at_a_time_and_cancel(small_dataset_dir: Path, workspace: Path) 
     assert manager.active() is None
 
 
+@pytest.mark.slow
 def test_a_failing_job_reports_one_sentence(workspace: Path, tmp_path: Path) -> None:
     manager = JobManager(workspace)
     job = manager.start("train", _train_spec(tmp_path / "missing", workspace / "models" / "x", epochs=1))
@@ -129,6 +132,7 @@ def test_two_sessions_racing_to_start_get_one_job(workspace: Path, monkeypatch) 
             sleeper.wait()
 
 
+@pytest.mark.slow
 def test_a_stale_start_lock_of_a_dead_process_is_taken_over(workspace: Path, monkeypatch) -> None:
     import subprocess
     import sys

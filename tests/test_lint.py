@@ -5,7 +5,12 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+
 from intent_core.workspace import REPO_ROOT
+
+# Linting is not behaviour a mutant can change, and it takes seconds.
+pytestmark = pytest.mark.slow
 
 
 def test_ruff_check_passes() -> None:

@@ -71,6 +71,7 @@ def test_the_playback_and_roads_pages_load_a_recording_before_torch_is_needed() 
     assert "torch" not in modules
 
 
+@pytest.mark.slow
 def test_torch_warms_up_on_a_thread_of_its_own_once() -> None:
     code = (
         "import sys, threading\n"

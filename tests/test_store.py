@@ -186,6 +186,7 @@ def test_a_newer_export_replaces_an_older_decision_with_audit(auto_labels: pd.Da
     assert (last["annotator"], last["field"], last["old"], last["new"]) == ("alice", "maneuver", "right", "left")
 
 
+@pytest.mark.slow
 def test_import_refuses_unknown_tracks_and_frames_and_stays_atomic(
     auto_labels: pd.DataFrame, small_dataset_dir: Path, tmp_path: Path
 ) -> None:

@@ -18,6 +18,7 @@ def test_threads_follow_the_cores_and_a_background_job_leaves_one() -> None:
     assert usable_cores() == len(os.sched_getaffinity(0))
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not hasattr(os, "sched_setaffinity"), reason="needs CPU affinity")
 def test_a_process_pinned_to_one_core_runs_torch_on_one_thread() -> None:
     code = (

@@ -5,12 +5,15 @@ from __future__ import annotations
 from typing import Final
 
 import streamlit as st
+from streamlit.runtime.scriptrunner_utils.exceptions import StopException
 
 from intent_core.threads import warm_torch_in_background
 from intent_core.workspace import PAGES_DIR
 
 APP_TITLE: Final[str] = "INTENT Studio"
 TOP_PADDING_REM: Final[float] = 2.5
+SCRIPT_RUNS_KEY: Final[str] = "_intent_script_runs"
+"""Session-state count of this session's whole-script runs, also written into the page (below)."""
 
 
 def run_navigation() -> None:
@@ -30,7 +33,21 @@ def run_navigation() -> None:
     st.set_page_config(page_title=f"{navigation.title} · {APP_TITLE}", layout="wide")
     # Less empty space above the title, so the map and its controls fit a 1366x768 window.
     st.html(f"<style>[data-testid='stMainBlockContainer'] {{ padding-top: {TOP_PADDING_REM}rem; }}</style>")
-    navigation.run()
+    try:
+        navigation.run()
+    except StopException:
+        _mark_script_run_finished()
+        raise
+    _mark_script_run_finished()
+
+
+def _mark_script_run_finished() -> None:
+    """A hidden ``data-intent-runs="N"`` element, the last thing the run writes: a browser (or a
+    test) that saw N before an action knows its rerun has come through once it reads N + 1. A run
+    cut short by ``st.rerun`` writes none: only the run that follows counts."""
+    runs = int(st.session_state.get(SCRIPT_RUNS_KEY, 0)) + 1
+    st.session_state[SCRIPT_RUNS_KEY] = runs
+    st.sidebar.html(f'<div data-intent-runs="{runs}" hidden></div>')
 
 
 def ensure_app_navigation() -> None:

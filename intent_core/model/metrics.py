@@ -193,6 +193,11 @@ class TreesBaseline:
         """Gradient-boosted trees on per-window summaries of the training windows."""
         from sklearn.ensemble import HistGradientBoostingClassifier
 
+        present = np.unique(labels)
+        if len(present) == 1:
+            # Nothing to learn (a small split can hold one maneuver), and scikit-learn's one-class
+            # probabilities have two columns: the baseline is sure of the one class.
+            return cls(model=None, classes=(int(present[0]),))
         model = HistGradientBoostingClassifier(max_iter=TREES_MAX_ITER, learning_rate=TREES_LEARNING_RATE, random_state=seed)
         model.fit(window_summary(features, columns), labels)
         return cls(model=model, classes=tuple(int(c) for c in model.classes_))
@@ -200,7 +205,9 @@ class TreesBaseline:
     def predict_proba(self, features: np.ndarray, columns: tuple[str, ...]) -> np.ndarray:
         """(N, len(MANEUVER_CLASSES)) probabilities; a class absent from training gets 0."""
         probabilities = np.zeros((len(features), len(MANEUVER_CLASSES)))
-        if len(features):
+        if self.model is None:
+            probabilities[:, self.classes[0]] = 1.0
+        elif len(features):
             probabilities[:, list(self.classes)] = self.model.predict_proba(window_summary(features, columns))
         return probabilities
 

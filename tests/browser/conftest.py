@@ -137,14 +137,27 @@ def screenshot(page, name: str) -> Path:
     return path
 
 
-def wait_for_app(page, timeout_ms: int = 60_000) -> None:
-    """Wait until Streamlit has finished running the script (no running indicator)."""
+SCRIPT_RUNS_JS = "() => Math.max(0, ...Array.from(document.querySelectorAll('[data-intent-runs]'), (e) => Number(e.dataset.intentRuns)))"
+
+
+def script_runs(page) -> int:
+    """How many whole-script runs of this tab's session the page shows as finished (0 before the first)."""
+    return int(page.evaluate(SCRIPT_RUNS_JS))
+
+
+def wait_for_app(page, since: int | None = None, timeout_ms: int = 60_000) -> int:
+    """Wait until a script run has finished after ``since`` (the value of :func:`script_runs`
+    taken before the action that reruns the app), or the first run when ``since`` is None, and
+    the app shows nothing running; return the runs now finished. Taking ``since`` first is what
+    keeps this from returning before the rerun began."""
     page.wait_for_selector('[data-testid="stApp"]', timeout=timeout_ms)
+    page.wait_for_function(f"(since) => ({SCRIPT_RUNS_JS})() > since", arg=since or 0, timeout=timeout_ms)
     page.wait_for_function(
         "() => !document.querySelector('[data-testid=\"stStatusWidget\"]')"
         " || !document.querySelector('[data-testid=\"stStatusWidget\"]').innerText.includes('Running')",
         timeout=timeout_ms,
     )
+    return script_runs(page)
 
 
 def assert_no_exception(page) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.browser.conftest import assert_no_exception, by_key, screenshot, wait_for_app
+from tests.browser.conftest import assert_no_exception, by_key, screenshot, script_runs, wait_for_app
 
 pytestmark = pytest.mark.browser
 
@@ -43,9 +43,10 @@ def test_train_a_tiny_model_in_the_browser(page, app_url: str) -> None:
 
     page = playback_tab  # no reload: the page noticed the new model folder by itself
     page.bring_to_front()
+    before = script_runs(page)
     by_key(page, "pb_model").click()
     page.get_by_role("option", name="browser-tiny").click(timeout=30_000)
-    wait_for_app(page)
+    wait_for_app(page, since=before)
     page.wait_for_function("() => Number(document.querySelector('[data-player=\"root\"]')?.dataset.draws) > 0", timeout=60_000)
     assert_no_exception(page)
     screenshot(page, "playback-with-new-model")

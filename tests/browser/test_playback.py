@@ -16,6 +16,9 @@ from tests.browser.conftest import assert_no_exception, screenshot, wait_for_app
 pytestmark = pytest.mark.browser
 PLAYER = '[data-player="root"]'
 MIN_DISPLAYED_FPS = 25.0
+RECORDING_FRAMES_PER_S = 25.0
+RATE_TOLERANCE = 0.2
+CLOCK_AND_FRAME = f"() => [performance.now(), Number(document.querySelector('{PLAYER}').dataset.frame)]"
 
 # Counts, in the page, the animation frames whose picture changed: each requestAnimationFrame the
 # map canvas is scaled down to 96x64 and compared with the last one (apart from the player's code).
@@ -70,12 +73,16 @@ def test_play_keys_and_a_vehicle_clicked_while_playing(page, app_url: str) -> No
     paused_box = page.locator('[data-player="stage"]').bounding_box()
     page.keyboard.press("Space")
     page.wait_for_function(f"() => document.querySelector('{PLAYER}').dataset.playing === 'true'")
+    started_ms, started_frame = page.evaluate(CLOCK_AND_FRAME)
     fps = page.evaluate(COUNT_CHANGED_FRAMES, 3)
+    ended_ms, ended_frame = page.evaluate(CLOCK_AND_FRAME)
     playing_box = page.locator('[data-player="stage"]').bounding_box()
     for key in ("x", "y", "width", "height"):
         assert abs(playing_box[key] - paused_box[key]) <= 0.02 * max(paused_box["width"], paused_box["height"]), key
     assert fps >= MIN_DISPLAYED_FPS, f"{fps:.1f} displayed frames/s"
-    assert _player_frame(page) >= 40, "about 3 s at x1 from frame 1"
+    # At x1 the recording advances at its own 25 frames/s of the browser's clock (measured, not assumed).
+    rate = (ended_frame - started_frame) / ((ended_ms - started_ms) / 1000)
+    assert abs(rate - RECORDING_FRAMES_PER_S) <= RATE_TOLERANCE * RECORDING_FRAMES_PER_S, f"{rate:.1f} recording frames/s at x1"
 
     # Click the slowest car where the player draws it, while it plays (slowed to x0.5 first, so
     # it moves little between finding it and the click).
@@ -171,3 +178,63 @@ def test_the_map_and_its_controls_fit_the_window(browser, app_url: str, width: i
         assert play["y"] >= 0 and play["y"] + play["height"] <= stage["y"], "the controls above the map are in view"
     finally:
         page.close()
+
+
+# Where a paused player draws a given row of the frame it shows, in page pixels.
+ROW_ON_PAGE = """(pick) => {
+    const player = document.querySelector('[data-player="root"]').__player, w = player.window;
+    const index = w.frames.indexOf(player.shownFrame());
+    const rows = [];
+    for (let row = w.offsets[index]; row < w.offsets[index + 1]; row++) { rows.push(row); }
+    const row = pick === 'car' ? rows.find((r) => w.types[w.type[r]] === 'car') : rows[0];
+    if (row === undefined) { return null; }
+    const box = player.canvas.getBoundingClientRect();
+    const [u, v] = player.toPx(w.x[row], w.y[row]);
+    return {x: box.left + u / player.ratio, y: box.top + v / player.ratio, track: w.track[row], type: w.types[w.type[row]],
+            speed: w.speed[row]};
+}"""
+
+
+def _measured_rate(page, seconds: float) -> float:
+    """Recording frames per second of the browser's clock while it plays (measured over ``seconds``)."""
+    started_ms, started_frame = page.evaluate(CLOCK_AND_FRAME)
+    page.wait_for_function("(until) => performance.now() >= until", arg=started_ms + seconds * 1000, polling=50)
+    ended_ms, ended_frame = page.evaluate(CLOCK_AND_FRAME)
+    return (ended_frame - started_frame) / ((ended_ms - started_ms) / 1000)
+
+
+def test_speed_buttons_shift_keys_slider_and_hover(page, app_url: str) -> None:
+    _open_player(page, app_url)
+    page.evaluate("() => document.activeElement && document.activeElement.blur()")
+    page.keyboard.press("Shift+ArrowRight")
+    page.wait_for_function(f"() => document.querySelector('{PLAYER}').dataset.frame === '25'")
+    page.keyboard.press("Shift+ArrowLeft")
+    page.wait_for_function(f"() => document.querySelector('{PLAYER}').dataset.frame === '0'")
+    page.locator('[data-player-action="fwd25"]').click()
+    page.wait_for_function(f"() => document.querySelector('{PLAYER}').dataset.frame === '25'")
+
+    # The slider: a drag to a frame shows that frame.
+    page.locator('[data-player="scrubber"]').evaluate(
+        "(range) => { range.value = '600'; range.dispatchEvent(new Event('input')); range.dispatchEvent(new Event('change')); }"
+    )
+    page.wait_for_function(f"() => document.querySelector('{PLAYER}').dataset.frame === '600'", timeout=30_000)
+
+    # x4 plays four times as fast as x1, by the browser's clock (over 1 s: 100 frames, inside the
+    # stretch the page has sent, so no wait for the server's next one).
+    page.locator('[data-player-action="speed"][data-speed="4"]').click()
+    page.keyboard.press("Space")
+    page.wait_for_function(f"() => document.querySelector('{PLAYER}').dataset.playing === 'true'")
+    rate = _measured_rate(page, 1.0)
+    assert abs(rate - 4 * RECORDING_FRAMES_PER_S) <= RATE_TOLERANCE * 4 * RECORDING_FRAMES_PER_S, f"{rate:.1f} frames/s at x4"
+    page.keyboard.press("Space")
+    page.wait_for_function(f"() => document.querySelector('{PLAYER}').dataset.playing === 'false'")
+    expect(page.locator('[data-player="status"]')).to_have_text(re.compile(r"· paused ×4$"), timeout=10_000)
+
+    # Hover names the agent under the pointer: its track, class and speed.
+    target = page.evaluate(ROW_ON_PAGE, "car")
+    assert target is not None, "a car in the shown frame"
+    page.mouse.move(target["x"], target["y"])
+    tip = page.locator('[data-player="tip"]')
+    expect(tip).to_be_visible(timeout=5_000)
+    expect(tip).to_contain_text(f"track {target['track']} · car · {target['speed']:.1f} m/s")
+    assert_no_exception(page)

@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 from playwright.sync_api import expect
 
-from tests.browser.conftest import assert_no_exception, by_key, screenshot, wait_for_app
+from tests.browser.conftest import assert_no_exception, by_key, screenshot, script_runs, wait_for_app
 
 pytestmark = pytest.mark.browser
 TRACK = re.compile(r"Track (\d+) · ")
@@ -30,48 +30,52 @@ def test_accept_correct_with_a_key_undo_and_download(page, app_url: str, tmp_pat
     page.goto(f"{app_url}/review")
     wait_for_app(page)
     page.get_by_role("heading", name="Review").first.wait_for(timeout=60_000)
+    before = script_runs(page)
     by_key(page, "annotator", "input").fill("browser-annotator")
     by_key(page, "annotator", "input").press("Enter")
-    wait_for_app(page)
+    wait_for_app(page, since=before)
     _wait_enabled(page, "rv_accept")
     page.wait_for_url(re.compile(r"[?&]annotator=browser-annotator"), timeout=30_000)
     wait_for_app(page)
     accepted = _current_track(page)
     buttons_at = by_key(page, "rv_accept").bounding_box()["y"]
+    before = script_runs(page)
     by_key(page, "rv_accept", "button").click()
     page.get_by_text(f"Track {accepted}: accepted").wait_for(timeout=30_000)
     assert page.locator('[data-testid="stToast"]').count() >= 1, "a toast, not a box that pushes the buttons down"
     # The message shows before the run has re-created the buttons: a key pressed now could reach
     # the previous run's button (a save refused as stale, which is right, but not this test's point).
-    wait_for_app(page)
+    wait_for_app(page, since=before)
     corrected = _current_track(page)
     assert corrected != accepted
     assert abs(by_key(page, "rv_accept").bounding_box()["y"] - buttons_at) < 2, "the decision buttons stay in place"
     page.wait_for_function("() => typeof document.__intentKeys === 'function'", timeout=30_000)
     page.evaluate("() => document.activeElement && document.activeElement.blur()")  # keys go to the page, not an input
+    before = script_runs(page)
     page.keyboard.press("l")
     try:
         page.get_by_text(f"Track {corrected}: corrected as left").wait_for(timeout=30_000)
     finally:
         screenshot(page, "review-after-key")
-    wait_for_app(page)
+    wait_for_app(page, since=before)
     assert_no_exception(page)
     screenshot(page, "review")
 
     # Undo shows the track undone, then redo the correction for the export below.
+    before = script_runs(page)
     by_key(page, "rv_undo", "button").click()
     page.get_by_text(f"Undid the last decision on track {corrected}.").wait_for(timeout=30_000)
-    wait_for_app(page)
+    wait_for_app(page, since=before)
     page.wait_for_function(
         f"() => [...document.querySelectorAll('h3')].some(h => h.innerText.startsWith('Track {corrected} '))", timeout=30_000
     )
     assert _current_track(page) == corrected, "undo goes back to the undone track"
+    before = script_runs(page)
     by_key(page, "rv_left", "button").click()
     page.get_by_text(f"Track {corrected}: corrected as left").wait_for(timeout=30_000)
-    wait_for_app(page)
+    wait_for_app(page, since=before)
 
     # The track loop is the browser player: space plays it, and it reports where it paused.
-    wait_for_app(page)
     page.wait_for_function("() => Number(document.querySelector('[data-player=\"root\"]')?.dataset.draws) > 0", timeout=30_000)
     page.evaluate("() => document.activeElement && document.activeElement.blur()")
     page.keyboard.press("Space")
@@ -99,3 +103,97 @@ def test_accept_correct_with_a_key_undo_and_download(page, app_url: str, tmp_pat
     expect(by_key(fresh, "annotator", "input")).to_have_value("browser-annotator", timeout=30_000)
     _wait_enabled(fresh, "rv_accept")
     fresh.close()
+
+
+def _press_and_wait(page, key: str, text: str) -> None:
+    before = script_runs(page)
+    page.evaluate("() => document.activeElement && document.activeElement.blur()")  # keys go to the page, not an input
+    page.keyboard.press(key)
+    page.get_by_text(text).first.wait_for(timeout=30_000)
+    wait_for_app(page, since=before)
+
+
+def test_every_decision_key_moves_and_undoes_and_the_event_frame_is_the_paused_one(page, app_url: str, tmp_path) -> None:
+    page.goto(f"{app_url}/review?annotator=key-annotator")
+    wait_for_app(page)
+    _wait_enabled(page, "rv_accept")
+    page.wait_for_function("() => typeof document.__intentKeys === 'function'", timeout=30_000)
+    decided = {}
+    for key, outcome in (("a", "accepted"), ("s", "corrected as straight"), ("r", "corrected as right"),
+                         ("t", "corrected as u_turn"), ("k", "corrected as unknown"), ("x", "rejected")):  # fmt: skip
+        track = _current_track(page)
+        _press_and_wait(page, key, f"Track {track}: {outcome}")
+        decided[track] = outcome
+        assert _current_track(page) != track, f"{key} moves on to the next track"
+    here = _current_track(page)
+    before = script_runs(page)
+    page.keyboard.press("n")
+    wait_for_app(page, since=before)
+    assert _current_track(page) != here
+    before = script_runs(page)
+    page.keyboard.press("p")
+    wait_for_app(page, since=before)
+    assert _current_track(page) == here
+    rejected = next(track for track, outcome in decided.items() if outcome == "rejected")
+    _press_and_wait(page, "u", f"Undid the last decision on track {rejected}.")
+    assert _current_track(page) == rejected, "undo goes back to the undone track"
+
+    # Play the loop, pause it, and set the event frame where it paused.
+    page.wait_for_function("() => Number(document.querySelector('[data-player=\"root\"]')?.dataset.draws) > 0", timeout=30_000)
+    page.keyboard.press("Space")
+    page.wait_for_function("() => document.querySelector('[data-player=\"root\"]').dataset.playing === 'true'", timeout=10_000)
+    page.keyboard.press("Space")
+    page.wait_for_function("() => document.querySelector('[data-player=\"root\"]').dataset.playing === 'false'", timeout=10_000)
+    paused_at = int(page.locator('[data-player="root"]').get_attribute("data-frame"))
+    button = by_key(page, "rv_set_event", "button").filter(has_text=f"Set event frame to {paused_at}")
+    button.wait_for(timeout=30_000)
+    before = script_runs(page)
+    button.click()
+    page.get_by_text(f"Track {rejected}: saved").first.wait_for(timeout=30_000)
+    wait_for_app(page, since=before)
+
+    # The per-frame CSV of the Export tab carries the decisions, frame by frame.
+    page.get_by_role("tab", name="Export").click()
+    before = script_runs(page)
+    by_key(page, "rv_frames", "button").click()
+    wait_for_app(page, since=before)
+    with page.expect_download() as download:
+        by_key(page, "rv_dl_frames", "button").click()
+    frames = pd.read_csv(download.value.path(), keep_default_na=False)
+    straight = next(track for track, outcome in decided.items() if outcome == "corrected as straight")
+    assert (frames.loc[frames["trackId"] == straight, "maneuver"] == "straight").all()
+    with page.expect_download() as download:
+        page.get_by_role("button", name=re.compile("Labels CSV of recording")).click()
+    labels = pd.read_csv(download.value.path(), keep_default_na=False).set_index("trackId")
+    assert int(labels.loc[rejected, "eventFrame"]) == paused_at and labels.loc[rejected, "status"] != "rejected"
+    assert_no_exception(page)
+
+
+def test_a_misprediction_opens_in_playback_at_its_frame_with_its_track(page, app_url: str) -> None:
+    page.goto(f"{app_url}/review")
+    wait_for_app(page)
+    page.get_by_role("tab", name="Mispredictions").click()
+    before = script_runs(page)
+    by_key(page, "rv_mis_model").click()
+    page.get_by_role("option", name="intent-base").click(timeout=30_000)
+    wait_for_app(page, since=before)
+    grid = by_key(page, "rv_mis_table").locator('[data-testid="stDataFrameResizable"]').first
+    grid.wait_for(timeout=60_000)
+    box = grid.bounding_box()
+    before = script_runs(page)
+    page.mouse.click(box["x"] + 14, box["y"] + 35 + 17)  # the first row's selection cell, under the header
+    wait_for_app(page, since=before)
+    opener = by_key(page, "rv_open", "button")
+    label = opener.inner_text()
+    match = re.search(r"Open track (\d+) at frame (\d+) in Playback", label)
+    assert match, label
+    track, frame = match.groups()
+    opener.click()
+    page.get_by_role("heading", name="Playback").wait_for(timeout=60_000)
+    page.wait_for_function(
+        "([frame, track]) => { const r = document.querySelector('[data-player=\"root\"]');"
+        " return r && r.dataset.frame === frame && r.dataset.selected === track; }",
+        arg=[frame, track],
+        timeout=60_000,
+    )
+    assert_no_exception(page)

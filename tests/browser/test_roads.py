@@ -3,12 +3,19 @@
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import pytest
 
-from tests.browser.conftest import assert_no_exception, by_key, private_app, screenshot, wait_for_app
+from tests.browser.conftest import assert_no_exception, by_key, private_app, screenshot, script_runs, wait_for_app
 
 pytestmark = pytest.mark.browser
+# Plotly has laid the map out (its drag layer has a size) in lasso mode: a drag now draws a loop.
+MAP_READY_FOR_LASSO = """() => {
+    const g = document.querySelector('[data-testid="stPlotlyChart"] .js-plotly-plot');
+    const drag = g && g.querySelector('.nsewdrag');
+    return !!drag && drag.getBoundingClientRect().width > 100 && g._fullLayout && g._fullLayout.dragmode === 'lasso';
+}"""
 
 
 def test_draw_a_region_with_the_lasso_save_and_reload(browser, tmp_path) -> None:
@@ -20,7 +27,7 @@ def test_draw_a_region_with_the_lasso_save_and_reload(browser, tmp_path) -> None
         page.get_by_text("8 regions").first.wait_for(timeout=60_000)
         graph = page.locator('[data-testid="stPlotlyChart"] .js-plotly-plot').first
         graph.wait_for(timeout=60_000)
-        page.wait_for_timeout(1000)
+        page.wait_for_function(MAP_READY_FOR_LASSO, timeout=60_000)
         box = page.evaluate("""() => {
             const g = document.querySelector('[data-testid="stPlotlyChart"] .js-plotly-plot');
             const r = g.querySelector('.nsewdrag').getBoundingClientRect();
@@ -31,12 +38,14 @@ def test_draw_a_region_with_the_lasso_save_and_reload(browser, tmp_path) -> None
         import math
 
         points = [(cx + rx * math.cos(2 * math.pi * k / 24), cy + ry * math.sin(2 * math.pi * k / 24)) for k in range(25)]
+        before = script_runs(page)
         page.mouse.move(*points[0])
         page.mouse.down()
         for point in points[1:]:
             page.mouse.move(*point, steps=3)
         page.mouse.up()
         page.get_by_text("New region").first.wait_for(timeout=30_000)
+        wait_for_app(page, since=before)
         suggestion = by_key(page, "rd_suggest_0", "button")
         label = suggestion.inner_text()
         match = re.search(r"Use ([\d.]+)°–([\d.]+)° · covers \d+\.\d% of [\d,]+ rows", label)
@@ -44,6 +53,7 @@ def test_draw_a_region_with_the_lasso_save_and_reload(browser, tmp_path) -> None
         low, high = float(match.group(1)), float(match.group(2))
         width = 360.0 if high - low >= 360.0 or (low, high) == (0.0, 360.0) else (high - low) % 360.0
         assert width >= 40.0, f"a suggested range is at least 40 degrees wide: {label}"
+        before = script_runs(page)
         suggestion.click()
         # The boxes take the suggestion on the run the click starts: wait for their values.
         page.wait_for_function(
@@ -54,12 +64,15 @@ def test_draw_a_region_with_the_lasso_save_and_reload(browser, tmp_path) -> None
             arg=[low, high],
             timeout=30_000,
         )
-        wait_for_app(page)
+        wait_for_app(page, since=before)
+        before = script_runs(page)
         by_key(page, "rd_name", "input").fill("X_centre")
         by_key(page, "rd_name", "input").press("Tab")
-        wait_for_app(page)
+        wait_for_app(page, since=before)
+        before = script_runs(page)
         by_key(page, "rd_add", "button").click()
         page.get_by_text("9 regions").first.wait_for(timeout=30_000)
+        wait_for_app(page, since=before)
         by_key(page, "rd_save", "button").click()
         page.get_by_text("Saved to").first.wait_for(timeout=30_000)
         assert_no_exception(page)
@@ -71,7 +84,47 @@ def test_draw_a_region_with_the_lasso_save_and_reload(browser, tmp_path) -> None
         saved = (tmp_path / "roadmaps" / "location_101.roadmap.json").read_text()
         assert '"X_centre"' in saved
         page.locator('[data-testid="stPlotlyChart"]').first.wait_for(timeout=60_000)
-        page.wait_for_timeout(1500)
+        page.wait_for_function(MAP_READY_FOR_LASSO, timeout=60_000)
         assert_no_exception(page)
         screenshot(page, "roads-reloaded")
         page.close()
+
+
+def test_download_and_upload_a_roadmap_and_a_bad_upload_changes_nothing(page, app_url: str, tmp_path) -> None:
+    import json
+
+    from intent_core.roadmap import roadmap_filename
+    from intent_core.workspace import SAMPLE_DATA_DIR
+
+    page.goto(f"{app_url}/roads")
+    wait_for_app(page)
+    page.get_by_text("Location 101 · 8 regions").first.wait_for(timeout=60_000)
+    with page.expect_download() as download:
+        by_key(page, "rd_download", "button").click()
+    assert download.value.suggested_filename == roadmap_filename(101)
+    downloaded = json.loads(Path(download.value.path()).read_text())
+    shipped = json.loads((SAMPLE_DATA_DIR / roadmap_filename(101)).read_text())
+    assert [(r["id"], r["polygon"], r["heading"]) for r in downloaded["roads"]] == [
+        (r["id"], r["polygon"], r["heading"]) for r in shipped["roads"]
+    ]
+
+    def upload(name: str, content: str) -> None:
+        path = tmp_path / name
+        path.write_text(content)
+        before = script_runs(page)
+        page.locator(".st-key-rd_upload input[type=file]").first.set_input_files(str(path))  # hidden: no :visible
+        wait_for_app(page, since=before)
+
+    smaller = {**downloaded, "roads": downloaded["roads"][:5]}
+    upload("five.roadmap.json", json.dumps(smaller))
+    page.get_by_text("Loaded five.roadmap.json; save to keep it.").wait_for(timeout=30_000)
+    page.get_by_text("Location 101 · 5 regions").first.wait_for(timeout=30_000)
+
+    upload("other.roadmap.json", json.dumps({**downloaded, "locationId": 102}))
+    page.get_by_text("Upload refused, the current roadmap is unchanged: other.roadmap.json is for location 102, not 101.").wait_for(
+        timeout=30_000
+    )
+    upload("broken.roadmap.json", '{"format": "intent-roadmap/1", "roads": [')
+    page.get_by_text("Upload refused, the current roadmap is unchanged", exact=False).first.wait_for(timeout=30_000)
+    page.get_by_text("Location 101 · 5 regions").first.wait_for(timeout=30_000)
+    assert_no_exception(page)

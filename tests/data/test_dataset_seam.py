@@ -51,6 +51,7 @@ def test_label_gives_the_same_labels_as_the_same_data_in_ind_format(toy_dir: Pat
     assert (toy_labels["excluded"] == "pedestrian").sum() == (expected["excluded"] == "pedestrian").sum() > 0
 
 
+@pytest.mark.slow
 def test_train_records_the_dataset(toy_dir: Path, tmp_path: Path) -> None:
     out = tmp_path / "toy-model"
     code = main([

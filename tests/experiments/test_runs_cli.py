@@ -44,6 +44,7 @@ def trained_model(small_dataset_dir: Path, tmp_path_factory: pytest.TempPathFact
     return out, result
 
 
+@pytest.mark.slow
 def test_train_writes_a_complete_model_folder(trained_model) -> None:
     out, result = trained_model
     assert result.returncode == 0, result.stderr
@@ -79,6 +80,7 @@ def test_train_writes_a_complete_model_folder(trained_model) -> None:
     assert len(json.loads((out / "history.json").read_text())) == 2
 
 
+@pytest.mark.slow
 def test_evaluate_rewrites_test_metrics(trained_model, small_dataset_dir: Path) -> None:
     out, _ = trained_model
     before = json.loads((out / "metrics.json").read_text())
@@ -101,6 +103,7 @@ def test_evaluate_rewrites_test_metrics(trained_model, small_dataset_dir: Path) 
     assert json.loads((out / "metrics.json").read_text())["test"]["recordings"] == [8], "--no-write leaves metrics.json"
 
 
+@pytest.mark.slow
 def test_evaluate_reports_a_corrupt_model_in_one_line(trained_model, small_dataset_dir: Path, tmp_path: Path) -> None:
     out, _ = trained_model
     broken = tmp_path / "broken"
@@ -113,6 +116,7 @@ def test_evaluate_reports_a_corrupt_model_in_one_line(trained_model, small_datas
     assert result.stderr.count("\n") == 1 and "corrupt" in result.stderr and "Traceback" not in result.stderr
 
 
+@pytest.mark.slow
 def test_train_rejects_bad_settings_and_missing_roadmaps(small_dataset_dir: Path, tmp_path: Path) -> None:
     result = _cli("train", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(tmp_path / "m"), "--dropout", "2")
     assert result.returncode == 1 and "Invalid training setting: dropout must be in [0, 1), got 2.0" in result.stderr
@@ -130,6 +134,7 @@ def test_train_rejects_bad_settings_and_missing_roadmaps(small_dataset_dir: Path
     assert "unexpected" not in result.stderr
 
 
+@pytest.mark.slow
 def test_ablate_runs_chosen_variants_and_writes_tables(small_dataset_dir: Path, tmp_path: Path) -> None:
     out = tmp_path / "ablation"
     result = _cli(
@@ -171,6 +176,7 @@ def test_ablate_runs_chosen_variants_and_writes_tables(small_dataset_dir: Path, 
     assert bad.returncode == 1 and "Unknown variant(s) bogus" in bad.stderr
 
 
+@pytest.mark.slow
 def test_export_carries_decisions_and_import_restores_them(small_dataset_dir: Path, tmp_path: Path) -> None:
     from intent_core.labelling import read_labels_csv
     from intent_core.store import LabelStore
@@ -211,6 +217,7 @@ def test_export_carries_decisions_and_import_restores_them(small_dataset_dir: Pa
     assert both.returncode == 1 and "--frames-out writes one recording" in both.stderr
 
 
+@pytest.mark.slow
 def test_train_and_ablate_refuse_a_non_empty_out_folder_unless_forced(trained_model, small_dataset_dir: Path, tmp_path: Path) -> None:
     model_dir, _ = trained_model
     before = {path.name: path.read_bytes() for path in model_dir.iterdir()}
@@ -231,6 +238,7 @@ def test_train_and_ablate_refuse_a_non_empty_out_folder_unless_forced(trained_mo
     assert refused.returncode == 1 and "is not empty" in refused.stderr
 
 
+@pytest.mark.slow
 def test_presets_fill_the_settings_and_flags_override_them(small_dataset_dir: Path, tmp_path: Path) -> None:
     bogus = _cli(
         "train", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(tmp_path / "x"), "--preset", "bogus"
@@ -255,6 +263,7 @@ def test_presets_fill_the_settings_and_flags_override_them(small_dataset_dir: Pa
     assert len(config["inputs"]) == config["architecture"]["input_size"] > len(config["features"])
 
 
+@pytest.mark.slow
 def test_a_model_saved_before_provenance_loads_with_a_note(trained_model, small_dataset_dir: Path, tmp_path: Path) -> None:
     """An old config.json (no frame rate, no provenance, no encoding): loads, assumes 25 Hz, says so."""
     import shutil
@@ -281,6 +290,7 @@ def test_a_model_saved_before_provenance_loads_with_a_note(trained_model, small_
     assert result.returncode == 0 and result.stdout.splitlines()[0] == f"note: {notes[0]}"
 
 
+@pytest.mark.slow
 def test_an_ensemble_averages_its_members(small_dataset_dir: Path, tmp_path: Path) -> None:
     import numpy as np
 

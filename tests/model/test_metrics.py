@@ -99,6 +99,9 @@ def test_trees_baseline_learns_what_a_window_summary_shows() -> None:
     assert np.mean(probabilities.argmax(axis=1) == labels[400:]) > 0.97
     two_classes = TreesBaseline.fit(features[labels < 2], labels[labels < 2], ("noise", "heading"))
     assert (two_classes.predict_proba(features[:5], ("noise", "heading"))[:, 2] == 0).all()
+    # A split with one maneuver only (small data): sure of it, for every window.
+    one_class = TreesBaseline.fit(features[labels == 1], labels[labels == 1], ("noise", "heading"))
+    np.testing.assert_array_equal(one_class.predict_proba(features[:4], ("noise", "heading")), [[0.0, 1.0, 0.0]] * 4)
 
 
 def test_baselines_block_reads_old_and_new_layouts() -> None:

@@ -22,6 +22,7 @@ VELOCITY_TOLERANCE_MPS = 0.0135
 END_VELOCITY_TOLERANCE_MPS = 0.0255
 
 
+@pytest.mark.slow
 def test_same_seed_same_output_other_seed_other_output() -> None:
     first = generate_recording(CROSSING_101, 1, seed=7, duration_s=20.0)
     second = generate_recording(CROSSING_101, 1, seed=7, duration_s=20.0)
@@ -31,6 +32,7 @@ def test_same_seed_same_output_other_seed_other_output() -> None:
     assert not first.tracks["xCenter"].equals(other.tracks["xCenter"])
 
 
+@pytest.mark.slow
 def test_bundled_sample_is_the_generators_output(sample_dir: Path, tmp_path: Path) -> None:
     """``python -m intent_core sample --out data/sample`` reproduces the committed files exactly."""
     generate_sample(tmp_path)
@@ -216,6 +218,7 @@ def _overlapping_pairs(tracks: pd.DataFrame, motor_tracks: set[int]) -> list[tup
     return list(zip(frames[first[hits]].tolist(), track[first[hits]].tolist(), track[second[hits]].tolist(), strict=True))
 
 
+@pytest.mark.slow
 def test_no_two_vehicle_boxes_overlap_in_any_frame_of_the_bundled_sample(sample_dir: Path) -> None:
     """Gap acceptance in the junction: turning traffic yields to oncoming traffic, the minor arms
     to the major road, so no two vehicles ever drive through each other."""

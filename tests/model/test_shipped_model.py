@@ -1,0 +1,45 @@
+"""The shipped model is a trained model: on the bundled test recordings it scores what its
+metrics.json says, and beats the kinematic baseline near the event (random weights would not)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from intent_core.experiments.runs import DataSpec, windows_of
+from intent_core.model.checkpoint import IntentModel
+from intent_core.model.metrics import KinematicBaseline
+from intent_core.workspace import SAMPLE_DATA_DIR, SHIPPED_MODELS_DIR
+
+NEAR_EVENT_S = 3.0
+TOLERANCE = 0.01
+
+
+def _recorded_accuracy_within(earliness: list[dict], seconds: float) -> float:
+    """The accuracy over metrics.json's earliness buckets that end at or before ``seconds``."""
+    buckets = [b for b in earliness if b["to_s"] is not None and b["to_s"] <= seconds and b["n"]]
+    return sum(b["accuracy"] * b["n"] for b in buckets) / sum(b["n"] for b in buckets)
+
+
+@pytest.mark.slow
+def test_the_shipped_model_scores_its_recorded_accuracy_and_beats_the_kinematic_baseline_near_the_event(tmp_path) -> None:
+    model_dir = SHIPPED_MODELS_DIR / "intent-base"
+    model = IntentModel.load(model_dir)
+    data = model.info["data"]
+    spec = DataSpec(SAMPLE_DATA_DIR, workspace=tmp_path)
+    test = windows_of(spec.labelled(data["test_recordings"]), model.window)
+    assert len(test) == data["windows"]["test"], "the same test windows as when the model was saved"
+
+    near = test.time_to_event_s < NEAR_EVENT_S
+    assert near.sum() > 300
+    predicted = model.predict_raw(test.features[near]).argmax(axis=1)
+    accuracy = float(np.mean(predicted == test.label[near]))
+    recorded = _recorded_accuracy_within(json.loads((model_dir / "metrics.json").read_text())["test"]["earliness"], NEAR_EVENT_S)
+    assert accuracy >= recorded - TOLERANCE
+
+    train = windows_of(spec.labelled(data["train_recordings"]), model.window)
+    kinematic = KinematicBaseline.fit(train.features, train.label, train.columns).predict(test.features, test.columns)
+    kinematic_accuracy = float(np.mean(kinematic[near] == test.label[near]))
+    assert accuracy > kinematic_accuracy + 0.1, (accuracy, kinematic_accuracy)

@@ -1,0 +1,148 @@
+"""The README's command-line promises that no other test checks, run in-process through ``main``.
+
+Each result is checked against files read with pandas or safetensors directly, not through the
+code under test.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from safetensors.numpy import load_file
+
+from intent_core.cli import main
+from intent_core.constants import MANEUVER_LEFT, MANEUVER_RIGHT, MANEUVER_STRAIGHT
+
+TINY_MODEL = ("--epochs", "1", "--layers", "1", "--units", "4", "--features", "5")
+
+
+def _run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
+    status = main(list(argv))
+    captured = capsys.readouterr()
+    return status, captured.out, captured.err
+
+
+def test_sample_writes_one_short_recording_in_the_ind_format_that_validates(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "sample"
+    status, stdout, _ = _run(
+        capsys, "sample", "--out", str(out), "--duration-s", "8", "--locations", "102", "--recordings-per-location", "1"
+    )
+    assert status == 0 and f"sample written to {out}" in stdout
+    keys = sorted({path.name[:2] for path in out.glob("*_tracks.csv")})
+    assert len(keys) == 1
+    key = keys[0]
+    for part in ("background.png", "recordingMeta.csv", "tracks.csv", "tracksMeta.csv"):
+        assert (out / f"{key}_{part}").is_file(), part
+    meta = pd.read_csv(out / f"{key}_recordingMeta.csv").iloc[0]
+    tracks = pd.read_csv(out / f"{key}_tracks.csv")
+    assert meta["locationId"] == 102 and meta["frameRate"] == 25 and meta["duration"] == pytest.approx(8.0)
+    assert tracks["frame"].min() >= 0 and tracks["frame"].max() == 8 * 25 - 1
+    assert set(tracks["trackId"]) == set(pd.read_csv(out / f"{key}_tracksMeta.csv")["trackId"])
+
+    status, stdout, _ = _run(capsys, "validate", str(out), "--no-cache")
+    assert status == 0 and stdout.splitlines()[-1] == f"all 1 recordings in {out} are valid"
+
+    status, _, stderr = _run(capsys, "sample", "--out", str(tmp_path / "other"), "--locations", "999")
+    assert status == 1 and stderr == "error: Unknown sample location 999 (known: 101, 102).\n"
+    assert not (tmp_path / "other").exists()
+
+
+def test_export_all_writes_every_recording_of_the_folder(small_dataset_dir: Path, tmp_path: Path, capsys) -> None:
+    out = tmp_path / "all.csv"
+    store = tmp_path / "labels.sqlite"
+    status, stdout, _ = _run(capsys, "export", "--data", str(small_dataset_dir), "--all", "--out", str(out), "--store", str(store))
+    assert status == 0
+    labels = pd.read_csv(out, keep_default_na=False)
+    per_recording = labels.groupby("recordingId")["trackId"].apply(sorted).to_dict()
+    expected = {int(key): sorted(pd.read_csv(small_dataset_dir / f"{key}_tracksMeta.csv")["trackId"]) for key in ("07", "08")}
+    assert per_recording == expected
+    assert f"exported {len(labels)} tracks of 2 recording(s), 0 with a human decision" in stdout
+
+
+def test_an_unknown_recording_is_one_sentence_naming_the_ones_there(small_dataset_dir: Path, tmp_path: Path, capsys) -> None:
+    status, stdout, stderr = _run(capsys, "label", "--data", str(small_dataset_dir), "--recording", "99", "--out", str(tmp_path / "l.csv"))
+    assert status == 1 and stdout == ""
+    assert stderr.count("\n") == 1 and "99" in stderr and "07" in stderr and "08" in stderr
+    assert "unexpected" not in stderr and "Traceback" not in stderr
+    assert not (tmp_path / "l.csv").exists()
+
+
+def _labels_csv(capsys, data: Path, recording: int, out: Path) -> pd.DataFrame:
+    status, _, stderr = _run(capsys, "label", "--data", str(data), "--recording", str(recording), "--out", str(out))
+    assert status == 0, stderr
+    return pd.read_csv(out, keep_default_na=False, dtype={"note": str})
+
+
+def test_train_from_corrected_labels_uses_them_for_the_test_scores(small_dataset_dir: Path, tmp_path: Path, capsys) -> None:
+    """The loop the app exists for: correct labels, export them, train on them."""
+    train_csv, test_csv = tmp_path / "07.csv", tmp_path / "08.csv"
+    _labels_csv(capsys, small_dataset_dir, 7, train_csv)
+    corrected = _labels_csv(capsys, small_dataset_dir, 8, test_csv)
+    kept = corrected["maneuver"].isin([MANEUVER_STRAIGHT, MANEUVER_LEFT, MANEUVER_RIGHT]) & (corrected["excluded"] == "")
+    assert (corrected.loc[kept, "maneuver"] != MANEUVER_RIGHT).any(), "the automatic labels are not all right turns"
+    corrected.loc[kept, "maneuver"] = MANEUVER_RIGHT
+    corrected.loc[kept, ["status", "annotator", "updatedAt"]] = ["corrected", "ana", "2026-12-15T12:00:00+00:00"]
+    corrected.to_csv(test_csv, index=False)
+
+    out = tmp_path / "model"
+    argv = ["train", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(out), *TINY_MODEL]
+    status, _, stderr = _run(capsys, *argv, "--labels", str(train_csv), "--labels", str(test_csv))
+    assert status == 0, stderr
+    confusion = np.array(json.loads((out / "metrics.json").read_text())["test"]["confusion"])
+    right = [MANEUVER_STRAIGHT, MANEUVER_LEFT, MANEUVER_RIGHT].index(MANEUVER_RIGHT)
+    assert confusion.sum() > 0 and confusion.sum() == confusion[right].sum(), "every test window carries the corrected label"
+    sources = json.loads((out / "config.json").read_text())["data"]["label_source"]
+    assert sources == [{"path": str(p), "sha256": hashlib.sha256(p.read_bytes()).hexdigest()} for p in (train_csv, test_csv)]
+
+
+def _kernel_square_sum(model_dir: Path) -> float:
+    weights = load_file(str(model_dir / "weights.safetensors"))
+    return float(sum(np.square(value).sum() for name, value in weights.items() if "weight" in name and "norms" not in name))
+
+
+def test_l2_shrinks_the_kernels_against_the_same_run_without_it(small_dataset_dir: Path, tmp_path: Path, capsys) -> None:
+    base = [
+        "train",
+        "--data",
+        str(small_dataset_dir),
+        "--train",
+        "7",
+        "--test",
+        "8",
+        *TINY_MODEL,
+        "--epochs",
+        "20",
+        "--lr",
+        "0.03",
+        "--seed",
+        "3",
+    ]
+    status, _, stderr = _run(capsys, *base, "--out", str(tmp_path / "plain"))
+    assert status == 0, stderr
+    status, _, stderr = _run(capsys, *base, "--out", str(tmp_path / "l2"), "--l2", "0.5")
+    assert status == 0, stderr
+    assert json.loads((tmp_path / "l2" / "config.json").read_text())["architecture"]["l2"] == 0.5
+    assert _kernel_square_sum(tmp_path / "l2") < 0.5 * _kernel_square_sum(tmp_path / "plain")
+    status, _, stderr = _run(capsys, *base, "--out", str(tmp_path / "bad"), "--l2", "-1")
+    assert status == 1 and "l2" in stderr and "-1" in stderr and "unexpected" not in stderr
+
+
+def test_ablate_with_two_seeds_runs_each_and_reports_mean_and_std(small_dataset_dir: Path, tmp_path: Path, capsys) -> None:
+    out = tmp_path / "ablation"
+    argv = ["ablate", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(out)]
+    status, _, stderr = _run(capsys, *argv, "--only", "base", "--seeds", "2", "--epochs", "1", "--jobs", "1")
+    assert status == 0, stderr
+    results = pd.read_csv(out / "results.csv")
+    assert results[["variant", "seed"]].values.tolist() == [["base", 0], ["base", 1]]
+    accuracies = [json.loads((out / "runs" / f"base_s{seed}" / "metrics.json").read_text())["test"]["accuracy"] for seed in (0, 1)]
+    assert results["test_accuracy"].tolist() == pytest.approx(accuracies)
+    configs = [json.loads((out / "runs" / f"base_s{seed}" / "config.json").read_text()) for seed in (0, 1)]
+    assert [config["training"]["seed"] for config in configs] == [0, 1]
+    mean, std = np.mean(accuracies), np.std(accuracies, ddof=1)
+    assert f"{mean:.4f} ± {std:.4f}" in (out / "results.md").read_text()
+    assert json.loads((out / "ablation.json").read_text())["seeds"] == 2
