@@ -92,7 +92,7 @@ def _why_floors_do_not_apply(session: pytest.Session) -> str:
     config = session.config
     if config.option.markexpr or config.option.keyword:
         return "tests were selected with -m or -k"
-    if any(not arg.startswith("-") for arg in config.invocation_params.args):
+    if config.args_source != pytest.Config.ArgsSource.TESTPATHS:
         return "test paths were named"
     if session.testsfailed:
         return "tests failed"

@@ -139,10 +139,42 @@ def test_ablate_with_two_seeds_runs_each_and_reports_mean_and_std(small_dataset_
     assert status == 0, stderr
     results = pd.read_csv(out / "results.csv")
     assert results[["variant", "seed"]].values.tolist() == [["base", 0], ["base", 1]]
-    accuracies = [json.loads((out / "runs" / f"base_s{seed}" / "metrics.json").read_text())["test"]["accuracy"] for seed in (0, 1)]
+    runs = [json.loads((out / "runs" / f"base_s{seed}" / "metrics.json").read_text()) for seed in (0, 1)]
+    accuracies = [run["test"]["accuracy"] for run in runs]
     assert results["test_accuracy"].tolist() == pytest.approx(accuracies)
+    # Every column of a results row is its run's own number.
+    for column, (block, key) in {
+        "test_recall": ("test", "recall"), "test_loss": ("test", "loss"), "val_accuracy": ("val", "accuracy"),
+        "val_macro_f1": ("val", "macro_f1"), "train_accuracy": ("train", "accuracy"), "test_windows": ("test", "n"),
+    }.items():  # fmt: skip
+        assert results[column].tolist() == pytest.approx([run[block][key] for run in runs]), column
+    assert results["epochs"].tolist() == [run["epochs_run"] for run in runs] == [1, 1]
     configs = [json.loads((out / "runs" / f"base_s{seed}" / "config.json").read_text()) for seed in (0, 1)]
     assert [config["training"]["seed"] for config in configs] == [0, 1]
     mean, std = np.mean(accuracies), np.std(accuracies, ddof=1)
     assert f"{mean:.4f} ± {std:.4f}" in (out / "results.md").read_text()
     assert json.loads((out / "ablation.json").read_text())["seeds"] == 2
+
+    # The folder holds results now: refused, unless forced (then its runs are replaced).
+    status, _, stderr = _run(capsys, *argv, "--only", "base", "--epochs", "1", "--jobs", "1")
+    assert status == 1 and stderr == (
+        f"error: {out} is not empty: choose a new folder for the ablation results, or pass --force to replace it.\n"
+    )
+    status, _, stderr = _run(capsys, *argv, "--only", "base", "--epochs", "1", "--jobs", "1", "--force")
+    assert status == 0, stderr
+    assert pd.read_csv(out / "results.csv")["seed"].tolist() == [0]
+
+
+def test_a_crash_is_one_line_unless_intent_debug_asks_for_the_traceback(monkeypatch, capsys, tmp_path: Path) -> None:
+    import intent_core.cli as cli
+
+    def crash(args) -> int:
+        raise RuntimeError("disk on fire")
+
+    monkeypatch.setattr(cli, "_cmd_validate", crash)
+    monkeypatch.delenv("INTENT_DEBUG", raising=False)
+    status, _, stderr = _run(capsys, "validate", str(tmp_path))
+    assert status == 1 and stderr == "error: unexpected RuntimeError: disk on fire (set INTENT_DEBUG=1 to see the traceback)\n"
+    monkeypatch.setenv("INTENT_DEBUG", "1")
+    with pytest.raises(RuntimeError, match="disk on fire"):
+        main(["validate", str(tmp_path)])

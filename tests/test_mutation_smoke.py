@@ -18,6 +18,9 @@ import pytest
 
 from intent_core.workspace import REPO_ROOT
 
+# Not under mutmut itself (it would copy mutated code), and each case runs pytest again: slow.
+pytestmark = pytest.mark.slow
+
 
 @dataclass(frozen=True)
 class FixedMutant:

@@ -70,6 +70,15 @@ def test_reimport_keeps_human_decisions_and_flags_changed_ones(auto_labels: pd.D
     assert rows.loc[decided, "auto_maneuver"] == "u_turn" and rows.loc[decided, "needs_review"] == 1
     assert rows.loc[untouched, "maneuver"] == "u_turn" and rows.loc[untouched, "needs_review"] == 0
     assert store.import_auto(changed) == {"inserted": 0, "updated": 0, "flagged": 0}, "an unchanged re-import changes nothing"
+    # Confirming the flagged track's decision as it stands clears the flag, and the audit says so (1 -> 0).
+    store.decide(7, decided, expected_version=store.get(7, decided).version, annotator="bo", maneuver="right")
+    assert store.table(7).set_index("track_id").loc[decided, "needs_review"] == 0
+    flag_rows = store.audit(7, decided).query("field == 'needs_review'")
+    assert flag_rows[["annotator", "old", "new"]].astype(str).values.tolist() == [["bo", "1", "0"]]
+    # The audit of the whole store (no filter) holds every recording's rows.
+    everything = store.audit()
+    assert len(everything) == 5
+    pd.testing.assert_frame_equal(everything, store.audit(7))
 
 
 def test_undo_reverts_the_last_decision(auto_labels: pd.DataFrame, tmp_path: Path) -> None:
@@ -257,3 +266,30 @@ def test_annotators_are_everyone_who_decided_most_recent_first(auto_labels: pd.D
     assert store.annotators() == ["bob", "ann"]
     store.decide(7, first, expected_version=store.get(7, first).version, annotator="ann", maneuver="right", status="corrected")
     assert store.annotators() == ["ann", "bob"]
+
+
+def test_a_dry_run_import_reports_each_change_and_writes_nothing(auto_labels: pd.DataFrame, tmp_path: Path) -> None:
+    store = LabelStore(tmp_path / "labels.sqlite")
+    store.import_auto(auto_labels)
+    track = _vehicle(auto_labels)
+    edited = auto_labels.copy()
+    edited.loc[edited["trackId"] == track, ["maneuver", "status", "annotator", "updatedAt"]] = [
+        "u_turn", "corrected", "cy", "2026-12-15T10:00:00+00:00",
+    ]  # fmt: skip
+    before = store.get(7, track)
+    report = store.import_csv(edited, dry_run=True)
+    assert report.dry_run and report.written == 1 and report.unchanged == len(auto_labels) - 1
+    maneuver = next(change for change in report.changes if change["field"] == "maneuver")
+    assert maneuver == {"recordingId": 7, "trackId": track, "field": "maneuver", "old": before.values["maneuver"], "new": "u_turn"}
+    assert report.summary() == f"would write 1 track(s), {len(auto_labels) - 1} unchanged"
+    assert store.get(7, track) == before and store.audit(7, track).empty, "a dry run writes nothing"
+
+
+def test_a_stale_edit_names_who_changed_the_track_or_someone() -> None:
+    named = StaleEditError(7, 3, {"annotator": "ana", "updated_at": "2026-12-15T10:00:00+00:00", "status": "accepted", "maneuver": "left"})
+    assert str(named) == (
+        "Track 3 of recording 07 was changed by ana at 2026-12-15T10:00:00+00:00 (now accepted, maneuver left): "
+        "your change was not saved; review the current value."
+    )
+    anonymous = StaleEditError(7, 3, {"annotator": "", "status": "auto", "maneuver": ""})
+    assert "changed by someone at an unknown time (now auto, maneuver –)" in str(anonymous)

@@ -118,6 +118,11 @@ def test_every_decision_key_moves_and_undoes_and_the_event_frame_is_the_paused_o
     wait_for_app(page)
     _wait_enabled(page, "rv_accept")
     page.wait_for_function("() => typeof document.__intentKeys === 'function'", timeout=30_000)
+    # Only tracks nobody decided yet (the server's store is shared with the other tests).
+    for status in ("accepted", "corrected", "rejected"):
+        before = script_runs(page)
+        by_key(page, "rv_status").get_by_role("button", name=status).click()
+        wait_for_app(page, since=before)
     decided = {}
     for key, outcome in (("a", "accepted"), ("s", "corrected as straight"), ("r", "corrected as right"),
                          ("t", "corrected as u_turn"), ("k", "corrected as unknown"), ("x", "rejected")):  # fmt: skip

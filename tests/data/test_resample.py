@@ -30,6 +30,9 @@ def test_resampling_keeps_values_where_the_clocks_agree(small_dataset_dir: Path)
     assert (meta["finalFrame"] == np.floor(original["finalFrame"] * 10 / 25 + 1e-9)).all()
     assert (meta["numFrames"] == slow.tracks.groupby("trackId").size().loc[meta.index]).all()
     assert (slow.tracks.groupby("trackId")["frame"].diff().dropna() == 1).all()
+    # The ids are carried, not interpolated.
+    assert slow.tracks["recordingId"].dtype == recording.tracks["recordingId"].dtype and (slow.tracks["recordingId"] == 7).all()
+    assert slow.tracks["trackId"].dtype == recording.tracks["trackId"].dtype
     # Up and down again returns the original values.
     again = resample_recording(resample_recording(recording, 50.0), 25.0)
     np.testing.assert_allclose(again.tracks["xCenter"].to_numpy(), recording.tracks["xCenter"].to_numpy(), atol=1e-9)

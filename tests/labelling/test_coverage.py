@@ -7,6 +7,7 @@ import itertools
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from intent_core.data import load_recording
@@ -62,6 +63,18 @@ def test_coverage_and_changes(sample_dir: Path) -> None:
     assert len(worse.without_exit) > len(report.without_exit)
     changes = changed_tracks(full.labels, reduced.labels)
     assert len(changes) > 5 and (changes["maneuver_saved"] != changes["maneuver_now"]).any()
+    # Exactly the tracks whose maneuver or event frame differs, by hand.
+    before = {row.trackId: (row.maneuver, row.eventFrame) for row in full.labels.itertuples()}
+    after = {row.trackId: (row.maneuver, row.eventFrame) for row in reduced.labels.itertuples()}
+    frame = lambda value: -1 if pd.isna(value) else int(value)  # noqa: E731
+    assert sorted(changes["trackId"]) == sorted(
+        t for t in before if before[t][0] != after[t][0] or frame(before[t][1]) != frame(after[t][1])
+    )
+    # A kept track without an exit road, or leaving by the road it came in on, has no exit.
+    kept = [row for row in reduced.labels.itertuples() if row.excluded == ""]
+    no_exit = [row.trackId for row in kept if row.exitRoad == "" or row.exitRoad == row.entryRoad]
+    assert worse.without_exit == no_exit
+    assert worse.without_entry == [row.trackId for row in kept if row.entryRoad == ""]
 
 
 def test_unknown_roads_by_categorical_codes_match_the_strings() -> None:

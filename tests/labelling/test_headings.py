@@ -102,3 +102,6 @@ def test_a_range_just_short_of_the_circle_is_the_full_circle() -> None:
     assert suggestion.covered == 1.0, suggestion
     assert (suggestion.heading.lo_deg, suggestion.heading.hi_deg) == (0.0, 360.0)
     assert bare.covered >= 0.99
+    # A margin past the whole circle is the whole circle, from 0.
+    (wide,) = suggest_heading_ranges(headings, margin_deg=179.0, min_gap_deg=30.0)
+    assert (wide.heading.lo_deg, wide.heading.hi_deg) == (0.0, 360.0)

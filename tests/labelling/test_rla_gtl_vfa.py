@@ -170,3 +170,10 @@ def test_fast_rla_equals_the_reference_everywhere(sample_dir) -> None:
     assert (fast.road.astype(str).to_numpy() == reference.road.astype(str).to_numpy()).all()
     np.testing.assert_array_equal(fast.unique_road, reference.unique_road)
     assert (fast.road.astype(str) != "unknown").mean() > 0.02
+    # A road open to every heading (the junction's middle, say), over the others.
+    data = roadmap.to_dict()
+    data["roads"].append({"id": "middle", "polygon": [[40, -60], [90, -60], [90, -20], [40, -20]], "heading": [0, 360]})
+    with_middle = Roadmap.from_dict(data)
+    fast, reference = label_roads(tracks, with_middle), label_roads_reference(tracks, with_middle)
+    assert (fast.road.astype(str).to_numpy() == reference.road.astype(str).to_numpy()).all()
+    assert (fast.road.astype(str) == "middle").sum() > 1000

@@ -80,7 +80,12 @@ def test_short_history_is_edge_padded_and_hopeless_tracks_give_nothing() -> None
 def test_excluded_unknown_and_eventless_tracks_give_no_windows() -> None:
     recording = _recording({1: (0, 300), 2: (0, 300), 3: (0, 300), 4: (0, 300)})
     labels = _labels([(1, "stationary", "", None), (2, "", "unknown", None), (3, "", "u_turn", 250), (4, "", "left", None)])
-    assert len(build_windows(recording, labels, WindowConfig())) == 0
+    windows = build_windows(recording, labels, WindowConfig())
+    assert len(windows) == 0
+    # Empty, but typed as a full set is: labels index the classes, ids stay integers.
+    for name in ("label", "recording_id", "track_id", "end_frame", "padded_frames"):
+        assert getattr(windows, name).dtype == np.int64, name
+    assert windows.features.shape == (0, WindowConfig().window_frames, len(WindowConfig().columns))
 
 
 def test_event_past_the_track_end_keeps_windows_inside_the_track() -> None:

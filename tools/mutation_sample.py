@@ -4,9 +4,9 @@ A full ``mutmut run`` of the core is about 11,800 mutants: some 13 hours on 2 co
 ``--per-group`` mutants of each goal group at random (seeded, so a rerun checks the same ones),
 runs them through mutmut, and prints the kill score per group as a Markdown table.
 
-    .venv/bin/python -m benchmarks.mutation_sample --per-group 80          # run, then report
-    .venv/bin/python -m benchmarks.mutation_sample --per-group 80 --report # report only
-    .venv/bin/python -m benchmarks.mutation_sample --survivors             # each survivor's diff
+    .venv/bin/python -m tools.mutation_sample --per-group 80          # run, then report
+    .venv/bin/python -m tools.mutation_sample --per-group 80 --report # report only
+    .venv/bin/python -m tools.mutation_sample --survivors             # each survivor's diff
 
 The mutant names come from ``mutmut results --all true`` (run ``mutmut run`` once with no
 names, or with this script, to generate them).
@@ -15,7 +15,6 @@ names, or with this script, to generate them).
 from __future__ import annotations
 
 import argparse
-import itertools
 import math
 import random
 import re
@@ -102,22 +101,29 @@ def _wilson(successes: int, trials: int, z: float = 1.96) -> tuple[float, float]
 
 
 def main() -> int:
+    """Run the sample (unless ``--report`` or ``--survivors``) and print the scores or the survivors."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--per-group", type=int, default=80, help="mutants sampled per goal group")
     parser.add_argument("--seed", type=int, default=SAMPLE_SEED)
     parser.add_argument("--report", action="store_true", help="only print the scores of what was run")
     parser.add_argument("--survivors", action="store_true", help="print each sampled survivor's diff")
     parser.add_argument("--max-children", type=int, default=2)
+    parser.add_argument("--batch", type=int, default=0, help="run this many unchecked mutants of each group per round (0: all at once)")
     args = parser.parse_args()
     statuses = mutant_statuses()
     chosen = sample(list(statuses), args.per_group, args.seed)
     if not args.report and not args.survivors:
-        # Interleaved across the groups, so a run stopped early has checked some of each.
-        rounds = itertools.zip_longest(*chosen.values())
-        pending = [name for names in rounds for name in names if name is not None and statuses.get(name) in (None, "not checked")]
-        print(f"running {len(pending)} of {sum(map(len, chosen.values()))} sampled mutants", flush=True)
-        subprocess.run([MUTMUT, "run", "--max-children", str(args.max_children), *pending], check=False)
-        statuses = mutant_statuses()
+        # mutmut runs the names it is given in its own order (module by module): batches of each
+        # group in turn make a run stopped early hold some of every group.
+        while True:
+            unchecked = {g: [n for n in names if statuses.get(n) in (None, "not checked")] for g, names in chosen.items()}
+            batch = [n for names in unchecked.values() for n in (names[: args.batch] if args.batch else names)]
+            if not batch:
+                break
+            print(f"running {len(batch)} of {sum(map(len, unchecked.values()))} unchecked sampled mutants", flush=True)
+            subprocess.run([MUTMUT, "run", "--max-children", str(args.max_children), *batch], check=False)
+            statuses = mutant_statuses()
+            print(report(chosen, statuses), flush=True)
     if args.survivors:
         for names in chosen.values():
             for name in names:
