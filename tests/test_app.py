@@ -8,6 +8,7 @@ import pytest
 from streamlit.testing.v1 import AppTest
 
 from intent_core.workspace import REPO_ROOT
+from tests.fakes.waiting import wait_until
 
 APP = str(REPO_ROOT / "app.py")
 
@@ -89,7 +90,6 @@ def test_a_folder_without_roadmap_still_plays(small_dataset_dir: Path, tmp_path:
 
 @pytest.mark.slow
 def test_models_page_trains_a_tiny_model_and_lists_it(tmp_path: Path, monkeypatch) -> None:
-    import time
 
     from intent_core.jobs import JobManager
 
@@ -107,9 +107,7 @@ def test_models_page_trains_a_tiny_model_and_lists_it(tmp_path: Path, monkeypatc
     assert not app.exception and not app.error
     manager = JobManager(tmp_path / "ws")
     job = manager.jobs()[0]
-    deadline = time.monotonic() + 180
-    while not manager.get(job.job_id).finished and time.monotonic() < deadline:
-        time.sleep(0.5)
+    wait_until(lambda: manager.get(job.job_id).finished, 180, "the training job to finish")
     assert manager.get(job.job_id).state == "done", manager.get(job.job_id).error
     app.run()
     saved = app.dataframe[-1].value

@@ -15,6 +15,7 @@ from intent_core.data import load_recording
 from intent_core.labelling import label_recording
 from intent_core.roadmap import Roadmap, roadmap_filename
 from intent_core.workspace import REPO_ROOT, SAMPLE_DATA_DIR, SHIPPED_MODELS_DIR
+from tests.fakes.waiting import wait_until
 
 APP = str(REPO_ROOT / "app.py")
 SHIPPED_MODEL = str(SHIPPED_MODELS_DIR / "intent-base")
@@ -233,8 +234,6 @@ def test_models_ablation_tab_shows_a_results_folder_and_names_a_wrong_one(tmp_pa
 
 @pytest.mark.slow
 def test_models_cancel_stops_a_running_training_job(tmp_path: Path, monkeypatch) -> None:
-    import time
-
     from intent_core.jobs import JobManager
 
     app = _models_page(tmp_path, monkeypatch)
@@ -244,13 +243,10 @@ def test_models_cancel_stops_a_running_training_job(tmp_path: Path, monkeypatch)
     assert not app.exception and not app.error
     manager = JobManager(tmp_path / "ws")
     job = manager.jobs()[0]
-    deadline = time.monotonic() + 120
-    while manager.get(job.job_id).state != "running" and time.monotonic() < deadline:
-        time.sleep(0.2)
+    wait_until(lambda: manager.get(job.job_id).state == "running", 120, "the training job to run")
     app.run()
     app.button(key="models_cancel").click().run()
-    while not manager.get(job.job_id).finished and time.monotonic() < deadline:
-        time.sleep(0.2)
+    wait_until(lambda: manager.get(job.job_id).finished, 120, "the cancelled job to stop")
     assert manager.get(job.job_id).state == "cancelled"
     app.run()
     assert any(warning.value == "train cancelled." for warning in app.warning)

@@ -172,3 +172,12 @@ def test_huge_and_deep_files_are_refused_quickly_with_one_sentence(tmp_path: Pat
     # The largest allowed polygon still validates, fast.
     data["roads"][0]["polygon"] = [[math.cos(a / 318.3), math.sin(a / 318.3)] for a in range(2000)]
     assert len(Roadmap.loads(json.dumps(data)).roads[0].polygon) == 2000
+
+
+def test_a_road_without_an_id_is_one_sentence_naming_the_road() -> None:
+    from intent_core.errors import RoadmapError
+
+    data = {"format": "intent-roadmap/1", "locationId": 1, "roads": [{"id": "", "polygon": [[0, 0], [1, 0], [0, 1]], "heading": [0, 90]}]}
+    with pytest.raises(RoadmapError) as error:
+        Roadmap.from_dict(data, source="mine.json")
+    assert str(error.value) == "mine.json: road #1 needs a non-empty string 'id', found ''."

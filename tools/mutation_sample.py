@@ -121,8 +121,11 @@ def main() -> int:
             if not batch:
                 break
             print(f"running {len(batch)} of {sum(map(len, unchecked.values()))} unchecked sampled mutants", flush=True)
-            subprocess.run([MUTMUT, "run", "--max-children", str(args.max_children), *batch], check=False)
+            ran = subprocess.run([MUTMUT, "run", "--max-children", str(args.max_children), *batch], check=False)
             statuses = mutant_statuses()
+            if ran.returncode != 0:
+                print(f"mutmut stopped with exit status {ran.returncode}: see its output above", flush=True)
+                break
             print(report(chosen, statuses), flush=True)
     if args.survivors:
         for names in chosen.values():

@@ -69,3 +69,17 @@ def test_model_notes_name_training_recordings_unseen_locations_and_resampling(tm
     elsewhere = tmp_path / "other"
     assert model_data_notes(model, elsewhere, [_Recording(2, 101)]) == []  # type: ignore[arg-type]
     assert model_data_notes(_Model({"data": {**data, "locations": {}}}), elsewhere, [_Recording(2, 102)]) == []  # type: ignore[arg-type]
+
+
+def test_a_markdown_table_shows_missing_values_as_a_dash_and_numbers_to_four_places() -> None:
+    import pandas as pd
+
+    from intent_core.experiments.paper_tables import _markdown
+
+    table = pd.DataFrame({"base": [0.91514, float("nan")], "tanh": [None, "n/a"]}, index=["Test Accuracy", "Test Loss"])
+    assert _markdown(table, "metric") == [
+        "| metric | base | tanh |",
+        "|---|---|---|",
+        "| Test Accuracy | 0.9151 | – |",
+        "| Test Loss | – | n/a |",
+    ]
