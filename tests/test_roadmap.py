@@ -181,3 +181,16 @@ def test_a_road_without_an_id_is_one_sentence_naming_the_road() -> None:
     with pytest.raises(RoadmapError) as error:
         Roadmap.from_dict(data, source="mine.json")
     assert str(error.value) == "mine.json: road #1 needs a non-empty string 'id', found ''."
+
+
+def test_a_roadmap_may_hold_exactly_the_most_roads_and_not_one_more() -> None:
+    from intent_core.errors import RoadmapError
+    from intent_core.roadmap import MAX_ROADS
+
+    def roads(count: int) -> list[dict]:
+        return [{"id": f"r{i}", "polygon": [[i, 0], [i + 1, 0], [i, 1]], "heading": [0, 90]} for i in range(count)]
+
+    assert len(Roadmap.from_dict({"format": "intent-roadmap/1", "locationId": 1, "roads": roads(MAX_ROADS)}).roads) == MAX_ROADS
+    with pytest.raises(RoadmapError) as error:
+        Roadmap.from_dict({"format": "intent-roadmap/1", "locationId": 1, "roads": roads(MAX_ROADS + 1)})
+    assert f"{MAX_ROADS + 1} roads (a roadmap may have at most {MAX_ROADS})." in str(error.value)

@@ -363,3 +363,18 @@ def test_id_membership_matches_numpy_isin() -> None:
     huge = np.array([0, MAX_LOOKUP_ID + 10, 7])
     np.testing.assert_array_equal(_member(np.array([7, MAX_LOOKUP_ID + 10, 3]), huge), [True, True, False])
     assert not _member(values, np.array([], dtype=np.int64)).any()
+
+
+def test_a_column_of_dates_is_one_sentence_naming_the_file_and_column(recording_copy: Path) -> None:
+    import pandas as pd
+
+    from intent_core.data import load_recording
+    from intent_core.errors import DataFormatError
+
+    path = recording_copy / "07_tracks.csv"
+    tracks = pd.read_csv(path)
+    tracks["xCenter"] = "2020-01-01"
+    tracks.to_csv(path, index=False)
+    with pytest.raises(DataFormatError) as error:
+        load_recording(recording_copy, 7, use_cache=False)
+    assert str(error.value) == "07_tracks.csv, column 'xCenter': expected numbers, found values of type date32[day]"
