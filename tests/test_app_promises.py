@@ -16,6 +16,8 @@ from intent_core.labelling import label_recording
 from intent_core.roadmap import Roadmap, roadmap_filename
 from intent_core.workspace import REPO_ROOT, SAMPLE_DATA_DIR, SHIPPED_MODELS_DIR
 from tests.fakes.waiting import wait_until
+from tests.test_app import _caption_with
+from tests.test_cli import TINY_MODEL
 
 APP = str(REPO_ROOT / "app.py")
 SHIPPED_MODEL = str(SHIPPED_MODELS_DIR / "intent-base")
@@ -28,10 +30,6 @@ def _page(path: str) -> AppTest:
     return app
 
 
-def _caption_starting(app: AppTest, text: str) -> str:
-    return next(caption.value for caption in app.caption if caption.value.startswith(text))
-
-
 def test_a_workspace_roadmap_wins_over_the_data_folders(tmp_path: Path, monkeypatch) -> None:
     workspace = tmp_path / "ws"
     monkeypatch.setenv("INTENT_WORKSPACE", str(workspace))
@@ -41,7 +39,7 @@ def test_a_workspace_roadmap_wins_over_the_data_folders(tmp_path: Path, monkeypa
     mine = workspace / "roadmaps" / roadmap_filename(101)
     mine.write_text(json.dumps(shipped))
     app = _page("pages/roads.py")
-    assert _caption_starting(app, "Location 101").startswith(f"Location 101 · 5 regions · saved in `{mine}`")
+    assert _caption_with(app, "Location 101").startswith(f"Location 101 · 5 regions · saved in `{mine}`")
 
 
 def test_roads_duplicate_transition_override_and_a_backup_on_the_second_save(tmp_path: Path, monkeypatch) -> None:
@@ -190,8 +188,7 @@ def test_models_evaluate_tab_scores_the_chosen_model_on_the_chosen_recording(sma
     from intent_core.model.checkpoint import IntentModel
 
     model_dir = tmp_path / "ws" / "models" / "tiny"
-    tiny = ["--epochs", "1", "--layers", "1", "--units", "4", "--features", "5"]
-    assert main(["train", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(model_dir), *tiny]) == 0
+    assert main(["train", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(model_dir), *TINY_MODEL]) == 0
     monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
     app = AppTest.from_file(APP, default_timeout=180)
     app.session_state["_kept_data_dir"] = str(small_dataset_dir)
