@@ -109,12 +109,22 @@ def main() -> int:
     parser.add_argument("--survivors", action="store_true", help="print each sampled survivor's diff")
     parser.add_argument("--max-children", type=int, default=2)
     parser.add_argument("--batch", type=int, default=0, help="run this many unchecked mutants of each group per round (0: all at once)")
+    parser.add_argument(
+        "--recheck-survivors", action="store_true", help="first run the sampled survivors again (after tests were added to kill them)"
+    )
     args = parser.parse_args()
     statuses = mutant_statuses()
     chosen = sample(list(statuses), args.per_group, args.seed)
     if not args.report and not args.survivors:
         # mutmut runs the names it is given in its own order (module by module): batches of each
         # group in turn make a run stopped early hold some of every group.
+        if args.recheck_survivors:
+            survivors = [n for names in chosen.values() for n in names if statuses.get(n) == "survived"]
+            if survivors:
+                print(f"running the {len(survivors)} sampled survivors again", flush=True)
+                subprocess.run([MUTMUT, "run", "--max-children", str(args.max_children), *survivors], check=False)
+                statuses = mutant_statuses()
+                print(report(chosen, statuses), flush=True)
         while True:
             unchecked = {g: [n for n in names if statuses.get(n) in (None, "not checked")] for g, names in chosen.items()}
             batch = [n for names in unchecked.values() for n in (names[: args.batch] if args.batch else names)]

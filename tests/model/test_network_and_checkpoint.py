@@ -221,3 +221,25 @@ def test_a_model_with_nan_weights_is_refused_not_scored(tmp_path: Path) -> None:
     save_file(state, str(weights))
     with pytest.raises(ModelFileError, match=f"broken: {name} holds NaN"):
         IntentModel.load(folder)
+
+
+def test_validation_scores_are_the_metrics_of_the_models_own_predictions_even_when_all_wrong() -> None:
+    """The validation loss, accuracy and macro-F1 of an epoch, against sklearn on the network's
+    predictions; a set the network gets wholly wrong scores a macro-F1 of 0, not a missing one."""
+    from sklearn.metrics import f1_score
+
+    from intent_core.model.inference import predict_proba
+    from intent_core.model.training import _evaluate
+
+    torch.manual_seed(3)
+    network = IntentLSTM(ModelConfig(input_size=2, layers=1, units=8))
+    network.eval()
+    val = _toy(60, 4)
+    predicted = predict_proba(network, val.features).argmax(axis=1)
+    loss, accuracy, macro_f1 = _evaluate(network, val.features, val.label, torch.device("cpu"))
+    assert accuracy == pytest.approx(float(np.mean(predicted == val.label)))
+    assert macro_f1 == pytest.approx(f1_score(val.label, predicted, labels=np.unique(val.label), average="macro", zero_division=0))
+    never_predicted = next(k for k in range(3) if not np.any(predicted == k))
+    all_wrong = np.full(len(val), never_predicted, dtype=np.int64)
+    _, accuracy, macro_f1 = _evaluate(network, val.features, all_wrong, torch.device("cpu"))
+    assert (accuracy, macro_f1) == (0.0, 0.0)
