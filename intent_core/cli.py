@@ -121,10 +121,59 @@ def _resolve_roadmap(args: argparse.Namespace, location_id: int) -> Path:
     return found
 
 
+def _engine(args: argparse.Namespace):
+    from intent_core.engine import EngineConfig
+
+    try:
+        return EngineConfig(args.engine, args.address, args.ship_data)
+    except ValueError as error:
+        raise IntentError(f"{error}.") from None
+
+
+def _cmd_label_all(args: argparse.Namespace) -> int:
+    from intent_core.labelling.batch import SUMMARY_CSV, label_all, plan_label_tasks
+
+    engine = _engine(args)
+    if args.frames_out is not None:
+        raise IntentError("--frames-out writes one recording's frames: use it with --recording, not --all.")
+    if args.out.exists() and not args.out.is_dir():
+        raise IntentError(f"--out {args.out} is a file: with --all it is the folder that gets one labels CSV per recording.")
+    store = _store(args) if args.import_to_store else None
+    tasks = plan_label_tasks(args.data, dataset=args.dataset, workspace=args.workspace, roadmap=args.roadmap, ship_data=engine.ship_data)
+
+    def done(row: dict, progress) -> None:
+        what = row["error"] or f"{row['tracks']} tracks, {row['kept']} kept"
+        print(f"[{progress.describe()}] recording {row['recordingId']:02d}: {what}", flush=True)
+
+    imported = []
+
+    def keep(labels) -> None:
+        if store is not None:
+            imported.append(store.import_auto(labels))  # on the driver: the store's one writer
+
+    print(f"labelling {len(tasks)} recording(s) of {args.data} on the {engine.name} engine", flush=True)
+    summary = label_all(tasks, args.out, engine, on_done=done, on_labels=keep)
+    failed = summary[summary["error"] != ""]
+    stored = f"; imported into {store.path}" if store is not None else ""
+    print(f"wrote {len(summary) - len(failed)} labels CSV(s) and {SUMMARY_CSV} to {args.out}{stored}")
+    if len(failed):
+        print(
+            f"error: {len(failed)} recording(s) failed: " + "; ".join(f"{r.recordingId:02d}: {r.error}" for r in failed.itertuples()),
+            file=sys.stderr,
+        )
+        return 1
+    return 0
+
+
 def _cmd_label(args: argparse.Namespace) -> int:
     from intent_core.data import load_recording
     from intent_core.labelling import label_recording, write_frames_csv, write_labels_csv
     from intent_core.roadmap import Roadmap
+
+    if args.all:
+        return _cmd_label_all(args)
+    if args.engine != "local" or args.address or args.ship_data or args.import_to_store:
+        raise IntentError("--engine ray, --address, --ship-data and --import label every recording: use them with --all.")
 
     started = time.perf_counter()
     recording = load_recording(args.data, args.recording, workspace=args.workspace, dataset=args.dataset)
@@ -351,14 +400,23 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def _cmd_ablate(args: argparse.Namespace) -> int:
-    from intent_core.experiments.ablation import run_ablation
+    from intent_core.engine import Progress
+    from intent_core.experiments.ablation import failed_runs, run_ablation
     from intent_core.experiments.specs import AblationJobSpec
 
     only = [name.strip() for name in args.only.split(",")] if args.only else None
+    engine = _engine(args)
+    if args.gpus_per_run and not engine.is_ray:
+        raise IntentError(f"--gpus-per-run needs --engine ray, got --engine {engine.name}.")
+    started = time.perf_counter()
 
     def done(row: dict, finished: int, total: int) -> None:
+        progress = Progress(finished, total, time.perf_counter() - started)
+        if row.get("error"):
+            print(f"[{progress.describe()}] {row['variant']} seed {row['seed']}: failed: {row['error']}", flush=True)
+            return
         print(
-            f"[{finished}/{total}] {row['variant']} seed {row['seed']}: test accuracy {row['test_accuracy']:.4f}, "
+            f"[{progress.describe()}] {row['variant']} seed {row['seed']}: test accuracy {row['test_accuracy']:.4f}, "
             f"macro-F1 {row['test_macro_f1']:.4f} ({row['seconds']:.0f} s)",
             flush=True,
         )
@@ -368,12 +426,40 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
         roadmaps=tuple(str(p) for p in args.roadmap or ()), labels_csvs=tuple(str(p) for p in args.labels or ()),
         workspace=str(args.workspace) if args.workspace else None, dataset=args.dataset, epochs=args.epochs, seeds=args.seeds,
         only=tuple(only) if only else None, patience=args.patience, jobs=args.jobs,
+        engine=engine.name, address=engine.address, ship_data=engine.ship_data, gpus_per_run=args.gpus_per_run,
     )  # fmt: skip
     try:
-        run_ablation(spec, on_done=done, force=args.force)
+        results = run_ablation(spec, on_done=done, force=args.force)
     except ValueError as error:
         raise IntentError(str(error)) from None
+    except KeyboardInterrupt:
+        print(f"interrupted: the runs finished so far are in {args.out}/results.csv", file=sys.stderr)
+        return 130
     print(f"results written to {args.out}/results.csv and {args.out}/results.md")
+    failed = failed_runs(results)
+    if len(failed):
+        print(
+            f"error: {len(failed)} run(s) failed: " + "; ".join(f"{r.variant} seed {r.seed}: {r.error}" for r in failed.itertuples()),
+            file=sys.stderr,
+        )
+        return 1
+    return 0
+
+
+def _cmd_cluster(args: argparse.Namespace) -> int:
+    import json
+
+    from intent_core.engine import cluster_summary, ray_session, resolve_address
+
+    with ray_session(args.address) as ray:
+        summary = {"address": resolve_address(args.address) or "local", **cluster_summary(ray)}
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(
+            f"Ray at {summary['address']}: {summary['nodes']} node(s), {summary['cpus']:g} CPUs, {summary['gpus']:g} GPUs, "
+            f"{summary['memory_gib']:g} GiB memory"
+        )
     return 0
 
 
@@ -393,6 +479,23 @@ def _add_data_arguments(command: argparse.ArgumentParser, with_train: bool = Tru
     if with_train:
         command.add_argument("--train", type=_parse_ids, required=True, help="training recording ids, e.g. 1,2,4,5")
     command.add_argument("--test", type=_parse_ids, required=True, help="held-out test recording ids, e.g. 3,6")
+
+
+def _add_engine_arguments(command: argparse.ArgumentParser) -> None:
+    from intent_core.engine import CONNECT_TIMEOUT_S, ENGINES, RAY_ADDRESS_ENV_VAR
+
+    command.add_argument(
+        "--engine", choices=ENGINES, default="local", help="local: processes on this machine (default); ray: Ray tasks (see --address)"
+    )
+    command.add_argument(
+        "--address", default=None,
+        help=f"Ray cluster to join: HOST:PORT, ray://HOST:10001 or auto (default: ${RAY_ADDRESS_ENV_VAR}, else a local Ray instance); "
+        f"one that does not answer within {CONNECT_TIMEOUT_S:g} s is an error",
+    )  # fmt: skip
+    command.add_argument(
+        "--ship-data", action="store_true",
+        help="with --engine ray: send the recordings through Ray's object store (for nodes without the data folder at the same path)",
+    )  # fmt: skip
 
 
 def _add_dataset_argument(command: argparse.ArgumentParser) -> None:
@@ -453,14 +556,24 @@ def build_parser() -> argparse.ArgumentParser:
     validate.add_argument("--no-cache", action="store_true", help="parse and check every file again, ignoring the cache")
     validate.set_defaults(handler=_cmd_validate)
 
-    label = commands.add_parser("label", help="label one recording automatically (RLA, GTL, VFA)")
+    label = commands.add_parser("label", help="label recordings automatically (RLA, GTL, VFA): one, or --all")
     label.add_argument("--data", type=Path, required=True, help="folder of recordings")
     _add_dataset_argument(label)
-    label.add_argument("--recording", type=int, required=True, help="recording id, e.g. 7")
-    label.add_argument("--roadmap", type=Path, default=None, help="roadmap JSON (default: the location's, workspace first)")
-    label.add_argument("--out", type=Path, required=True, help="labels CSV to write (one row per track)")
+    chosen = label.add_mutually_exclusive_group(required=True)
+    chosen.add_argument("--recording", type=int, help="recording id, e.g. 7")
+    chosen.add_argument("--all", action="store_true", help="every recording of the folder, one task each (see --engine)")
+    label.add_argument(
+        "--roadmap", type=Path, default=None, help="roadmap JSON (default: the location's, workspace first; with --all, for its location)"
+    )
+    label.add_argument("--out", type=Path, required=True, help="labels CSV to write (with --all: a folder, one NN_labels.csv each)")
     label.add_argument("--frames-out", type=Path, default=None, help="also write the per-frame CSV (tracks + road, maneuver, ...)")
     label.add_argument("--workspace", type=Path, default=None, help="workspace folder (default: data/workspace or $INTENT_WORKSPACE)")
+    label.add_argument(
+        "--import", dest="import_to_store", action="store_true",
+        help="with --all: also import the labels into the label store (on this machine; human decisions are kept)",
+    )  # fmt: skip
+    label.add_argument("--store", type=Path, default=None, help="label store for --import (default: <workspace>/labels.sqlite)")
+    _add_engine_arguments(label)
     label.set_defaults(handler=_cmd_label)
 
     export = commands.add_parser("export", help="export labels (with every review decision) as a labels CSV")
@@ -514,7 +627,19 @@ def build_parser() -> argparse.ArgumentParser:
     ablate.add_argument("--only", default=None, help="comma-separated variants, e.g. base,tanh,features_5")
     ablate.add_argument("--jobs", type=_positive_int, default=None, help="parallel processes (default: one per core)")
     ablate.add_argument("--patience", type=_positive_int, default=None, help="early stopping patience")
+    _add_engine_arguments(ablate)
+    ablate.add_argument(
+        "--gpus-per-run",
+        type=float,
+        default=0.0,
+        help="with --engine ray: the share of a GPU each run asks for, e.g. 0.25 (default 0: CPU)",
+    )
     ablate.set_defaults(handler=_cmd_ablate)
+
+    cluster = commands.add_parser("cluster", help="the Ray cluster's nodes, CPUs, GPUs and memory (what --engine ray would use)")
+    cluster.add_argument("--address", default=None, help="Ray cluster: HOST:PORT, ray://HOST:10001 or auto (default: a local instance)")
+    cluster.add_argument("--json", action="store_true", help="one JSON line instead of a sentence")
+    cluster.set_defaults(handler=_cmd_cluster)
     return parser
 
 

@@ -269,12 +269,17 @@ def _train(spec: TrainJobSpec, status: JobStatus, cancelled: Callable[[], bool])
 
 
 def _ablate(spec: AblationJobSpec, status: JobStatus, cancelled: Callable[[], bool]) -> dict[str, Any]:
+    from intent_core.engine import Progress
     from intent_core.experiments.ablation import run_ablation
 
+    started = time.perf_counter()
+    failed = [0]
+
     def done(row: dict[str, Any], finished: int, total: int) -> None:
+        failed[0] += bool(row.get("error"))
         status.history.append(row)
         status.progress = finished / total
-        status.message = f"{finished}/{total} runs done"
+        status.message = f"runs: {Progress(finished, total, time.perf_counter() - started, failed[0]).describe()} ({spec.engine} engine)"
         status.write()
 
     run_ablation(spec, on_done=done)

@@ -10,9 +10,10 @@ from pathlib import Path
 import pandas as pd
 import streamlit as st
 
+from intent_core.engine import ENGINE_RAY, ENGINES, EngineConfig, describe_cluster
 from intent_core.errors import IntentError
 from intent_core.experiments import DataSpec, check_model_name, check_split, default_split, evaluate_model
-from intent_core.experiments.ablation import RESULTS_CSV
+from intent_core.experiments.ablation import RESULTS_CSV, failed_runs
 from intent_core.experiments.paper_tables import EXPERIMENTS, SPLIT_NOTE, best_against_base_table, paper_layout_tables, split_table
 from intent_core.experiments.specs import AblationJobSpec, TrainJobSpec
 from intent_core.experiments.variants import VARIANT_NAMES
@@ -152,8 +153,45 @@ def evaluate_ui(ctx: context.StudioContext, recording_ids: list[int]) -> None:
         st.caption("Baselines need the model's training recordings, which were not found.")
 
 
+def engine_ui() -> EngineConfig:
+    """Where the ablation runs: here, or on Ray (a local instance or a cluster's address), with the
+    cluster's resources on request."""
+    left, middle, right = st.columns([1, 2, 1])
+    name = left.radio(
+        "Engine", ENGINES, horizontal=True, key="ablation_engine",
+        help="local: processes on this machine. ray: one Ray task per run, on a local Ray instance or the cluster below.",
+    )  # fmt: skip
+    address = middle.text_input(
+        "Ray address", key="ablation_address", placeholder="empty: a local Ray instance · HOST:6379 · ray://HOST:10001 · auto",
+        disabled=name != ENGINE_RAY,
+    ).strip() or None  # fmt: skip
+    ship = right.checkbox(
+        "Ship the data", key="ablation_ship_data", disabled=name != ENGINE_RAY,
+        help="Send the recordings through Ray's object store, for nodes that do not see this data folder at the same path.",
+    )  # fmt: skip
+    if name != ENGINE_RAY:
+        return EngineConfig()
+    if st.button("Check the cluster", key="ablation_cluster_check", help="Connect and show the nodes, CPUs, GPUs and memory"):
+        try:
+            st.session_state["ablation_cluster"] = describe_cluster(address)
+        except IntentError as error:
+            st.session_state["ablation_cluster"] = {"error": str(error)}
+    cluster = st.session_state.get("ablation_cluster")
+    if cluster and "error" in cluster:
+        st.error(cluster["error"])
+    elif cluster:
+        columns = st.columns(4)
+        for column, (label, key) in zip(
+            columns, (("Nodes", "nodes"), ("CPUs", "cpus"), ("GPUs", "gpus"), ("Memory (GiB)", "memory_gib")), strict=True
+        ):
+            column.metric(label, f"{cluster[key]:g}")
+        st.caption(f"Ray at {cluster['address']}: one run per CPU at a time.")
+    return EngineConfig(ENGINE_RAY, address, bool(ship))
+
+
 def ablation_form_ui(ctx: context.StudioContext, recording_ids: list[int]) -> AblationJobSpec | None:
     """The ablation form; the job spec when it is submitted and valid, else None."""
+    engine = engine_ui()
     with st.form("ablation_form"):
         default_train, default_test = default_split(ctx.data_dir, recording_ids) if recording_ids else ([], [])
         left, right = st.columns(2)
@@ -174,7 +212,7 @@ def ablation_form_ui(ctx: context.StudioContext, recording_ids: list[int]) -> Ab
     out_dir = ctx.workspace.new_ablation_dir()
     return AblationJobSpec(
         **_source_fields(ctx, train_ids, test_ids), out_dir=str(out_dir), epochs=int(epochs), seeds=int(seeds),  # type: ignore[arg-type]
-        only=tuple(only) or None,
+        only=tuple(only) or None, engine=engine.name, address=engine.address, ship_data=engine.ship_data,
     )  # fmt: skip
 
 
@@ -199,6 +237,13 @@ def results_ui(ctx: context.StudioContext) -> None:
     if "variant" not in results:
         st.error(f"{results_path} has no variant column (expected a results CSV written by `python -m intent_core ablate`).")
         return
+    failed = failed_runs(results)
+    if len(failed):
+        st.warning(
+            f"{len(failed)} run(s) failed and are left out of the tables: "
+            + "; ".join(f"{row.variant} seed {row.seed}: {row.error}" for row in failed.itertuples())
+        )
+        results = results.drop(index=failed.index)
     for experiment, caption, _ in EXPERIMENTS:
         ours, published = paper_layout_tables(results, experiment)
         if ours.empty:

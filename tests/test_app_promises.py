@@ -251,3 +251,31 @@ def test_models_cancel_stops_a_running_training_job(tmp_path: Path, monkeypatch)
     saved = tmp_path / "ws" / "models" / "to-cancel"
     assert json.loads((saved / "metrics.json").read_text())["cancelled"] is True
     assert len(json.loads((saved / "history.json").read_text())) < 200
+
+
+def test_models_ablation_on_ray_names_an_unreachable_cluster_and_its_job_carries_the_engine(tmp_path: Path, monkeypatch) -> None:
+    import socket
+
+    from intent_core.jobs import JobManager
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        address = f"127.0.0.1:{probe.getsockname()[1]}"  # closed once the probe is
+    sentence = f"Cannot reach the Ray cluster at {address} (connection refused): is `ray start --head` running there, and is the port open?"
+    app = _models_page(tmp_path, monkeypatch)
+    assert app.text_input(key="ablation_address").disabled, "no address for the local engine"
+    app.radio(key="ablation_engine").set_value("ray").run()
+    app.text_input(key="ablation_address").set_value(address).run()
+    app.button(key="ablation_cluster_check").click().run()
+    assert not app.exception
+    assert [error.value for error in app.error] == [sentence]
+
+    app.number_input(key="ablation_epochs").set_value(1)
+    app.button(key="ablation_submit").click().run()
+    assert not app.exception
+    manager = JobManager(tmp_path / "ws")
+    job = manager.jobs()[0]
+    spec = json.loads((job.folder / "spec.json").read_text())
+    assert (spec["kind"], spec["engine"], spec["address"], spec["ship_data"]) == ("ablate", "ray", address, False)
+    wait_until(lambda: manager.get(job.job_id).finished, 120, "the ablation job to end")
+    assert (manager.get(job.job_id).state, manager.get(job.job_id).error) == ("failed", sentence)

@@ -6,6 +6,7 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any, ClassVar, Final
 
+from intent_core.engine import EngineConfig
 from intent_core.errors import IntentError
 from intent_core.model.settings import ModelSettings
 
@@ -76,6 +77,23 @@ class AblationJobSpec(DataSource):
     only: tuple[str, ...] | None = None
     patience: int | None = None
     jobs: int | None = None
+    engine: str = "local"
+    """``local`` (processes on this machine) or ``ray`` (see :mod:`intent_core.engine`)."""
+    address: str | None = None
+    ship_data: bool = False
+    gpus_per_run: float = 0.0
+
+    def __post_init__(self) -> None:
+        self.engine_config  # noqa: B018 -- validates engine, address and ship_data together
+        if not 0.0 <= self.gpus_per_run <= 1.0:
+            raise ValueError(f"gpus_per_run must be in [0, 1] (a share of one GPU per run), got {self.gpus_per_run}")
+        if self.gpus_per_run and self.engine != "ray":
+            raise ValueError(f"--gpus-per-run needs --engine ray, got engine {self.engine!r}")
+
+    @property
+    def engine_config(self) -> EngineConfig:
+        """The engine this sweep runs on."""
+        return EngineConfig(self.engine, self.address, self.ship_data)
 
     def to_dict(self) -> dict[str, Any]:
         """The spec.json form (``kind`` included)."""
@@ -89,6 +107,8 @@ class AblationJobSpec(DataSource):
         return cls(
             **_source_from(data), out_dir=str(data["out_dir"]), epochs=int(data["epochs"]), seeds=int(data.get("seeds", 1)),
             only=tuple(only) if only else None, patience=data.get("patience"), jobs=data.get("jobs"),
+            engine=str(data.get("engine") or "local"), address=data.get("address") or None,
+            ship_data=bool(data.get("ship_data", False)), gpus_per_run=float(data.get("gpus_per_run") or 0.0),
         )  # fmt: skip
 
 

@@ -37,13 +37,19 @@ class LabelResult:
 
     def summary(self) -> dict[str, int]:
         """Counts per maneuver among kept tracks, and per exclusion reason."""
-        kept = self.labels[self.labels["excluded"] == EXCLUDED_NONE]
-        counts = {f"maneuver.{name}": int(n) for name, n in kept["maneuver"].value_counts().items()}
-        excluded = self.labels[self.labels["excluded"] != EXCLUDED_NONE]
-        counts.update({f"excluded.{name}": int(n) for name, n in excluded["excluded"].value_counts().items()})
-        counts["tracks"] = len(self.labels)
-        counts["kept"] = len(kept)
-        return counts
+        return label_counts(self.labels)
+
+
+def label_counts(labels: pd.DataFrame) -> dict[str, int]:
+    """A labels table's counts: ``maneuver.<name>`` among kept tracks, ``excluded.<reason>``,
+    ``tracks`` and ``kept``."""
+    kept = labels[labels["excluded"] == EXCLUDED_NONE]
+    counts = {f"maneuver.{name}": int(n) for name, n in kept["maneuver"].value_counts().items()}
+    excluded = labels[labels["excluded"] != EXCLUDED_NONE]
+    counts.update({f"excluded.{name}": int(n) for name, n in excluded["excluded"].value_counts().items()})
+    counts["tracks"] = len(labels)
+    counts["kept"] = len(kept)
+    return counts
 
 
 def frames_table(recording: Recording, roads: RoadLabels, labels: pd.DataFrame) -> pd.DataFrame:

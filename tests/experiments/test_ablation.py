@@ -37,8 +37,9 @@ def test_a_parallel_sweep_reports_progress_shares_the_base_run_and_writes_its_fi
     assert sorted(variant for variant, _, _ in progress) == ["base", "base", "tanh", "tanh"]
     assert sorted(p.name for p in (out / "runs").iterdir()) == ["base_s0", "base_s1", "tanh_s0", "tanh_s1"]
 
-    written = pd.read_csv(out / "results.csv")
+    written = pd.read_csv(out / "results.csv", keep_default_na=False)
     assert list(written.columns) == list(RESULT_COLUMNS), "no index column"
+    assert written["error"].tolist() == [""] * 6, "no run failed"
     # The CSV reads the experiment ("1", "2", "ours") back as numbers where it can.
     pd.testing.assert_frame_equal(written.drop(columns="experiment"), results.drop(columns="experiment"), check_dtype=False)
     assert written["experiment"].astype(str).tolist() == results["experiment"].astype(str).tolist()

@@ -236,7 +236,7 @@ def test_validation_scores_are_the_metrics_of_the_models_own_predictions_even_wh
     network.eval()
     val = _toy(60, 4)
     predicted = predict_proba(network, val.features).argmax(axis=1)
-    loss, accuracy, macro_f1 = _evaluate(network, val.features, val.label, torch.device("cpu"))
+    _, accuracy, macro_f1 = _evaluate(network, val.features, val.label, torch.device("cpu"))
     assert accuracy == pytest.approx(float(np.mean(predicted == val.label)))
     assert macro_f1 == pytest.approx(f1_score(val.label, predicted, labels=np.unique(val.label), average="macro", zero_division=0))
     never_predicted = next(k for k in range(3) if not np.any(predicted == k))
