@@ -194,3 +194,23 @@ def test_a_roadmap_may_hold_exactly_the_most_roads_and_not_one_more() -> None:
     with pytest.raises(RoadmapError) as error:
         Roadmap.from_dict({"format": "intent-roadmap/1", "locationId": 1, "roads": roads(MAX_ROADS + 1)})
     assert f"{MAX_ROADS + 1} roads (a roadmap may have at most {MAX_ROADS})." in str(error.value)
+
+
+def test_a_roadmap_built_in_code_is_held_to_the_same_road_limit() -> None:
+    from intent_core.roadmap import MAX_ROADS, Road
+
+    roads = [Road(f"r{i}", ((i, 0.0), (i + 1, 0.0), (i, 1.0)), HeadingRange(0.0, 90.0)) for i in range(MAX_ROADS + 1)]
+    with pytest.raises(RoadmapError) as error:
+        Roadmap(location_id=1, roads=roads)
+    assert str(error.value) == f"{MAX_ROADS + 1} roads (a roadmap may have at most {MAX_ROADS})."
+
+
+def test_a_broken_transition_is_named_by_its_number_and_what_was_found() -> None:
+    base = {"format": "intent-roadmap/1", "locationId": 1, "roads": [{"id": "a", "polygon": [[0, 0], [1, 0], [0, 1]], "heading": [0, 90]}]}
+    good = {"from": "a", "to": "a", "maneuver": "u_turn"}
+    with pytest.raises(RoadmapError) as not_object:
+        Roadmap.from_dict({**base, "transitions": [good, 7]}, source="map.json")
+    assert str(not_object.value) == "map.json: transition #2 must be an object, found int."
+    with pytest.raises(RoadmapError) as not_string:
+        Roadmap.from_dict({**base, "transitions": [{**good, "to": 5}]}, source="map.json")
+    assert str(not_string.value) == "map.json: transition #1 needs a string 'to', found 5."

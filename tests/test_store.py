@@ -8,6 +8,7 @@ import pandas as pd
 import pytest
 
 from intent_core.data import load_recording
+from intent_core.errors import IntentError
 from intent_core.labelling import label_recording, read_labels_csv, write_labels_csv
 from intent_core.roadmap import Roadmap, roadmap_filename
 from intent_core.store import LabelStore, StaleEditError
@@ -70,6 +71,13 @@ def test_reimport_keeps_human_decisions_and_flags_changed_ones(auto_labels: pd.D
     assert rows.loc[decided, "auto_maneuver"] == "u_turn" and rows.loc[decided, "needs_review"] == 1
     assert rows.loc[untouched, "maneuver"] == "u_turn" and rows.loc[untouched, "needs_review"] == 0
     assert store.import_auto(changed) == {"inserted": 0, "updated": 0, "flagged": 0}, "an unchanged re-import changes nothing"
+    # The pipeline's own changes are audited under its name: the new automatic maneuver of each.
+    before = auto_labels.set_index("trackId")["autoManeuver"]
+    pipeline = store.audit(7).query("annotator == 'pipeline'")
+    assert pipeline[["track_id", "field", "old", "new"]].values.tolist() == [
+        [decided, "auto_maneuver", before[decided], "u_turn"],
+        [untouched, "auto_maneuver", before[untouched], "u_turn"],
+    ]
     # Confirming the flagged track's decision as it stands clears the flag, and the audit says so (1 -> 0).
     store.decide(7, decided, expected_version=store.get(7, decided).version, annotator="bo", maneuver="right")
     assert store.table(7).set_index("track_id").loc[decided, "needs_review"] == 0
@@ -112,8 +120,6 @@ def test_export_import_round_trip(auto_labels: pd.DataFrame, tmp_path: Path) -> 
 
 
 def test_bad_decisions_and_a_corrupt_store_give_one_sentence(auto_labels: pd.DataFrame, tmp_path: Path) -> None:
-    from intent_core.errors import IntentError
-
     store = LabelStore(tmp_path / "labels.sqlite")
     store.import_auto(auto_labels)
     track = _vehicle(auto_labels)
@@ -293,3 +299,17 @@ def test_a_stale_edit_names_who_changed_the_track_or_someone() -> None:
     )
     anonymous = StaleEditError(7, 3, {"annotator": "", "status": "auto", "maneuver": ""})
     assert "changed by someone at an unknown time (now auto, maneuver –)" in str(anonymous)
+
+
+def test_a_decision_without_an_annotator_or_with_an_unknown_status_is_one_sentence(auto_labels: pd.DataFrame, tmp_path: Path) -> None:
+    store = LabelStore(tmp_path / "labels.sqlite")
+    store.import_auto(auto_labels)
+    track = _vehicle(auto_labels)
+    version = store.get(7, track).version
+    with pytest.raises(ValueError) as bad_status:
+        store.decide(7, track, expected_version=version, annotator="ana", status="maybe")
+    assert str(bad_status.value) == "status must be one of auto, accepted, corrected, rejected, got 'maybe'"
+    with pytest.raises(IntentError) as nameless:
+        store.decide(7, track, expected_version=version, annotator="  ", status="accepted")
+    assert str(nameless.value) == "Enter your annotator name in the sidebar first: every decision is stored with it."
+    assert store.get(7, track).version == version, "nothing was written"

@@ -332,7 +332,10 @@ def evaluate_saved(model_dir: Path, spec: DataSpec, test_ids: Sequence[int], wri
 
     model = IntentModel.load(model_dir)
     metrics = read_metrics(model_dir) or {}
-    metrics.update(evaluate_model(model, spec, test_ids))
+    evaluated = evaluate_model(model, spec, test_ids)
+    if "baselines" not in evaluated:
+        metrics.pop("baselines", None)  # they were fitted for the old test: not to be shown beside the new one
+    metrics.update(evaluated)
     if write:
         atomic_write_text(Path(model_dir) / METRICS_FILE, json.dumps(metrics, indent=2) + "\n")
     return metrics

@@ -76,7 +76,11 @@ def test_a_markdown_table_shows_missing_values_as_a_dash_and_numbers_to_four_pla
 
     from intent_core.experiments.paper_tables import _markdown
 
-    table = pd.DataFrame({"base": [0.91514, float("nan")], "tanh": [None, "n/a"]}, index=["Test Accuracy", "Test Loss"])
+    # An object column keeps None as None (a str column would turn it into NaN).
+    table = pd.DataFrame(
+        {"base": [0.91514, float("nan")], "tanh": pd.Series([None, "n/a"], dtype=object, index=["Test Accuracy", "Test Loss"])}
+    )
+    assert table.loc["Test Accuracy", "tanh"] is None
     assert _markdown(table, "metric") == [
         "| metric | base | tanh |",
         "|---|---|---|",

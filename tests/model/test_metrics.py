@@ -111,3 +111,13 @@ def test_baselines_block_reads_old_and_new_layouts() -> None:
     assert baselines_of({"baselines": block}) == block
     assert baselines_of({"baselines": {"test": block}}) == block, "metrics.json written before the trees baseline"
     assert baselines_of({}) == {}
+
+
+def test_a_class_never_predicted_has_precision_zero_and_no_windows_have_no_loss() -> None:
+    y_true = np.array([0, 1, 2, 2])
+    probabilities = one_hot(np.array([0, 0, 1, 1]))  # right (2) is never predicted
+    metrics = classification_metrics(y_true, probabilities)
+    precision = {name: values["precision"] for name, values in metrics["per_class"].items()}
+    assert precision == {"straight": 0.5, "left": 0.0, "right": 0.0}
+    empty = classification_metrics(np.zeros(0, dtype=np.int64), np.zeros((0, 3)))
+    assert empty["n"] == 0 and empty["loss"] is None

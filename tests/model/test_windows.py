@@ -110,6 +110,11 @@ def test_split_by_track_never_shares_a_track() -> None:
     assert len(set(windows.track_id[val])) == 10
     leaky_train, leaky_val = split_train_val(windows, 0.25, seed=3, split="random-window")
     assert set(windows.track_id[leaky_train]) & set(windows.track_id[leaky_val]), "the paper's split leaks tracks"
+    assert len(leaky_val) == round(0.25 * len(windows)) and not set(leaky_train) & set(leaky_val)
+    assert sorted([*leaky_train, *leaky_val]) == list(range(len(windows)))
+    with pytest.raises(ValueError) as unknown:
+        split_train_val(windows, 0.25, seed=3, split="by-day")
+    assert str(unknown.value) == "Unknown split 'by-day' (expected one of track, random-window)."
 
 
 def test_undersampling_cuts_the_majority_to_the_runner_up() -> None:

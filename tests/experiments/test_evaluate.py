@@ -1,0 +1,76 @@
+"""Evaluating a saved model in-process: its metrics by hand, the baselines as training wrote them,
+--no-write, and the split the forms offer first."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from intent_core.cli import main
+from intent_core.experiments.runs import DataSpec, default_split, evaluate_saved, windows_of
+from intent_core.model.checkpoint import IntentModel
+from tests.test_cli import TINY_MODEL
+
+
+@pytest.fixture(scope="module")
+def tiny_model(small_dataset_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("evaluate") / "tiny"
+    assert main(["train", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(folder), *TINY_MODEL]) == 0
+    return folder
+
+
+def test_evaluate_scores_the_model_by_hand_and_refits_the_baselines_training_wrote(
+    tiny_model: Path, small_dataset_dir: Path, tmp_path: Path
+) -> None:
+    model_dir = tmp_path / "model"
+    shutil.copytree(tiny_model, model_dir)
+    trained = json.loads((model_dir / "metrics.json").read_text())
+    before = (model_dir / "metrics.json").read_bytes()
+    spec = DataSpec(small_dataset_dir, workspace=tmp_path / "ws")
+
+    metrics = evaluate_saved(model_dir, spec, [8], write=False)
+    assert (model_dir / "metrics.json").read_bytes() == before, "write=False (--no-write) leaves metrics.json alone"
+    model = IntentModel.load(model_dir)
+    windows = windows_of(DataSpec(small_dataset_dir, workspace=tmp_path / "other").labelled([8]), model.window)
+    predicted = model.predict_raw(windows.features).argmax(axis=1)
+    assert metrics["test"]["accuracy"] == pytest.approx(float(np.mean(predicted == windows.label)), abs=1e-12)
+    assert (metrics["test"]["n"], metrics["test"]["recordings"]) == (len(windows), [8])
+    # The same training recordings, split and balance as training used: the same baselines.
+    for name in ("majority", "kinematic", "trees"):
+        assert metrics["baselines"][name]["accuracy"] == pytest.approx(trained["baselines"][name]["accuracy"], abs=1e-12), name
+
+    written = evaluate_saved(model_dir, spec, [8])
+    assert json.loads((model_dir / "metrics.json").read_text()) == json.loads(json.dumps(written))
+    assert written["epochs_run"] == trained["epochs_run"], "the other keys of metrics.json are kept"
+
+
+def test_evaluate_without_the_training_recordings_keeps_the_models_metrics_and_drops_the_baselines(
+    tiny_model: Path, small_dataset_dir: Path, tmp_path: Path
+) -> None:
+    data = tmp_path / "only_08"
+    data.mkdir()
+    for path in small_dataset_dir.glob("08_*"):
+        shutil.copy(path, data / path.name)
+    shutil.copy(small_dataset_dir / "location_102.roadmap.json", data)
+    model_dir = tmp_path / "model"
+    shutil.copytree(tiny_model, model_dir)
+    config = json.loads((model_dir / "config.json").read_text())
+    config["data"]["data_dir"] = str(tmp_path / "moved_away")
+    (model_dir / "config.json").write_text(json.dumps(config))
+    metrics = evaluate_saved(model_dir, DataSpec(data, workspace=tmp_path / "ws"), [8])
+    assert metrics["test"]["n"] > 0 and metrics["test"]["recordings"] == [8]
+    assert "baselines" not in metrics, "no stale baselines (fitted for another test) beside the new test metrics"
+    assert "baselines" not in json.loads((model_dir / "metrics.json").read_text())
+
+
+def test_the_offered_split_is_the_folders_splits_json_else_all_but_the_last(tmp_path: Path) -> None:
+    assert default_split(tmp_path, [3, 1, 2]) == ([3, 1], [2])
+    (tmp_path / "splits.json").write_text(json.dumps({"train": [1, 2, 9], "test": [3, 8]}))
+    assert default_split(tmp_path, [1, 2, 3]) == ([1, 2], [3]), "ids the folder lacks are dropped"
+    assert default_split(tmp_path, [1, 2]) == ([1], [2]), "no test id left: the plain rule"
+    (tmp_path / "splits.json").write_text("{not json")
+    assert default_split(tmp_path, [1, 2, 3]) == ([1, 2], [3])
