@@ -110,7 +110,9 @@ def main() -> int:
     parser.add_argument("--max-children", type=int, default=2)
     parser.add_argument("--batch", type=int, default=0, help="run this many unchecked mutants of each group per round (0: all at once)")
     parser.add_argument(
-        "--recheck-survivors", action="store_true", help="first run the sampled survivors again (after tests were added to kill them)"
+        "--recheck-survivors",
+        action="store_true",
+        help="first run the sampled survivors (and those no test ran) again, after tests were added to kill them",
     )
     args = parser.parse_args()
     statuses = mutant_statuses()
@@ -119,7 +121,7 @@ def main() -> int:
         # mutmut runs the names it is given in its own order (module by module): batches of each
         # group in turn make a run stopped early hold some of every group.
         if args.recheck_survivors:
-            survivors = [n for names in chosen.values() for n in names if statuses.get(n) == "survived"]
+            survivors = [n for names in chosen.values() for n in names if statuses.get(n) in ("survived", "no tests")]
             if survivors:
                 print(f"running the {len(survivors)} sampled survivors again", flush=True)
                 subprocess.run([MUTMUT, "run", "--max-children", str(args.max_children), *survivors], check=False)
