@@ -189,3 +189,21 @@ def test_the_cluster_command_reports_the_instances_resources(ray_instance, capsy
     assert reported == {
         "address": "local", "nodes": 1, "cpus": float(RAY_CPUS), "gpus": 0.0, "memory_gib": round(resources["memory"] / 2**30, 1),
     }  # fmt: skip
+
+
+def test_runs_that_fail_on_the_nodes_are_rows_with_their_error_and_the_command_says_so(ray_instance, tmp_path: Path, capsys) -> None:
+    import socket
+
+    missing, out = tmp_path / "not_on_the_nodes", tmp_path / "sweep"
+    argv = ["ablate", "--data", str(missing), "--train", "7", "--test", "8", "--out", str(out), "--epochs", "1", "--only", "base,tanh"]
+    assert main([*argv, "--engine", "ray"]) == 1
+    reason = (
+        f"IntentError: The recordings folder {missing} is not visible on node {socket.gethostname()}: "
+        "put it on a folder every node mounts at the same path, or pass --ship-data."
+    )
+    assert capsys.readouterr().err == f"error: 2 run(s) failed: base seed 0: {reason}; tanh seed 0: {reason}\n"
+    table = pd.read_csv(out / "results.csv", keep_default_na=False)
+    assert table[["variant", "seed", "error", "test_accuracy"]].values.tolist() == [["base", 0, reason, ""], ["tanh", 0, reason, ""]]
+    summary = json.loads((out / "ablation.json").read_text())
+    assert (summary["runs_finished"], summary["runs_failed"], summary["complete"]) == (0, 2, True)
+    assert "| base model |" not in (out / "results.md").read_text(), "failed runs are left out of the tables"
