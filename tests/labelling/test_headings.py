@@ -105,3 +105,14 @@ def test_a_range_just_short_of_the_circle_is_the_full_circle() -> None:
     # A margin past the whole circle is the whole circle, from 0.
     (wide,) = suggest_heading_ranges(headings, margin_deg=179.0, min_gap_deg=30.0)
     assert (wide.heading.lo_deg, wide.heading.hi_deg) == (0.0, 360.0)
+
+
+def test_a_mode_across_the_seam_stays_whole_when_another_gap_is_almost_as_wide() -> None:
+    # Gaps: 0.5 -> 160 is 159.5 degrees (the widest), 200 -> 340 is 140 and 359 -> 360.5 is 1.5. The
+    # circle is cut in the widest gap, so 340..359 and 0.5 form one mode of 21 headings.
+    seam = [*range(340, 360), 0.5]
+    other = list(range(160, 201, 2))
+    suggestions = suggest_heading_ranges(np.array([*seam, *other], dtype=float))
+    assert sorted(s.samples for s in suggestions) == [21, 21]
+    across = next(s for s in suggestions if s.heading.contains(np.array([350.0]))[0])
+    assert across.samples == len(seam) and across.heading.contains(np.array([0.5]))[0]
