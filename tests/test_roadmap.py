@@ -214,3 +214,27 @@ def test_a_broken_transition_is_named_by_its_number_and_what_was_found() -> None
     with pytest.raises(RoadmapError) as not_string:
         Roadmap.from_dict({**base, "transitions": [{**good, "to": 5}]}, source="map.json")
     assert str(not_string.value) == "map.json: transition #1 needs a string 'to', found 5."
+
+
+def test_a_transition_with_an_unknown_maneuver_names_the_ones_allowed() -> None:
+    base = {"format": "intent-roadmap/1", "locationId": 1, "roads": [{"id": "a", "polygon": [[0, 0], [1, 0], [0, 1]], "heading": [0, 90]}]}
+    with pytest.raises(RoadmapError) as error:
+        Roadmap.from_dict({**base, "transitions": [{"from": "a", "to": "a", "maneuver": "sideways"}]})
+    assert str(error.value).endswith(
+        "transition 'a' -> 'a': unknown maneuver 'sideways' (expected one of straight, left, right, u_turn, unknown)."
+    )
+
+
+def test_the_workspace_roadmap_of_a_location_wins_over_the_data_folders(tmp_path: Path) -> None:
+    from intent_core.roadmap import find_roadmap_path
+    from intent_core.workspace import Workspace
+
+    data, workspace = tmp_path / "data", Workspace.resolve(tmp_path / "ws")
+    data.mkdir()
+    assert find_roadmap_path(101, data, workspace) is None
+    (data / "location_101.roadmap.json").write_text("{}")
+    assert find_roadmap_path(101, data, workspace) == data / "location_101.roadmap.json"
+    workspace.roadmaps_dir.mkdir(parents=True, exist_ok=True)
+    (workspace.roadmaps_dir / "location_101.roadmap.json").write_text("{}")
+    assert find_roadmap_path(101, data, workspace) == workspace.roadmaps_dir / "location_101.roadmap.json"
+    assert find_roadmap_path(102, data, workspace) is None

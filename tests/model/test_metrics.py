@@ -120,4 +120,4 @@ def test_a_class_never_predicted_has_precision_zero_and_no_windows_have_no_loss(
     precision = {name: values["precision"] for name, values in metrics["per_class"].items()}
     assert precision == {"straight": 0.5, "left": 0.0, "right": 0.0}
     empty = classification_metrics(np.zeros(0, dtype=np.int64), np.zeros((0, 3)))
-    assert empty["n"] == 0 and empty["loss"] is None
+    assert empty["n"] == 0 and empty["loss"] is None and empty["accuracy"] is None

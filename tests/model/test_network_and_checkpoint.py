@@ -243,3 +243,18 @@ def test_validation_scores_are_the_metrics_of_the_models_own_predictions_even_wh
     all_wrong = np.full(len(val), never_predicted, dtype=np.int64)
     _, accuracy, macro_f1 = _evaluate(network, val.features, all_wrong, torch.device("cpu"))
     assert (accuracy, macro_f1) == (0.0, 0.0)
+
+
+def test_an_epochs_training_loss_and_accuracy_are_over_every_batch() -> None:
+    """One layer (no batch norm) and a learning rate too small to move the weights: every batch
+    sees the initial network, so the epoch's figures are its loss and accuracy on all windows."""
+    from intent_core.model.inference import predict_proba
+
+    train = _toy(300, 7)  # 10 batches of 32 (the last one 12)
+    trained = train_model(train, train.subset(np.arange(0)), ModelConfig(input_size=2, layers=1, units=8), TrainConfig(
+        epochs=1, seed=4, learning_rate=1e-30, balance=False, val_fraction=0.0,
+    ))  # fmt: skip
+    probabilities = predict_proba(trained.model, trained.standardiser.transform(train.features))
+    record = trained.history[0]
+    assert record.train_accuracy == pytest.approx(float(np.mean(probabilities.argmax(axis=1) == train.label)), abs=1e-12)
+    assert record.train_loss == pytest.approx(float(-np.mean(np.log(probabilities[np.arange(len(train)), train.label]))), rel=1e-4)
