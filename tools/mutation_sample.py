@@ -15,6 +15,7 @@ names, or with this script, to generate them).
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import random
 import re
@@ -110,13 +111,26 @@ def main() -> int:
     parser.add_argument("--max-children", type=int, default=2)
     parser.add_argument("--batch", type=int, default=0, help="run this many unchecked mutants of each group per round (0: all at once)")
     parser.add_argument(
+        "--sample-file",
+        type=Path,
+        default=None,
+        help="JSON of the sample per group: written on the first run, read after (code added later leaves it alone)",
+    )
+    parser.add_argument("--recheck-only", action="store_true", help="with --recheck-survivors: run no further rounds")
+    parser.add_argument(
         "--recheck-survivors",
         action="store_true",
         help="first run the sampled survivors (and those no test ran) again, after tests were added to kill them",
     )
     args = parser.parse_args()
     statuses = mutant_statuses()
-    chosen = sample(list(statuses), args.per_group, args.seed)
+    if args.sample_file is not None and args.sample_file.is_file():
+        # The sample drawn when the scores were first measured: new functions would reshuffle a fresh draw.
+        chosen = {group: [n for n in names if n in statuses] for group, names in json.loads(args.sample_file.read_text()).items()}
+    else:
+        chosen = sample(list(statuses), args.per_group, args.seed)
+        if args.sample_file is not None:
+            args.sample_file.write_text(json.dumps(chosen, indent=1) + "\n")
     if not args.report and not args.survivors:
         # mutmut runs the names it is given in its own order (module by module): batches of each
         # group in turn make a run stopped early hold some of every group.
@@ -127,7 +141,7 @@ def main() -> int:
                 subprocess.run([MUTMUT, "run", "--max-children", str(args.max_children), *survivors], check=False)
                 statuses = mutant_statuses()
                 print(report(chosen, statuses), flush=True)
-        while True:
+        while not args.recheck_only:
             unchecked = {g: [n for n in names if statuses.get(n) in (None, "not checked")] for g, names in chosen.items()}
             batch = [n for names in unchecked.values() for n in (names[: args.batch] if args.batch else names)]
             if not batch:
