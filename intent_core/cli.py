@@ -156,13 +156,15 @@ def _cmd_label_all(args: argparse.Namespace) -> int:
     failed = summary[summary["error"] != ""]
     stored = f"; imported into {store.path}" if store is not None else ""
     print(f"wrote {len(summary) - len(failed)} labels CSV(s) and {SUMMARY_CSV} to {args.out}{stored}")
-    if len(failed):
-        print(
-            f"error: {len(failed)} recording(s) failed: " + "; ".join(f"{r.recordingId:02d}: {r.error}" for r in failed.itertuples()),
-            file=sys.stderr,
-        )
-        return 1
-    return 0
+    return _report_failures("recording(s)", [f"{r.recordingId:02d}: {r.error}" for r in failed.itertuples()])
+
+
+def _report_failures(what: str, failures: list[str]) -> int:
+    """Exit status 1 with one line naming every failure, or 0 without any."""
+    if not failures:
+        return 0
+    print(f"error: {len(failures)} {what} failed: " + "; ".join(failures), file=sys.stderr)
+    return 1
 
 
 def _cmd_label(args: argparse.Namespace) -> int:
@@ -436,14 +438,7 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
         print(f"interrupted: the runs finished so far are in {args.out}/results.csv", file=sys.stderr)
         return 130
     print(f"results written to {args.out}/results.csv and {args.out}/results.md")
-    failed = failed_runs(results)
-    if len(failed):
-        print(
-            f"error: {len(failed)} run(s) failed: " + "; ".join(f"{r.variant} seed {r.seed}: {r.error}" for r in failed.itertuples()),
-            file=sys.stderr,
-        )
-        return 1
-    return 0
+    return _report_failures("run(s)", [f"{r.variant} seed {r.seed}: {r.error}" for r in failed_runs(results).itertuples()])
 
 
 def _cmd_cluster(args: argparse.Namespace) -> int:
