@@ -137,3 +137,16 @@ def pytest_terminal_summary(terminalreporter) -> None:
         terminalreporter.write_line(f"{layer}: {percent:.1f}% ({verdict})", red=below and enforced, green=not below)
     if not enforced:
         terminalreporter.write_line(f"Floors not enforced: {_coverage_verdict.not_enforced_because}.")
+
+
+@pytest.fixture()
+def clean_main(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A plain ``__main__`` for tests whose code spawns worker processes.
+
+    A spawned worker first re-runs the parent's ``__main__`` file. An AppTest earlier in the
+    session leaves app.py there (Streamlit runs a page as ``__main__``), and a worker running the
+    app dies. The sweep's real parents (the CLI, the job worker) have their own ``__main__``."""
+    import sys
+    import types
+
+    monkeypatch.setitem(sys.modules, "__main__", types.ModuleType("__main__"))

@@ -10,6 +10,7 @@ import pytest
 
 from intent_core.cli import main
 from intent_core.engine import EngineConfig, EngineError, Progress, check_reachable, format_duration, resolve_address
+from intent_core.errors import IntentError
 from intent_core.experiments.specs import AblationJobSpec
 
 
@@ -133,3 +134,48 @@ def test_label_all_reports_a_recording_without_a_roadmap_and_labels_the_rest(sma
     assert summary["error"].str.startswith("No roadmap for location 102").tolist() == [False, True]
     assert summary.loc[1, "tracks"] == "", "a failed recording's counts are empty, not zero"
     assert (out / "07_labels.csv").is_file() and not (out / "08_labels.csv").exists()
+
+
+def test_a_label_task_with_shipped_files_labels_like_the_folder(small_dataset_dir: Path, tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    import pandas as pd
+
+    from intent_core.labelling.batch import _label_task, plan_label_tasks
+
+    shipped = plan_label_tasks(small_dataset_dir, dataset=None, workspace=tmp_path / "ws", roadmap=None, ship_data=True)
+    assert [task.recording_id for task in shipped] == [7, 8]
+    assert set(shipped[0].files or {}) >= {"07_tracks.csv", "07_tracksMeta.csv", "07_recordingMeta.csv"}
+    from_files, _ = _label_task(replace(shipped[0], data_dir=str(tmp_path / "not_here")))
+    from_folder, _ = _label_task(replace(shipped[0], files=None))
+    pd.testing.assert_frame_equal(from_files, from_folder)
+
+
+def test_a_run_on_a_node_comes_back_whole_and_names_the_drivers_files(small_dataset_dir: Path, tmp_path: Path) -> None:
+    """The Ray task's body, in-process: trained from shipped bytes in a scratch folder, sent back
+    as the row and the folder's files, written on the driver with the driver's paths."""
+    import json
+    from dataclasses import replace
+
+    from intent_core.experiments.ablation import _receive_run, _Run, _run_on_node, ship_data
+    from intent_core.experiments.variants import VARIANTS
+
+    spec = AblationJobSpec(
+        data_dir=str(small_dataset_dir), train_ids=(7,), test_ids=(8,), workspace=str(tmp_path / "ws"), out_dir=str(tmp_path / "out"),
+        epochs=1, only=("base",), engine="ray", ship_data=True,
+    )  # fmt: skip
+    shipped = ship_data(spec)
+    assert sorted(shipped.roadmaps) == ["101_location_101.roadmap.json", "102_location_102.roadmap.json"]
+    run = _Run(spec, next(v for v in VARIANTS if v.name == "base"), 0, 1, str(tmp_path / "out" / "runs" / "base_s0"))
+    row, files = _run_on_node(run, shipped)
+    assert {"config.json", "metrics.json", "weights.safetensors", "history.json"} <= set(files)
+    _receive_run(files, run, shipped)
+    folder = tmp_path / "out" / "runs" / "base_s0"
+    metrics = json.loads((folder / "metrics.json").read_text())
+    assert row["test_accuracy"] == metrics["test"]["accuracy"] and row["epochs"] == 1
+    data = json.loads((folder / "config.json").read_text())["data"]
+    assert data["data_dir"] == str(small_dataset_dir.resolve()) and data["shipped_to_nodes"] is True
+    assert data["roadmaps"]["101"]["path"] == str((small_dataset_dir / "location_101.roadmap.json").resolve())
+    elsewhere = replace(spec, data_dir=str(tmp_path / "gone"), ship_data=False)
+    with pytest.raises(IntentError, match="is not visible on node"):
+        _run_on_node(replace(run, spec=elsewhere), None)

@@ -123,7 +123,7 @@ def _spec(data: Path, out: Path, workspace: Path, **engine) -> AblationJobSpec:
 
 
 def test_a_ray_sweep_gives_the_local_engines_metrics_and_models_for_the_same_seeds(
-    ray_instance, small_dataset_dir: Path, tmp_path: Path
+    ray_instance, small_dataset_dir: Path, tmp_path: Path, clean_main: None
 ) -> None:
     local = run_ablation(_spec(small_dataset_dir, tmp_path / "local", tmp_path / "ws"))
     streamed: list[int] = []

@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import json
-import sys
 import time
-import types
 from pathlib import Path
 
 import pandas as pd
@@ -16,12 +14,8 @@ from intent_core.experiments.variants import VARIANTS
 
 
 def test_a_parallel_sweep_reports_progress_shares_the_base_run_and_writes_its_files(
-    small_dataset_dir: Path, tmp_path: Path, monkeypatch
+    small_dataset_dir: Path, tmp_path: Path, clean_main: None
 ) -> None:
-    # A spawned worker first re-runs the parent's __main__ file. An AppTest earlier in the session
-    # leaves app.py there (Streamlit runs a page as __main__), and a worker running the app dies:
-    # the sweep's real parents (the CLI, the job worker) have their own __main__.
-    monkeypatch.setitem(sys.modules, "__main__", types.ModuleType("__main__"))
     out = tmp_path / "sweep"
     spec = AblationJobSpec(
         data_dir=str(small_dataset_dir), train_ids=(7,), test_ids=(8,), workspace=str(tmp_path / "ws"), out_dir=str(out),
