@@ -173,10 +173,12 @@ def engine_ui() -> EngineConfig:
         return EngineConfig()
     if st.button("Check the cluster", key="ablation_cluster_check", help="Connect and show the nodes, CPUs, GPUs and memory"):
         try:
-            st.session_state["ablation_cluster"] = describe_cluster(address)
+            st.session_state["ablation_cluster"] = {**describe_cluster(address), "asked": address}
         except IntentError as error:
-            st.session_state["ablation_cluster"] = {"error": str(error)}
+            st.session_state["ablation_cluster"] = {"error": str(error), "asked": address}
     cluster = st.session_state.get("ablation_cluster")
+    if cluster and cluster.get("asked") != address:
+        cluster = None  # asked of another address: not this one's answer
     if cluster and "error" in cluster:
         st.error(cluster["error"])
     elif cluster:

@@ -269,7 +269,10 @@ def test_models_ablation_on_ray_names_an_unreachable_cluster_and_its_job_carries
     app.button(key="ablation_cluster_check").click().run()
     assert not app.exception
     assert [error.value for error in app.error] == [sentence]
+    app.text_input(key="ablation_address").set_value("").run()
+    assert not app.error, "the answer was for the other address"
 
+    app.text_input(key="ablation_address").set_value(address).run()
     app.number_input(key="ablation_epochs").set_value(1)
     app.button(key="ablation_submit").click().run()
     assert not app.exception
