@@ -15,7 +15,7 @@ from __future__ import annotations
 import os
 import socket
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -222,6 +222,33 @@ def cluster_summary(ray: Any) -> dict[str, Any]:
     }
 
 
+def pack_files(paths: Iterable[Path | str], root: Path | str) -> dict[str, bytes]:
+    """The files among ``paths`` as bytes, keyed by their path relative to ``root`` (for a task on
+    a node that does not see ``root``); missing paths are left out."""
+    root = Path(root)
+    return {Path(path).relative_to(root).as_posix(): Path(path).read_bytes() for path in paths if Path(path).is_file()}
+
+
+def unpack_files(files: dict[str, bytes], into: Path) -> list[Path]:
+    """Write :func:`pack_files`' output under ``into``; the paths written, in its order."""
+    written = []
+    for name, content in files.items():
+        path = into / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(content)
+        written.append(path)
+    return written
+
+
+def require_visible_folder(folder: Path | str) -> None:
+    """One sentence if this node does not see ``folder`` (the driver's data folder, not shipped)."""
+    if not Path(folder).is_dir():
+        raise IntentError(
+            f"The recordings folder {folder} is not visible on node {socket.gethostname()}: "
+            "put it on a folder every node mounts at the same path, or pass --ship-data."
+        )
+
+
 def describe_cluster(address: str | None, timeout_s: float = CONNECT_TIMEOUT_S) -> dict[str, Any]:
     """:func:`cluster_summary` of the cluster at ``address`` (None: a local Ray instance), asked
     from a child process: Ray wants to start in a main thread, which a page's script is not."""
@@ -315,6 +342,9 @@ __all__ = [
     "cluster_summary",
     "describe_cluster",
     "format_duration",
+    "pack_files",
     "ray_session",
+    "require_visible_folder",
     "resolve_address",
+    "unpack_files",
 ]

@@ -8,7 +8,6 @@ Each variant changes the base model in one setting. Runs go to ``RESULTS_DIR/run
 from __future__ import annotations
 
 import json
-import socket
 import tempfile
 import time
 from collections.abc import Callable
@@ -20,7 +19,7 @@ from typing import Any, Final
 
 import pandas as pd
 
-from intent_core.engine import TaskOutcome, TaskResources, ray_session
+from intent_core.engine import TaskOutcome, TaskResources, pack_files, ray_session, require_visible_folder, unpack_files
 from intent_core.errors import IntentError
 from intent_core.experiments.paper_tables import results_markdown
 from intent_core.experiments.runs import DataSpec, check_split, train_and_evaluate
@@ -129,10 +128,7 @@ def ship_data(spec: AblationJobSpec) -> ShippedData:
     recordings: dict[str, bytes] = {}
     locations = set()
     for recording_id in (*spec.train_ids, *spec.test_ids):
-        source = find_recording(data_dir, recording_id, spec.dataset)
-        for path in source.files.values():
-            if Path(path).is_file():
-                recordings[Path(path).relative_to(data_dir).as_posix()] = Path(path).read_bytes()
+        recordings |= pack_files(find_recording(data_dir, recording_id, spec.dataset).files.values(), data_dir)
         locations.add(_location_of(data, recording_id))
     roadmaps, origins = {}, {}
     for location in sorted(locations):
@@ -159,16 +155,6 @@ def _data_of(spec: AblationJobSpec) -> DataSpec:
     )
 
 
-def _write_files(files: dict[str, bytes], into: Path) -> list[Path]:
-    written = []
-    for name, content in files.items():
-        path = into / name
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(content)
-        written.append(path)
-    return written
-
-
 def _run_on_node(run: _Run, shipped: ShippedData | None) -> tuple[dict[str, Any], dict[str, bytes]]:
     """One variant and seed as a Ray task: trained in a scratch folder on whichever node runs it,
     and sent back whole (the row and the run folder's files), so nothing needs a shared disk but
@@ -177,22 +163,18 @@ def _run_on_node(run: _Run, shipped: ShippedData | None) -> tuple[dict[str, Any]
         scratch = Path(scratch_dir)
         spec = run.spec
         if shipped is not None:
-            _write_files(shipped.recordings, scratch / "data")
+            unpack_files(shipped.recordings, scratch / "data")
             spec = replace(
                 spec,
                 data_dir=str(scratch / "data"),
-                roadmaps=tuple(map(str, _write_files(shipped.roadmaps, scratch / "roadmaps"))),
-                labels_csvs=tuple(map(str, _write_files(shipped.labels_csvs, scratch / "labels"))),
+                roadmaps=tuple(map(str, unpack_files(shipped.roadmaps, scratch / "roadmaps"))),
+                labels_csvs=tuple(map(str, unpack_files(shipped.labels_csvs, scratch / "labels"))),
                 workspace=str(scratch / "workspace"),
             )
-        elif not Path(spec.data_dir).is_dir():
-            raise IntentError(
-                f"The recordings folder {spec.data_dir} is not visible on node {socket.gethostname()}: "
-                "put it on a folder every node mounts at the same path, or pass --ship-data."
-            )
+        else:
+            require_visible_folder(spec.data_dir)
         row = _run_one(replace(run, spec=spec, out_dir=str(scratch / "run")))
-        folder = scratch / "run"
-        files = {path.relative_to(folder).as_posix(): path.read_bytes() for path in sorted(folder.rglob("*")) if path.is_file()}
+        files = pack_files(sorted((scratch / "run").rglob("*")), scratch / "run")
     return row, files
 
 
@@ -203,7 +185,7 @@ def _receive_run(files: dict[str, bytes], run: _Run, shipped: ShippedData | None
         import shutil
 
         shutil.rmtree(folder)
-    _write_files(files, folder)
+    unpack_files(files, folder)
     config_path = folder / "config.json"
     if shipped is not None and config_path.is_file():
         config = json.loads(config_path.read_text(encoding="utf-8"))

@@ -8,7 +8,6 @@ also stays on the driver: one writer, the store's own rules.
 
 from __future__ import annotations
 
-import socket
 import tempfile
 import time
 from collections.abc import Callable
@@ -18,7 +17,16 @@ from typing import Any, Final
 
 import pandas as pd
 
-from intent_core.engine import EngineConfig, Progress, TaskOutcome, TaskResources, ray_session
+from intent_core.engine import (
+    EngineConfig,
+    Progress,
+    TaskOutcome,
+    TaskResources,
+    pack_files,
+    ray_session,
+    require_visible_folder,
+    unpack_files,
+)  # fmt: skip
 from intent_core.errors import IntentError
 
 SUMMARY_CSV: Final[str] = "summary.csv"
@@ -65,18 +73,12 @@ def _label_task(task: LabelTask, _shared: Any = None) -> tuple[pd.DataFrame, flo
         )
     roadmap = Roadmap.loads(task.roadmap_json, source=task.roadmap_name)
     if task.files is None:
-        if not Path(task.data_dir).is_dir():
-            raise IntentError(
-                f"The recordings folder {task.data_dir} is not visible on node {socket.gethostname()}: "
-                "put it on a folder every node mounts at the same path, or pass --ship-data."
-            )
+        require_visible_folder(task.data_dir)
         recording = load_recording(task.data_dir, task.recording_id, workspace=task.workspace, dataset=task.dataset)
         return label_recording(recording, roadmap).labels, time.perf_counter() - started
     with tempfile.TemporaryDirectory(prefix="intent-label-") as scratch_dir:
         scratch = Path(scratch_dir)
-        for name, content in task.files.items():
-            (scratch / "data" / name).parent.mkdir(parents=True, exist_ok=True)
-            (scratch / "data" / name).write_bytes(content)
+        unpack_files(task.files, scratch / "data")
         recording = load_recording(scratch / "data", task.recording_id, workspace=scratch / "workspace", dataset=task.dataset)
         return label_recording(recording, roadmap).labels, time.perf_counter() - started
 
@@ -103,9 +105,7 @@ def plan_label_tasks(
             else:
                 path = find_roadmap_path(location, data_dir, space)
             texts[location] = (path.name, path.read_text(encoding="utf-8")) if path is not None else ("", None)
-        files = None
-        if ship_data:
-            files = {Path(p).relative_to(data_dir).as_posix(): Path(p).read_bytes() for p in source.files.values() if Path(p).is_file()}
+        files = pack_files(source.files.values(), data_dir) if ship_data else None
         name, text = texts[location]
         tasks.append(LabelTask(str(data_dir), source.recording_id, location, dataset, str(space.root), name, text, files))
     return tasks
