@@ -85,14 +85,12 @@ class TaskResources:
 
 @dataclass
 class TaskOutcome(Generic[ItemT, ResultT]):
-    """One item's end: its result, or the one-sentence reason it failed (after its retry), and
-    when it came back (seconds since the work began)."""
+    """One item's end: its result, or the one-sentence reason it failed (after its retry)."""
 
     index: int
     item: ItemT
     result: ResultT | None = None
     error: str | None = None
-    finished_after_s: float = 0.0
 
     @property
     def ok(self) -> bool:
@@ -309,9 +307,7 @@ class RayRun(Generic[ItemT, ResultT]):
                 ready, _ = ray.wait(list(pending), num_returns=1)
                 for ref in ready:
                     index = pending.pop(ref)
-                    outcome: TaskOutcome[ItemT, ResultT] = TaskOutcome(
-                        index, self.items[index], finished_after_s=time.perf_counter() - started
-                    )
+                    outcome: TaskOutcome[ItemT, ResultT] = TaskOutcome(index, self.items[index])
                     try:
                         outcome.result = ray.get(ref)
                     except Exception as error:

@@ -129,7 +129,7 @@ def ship_data(spec: AblationJobSpec) -> ShippedData:
     locations = set()
     for recording_id in (*spec.train_ids, *spec.test_ids):
         recordings |= pack_files(find_recording(data_dir, recording_id, spec.dataset).files.values(), data_dir)
-        locations.add(_location_of(data, recording_id))
+        locations.add(data.meta_of(recording_id).location_id)
     roadmaps, origins = {}, {}
     for location in sorted(locations):
         try:
@@ -141,12 +141,6 @@ def ship_data(spec: AblationJobSpec) -> ShippedData:
     labels = {f"{index}_{Path(p).name}": Path(p).read_bytes() for index, p in enumerate(spec.labels_csvs)}
     origins |= {f"{index}_{Path(p).name}": str(Path(p).resolve()) for index, p in enumerate(spec.labels_csvs)}
     return ShippedData(recordings, roadmaps, labels, origins)
-
-
-def _location_of(data: DataSpec, recording_id: int) -> int:
-    from intent_core.data import adapter_for, find_recording
-
-    return adapter_for(data.data_dir, data.dataset).read_meta(find_recording(data.data_dir, recording_id, data.dataset)).location_id
 
 
 def _data_of(spec: AblationJobSpec) -> DataSpec:

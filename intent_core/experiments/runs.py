@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 
 from intent_core import __version__
-from intent_core.data import Recording, adapter_for, find_recording, load_recording
+from intent_core.data import Recording, RecordingMeta, adapter_for, find_recording, load_recording
 from intent_core.data.resample import resample_labels, resample_recording
 from intent_core.errors import IntentError
 from intent_core.fileio import atomic_write_text, require_empty_folder, staged_folder
@@ -91,10 +91,14 @@ class DataSpec:
             return None
         return pd.concat([read_labels_csv(path) for path in self.labels_csvs], ignore_index=True)
 
-    def frame_rate_of(self, recording_id: int) -> float:
-        """A recording's frame rate, from its meta alone (no tracks are read)."""
+    def meta_of(self, recording_id: int) -> RecordingMeta:
+        """A recording's meta alone (no tracks are read)."""
         source = find_recording(self.data_dir, recording_id, self.dataset)
-        return adapter_for(self.data_dir, self.dataset).read_meta(source).frame_rate_hz
+        return adapter_for(self.data_dir, self.dataset).read_meta(source)
+
+    def frame_rate_of(self, recording_id: int) -> float:
+        """A recording's frame rate, from its meta alone."""
+        return self.meta_of(recording_id).frame_rate_hz
 
     def labelled(self, recording_ids: Sequence[int], frame_rate_hz: float | None = None) -> list[tuple[Recording, pd.DataFrame]]:
         """Each recording with its labels table (from a labels CSV when one covers it), resampled
