@@ -12,6 +12,13 @@ prints, over the moving vehicles that cross a junction (the generator's truth):
   agree: the map's exit regions start where the junction ends;
 - the time to make the roadmap from the map.
 
+Then, for each generated map of a way real maps went wrong (``intent_core.sample.junction_maps``:
+a ring whose links kink, a T down a roundabout's arm, curved arms, turn bays with a lane add and a
+driveway, tracks cut inside the ring), with the junction chosen by the traffic and by the map
+alone: the agreement with the generator's truth over the decided tracks, the share of tracks with
+a true maneuver left unknown, the share of moving rows on no road, and the time to make the
+roadmap.
+
 Run: ``.venv/bin/python -m benchmarks.bench_roadmap_from_map``.
 """
 
@@ -27,9 +34,11 @@ from intent_core.data import find_recordings, get_adapter, load_source
 from intent_core.labelling import label_recording
 from intent_core.labelling.coverage import coverage
 from intent_core.maps.from_map import roadmap_from_map
+from intent_core.maps.lanelet_map import load_lanelet_map
 from intent_core.roadmap import Roadmap
 from intent_core.sample import load_truth
 from intent_core.sample.formats import generate_interaction_sample, load_interaction_truth
+from intent_core.sample.junction_maps import PROJECTION, SCENARIOS, scenario_recording, score_labels
 from intent_core.workspace import SAMPLE_DATA_DIR, Workspace
 
 MARGINS_DEG = (10.0, 20.0, 30.0, 45.0)
@@ -53,8 +62,29 @@ def _rows(folder: Path, dataset: str, truth_of, workspace: Workspace, margin_deg
     return pd.concat(tables), sum(unknown_map) / len(unknown_map), sum(unknown_hand) / len(unknown_hand), seconds
 
 
+def generated_maps(scratch: Path) -> None:
+    """Print agreement and unknown share per generated map."""
+    print(
+        f"\n{'generated map':20} {'junction by':>11} {'tracks':>7} {'decided':>8} {'agreement':>10} {'unknown':>8} {'no road':>8} {'make s':>7}"
+    )
+    for name, build in SCENARIOS.items():
+        scenario = build()
+        lanelet_map = load_lanelet_map(scenario.write(scratch / f"{name}.osm"), PROJECTION)
+        recording, truth = scenario_recording(scenario)
+        for rule, traffic in (("traffic", recording.tracks[["xCenter", "yCenter"]].to_numpy()), ("map", None)):
+            started = time.perf_counter()
+            roadmap = roadmap_from_map(lanelet_map, recording.location_id, traffic_xy=traffic)
+            seconds = time.perf_counter() - started
+            result = label_recording(recording, roadmap)
+            outcome = score_labels(result.labels, truth)
+            print(
+                f"{name:20} {rule:>11} {len(truth):>7} {outcome.decided:>8} {outcome.agreement:>10.3f} {outcome.unknown_share:>8.3f} "
+                f"{coverage(result).unknown_row_share:>8.3f} {seconds:>7.2f}"
+            )
+
+
 def main() -> None:
-    """Print the table for both folders."""
+    """Print the table for both folders, then the generated maps'."""
     with tempfile.TemporaryDirectory() as scratch:
         interaction = Path(scratch) / "interaction"
         generate_interaction_sample(interaction, duration_s=150.0, recordings_per_location=3)
@@ -81,6 +111,7 @@ def main() -> None:
                     f"{name:28} {margin:>6.0f}° {len(rows):>9} {agreement:>10.3f} {truth_map:>10.3f} {truth_hand:>11.3f} "
                     f"{unknown_map:>12.3f} {unknown_hand:>13.3f} {len(moving):>7} {agreement_all:>10.3f} {shift_s:>9.2f} {seconds:>7.2f}"
                 )
+        generated_maps(Path(scratch))
 
 
 if __name__ == "__main__":

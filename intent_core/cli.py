@@ -245,21 +245,29 @@ def _cmd_label(args: argparse.Namespace) -> int:
 
 
 def _cmd_roadmap_from_map(args: argparse.Namespace) -> int:
-    from intent_core.data import adapter_for
+    from intent_core.data import adapter_for, load_source
     from intent_core.maps import roadmap_for_location
+    from intent_core.maps.from_map import LEFT_OUT_REASONS
 
     if args.out.exists() and not args.force:
         raise IntentError(f"{args.out} exists: pass --force to replace it (a roadmap someone edited would be lost).")
     started = time.perf_counter()
     adapter = adapter_for(args.data, args.dataset)
+    # The location's first recording, if the folder has one: its traffic picks the junction where
+    # the map has several.
+    source = next((s for s in adapter.find_recordings(args.data) if adapter.read_meta(s).location_id == args.location), None)
+    traffic = load_source(source, _workspace(args)) if source is not None else None
     roadmap, map_path = roadmap_for_location(
-        args.data, args.location, dataset=adapter.name, map_file=args.map, heading_margin_deg=args.heading_margin_deg
+        args.data, args.location, dataset=adapter.name, map_file=args.map, heading_margin_deg=args.heading_margin_deg, traffic=traffic
     )
     roadmap.save(args.out)
+    facts = roadmap.extra["fromMap"]
+    left_out = ", ".join(f"{count} {LEFT_OUT_REASONS[reason]}" for reason, count in facts["leftOut"].items() if count) or "none"
     print(
         f"location {args.location}{_location_title(adapter, args.location)}: {len(roadmap.roads)} regions from {map_path.name} "
-        f"({', '.join(roadmap.road_ids)}); placed with {roadmap.extra['fromMap']['projection']}"
+        f"({', '.join(roadmap.road_ids)}); placed with {facts['projection']}"
     )
+    print(f"junction: {facts['junction']['kind']}, {facts['junction']['rule']}; lanelets left out: {left_out}")
     print(f"wrote {args.out} in {time.perf_counter() - started:.2f} s")
     return 0
 
@@ -663,6 +671,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="degrees added on each side of the lanes' directions (default: 30)",
     )  # fmt: skip
     from_map.add_argument("--force", action="store_true", help="replace --out if it exists")
+    from_map.add_argument(
+        "--workspace", type=Path, default=None, help="workspace folder, for the recording's cache (default: data/workspace)"
+    )
     from_map.set_defaults(handler=_cmd_roadmap_from_map)
 
     export = commands.add_parser("export", help="export labels (with every review decision) as a labels CSV")

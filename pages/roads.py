@@ -15,6 +15,7 @@ from intent_core.labelling import label_recording, suggest_for_polygon
 from intent_core.labelling.coverage import changed_tracks, coverage
 from intent_core.labelling.headings import DEFAULT_MARGIN_DEG, DEFAULT_MIN_WIDTH_DEG, moving_vehicle_headings
 from intent_core.maps import roadmap_for_location
+from intent_core.maps.from_map import describe_from_map
 from intent_core.roadmap import HeadingRange, Roadmap, roadmap_filename, workspace_roadmap_path
 from ui import context, state
 from ui.figures import background_data_uri
@@ -72,7 +73,7 @@ def _start_from_map() -> None:
         state.flash("rd", "error", "You have unsaved changes: save or revert them first, then start from the map.")
         return
     try:
-        roadmap, map_path = roadmap_for_location(ctx.data_dir, location, dataset=ctx.dataset_name)
+        roadmap, map_path = roadmap_for_location(ctx.data_dir, location, dataset=ctx.dataset_name, traffic=recording)
     except IntentError as error:
         state.flash("rd", "error", f"Cannot start from the map: {error}")
         return
@@ -214,6 +215,15 @@ with side:
         buttons[2].button("Delete", key="rd_delete", on_click=_apply, args=(delete_road, chosen))
     else:
         st.info("No region yet: draw the first one with the lasso.")
+
+    from_map_facts = describe_from_map(work.get("fromMap") or {})
+    if from_map_facts:
+        # The method's guesses, said where the user decides whether to keep the regions.
+        with st.container(border=True, key="rd_from_map_facts"):
+            st.markdown("**From the map**")
+            for line in from_map_facts:
+                st.text(line)
+            st.text(f"Moving-vehicle rows on no road (this recording): {report.unknown_row_share:.1%}.")
 
     st.markdown("**Labels of this recording with these regions**")
     counts = ", ".join(f"{name} {count}" for name, count in sorted(report.maneuver_counts.items())) or "none"

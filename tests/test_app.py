@@ -257,6 +257,11 @@ def test_roads_page_starts_from_the_map_and_keeps_unsaved_edits(interaction_dir:
     work = app.session_state["rd_work_1"]
     assert [road["id"] for road in work["roads"]] == ["E_in", "E_out", "N_in", "N_out", "W_in", "W_out", "SE_in", "SE_out"]
     assert work["fromMap"]["file"] == "DR_SMP_Crossing.osm" and "unsaved changes" in app.caption[0].value
+    # The method says what it guessed: the junction taken and why, what was left out, rows on no road.
+    facts = [text.value for text in app.text]
+    assert any(f.startswith("Junction: intersection of ") and f.endswith("lanelets, the map's only junction.") for f in facts), facts
+    assert any(f.startswith("Lanelets in no region: ") and "the location's junction box" in f for f in facts), facts
+    assert any(f.startswith("Moving-vehicle rows on no road (this recording): ") and f.endswith("%.") for f in facts), facts
     app.button(key="rd_save").click().run()
     saved = tmp_path / "ws" / "roadmaps" / "interaction" / "location_1.roadmap.json"
     assert json.loads(saved.read_text())["roads"][0]["lanelets"][0]["tags"]["intent:arm"] == "E"

@@ -1,27 +1,43 @@
 """A starting roadmap from a lanelet2 map: one region per approach arm and direction.
 
-The method, chosen by measurement (``benchmarks/bench_roadmap_from_map.py``):
+The method, chosen by measurement (``benchmarks/bench_roadmap_from_map.py``, whose generated
+maps reproduce what went wrong on real ones):
 
-1. The lanelets cars drive on, joined into a successor graph where one lanelet's centreline ends
-   within ``JOIN_TOLERANCE_M`` of where the next one's starts, in a compatible direction.
-2. The junction box: the lanelets of a directed cycle (a roundabout's ring); otherwise those that
-   start where a lane diverges or end where lanes merge, plus any whose centreline crosses
-   another's. It is left out of the roadmap.
-3. The rest are arms: a lanelet that leads into the junction is an entry, one that leads out of
-   it an exit. Entries side by side (sharing a bound) or in a chain are one region; so are exits.
-4. A region's polygon is the union of its lanelets' areas, widened by ``LANE_MARGIN_M``; its
-   heading range is centred on the region's mean direction of travel (length-weighted) and wide
-   enough for every centreline direction in it, plus ``HEADING_MARGIN_DEG`` on each side. The
-   mean, not the direction where the lanes meet the junction: a roundabout's entries bend into
-   the ring, and their last metres would turn every maneuver by the bend.
-5. Region ids are the compass direction of the arm, seen from the junction (``N_in``,
+1. The lanelets cars drive on, joined into a successor graph: lanelet2's routing graph (vehicle
+   rules), merged with a geometric join where one lanelet's centreline ends within
+   ``JOIN_TOLERANCE_M`` of where the next one starts, in a compatible direction (maps whose lanes
+   meet without sharing nodes, or that the routing graph cannot read).
+2. Every junction of the map: a roundabout's ring (a directed cycle no wider than
+   ``MAX_RING_DIAMETER_M``); lanelets whose centrelines cross at a real angle; the branches of a
+   fork (or a merge) whose branches part by ``BRANCH_SPLIT_DEG`` or more, where a branch turns by
+   ``BRANCH_TURN_DEG`` or more (a turn bay or a lane add parts by less; the road that runs on past
+   a driveway turns by less), as far as it turns; and any lanelet that lies inside a junction's
+   hull (a straight connector nothing crosses). Lanelets are judged in pieces of at most
+   ``MAX_PIECE_M``, so one drawn through or out of a junction is junction only inside it.
+   Junction pieces within ``JUNCTION_JOIN_M`` are one junction.
+3. The location's junction is the one most traffic crosses, where the recording's vehicles are
+   given, else the map's main one: its ring, else the one with the most lanelets into and out of
+   it. The roadmap records which rule chose it.
+4. Its arms: the lanelets reached from it along successors and predecessors without entering any
+   junction, so another junction ends an arm. A lanelet is inbound when it takes its traffic
+   closer to the junction's centre, outbound otherwise. Inbound lanelets side by side (a shared
+   bound or touching areas) or in a chain are one region; so are outbound ones.
+5. A region's polygon is the union of its lanelets' areas, widened by ``LANE_MARGIN_M`` and
+   clipped by every junction's area. Its heading range is centred on its lanes' direction
+   ``HEADING_WINDOW_M`` from the junction (not the mean over a curved arm, nor the last metres
+   that bend into a ring), so the transition maneuver is read from where the arm meets the
+   junction; it is wide enough for every centreline direction of the region plus
+   ``HEADING_MARGIN_DEG`` each side, at most ``2 * MAX_HEADING_HALF_WIDTH_DEG``.
+6. Region ids are the compass bearing of the arm from the junction's centre (``N_in``,
    ``SW_out``, ...), numbered when two arms share one: an arm's entry and exit share a name.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import deque
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Final
 
@@ -35,15 +51,49 @@ JOIN_TOLERANCE_M: Final[float] = 1.0
 """How close one lanelet's end and the next one's start must be to count as connected."""
 JOIN_MAX_TURN_DEG: Final[float] = 60.0
 """Connected lanelets continue in about the same direction (not a lane of the opposite way)."""
+DIRECTION_SPAN_M: Final[float] = 2.0
+"""A centreline's direction at an end is taken over this length: a stray last node does not turn it."""
 HEADING_MARGIN_DEG: Final[float] = 30.0
 """Added on each side of a region's centreline directions: lane changes, wander, tracker noise."""
-MAX_HEADING_HALF_WIDTH_DEG: Final[float] = 80.0
-"""A region's range stays narrower than 160 degrees, so opposite directions never share one."""
+MAX_HEADING_HALF_WIDTH_DEG: Final[float] = 60.0
+"""A region's range is at most 120 degrees wide: a circulating or crossing vehicle's heading stays out."""
+HEADING_WINDOW_M: Final[tuple[float, float]] = (10.0, 30.0)
+"""Where an arm's direction is read: this far from the junction's area (nearer where the arm is shorter)."""
 LANE_MARGIN_M: Final[float] = 0.5
 """Regions reach this far past the lane bounds: a vehicle's centre drifts over a kerb line."""
 SIMPLIFY_TOLERANCE_M: Final[float] = 0.05
+BRANCH_SPLIT_DEG: Final[float] = 30.0
+"""A fork whose branches end (a merge whose branches start) this far apart in direction is a junction's."""
+BRANCH_TURN_DEG: Final[float] = 15.0
+"""At such a fork, a branch turning at least this much from the lane it leaves is junction; the one running on is not."""
+SETTLED_DEG: Final[float] = 10.0
+"""A turning branch is junction until its direction comes this close to the one it ends in."""
+CROSSING_MIN_DEG: Final[float] = 20.0
+"""Centrelines that cross at a smaller angle are lanes drawn over each other, not a crossing."""
+JUNCTION_JOIN_M: Final[float] = 5.0
+"""Junction lanelets this close to each other belong to one junction."""
+INSIDE_SHARE: Final[float] = 0.8
+"""A lanelet with this share of its centreline inside a junction's hull is part of that junction."""
+HULL_MARGIN_M: Final[float] = 1.0
+MAX_RING_DIAMETER_M: Final[float] = 150.0
+"""A directed cycle wider than this is a loop of streets (a block), not a roundabout's ring."""
+ARM_GAP_DEG: Final[float] = 25.0
+"""Regions whose bearings from the centre lie closer than this are one arm (its entry and exit)."""
+TRAFFIC_MARGIN_M: Final[float] = 3.0
+"""Vehicle positions this close to a junction's area count as its traffic."""
+MAX_PIECE_M: Final[float] = 10.0
+"""Lanelets are cut into pieces no longer than this: one drawn through a junction is junction only inside it."""
 COMPASS: Final[tuple[str, ...]] = ("E", "NE", "N", "NW", "W", "SW", "S", "SE")
-METHOD: Final[str] = "lanelet arms v1"
+METHOD: Final[str] = "lanelet arms v2"
+
+LEFT_OUT_REASONS: Final[Mapping[str, str]] = {
+    "junction": "the location's junction box",
+    "other_junction": "another junction of the map",
+    "not_connected": "beyond another junction, or not connected to the location's junction",
+    "not_for_vehicles": "not for vehicles (crosswalks, walkways, bicycle lanes, ...)",
+    "degenerate": "a centreline without length",
+}
+"""Why a lanelet of the map is in no region, for people (the keys are those of ``MapAnalysis.left_out``)."""
 
 
 @dataclass(frozen=True)
@@ -54,13 +104,58 @@ class ArmRegion:
     lanelet_ids: tuple[int, ...]
     polygon: shapely.Polygon
     heading: HeadingRange
-    angle_deg: float
-    """Direction of the arm seen from the junction: where entry traffic comes from, exit traffic goes."""
+    bearing_deg: float
+    """Bearing of the region from the junction's centre, where it meets the junction."""
+
+
+@dataclass(frozen=True)
+class Junction:
+    """One junction of the map: its lanelets (indices into the analysed lanelets) and its area."""
+
+    members: frozenset[int]
+    ring: bool
+    area: Any
+    """The union of its lanelets' areas (a shapely geometry)."""
+    connections: int
+    """Lanelets outside it that lead into or out of it."""
+
+    @property
+    def centre_m(self) -> np.ndarray:
+        """The centroid of its area, (2,)."""
+        return np.array(self.area.centroid.coords[0])
+
+
+@dataclass(frozen=True)
+class MapAnalysis:
+    """What the method found in a map: the regions, every junction, and the one taken."""
+
+    regions: list[ArmRegion]
+    junctions: list[Junction]
+    main: int
+    """Index into ``junctions`` of the location's junction."""
+    rule: str
+    """Which rule chose it, for people."""
+    left_out: dict[str, int]
+    """Lanelets of the map in no region, counted by reason (keys of ``LEFT_OUT_REASONS``)."""
+    successor_source: str
+    traffic_counts: list[int] | None
+    junction_lanelets: int
+    """How many of the map's lanelets (not pieces) the location's junction holds."""
+    """Vehicle positions at each junction, where traffic was given."""
+
+    @property
+    def junction(self) -> Junction:
+        """The location's junction."""
+        return self.junctions[self.main]
 
 
 def _direction_deg(points: np.ndarray, at_end: bool) -> float:
-    """Direction of travel at a polyline's end (or start), from its last (first) segment of length."""
-    segment = points[-1] - points[-2] if at_end else points[1] - points[0]
+    """Direction of travel at a polyline's end (or start), over its last (first) ``DIRECTION_SPAN_M``."""
+    ordered = points[::-1] if at_end else points
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(ordered, axis=0), axis=1))])
+    span = min(DIRECTION_SPAN_M, float(arc[-1]))
+    far = np.array([np.interp(span, arc, ordered[:, 0]), np.interp(span, arc, ordered[:, 1])])
+    segment = ordered[0] - far if at_end else far - ordered[0]
     return math.degrees(math.atan2(segment[1], segment[0])) % 360.0
 
 
@@ -69,36 +164,63 @@ def _turn_deg(from_deg: float, to_deg: float) -> float:
     return abs(float(wrap_deg_signed(to_deg - from_deg)))
 
 
-def successor_graph(lanelets: tuple[MapLanelet, ...]) -> list[list[int]]:
-    """For each lanelet (by index), the indices of the lanelets that continue it."""
-    starts = np.array([lanelet.centre_m[0] for lanelet in lanelets])
+def successor_graph(lanelets: tuple[MapLanelet, ...], routed: Mapping[int, Sequence[int]] | None = None) -> list[list[int]]:
+    """For each lanelet (by index), the indices of the lanelets that continue it: the geometric
+    join, merged with ``routed`` (lanelet ids of lanelet2's routing graph) where it is given."""
+    starts = np.array([lanelet.centre_m[0] for lanelet in lanelets]).reshape(-1, 2)
+    index_of = {lanelet.id: i for i, lanelet in enumerate(lanelets)}
     successors: list[list[int]] = []
-    for lanelet in lanelets:
+    for i, lanelet in enumerate(lanelets):
         near = np.flatnonzero(np.linalg.norm(starts - lanelet.centre_m[-1], axis=1) <= JOIN_TOLERANCE_M)
         end_dir = _direction_deg(lanelet.centre_m, at_end=True)
-        successors.append(
-            [
-                int(j)
-                for j in near
-                if lanelets[j] is not lanelet
-                and _turn_deg(end_dir, _direction_deg(lanelets[j].centre_m, at_end=False)) <= JOIN_MAX_TURN_DEG
-            ]
-        )
+        joined = {
+            int(j) for j in near if j != i and _turn_deg(end_dir, _direction_deg(lanelets[j].centre_m, at_end=False)) <= JOIN_MAX_TURN_DEG
+        }
+        if routed is not None:
+            joined |= {index_of[other] for other in routed.get(lanelet.id, ()) if other in index_of and index_of[other] != i}
+        successors.append(sorted(joined))
     return successors
 
 
-def _in_cycles(successors: list[list[int]]) -> set[int]:
-    """Lanelets on a directed cycle (strongly connected components of more than one lanelet)."""
-    from scipy.sparse import csr_matrix
-    from scipy.sparse.csgraph import connected_components
+def _cut(points: np.ndarray, fractions: np.ndarray) -> list[np.ndarray]:
+    """A polyline (N, 2) cut at ``fractions`` (K + 1,) of its length, from 0 to 1: K pieces, each
+    with the cut points interpolated, so neighbours share their end points."""
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    at = fractions * arc[-1]
+    pieces = []
+    for start, end in itertools.pairwise(at):
+        inside = (arc > start) & (arc < end)
+        ends = [np.array([np.interp(a, arc, points[:, 0]), np.interp(a, arc, points[:, 1])]) for a in (start, end)]
+        pieces.append(np.vstack([ends[0], points[inside], ends[1]]))
+    return pieces
 
-    count = len(successors)
-    rows = [i for i, nexts in enumerate(successors) for _ in nexts]
-    cols = [j for nexts in successors for j in nexts]
-    graph = csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(count, count))
-    _, component = connected_components(graph, directed=True, connection="strong")
-    sizes = np.bincount(component)
-    return {i for i in range(count) if sizes[component[i]] > 1}
+
+def split_lanelets(
+    lanelets: tuple[MapLanelet, ...], successors: list[list[int]]
+) -> tuple[tuple[MapLanelet, ...], list[list[int]], list[int]]:
+    """Every lanelet cut into pieces of at most ``MAX_PIECE_M`` (bounds cut at the same shares of
+    their length), the pieces' successor graph, and the index of the lanelet each piece is of.
+    A piece keeps its lanelet's id, bounds' ids and tags."""
+    pieces: list[MapLanelet] = []
+    owner: list[int] = []
+    first: list[int] = []
+    for i, lanelet in enumerate(lanelets):
+        count = max(1, math.ceil(lanelet.length_m / MAX_PIECE_M))
+        fractions = np.linspace(0.0, 1.0, count + 1)
+        first.append(len(pieces))
+        if count == 1:
+            pieces.append(lanelet)
+        else:
+            for centre, left, right in zip(
+                _cut(lanelet.centre_m, fractions), _cut(lanelet.left_m, fractions), _cut(lanelet.right_m, fractions), strict=True
+            ):
+                pieces.append(MapLanelet(lanelet.id, left, right, centre, lanelet.left_id, lanelet.right_id, lanelet.tags))
+        owner += [i] * count
+    piece_successors: list[list[int]] = []
+    for k, i in enumerate(owner):
+        last = k + 1 == len(owner) or owner[k + 1] != i
+        piece_successors.append(sorted(first[j] for j in successors[i]) if last else [k + 1])
+    return tuple(pieces), piece_successors, owner
 
 
 def _predecessors(successors: list[list[int]]) -> list[list[int]]:
@@ -110,37 +232,217 @@ def _predecessors(successors: list[list[int]]) -> list[list[int]]:
     return predecessors
 
 
-def junction_lanelets(lanelets: tuple[MapLanelet, ...], successors: list[list[int]]) -> set[int]:
-    """The junction box's lanelets (indices): a roundabout's ring, else where lanes diverge, merge or cross."""
-    ring = _in_cycles(successors)
-    if ring:
-        return ring
-    predecessors = _predecessors(successors)
-    lines = np.array([shapely.LineString(lanelet.centre_m) for lanelet in lanelets], dtype=object)
+def _rings(lanelets: tuple[MapLanelet, ...], successors: list[list[int]]) -> list[set[int]]:
+    """The lanelets of each roundabout ring: strongly connected components of more than one
+    lanelet, no wider than ``MAX_RING_DIAMETER_M``."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    count = len(successors)
+    rows = [i for i, nexts in enumerate(successors) for _ in nexts]
+    cols = [j for nexts in successors for j in nexts]
+    graph = csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(count, count))
+    _, component = connected_components(graph, directed=True, connection="strong")
+    rings = []
+    for label in np.unique(component):
+        members = np.flatnonzero(component == label)
+        if len(members) < 2:
+            continue
+        points = np.concatenate([lanelets[i].centre_m for i in members])
+        if float(np.ptp(points, axis=0).max()) <= MAX_RING_DIAMETER_M:
+            rings.append({int(i) for i in members})
+    return rings
+
+
+def _direction_at_deg(line: shapely.LineString, point: shapely.Point) -> float:
+    """Direction of a line where it passes ``point``."""
+    along = line.project(point)
+    before, after = line.interpolate(max(along - 0.5, 0.0)), line.interpolate(min(along + 0.5, line.length))
+    return math.degrees(math.atan2(after.y - before.y, after.x - before.x)) % 360.0
+
+
+def _crossing(lanelets: tuple[MapLanelet, ...], successors: list[list[int]], ignore: set[int]) -> set[int]:
+    """Lanelets whose centreline crosses another's at ``CROSSING_MIN_DEG`` or more (neither
+    continuing the other, neither in ``ignore``)."""
+    if not lanelets:
+        return set()
+    lines = [shapely.LineString(lanelet.centre_m) for lanelet in lanelets]
+    tree = shapely.STRtree(lines)
     crossing: set[int] = set()
-    if len(lanelets):
-        tree = shapely.STRtree(lines)
-        pairs = tree.query(lines, predicate="crosses")
-        crossing = {int(i) for i in np.unique(pairs)}
-    branching = {
-        i
-        for i in range(len(lanelets))
-        if any(len(successors[p]) > 1 for p in predecessors[i]) or any(len(predecessors[s]) > 1 for s in successors[i])
-    }
-    return branching | crossing
+    for a, b in tree.query(lines, predicate="crosses").T:
+        a, b = int(a), int(b)
+        if a >= b or a in ignore or b in ignore or b in successors[a] or a in successors[b]:
+            continue
+        meeting = lines[a].intersection(lines[b])
+        points = list(getattr(meeting, "geoms", [meeting]))
+        point = points[0] if isinstance(points[0], shapely.Point) else points[0].centroid
+        if _turn_deg(_direction_at_deg(lines[a], point), _direction_at_deg(lines[b], point)) >= CROSSING_MIN_DEG:
+            crossing |= {a, b}
+    return crossing
 
 
-def _reach(start: set[int], links: list[list[int]], allowed: set[int]) -> set[int]:
-    """Every allowed lanelet reached from ``start`` along ``links``."""
-    seen: set[int] = set()
-    queue = deque(j for i in start for j in links[i] if j in allowed)
+def _parting_branches(
+    lanelets: tuple[MapLanelet, ...], successors: list[list[int]], predecessors: list[list[int]], ignore: set[int], owner: list[int]
+) -> set[int]:
+    """Branches of the forks and merges that part: their far ends point ``BRANCH_SPLIT_DEG`` apart,
+    and the branch itself turns ``BRANCH_TURN_DEG`` or more. Forks and merges of a ring are its own.
+
+    ``owner``: the lanelet each piece is of; a branch is judged and marked whole, all its pieces."""
+    pieces_of: dict[int, list[int]] = {}
+    for k, whole in enumerate(owner):
+        pieces_of.setdefault(whole, []).append(k)
+    marked: set[int] = set()
+    for i, lanelet in enumerate(lanelets):
+        if i in ignore:
+            continue
+        for branches, at_end, reference in (
+            (successors[i], True, _direction_deg(lanelet.centre_m, at_end=True)),
+            (predecessors[i], False, _direction_deg(lanelet.centre_m, at_end=False)),
+        ):
+            branches = [j for j in branches if j not in ignore]
+            if len(branches) < 2:
+                continue
+            # A fork's branches are told apart where they end; a merge's where they start.
+            ends = [pieces_of[owner[j]][-1 if at_end else 0] for j in branches]
+            far = [_direction_deg(lanelets[k].centre_m, at_end=at_end) for k in ends]
+            split = max(_turn_deg(p, q) for p in far for q in far)
+            if split >= BRANCH_SPLIT_DEG:
+                for j, direction in zip(branches, far, strict=True):
+                    if _turn_deg(reference, direction) >= BRANCH_TURN_DEG:
+                        marked.update(_turning_pieces(lanelets, pieces_of[owner[j]], from_start=at_end))
+    return marked
+
+
+def _turning_pieces(lanelets: tuple[MapLanelet, ...], pieces: list[int], from_start: bool) -> list[int]:
+    """A branch's pieces from the fork (``from_start``) or back from the merge, up to the first one
+    whose far end points within ``SETTLED_DEG`` of the branch's far end: a turn drawn on into
+    its exit lane (or back from its entry lane) is junction only while it turns."""
+    ordered = pieces if from_start else pieces[::-1]
+    final = _direction_deg(lanelets[ordered[-1]].centre_m, at_end=from_start)
+    taken = []
+    for k in ordered:
+        taken.append(k)
+        if _turn_deg(_direction_deg(lanelets[k].centre_m, at_end=from_start), final) <= SETTLED_DEG:
+            break
+    return taken
+
+
+def _clusters(members: set[int], lanelets: tuple[MapLanelet, ...], successors: list[list[int]], distance_m: float) -> list[set[int]]:
+    """Members joined by succession or by areas within ``distance_m`` of each other."""
+    parent = {i: i for i in members}
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i in members:
+        for j in successors[i]:
+            if j in members:
+                parent[find(i)] = find(j)
+    ordered = sorted(members)
+    if ordered:
+        polygons = [lanelets[i].polygon for i in ordered]
+        tree = shapely.STRtree(polygons)
+        for a, b in tree.query(polygons, predicate="dwithin", distance=distance_m).T:
+            parent[find(ordered[a])] = find(ordered[b])
+    groups: dict[int, set[int]] = {}
+    for i in ordered:
+        groups.setdefault(find(i), set()).add(i)
+    return list(groups.values())
+
+
+def find_junctions(lanelets: tuple[MapLanelet, ...], successors: list[list[int]], owner: list[int] | None = None) -> list[Junction]:
+    """Every junction of the map (rings first, then the rest by position), each with its area.
+
+    ``owner``: where ``lanelets`` are pieces (``split_lanelets``), the lanelet each is of."""
+    owner = list(range(len(lanelets))) if owner is None else owner
+    predecessors = _predecessors(successors)
+    rings = _rings(lanelets, successors)
+    on_ring = set().union(*rings) if rings else set()
+    seeds = _crossing(lanelets, successors, on_ring) | _parting_branches(lanelets, successors, predecessors, on_ring, owner)
+    groups = [*rings, *_clusters(seeds, lanelets, successors, JUNCTION_JOIN_M)]
+    # Seeds beside a ring (a slip lane's fork at an entry) belong to the ring's junction.
+    merged: list[set[int]] = []
+    for group in groups:
+        area = shapely.unary_union([lanelets[i].polygon for i in group])
+        home = next((m for m in merged if shapely.unary_union([lanelets[i].polygon for i in m]).distance(area) <= JUNCTION_JOIN_M), None)
+        if home is None:
+            merged.append(set(group))
+        else:
+            home |= group
+    taken = set().union(*merged) if merged else set()
+    lines = np.array([shapely.LineString(lanelet.centre_m) for lanelet in lanelets], dtype=object)
+    lengths = shapely.length(lines)
+    for group in merged:
+        hull = shapely.unary_union([lanelets[i].polygon for i in group]).convex_hull.buffer(HULL_MARGIN_M)
+        share_inside = shapely.length(shapely.intersection(lines, hull)) / np.maximum(lengths, 1e-9)
+        inside = {int(i) for i in np.flatnonzero(share_inside >= INSIDE_SHARE)} - taken
+        group |= inside
+        taken |= inside
+    junctions = []
+    for group in merged:
+        outside_links = {j for i in group for j in (*successors[i], *predecessors[i]) if j not in group}
+        junctions.append(
+            Junction(
+                members=frozenset(group),
+                ring=any(group >= ring for ring in rings),
+                area=shapely.unary_union([lanelets[i].polygon for i in group]),
+                connections=len(outside_links),
+            )
+        )
+    return junctions
+
+
+def junction_lanelets(lanelets: tuple[MapLanelet, ...], successors: list[list[int]]) -> set[int]:
+    """The lanelets (indices) of every junction of the map."""
+    return {i for junction in find_junctions(lanelets, successors) for i in junction.members}
+
+
+def _main_junction(junctions: list[Junction], traffic_xy: np.ndarray | None) -> tuple[int, str, list[int] | None]:
+    """The location's junction (index), the rule that chose it, and each junction's traffic."""
+    if len(junctions) == 1:
+        return 0, "the map's only junction", None
+    if traffic_xy is not None and len(traffic_xy):
+        counts = [int(shapely.contains_xy(j.area.buffer(TRAFFIC_MARGIN_M), traffic_xy[:, 0], traffic_xy[:, 1]).sum()) for j in junctions]
+        if max(counts) > 0:
+            best = int(np.argmax(counts))
+            return best, f"the one most traffic crosses ({counts[best]:,} vehicle positions, of {len(junctions)} junctions)", counts
+    rings = [i for i, junction in enumerate(junctions) if junction.ring]
+    if rings:
+        best = max(rings, key=lambda i: junctions[i].area.area)
+        return best, f"the map's roundabout (of {len(junctions)} junctions; no traffic was given)", None
+    best = max(range(len(junctions)), key=lambda i: (junctions[i].connections, junctions[i].area.area))
+    return best, f"the one with the most lanes into and out of it (of {len(junctions)} junctions; no traffic was given)", None
+
+
+def _connected(start: set[int], links: list[list[int]], blocked: set[int]) -> set[int]:
+    """Every lanelet reached from ``start`` along ``links`` without entering ``blocked``."""
+    seen = {i for i in start if i not in blocked}
+    queue = deque(seen)
     while queue:
         i = queue.popleft()
-        if i in seen:
-            continue
-        seen.add(i)
-        queue.extend(j for j in links[i] if j in allowed and j not in seen)
+        for j in links[i]:
+            if j not in blocked and j not in seen:
+                seen.add(j)
+                queue.append(j)
     return seen
+
+
+def _side_by_side(lanelets: tuple[MapLanelet, ...]) -> list[list[int]]:
+    """For each lanelet, the lanelets sharing a bound with it in about its direction (a lane added
+    beside a lane has no predecessor, yet is part of the same arm)."""
+    by_bound: dict[int, list[int]] = {}
+    for i, lanelet in enumerate(lanelets):
+        for bound in (lanelet.left_id, lanelet.right_id):
+            by_bound.setdefault(bound, []).append(i)
+    directions = [_mean_direction_deg([lanelet]) for lanelet in lanelets]
+    beside: list[list[int]] = [[] for _ in lanelets]
+    for sharing in by_bound.values():
+        for a in sharing:
+            beside[a] += [b for b in sharing if b != a and _turn_deg(directions[a], directions[b]) <= JOIN_MAX_TURN_DEG]
+    return beside
 
 
 def _groups(members: set[int], lanelets: tuple[MapLanelet, ...], successors: list[list[int]]) -> list[list[int]]:
@@ -188,61 +490,128 @@ def _mean_direction_deg(lanelets: list[MapLanelet]) -> float:
     return math.degrees(math.atan2(total[1], total[0])) % 360.0
 
 
-def _segment_directions_deg(lanelets: list[MapLanelet]) -> np.ndarray:
-    """Direction of every centreline segment of the lanelets, degrees in [0, 360), shape (S,)."""
+def _segments(lanelets: list[MapLanelet]) -> tuple[np.ndarray, np.ndarray]:
+    """Every centreline segment of the lanelets: vectors (S, 2) and midpoints (S, 2), zero-length ones left out."""
     vectors = np.concatenate([np.diff(lanelet.centre_m, axis=0) for lanelet in lanelets])
-    vectors = vectors[np.linalg.norm(vectors, axis=1) > 1e-6]
-    return np.degrees(np.arctan2(vectors[:, 1], vectors[:, 0])) % 360.0
+    middles = np.concatenate([(lanelet.centre_m[1:] + lanelet.centre_m[:-1]) / 2 for lanelet in lanelets])
+    keep = np.linalg.norm(vectors, axis=1) > 1e-6
+    return vectors[keep], middles[keep]
 
 
-def _region_polygon(lanelets: list[MapLanelet]) -> shapely.Polygon:
+def _near_junction(vectors: np.ndarray, middles: np.ndarray, junction_area: Any) -> np.ndarray:
+    """Which segments (S,) lie ``HEADING_WINDOW_M`` from the junction's area: the nearest ones
+    where the arm is shorter than the window's start, all of them where nothing is that near."""
+    distance = shapely.distance(shapely.points(middles), junction_area)
+    near, far = HEADING_WINDOW_M
+    window = (distance >= near) & (distance <= far)
+    if not window.any() and len(distance):
+        window = distance <= float(distance.min()) + (far - near)
+    return window
+
+
+def _region_polygon(lanelets: list[MapLanelet], cut: Any) -> shapely.Polygon:
+    """The lanelets' union widened by ``LANE_MARGIN_M``, less the junctions' area ``cut``; one polygon."""
     union = shapely.unary_union([lanelet.polygon for lanelet in lanelets]).buffer(LANE_MARGIN_M, join_style="mitre")
     if not isinstance(union, shapely.Polygon):
         union = union.convex_hull  # parts that do not touch: one region still covers them all
-    polygon = shapely.Polygon(union.exterior).simplify(SIMPLIFY_TOLERANCE_M)
+    clipped = union.difference(cut) if cut is not None else union
+    if not isinstance(clipped, shapely.Polygon):
+        parts = [part for part in getattr(clipped, "geoms", []) if isinstance(part, shapely.Polygon)]
+        clipped = max(parts, key=lambda part: part.area) if parts else union
+    polygon = shapely.Polygon(clipped.exterior).simplify(SIMPLIFY_TOLERANCE_M)
     tolerance = SIMPLIFY_TOLERANCE_M
     while len(polygon.exterior.coords) - 1 > MAX_POLYGON_VERTICES:
         tolerance *= 2
-        polygon = shapely.Polygon(union.exterior).simplify(tolerance)
+        polygon = shapely.Polygon(clipped.exterior).simplify(tolerance)
     return polygon
 
 
-def arm_regions(lanelet_map: LaneletMap, heading_margin_deg: float = HEADING_MARGIN_DEG) -> tuple[list[ArmRegion], np.ndarray]:
-    """Every entry and exit region of the map, and the junction centre (2,); MapError without a junction."""
-    lanelets = tuple(lanelet for lanelet in lanelet_map.vehicle_lanelets if len(lanelet.centre_m) >= 2 and lanelet.length_m > 0)
+def _region(
+    group: list[int], lanelets: tuple[MapLanelet, ...], inbound: bool, junction: Junction, cut: Any, heading_margin_deg: float
+) -> ArmRegion:
+    chosen = [lanelets[i] for i in group]
+    vectors, middles = _segments(chosen)
+    window = _near_junction(vectors, middles, junction.area)
+    total = vectors[window].sum(axis=0)
+    middle = math.degrees(math.atan2(total[1], total[0])) % 360.0
+    directions = np.degrees(np.arctan2(vectors[:, 1], vectors[:, 0]))
+    half = min(float(np.abs(wrap_deg_signed(directions - middle)).max(initial=0.0)) + heading_margin_deg, MAX_HEADING_HALF_WIDTH_DEG)
+    lengths = np.linalg.norm(vectors[window], axis=1)
+    where = (middles[window] * lengths[:, None]).sum(axis=0) / lengths.sum() - junction.centre_m
+    return ArmRegion(
+        inbound=inbound,
+        lanelet_ids=tuple(dict.fromkeys(lanelet.id for lanelet in chosen)),
+        polygon=_region_polygon(chosen, cut),
+        heading=HeadingRange(round((middle - half) % 360.0, 3), round((middle + half) % 360.0, 3)),
+        bearing_deg=math.degrees(math.atan2(where[1], where[0])) % 360.0,
+    )
+
+
+def analyse_map(
+    lanelet_map: LaneletMap, heading_margin_deg: float = HEADING_MARGIN_DEG, traffic_xy: np.ndarray | None = None
+) -> MapAnalysis:
+    """The map's junctions, the location's one, and its entry and exit regions; MapError without a junction.
+
+    ``traffic_xy`` (N, 2): positions of the recording's vehicles, which choose the junction where
+    the map has several.
+    """
+    usable = tuple(lanelet for lanelet in lanelet_map.vehicle_lanelets if len(lanelet.centre_m) >= 2 and lanelet.length_m > 0)
     name = lanelet_map.path.name
-    if not lanelets:
+    if not usable:
         raise MapError(f"{name}: no lanelet for vehicles (every lanelet is a crosswalk, walkway or the like).")
-    successors = successor_graph(lanelets)
-    junction = junction_lanelets(lanelets, successors)
-    if not junction:
+    successors = successor_graph(usable, lanelet_map.routed_successors)
+    pieces, successors, owner = split_lanelets(usable, successors)
+    junctions = find_junctions(pieces, successors, owner)
+    if not junctions:
         raise MapError(f"{name}: no junction found (no lanelets merge, diverge or cross; expected an intersection or roundabout).")
+    main, rule, traffic_counts = _main_junction(junctions, traffic_xy)
+    junction = junctions[main]
     predecessors = _predecessors(successors)
-    arms = set(range(len(lanelets))) - junction
-    entries = _reach(junction, predecessors, arms)
-    exits = _reach(junction, successors, arms) - entries
-    junction_area = shapely.unary_union([lanelets[i].polygon for i in junction])
-    centre = np.array(junction_area.centroid.coords[0])
-    regions = []
-    for inbound, members in ((True, entries), (False, exits)):
-        for group in _groups(members, lanelets, successors):
-            chosen = [lanelets[i] for i in group]
-            middle = _mean_direction_deg(chosen)
-            spread = np.abs(wrap_deg_signed(_segment_directions_deg(chosen) - middle))
-            half = min(float(np.max(spread, initial=0.0)) + heading_margin_deg, MAX_HEADING_HALF_WIDTH_DEG)
-            polygon = _region_polygon(chosen)
-            regions.append(
-                ArmRegion(
-                    inbound=inbound,
-                    lanelet_ids=tuple(lanelet.id for lanelet in chosen),
-                    polygon=polygon,
-                    heading=HeadingRange(round((middle - half) % 360.0, 3), round((middle + half) % 360.0, 3)),
-                    angle_deg=(middle + 180.0) % 360.0 if inbound else middle,
-                )
-            )
+    in_junctions = {i for j in junctions for i in j.members}
+    beside = _side_by_side(pieces)
+    undirected = [sorted({*successors[i], *predecessors[i], *beside[i]}) for i in range(len(pieces))]
+    touching = {j for i in junction.members for j in undirected[i]}
+    arms = _connected(touching, undirected, in_junctions)
+    centre = junction.centre_m
+    inbound = {i for i in arms if np.linalg.norm(pieces[i].centre_m[-1] - centre) < np.linalg.norm(pieces[i].centre_m[0] - centre)}
+    cut = shapely.unary_union([j.area for j in junctions])
+    regions = [
+        _region(group, pieces, is_in, junction, cut, heading_margin_deg)
+        for is_in, members in ((True, inbound), (False, arms - inbound))
+        for group in _groups(members, pieces, successors)
+    ]
     if not any(region.inbound for region in regions) or all(region.inbound for region in regions):
         raise MapError(f"{name}: the lanes around the junction found no entry and exit (expected lanelets that lead into and out of it).")
-    return regions, centre
+    # A lanelet of the map is in a region when any piece of it is; else it is left out for where its pieces are.
+    in_region = {owner[i] for i in arms}
+    in_main = {owner[i] for i in junction.members} - in_region
+    in_other = {owner[i] for i in in_junctions} - in_region - in_main
+    left_out = {
+        "junction": len(in_main),
+        "other_junction": len(in_other),
+        "not_connected": len(usable) - len(in_region) - len(in_main) - len(in_other),
+        "not_for_vehicles": len(lanelet_map.lanelets) - len(lanelet_map.vehicle_lanelets),
+        "degenerate": len(lanelet_map.vehicle_lanelets) - len(usable),
+    }
+    source = "lanelet2 routing graph + geometric join" if lanelet_map.routed_successors is not None else "geometric join"
+    return MapAnalysis(regions, junctions, main, rule, left_out, source, traffic_counts, len({owner[i] for i in junction.members}))
+
+
+def describe_from_map(facts: Mapping[str, Any]) -> list[str]:
+    """What a roadmap's ``fromMap`` record says, for people: the junction taken and why, the other
+    junctions, the lanelets left out by reason. Empty for a record of the first method (no such facts)."""
+    junction = facts.get("junction")
+    if not isinstance(junction, Mapping):
+        return []
+    others = junction.get("others") or []
+    lines = [
+        f"Junction: {junction.get('kind', '?')} of {junction.get('lanelets', '?')} lanelets, {junction.get('rule', '?')}."
+        + (f" {len(others)} other junction(s) end the arms they lie on." if others else "")
+    ]
+    left_out = facts.get("leftOut") or {}
+    parts = [f"{count} {LEFT_OUT_REASONS.get(reason, reason)}" for reason, count in left_out.items() if count]
+    lines.append("Lanelets in no region: " + ("; ".join(parts) if parts else "none") + ".")
+    return lines
 
 
 def compass_name(angle_deg: float) -> str:
@@ -250,29 +619,61 @@ def compass_name(angle_deg: float) -> str:
     return COMPASS[int(((angle_deg % 360.0) + 22.5) // 45.0) % 8]
 
 
-def roadmap_from_map(lanelet_map: LaneletMap, location_id: int, *, heading_margin_deg: float = HEADING_MARGIN_DEG) -> Roadmap:
-    """An ``intent-roadmap/1`` roadmap of the map's entry and exit regions (the junction box left out).
+def _arms(regions: list[ArmRegion]) -> list[tuple[float, list[ArmRegion]]]:
+    """Regions grouped into arms by bearing (neighbours closer than ``ARM_GAP_DEG``), each with its
+    mean bearing, in bearing order from east counter-clockwise."""
+    ordered = sorted(regions, key=lambda region: region.bearing_deg)
+    if not ordered:
+        return []
+    bearings = np.array([region.bearing_deg for region in ordered])
+    gaps = np.diff(np.concatenate([bearings, [bearings[0] + 360.0]]))
+    # Start after the widest gap, so an arm across 0 degrees is not cut in two.
+    first = (int(np.argmax(gaps)) + 1) % len(ordered)
+    rolled = ordered[first:] + ordered[:first]
+    rolled_gaps = np.roll(gaps, -first)
+    arms: list[list[ArmRegion]] = [[rolled[0]]]
+    for region, gap in zip(rolled[1:], rolled_gaps[:-1], strict=True):
+        if gap < ARM_GAP_DEG:
+            arms[-1].append(region)
+        else:
+            arms.append([region])
+    result = []
+    for members in arms:
+        vector = np.sum([[math.cos(math.radians(r.bearing_deg)), math.sin(math.radians(r.bearing_deg))] for r in members], axis=0)
+        result.append((math.degrees(math.atan2(vector[1], vector[0])) % 360.0, members))
+    # By the bearing to the whole degree, so an arm a hair below east still comes first.
+    return sorted(result, key=lambda arm: round(arm[0]) % 360)
+
+
+def roadmap_from_map(
+    lanelet_map: LaneletMap, location_id: int, *, heading_margin_deg: float = HEADING_MARGIN_DEG, traffic_xy: np.ndarray | None = None
+) -> Roadmap:
+    """An ``intent-roadmap/1`` roadmap of the location junction's entry and exit regions (its box left out).
 
     Each road keeps the ids and tags of the lanelets it was made of (``lanelets``), unknown tags
-    included, so nothing in the map is lost on the way to the Roads page.
+    included, so nothing in the map is lost on the way to the Roads page. ``fromMap`` says which
+    junction was taken and why, and which lanelets were left out.
     """
-    regions, centre = arm_regions(lanelet_map, heading_margin_deg)
+    analysis = analyse_map(lanelet_map, heading_margin_deg, traffic_xy)
     tags = {lanelet.id: lanelet.tags for lanelet in lanelet_map.lanelets}
-    # By the arm's direction to the whole degree, so an arm's entry and exit stay together.
-    regions.sort(key=lambda region: (round(region.angle_deg) % 360, not region.inbound))
     used: dict[str, int] = {}
     roads = []
-    for region in regions:
-        base = f"{compass_name(region.angle_deg)}_{'in' if region.inbound else 'out'}"
-        used[base] = used.get(base, 0) + 1
-        road_id = base if used[base] == 1 else f"{base}{used[base]}"
-        coords = np.asarray(region.polygon.exterior.coords)[:-1]
-        extra: dict[str, Any] = {"lanelets": [{"id": i, "tags": dict(tags.get(i, {}))} for i in region.lanelet_ids]}
-        roads.append(
-            Road(
-                id=road_id, polygon=tuple((round(float(x), 3), round(float(y), 3)) for x, y in coords), heading=region.heading, extra=extra
+    for bearing, members in _arms(analysis.regions):
+        for region in sorted(members, key=lambda r: (not r.inbound, r.bearing_deg)):
+            base = f"{compass_name(bearing)}_{'in' if region.inbound else 'out'}"
+            used[base] = used.get(base, 0) + 1
+            road_id = base if used[base] == 1 else f"{base}{used[base]}"
+            coords = np.asarray(region.polygon.exterior.coords)[:-1]
+            extra: dict[str, Any] = {"lanelets": [{"id": i, "tags": dict(tags.get(i, {}))} for i in region.lanelet_ids]}
+            roads.append(
+                Road(
+                    id=road_id,
+                    polygon=tuple((round(float(x), 3), round(float(y), 3)) for x, y in coords),
+                    heading=region.heading,
+                    extra=extra,
+                )
             )
-        )
+    centre = analysis.junction.centre_m
     return Roadmap(
         location_id=location_id,
         roads=roads,
@@ -282,9 +683,24 @@ def roadmap_from_map(lanelet_map: LaneletMap, location_id: int, *, heading_margi
                 "file": lanelet_map.path.name,
                 "method": METHOD,
                 "projection": lanelet_map.projection.describe(),
+                "successors": analysis.successor_source,
                 "headingMarginDeg": heading_margin_deg,
+                "headingWindowM": list(HEADING_WINDOW_M),
+                "maxHeadingWidthDeg": 2 * MAX_HEADING_HALF_WIDTH_DEG,
                 "laneMarginM": LANE_MARGIN_M,
                 "junctionCentre": [round(float(centre[0]), 3), round(float(centre[1]), 3)],
+                "junction": {
+                    "rule": analysis.rule,
+                    "kind": "roundabout" if analysis.junction.ring else "intersection",
+                    "lanelets": analysis.junction_lanelets,
+                    "junctions": len(analysis.junctions),
+                    "others": [
+                        {"centre": [round(float(c), 3) for c in j.centre_m], "kind": "roundabout" if j.ring else "intersection"}
+                        for k, j in enumerate(analysis.junctions)
+                        if k != analysis.main
+                    ],
+                },
+                "leftOut": analysis.left_out,
             },
         },
     )

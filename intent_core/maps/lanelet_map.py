@@ -14,6 +14,7 @@ The XML is checked with the standard library first, so every bad map gets one se
 from __future__ import annotations
 
 import xml.etree.ElementTree as ElementTree
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -120,12 +121,17 @@ class MapLanelet:
 
 @dataclass(frozen=True)
 class LaneletMap:
-    """A whole map, placed in dataset metres."""
+    """A whole map, placed in dataset metres.
+
+    ``routed_successors``: for each lanelet id, the ids lanelet2's routing graph (German vehicle
+    rules, no lane changes) says can follow it; None where the routing graph could not be built.
+    """
 
     path: Path
     lanelets: tuple[MapLanelet, ...]
     lines: tuple[MapLine, ...]
     projection: MapProjection
+    routed_successors: Mapping[int, tuple[int, ...]] | None = None
 
     @property
     def vehicle_lanelets(self) -> tuple[MapLanelet, ...]:
@@ -176,6 +182,23 @@ def _points(linestring: Any, shift: np.ndarray) -> np.ndarray:
     return np.array([(point.x, point.y) for point in linestring], dtype=float).reshape(-1, 2) - shift
 
 
+def routed_successors(loaded: Any) -> dict[int, tuple[int, ...]] | None:
+    """Each lanelet's followers by lanelet2's routing graph (vehicle rules), by id; None when the
+    graph cannot be built from the map (the geometric join then stands alone)."""
+    from lanelet2 import routing, traffic_rules
+
+    try:
+        rules = traffic_rules.create(traffic_rules.Locations.Germany, traffic_rules.Participants.Vehicle)
+        graph = routing.RoutingGraph(loaded, rules)
+        # An inverted follower is a two-way lanelet driven against its drawing: not a successor of ours.
+        return {
+            int(lanelet.id): tuple(sorted({int(nxt.id) for nxt in graph.following(lanelet, False) if not nxt.inverted()}))
+            for lanelet in loaded.laneletLayer
+        }
+    except (RuntimeError, ValueError):
+        return None
+
+
 def load_lanelet_map(path: Path | str, projection: MapProjection) -> LaneletMap:
     """Read a lanelet2 OSM map and place it in dataset metres; MapError with one sentence otherwise."""
     path = Path(path)
@@ -206,4 +229,10 @@ def load_lanelet_map(path: Path | str, projection: MapProjection) -> LaneletMap:
     )
     if not any(len(lanelet.centre_m) >= 2 for lanelet in lanelets):
         raise MapError(f"{path.name}: no lanelet has bounds with points (expected ways of at least two nodes).")
-    return LaneletMap(path=path, lanelets=tuple(sorted(lanelets, key=lambda item: item.id)), lines=lines, projection=projection)
+    return LaneletMap(
+        path=path,
+        lanelets=tuple(sorted(lanelets, key=lambda item: item.id)),
+        lines=lines,
+        projection=projection,
+        routed_successors=routed_successors(loaded),
+    )

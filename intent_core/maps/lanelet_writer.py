@@ -34,8 +34,19 @@ class LaneletDraft:
     right_inverted: bool = False
 
 
-def write_lanelet_map(path: Path | str, lines: list[LineDraft], lanelets: list[LaneletDraft], projection: MapProjection) -> None:
-    """Write the lines and lanelets as a lanelet2 OSM file, placed by ``projection``."""
+SHARED_POINT_DECIMALS: Final[int] = 3
+"""With ``share_points``, line points that agree to the millimetre are one node."""
+
+
+def write_lanelet_map(
+    path: Path | str, lines: list[LineDraft], lanelets: list[LaneletDraft], projection: MapProjection, *, share_points: bool = False
+) -> None:
+    """Write the lines and lanelets as a lanelet2 OSM file, placed by ``projection``.
+
+    ``share_points``: lines that meet at the same position share that node, as real maps draw
+    consecutive lanelets, so lanelet2's routing graph links them (without it every line has nodes
+    of its own and only the geometry tells what follows what).
+    """
     import itertools
 
     import lanelet2
@@ -49,9 +60,19 @@ def write_lanelet_map(path: Path | str, lines: list[LineDraft], lanelets: list[L
         return next(ids)
 
     shift = projection.shift_m
+    nodes: dict[tuple[float, float], Point3d] = {}
+
+    def point(x: float, y: float) -> Point3d:
+        if not share_points:
+            return Point3d(getId(), float(x + shift[0]), float(y + shift[1]), 0.0)
+        key = (round(float(x), SHARED_POINT_DECIMALS), round(float(y), SHARED_POINT_DECIMALS))
+        if key not in nodes:
+            nodes[key] = Point3d(getId(), float(x + shift[0]), float(y + shift[1]), 0.0)
+        return nodes[key]
+
     made: dict[str, LineString3d] = {}
     for line in lines:
-        points = [Point3d(getId(), float(x + shift[0]), float(y + shift[1]), 0.0) for x, y in line.points_m]
+        points = [point(x, y) for x, y in line.points_m]
         made[line.key] = LineString3d(getId(), points, AttributeMap(line.tags))
     lanelet_map = Lanelet2Map()
     for made_line in made.values():

@@ -315,10 +315,15 @@ def test_a_fork_or_a_merge_alone_marks_the_junction(tmp_path: Path, merge: bool)
     lanelet_map = load_lanelet_map(path, MapProjection())
     roadmap = roadmap_from_map(lanelet_map, 1)
     names = {road.id: sorted(entry["tags"]["name"] for entry in road.extra["lanelets"]) for road in roadmap.roads}
-    if merge:
-        assert sorted(names.values()) == [["arm_down"], ["arm_up"], ["stem"]] and sorted(names) == ["E_in", "E_in2", "W_out"]
-    else:
-        assert sorted(names.values()) == [["arm_down"], ["arm_up"], ["stem"]] and sorted(names) == ["E_out", "E_out2", "W_in"]
+    # Names are the arms' bearings from the junction's centre: the branches' arms lie about 25
+    # degrees either side of east, 10-30 m out, so north-east and south-east. A branch is junction
+    # only while it turns (its first 10 m piece here, as it runs straight on from the fork): the rest
+    # of it belongs to its arm.
+    assert names["NE_in" if merge else "NE_out"] == ["arm_up", "branch_up"]
+    assert names["SE_in" if merge else "SE_out"] == ["arm_down", "branch_down"]
+    assert names["W_out" if merge else "W_in"] == ["stem"] and len(names) == 3
+    facts = roadmap.extra["fromMap"]
+    assert facts["junction"]["lanelets"] == 2 and facts["leftOut"]["junction"] == 0, "no branch lies wholly in the junction"
 
 
 def _lanelet(number: int, centre: list[list[float]]) -> MapLanelet:
