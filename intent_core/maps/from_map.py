@@ -30,6 +30,10 @@ maps reproduce what went wrong on real ones):
    ``HEADING_MARGIN_DEG`` each side, at most ``2 * MAX_HEADING_HALF_WIDTH_DEG``.
 6. Region ids are the compass bearing of the arm from the junction's centre (``N_in``,
    ``SW_out``, ...), numbered when two arms share one: an arm's entry and exit share a name.
+7. The other junctions at the ends of its arms get regions for their own arms (``J2_N_in``, ...),
+   so a vehicle that crosses only them is labelled there; a vehicle that crosses one and the
+   location's junction is labelled at the location's: transitions give each such (entry, exit)
+   pair the maneuver of the location's entry and exit it passes through.
 """
 
 from __future__ import annotations
@@ -38,14 +42,14 @@ import itertools
 import math
 from collections import deque
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Final
 
 import numpy as np
 import shapely
 
 from intent_core.maps.lanelet_map import LaneletMap, MapError, MapLanelet
-from intent_core.roadmap import MAX_POLYGON_VERTICES, HeadingRange, Road, Roadmap, wrap_deg_signed
+from intent_core.roadmap import MAX_POLYGON_VERTICES, HeadingRange, Road, Roadmap, Transition, maneuver_from_turn, wrap_deg_signed
 
 JOIN_TOLERANCE_M: Final[float] = 1.0
 """How close one lanelet's end and the next one's start must be to count as connected."""
@@ -105,7 +109,11 @@ class ArmRegion:
     polygon: shapely.Polygon
     heading: HeadingRange
     bearing_deg: float
-    """Bearing of the region from the junction's centre, where it meets the junction."""
+    """Bearing of the region from its junction's centre, where it meets the junction."""
+    pieces: frozenset[int] = frozenset()
+    """The lanelet pieces it is made of (indices into the analysed pieces)."""
+    junction: int = 0
+    """Index of its junction in ``MapAnalysis.junctions``."""
 
 
 @dataclass(frozen=True)
@@ -130,6 +138,11 @@ class MapAnalysis:
     """What the method found in a map: the regions, every junction, and the one taken."""
 
     regions: list[ArmRegion]
+    """The location junction's regions."""
+    side_regions: list[ArmRegion]
+    """The regions of the other junctions at the ends of its arms (their arms not shared with it)."""
+    transitions: list[tuple[ArmRegion, ArmRegion, str]]
+    """(entry, exit, maneuver) where one of them is a side region: the maneuver at the location's junction."""
     junctions: list[Junction]
     main: int
     """Index into ``junctions`` of the location's junction."""
@@ -544,7 +557,89 @@ def _region(
         polygon=_region_polygon(chosen, cut),
         heading=HeadingRange(round((middle - half) % 360.0, 3), round((middle + half) % 360.0, 3)),
         bearing_deg=math.degrees(math.atan2(where[1], where[0])) % 360.0,
+        pieces=frozenset(group),
     )
+
+
+def _junction_regions(
+    index: int,
+    junctions: list[Junction],
+    pieces: tuple[MapLanelet, ...],
+    successors: list[list[int]],
+    undirected: list[list[int]],
+    blocked: set[int],
+    cut: Any,
+    heading_margin_deg: float,
+) -> tuple[set[int], list[ArmRegion]]:
+    """A junction's arm pieces (reached from it without entering ``blocked``) and their regions."""
+    junction = junctions[index]
+    arms = _connected({j for i in junction.members for j in undirected[i]}, undirected, blocked)
+    centre = junction.centre_m
+    inbound = {i for i in arms if np.linalg.norm(pieces[i].centre_m[-1] - centre) < np.linalg.norm(pieces[i].centre_m[0] - centre)}
+    regions = [
+        replace(_region(group, pieces, is_in, junction, cut, heading_margin_deg), junction=index)
+        for is_in, members in ((True, inbound), (False, arms - inbound))
+        for group in _groups(members, pieces, successors)
+    ]
+    return arms, regions
+
+
+def _through(start: frozenset[int], successors: list[list[int]], box: frozenset[int]) -> set[int]:
+    """The pieces outside ``box`` first reached from ``start`` going forward through ``box``."""
+    seen: set[int] = set()
+    reached: set[int] = set()
+    queue = deque(j for i in start for j in successors[i] if j in box)
+    while queue:
+        i = queue.popleft()
+        if i in seen:
+            continue
+        seen.add(i)
+        for j in successors[i]:
+            if j in box:
+                queue.append(j)
+            else:
+                reached.add(j)
+    return reached
+
+
+def _maneuver(entry: ArmRegion, exit_: ArmRegion) -> str:
+    """The contract's maneuver of two regions' mid headings."""
+    return maneuver_from_turn(float(wrap_deg_signed(exit_.heading.mid_deg - entry.heading.mid_deg)))
+
+
+def _side_transitions(
+    regions: list[ArmRegion], side: list[ArmRegion], junctions: list[Junction], successors: list[list[int]]
+) -> list[tuple[ArmRegion, ArmRegion, str]]:
+    """The maneuver at the location's junction of every (entry, exit) pair a vehicle crossing a
+    side junction too can make: a side entry is the main entry it leads into through its junction,
+    a side exit the main exit that leads into it. Pairs of one side junction keep their geometry."""
+
+    def fed(region: ArmRegion, candidates: list[ArmRegion], forward: bool) -> ArmRegion | None:
+        box = junctions[region.junction].members
+        if forward:  # the side entry leads, through its box, into one main entry
+            hits = [c for c in candidates if c.pieces & _through(region.pieces, successors, box)]
+        else:  # one main exit leads, through the side box, into this side exit
+            hits = [c for c in candidates if region.pieces & _through(c.pieces, successors, box)]
+        return hits[0] if len(hits) == 1 else None
+
+    main_in = [r for r in regions if r.inbound]
+    main_out = [r for r in regions if not r.inbound]
+    as_main: dict[int, ArmRegion] = {}
+    for k, region in enumerate(side):
+        found = fed(region, main_in, forward=True) if region.inbound else fed(region, main_out, forward=False)
+        if found is not None:
+            as_main[k] = found
+    transitions = []
+    entries = [(r, r) for r in main_in] + [(side[k], as_main[k]) for k in as_main if side[k].inbound]
+    exits = [(r, r) for r in main_out] + [(side[k], as_main[k]) for k in as_main if not side[k].inbound]
+    for entry, main_entry in entries:
+        for exit_, main_exit in exits:
+            if entry is main_entry and exit_ is main_exit:
+                continue  # both the location's own: the geometry says it
+            if entry is not main_entry and exit_ is not main_exit and entry.junction == exit_.junction:
+                continue  # in and out of one side junction, never through the location's
+            transitions.append((entry, exit_, _maneuver(main_entry, main_exit)))
+    return transitions
 
 
 def analyse_map(
@@ -570,20 +665,24 @@ def analyse_map(
     in_junctions = {i for j in junctions for i in j.members}
     beside = _side_by_side(pieces)
     undirected = [sorted({*successors[i], *predecessors[i], *beside[i]}) for i in range(len(pieces))]
-    touching = {j for i in junction.members for j in undirected[i]}
-    arms = _connected(touching, undirected, in_junctions)
-    centre = junction.centre_m
-    inbound = {i for i in arms if np.linalg.norm(pieces[i].centre_m[-1] - centre) < np.linalg.norm(pieces[i].centre_m[0] - centre)}
     cut = shapely.unary_union([j.area for j in junctions])
-    regions = [
-        _region(group, pieces, is_in, junction, cut, heading_margin_deg)
-        for is_in, members in ((True, inbound), (False, arms - inbound))
-        for group in _groups(members, pieces, successors)
-    ]
+    arms, regions = _junction_regions(main, junctions, pieces, successors, undirected, in_junctions, cut, heading_margin_deg)
     if not any(region.inbound for region in regions) or all(region.inbound for region in regions):
         raise MapError(f"{name}: the lanes around the junction found no entry and exit (expected lanelets that lead into and out of it).")
+    # The junctions at the ends of its arms label the vehicles that cross only them; their arms
+    # shared with the location's junction stay its regions.
+    side_regions: list[ArmRegion] = []
+    side_arms: set[int] = set()
+    for k, other in enumerate(junctions):
+        if k != main and any(j in arms for i in other.members for j in undirected[i]):
+            found, made = _junction_regions(
+                k, junctions, pieces, successors, undirected, in_junctions | arms | side_arms, cut, heading_margin_deg
+            )
+            side_arms |= found
+            side_regions += made
+    transitions = _side_transitions(regions, side_regions, junctions, successors)
     # A lanelet of the map is in a region when any piece of it is; else it is left out for where its pieces are.
-    in_region = {owner[i] for i in arms}
+    in_region = {owner[i] for i in arms | side_arms}
     in_main = {owner[i] for i in junction.members} - in_region
     in_other = {owner[i] for i in in_junctions} - in_region - in_main
     left_out = {
@@ -594,7 +693,18 @@ def analyse_map(
         "degenerate": len(lanelet_map.vehicle_lanelets) - len(usable),
     }
     source = "lanelet2 routing graph + geometric join" if lanelet_map.routed_successors is not None else "geometric join"
-    return MapAnalysis(regions, junctions, main, rule, left_out, source, traffic_counts, len({owner[i] for i in junction.members}))
+    return MapAnalysis(
+        regions,
+        side_regions,
+        transitions,
+        junctions,
+        main,
+        rule,
+        left_out,
+        source,
+        traffic_counts,
+        len({owner[i] for i in junction.members}),
+    )
 
 
 def describe_from_map(facts: Mapping[str, Any]) -> list[str]:
@@ -608,6 +718,12 @@ def describe_from_map(facts: Mapping[str, Any]) -> list[str]:
         f"Junction: {junction.get('kind', '?')} of {junction.get('lanelets', '?')} lanelets, {junction.get('rule', '?')}."
         + (f" {len(others)} other junction(s) end the arms they lie on." if others else "")
     ]
+    labelled = [other for other in others if isinstance(other, Mapping) and other.get("regions")]
+    if labelled:
+        lines.append(
+            f"{', '.join(str(other.get('name')) for other in labelled)}: their own arms are regions (J2_N_in, ...); "
+            "a vehicle that crosses one and the location's junction is labelled at the location's (the transitions say so)."
+        )
     left_out = facts.get("leftOut") or {}
     parts = [f"{count} {LEFT_OUT_REASONS.get(reason, reason)}" for reason, count in left_out.items() if count]
     lines.append("Lanelets in no region: " + ("; ".join(parts) if parts else "none") + ".")
@@ -656,27 +772,36 @@ def roadmap_from_map(
     """
     analysis = analyse_map(lanelet_map, heading_margin_deg, traffic_xy)
     tags = {lanelet.id: lanelet.tags for lanelet in lanelet_map.lanelets}
-    used: dict[str, int] = {}
+    others = [k for k in range(len(analysis.junctions)) if k != analysis.main]
+    names: dict[int, str] = {}
     roads = []
-    for bearing, members in _arms(analysis.regions):
-        for region in sorted(members, key=lambda r: (not r.inbound, r.bearing_deg)):
-            base = f"{compass_name(bearing)}_{'in' if region.inbound else 'out'}"
-            used[base] = used.get(base, 0) + 1
-            road_id = base if used[base] == 1 else f"{base}{used[base]}"
-            coords = np.asarray(region.polygon.exterior.coords)[:-1]
-            extra: dict[str, Any] = {"lanelets": [{"id": i, "tags": dict(tags.get(i, {}))} for i in region.lanelet_ids]}
-            roads.append(
-                Road(
-                    id=road_id,
-                    polygon=tuple((round(float(x), 3), round(float(y), 3)) for x, y in coords),
-                    heading=region.heading,
-                    extra=extra,
+    # The location's regions first, then each other junction's, prefixed J2, J3, ... as listed.
+    for junction, prefix in ((analysis.main, ""), *((k, f"J{n + 2}_") for n, k in enumerate(others))):
+        used: dict[str, int] = {}
+        for bearing, members in _arms([r for r in (*analysis.regions, *analysis.side_regions) if r.junction == junction]):
+            for region in sorted(members, key=lambda r: (not r.inbound, r.bearing_deg)):
+                base = f"{prefix}{compass_name(bearing)}_{'in' if region.inbound else 'out'}"
+                used[base] = used.get(base, 0) + 1
+                names[id(region)] = road_id = base if used[base] == 1 else f"{base}{used[base]}"
+                coords = np.asarray(region.polygon.exterior.coords)[:-1]
+                extra: dict[str, Any] = {"lanelets": [{"id": i, "tags": dict(tags.get(i, {}))} for i in region.lanelet_ids]}
+                roads.append(
+                    Road(
+                        id=road_id,
+                        polygon=tuple((round(float(x), 3), round(float(y), 3)) for x, y in coords),
+                        heading=region.heading,
+                        extra=extra,
+                    )
                 )
-            )
+    transitions = [
+        Transition(names[id(entry)], names[id(exit_)], maneuver, extra={"why": "crosses another junction: the maneuver at the location's"})
+        for entry, exit_, maneuver in analysis.transitions
+    ]
     centre = analysis.junction.centre_m
     return Roadmap(
         location_id=location_id,
         roads=roads,
+        transitions=transitions,
         extra={
             "name": f"From {lanelet_map.path.name}",
             "fromMap": {
@@ -695,9 +820,13 @@ def roadmap_from_map(
                     "lanelets": analysis.junction_lanelets,
                     "junctions": len(analysis.junctions),
                     "others": [
-                        {"centre": [round(float(c), 3) for c in j.centre_m], "kind": "roundabout" if j.ring else "intersection"}
-                        for k, j in enumerate(analysis.junctions)
-                        if k != analysis.main
+                        {
+                            "name": f"J{n + 2}",
+                            "centre": [round(float(c), 3) for c in analysis.junctions[k].centre_m],
+                            "kind": "roundabout" if analysis.junctions[k].ring else "intersection",
+                            "regions": sum(1 for r in analysis.side_regions if r.junction == k),
+                        }
+                        for n, k in enumerate(others)
                     ],
                 },
                 "leftOut": analysis.left_out,

@@ -13,8 +13,9 @@ plots showed:
 - ``ring_cut_tracks``: a roundabout whose recording starts or ends while vehicles circulate.
 
 Truth: the maneuver of a route is read from the arms' directions where they meet the junction
-(the contract's 45 / 135 degree cuts); a route that never enters the location's junction, or that
-starts or ends inside it, has no true maneuver there (``unknown``).
+(the contract's 45 / 135 degree cuts): the location's junction where the route crosses it, else
+the other junction it crosses; a route that starts or ends inside the junction has no true
+maneuver (``unknown``).
 """
 
 from __future__ import annotations
@@ -386,7 +387,7 @@ T_DISTANCE_M: Final[float] = 85.0
 def ring_and_t() -> ScenarioMap:
     """A four-arm roundabout whose east arm meets a north-south road in a T, 85 m from the ring's
     centre. Routes cross the ring, the ring and the T (their maneuver is the ring's), or only the
-    T (no maneuver at the ring)."""
+    T (their maneuver is the T's)."""
     t_half = 10.0
     scenario = ScenarioMap("ring_and_t")
     link_m = T_DISTANCE_M - t_half - (RING_RADIUS_M + 12.0)
@@ -400,7 +401,8 @@ def ring_and_t() -> ScenarioMap:
     from_t = {name: _link(scenario, f"{name}_to_link", arm.inbound[-1], "E_in0") for name, arm in t_arms.items()}
     for name, arm in t_arms.items():
         other = t_arms["TS" if name == "TN" else "TN"]
-        scenario.routes.append(Route((*arm.inbound, _connect(scenario, arm, other), *other.outbound), MANEUVER_UNKNOWN))
+        # Only the T: labelled there (its own arms are regions of their own), straight on.
+        scenario.routes.append(Route((*arm.inbound, _connect(scenario, arm, other), *other.outbound), "straight"))
     for entry in ROUNDABOUT_ARMS:
         for exit_ in ROUNDABOUT_ARMS:
             if entry == exit_ == "E":

@@ -77,7 +77,8 @@ def test_one_region_per_arm_and_direction_named_by_bearing(name: str, tmp_path: 
     """Every scenario's arms are E, N, W, S of its junction: eight regions, inbound and outbound
     told by the traffic's direction, every heading range at most 120 degrees wide."""
     _, roadmap = _made(name, tmp_path)
-    assert sorted(roadmap.road_ids) == sorted(f"{arm}_{way}" for arm in "ENWS" for way in ("in", "out"))
+    own = [road_id for road_id in roadmap.road_ids if not road_id.startswith("J")]
+    assert sorted(own) == sorted(f"{arm}_{way}" for arm in "ENWS" for way in ("in", "out"))
     assert all(road.heading.width_deg <= 2 * MAX_HEADING_HALF_WIDTH_DEG + 1e-6 for road in roadmap.roads)
     for arm, outward_deg in (("E", 0.0), ("N", 90.0), ("W", 180.0), ("S", 270.0)):
         # Inbound traffic heads into the junction, outbound away, within 45 degrees of the arm.
@@ -107,19 +108,26 @@ def test_circulating_vehicles_are_on_no_region(name: str, tmp_path: Path) -> Non
 
 def test_a_second_junction_ends_the_arm(tmp_path: Path) -> None:
     """The T 85 m east of the ring is a junction of its own: the ring's east regions stop at it,
-    none of its lanelets is in a region, and the roadmap names both junctions."""
+    its box is in no region, its own arms are regions J2_*, and a vehicle crossing both is labelled
+    at the ring (the transitions say the ring's maneuver)."""
     scenario, roadmap = _made("ring_and_t", tmp_path)
     facts = roadmap.extra["fromMap"]["junction"]
     assert facts["kind"] == "roundabout" and facts["junctions"] == 2
+    assert facts["others"][0]["name"] == "J2" and facts["others"][0]["regions"] == 4
     assert np.allclose(facts["others"][0]["centre"], [T_DISTANCE_M, 0.0], atol=3.0)
     ids = _lanelet_ids(scenario, tmp_path)
-    t_lanelets = [key for key in scenario.centres if key.startswith(("TN", "TS", "link_to"))]
-    assert t_lanelets and all(not _road_of(roadmap, ids[key]) for key in t_lanelets)
+    t_box = [key for key in scenario.centres if key.startswith(("link_to", "TN_to", "TS_to"))]
+    assert len(t_box) == 6 and all(not _road_of(roadmap, ids[key]) for key in t_box)
+    assert _road_of(roadmap, ids["TN_in0"]) == ["J2_N_in"] and _road_of(roadmap, ids["TS_out0"]) == ["J2_S_out"]
     east = shapely.unary_union([roadmap.road("E_in").shape, roadmap.road("E_out").shape])
     assert east.bounds[2] < T_DISTANCE_M - 5.0, "the east arm's regions end before the T"
+    # From the T's north arm round the ring: labelled as from the ring's east arm.
+    assert roadmap.maneuver("J2_N_in", "W_out") == roadmap.maneuver("E_in", "W_out") == "straight"
+    assert roadmap.maneuver("J2_N_in", "S_out") == "left" and roadmap.maneuver("S_in", "J2_N_out") == "right"
+    assert roadmap.maneuver("J2_N_in", "J2_S_out") == "straight", "only the T: its own geometry"
     lines = describe_from_map(roadmap.extra["fromMap"])
     assert lines[0].startswith("Junction: roundabout of 8 lanelets, the one most traffic crosses (") and "1 other junction(s)" in lines[0]
-    assert "another junction of the map" in lines[1] and "beyond another junction" in lines[1]
+    assert lines[1].startswith("J2: their own arms are regions") and "another junction of the map" in lines[2]
     _, by_map = _made("ring_and_t", tmp_path, traffic=False)
     assert by_map.extra["fromMap"]["junction"]["rule"].startswith("the map's roundabout (of 2 junctions")
 
