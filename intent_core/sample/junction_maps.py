@@ -10,7 +10,8 @@ plots showed:
 - ``curved_arms``: an intersection whose arms curve, so an arm's mean direction and its
   direction at the junction differ by 35 degrees or more;
 - ``bays_and_driveway``: an intersection with a right-turn bay, a lane add and a driveway;
-- ``ring_cut_tracks``: a roundabout whose recording starts or ends while vehicles circulate.
+- ``ring_cut_tracks``: a roundabout whose recording starts or ends while vehicles circulate;
+- guards of what already worked: ``two_lane_ring``, ``multi_lane_cross``, ``skewed_t``.
 
 Truth: the maneuver of a route is read from the arms' directions where they meet the junction
 (the contract's 45 / 135 degree cuts): the location's junction where the route crosses it, else
@@ -49,6 +50,7 @@ ARM_LENGTH_M: Final[float] = 70.0
 FRAME_RATE_HZ: Final[float] = 25.0
 SPEED_MPS: Final[float] = 8.0
 VEHICLES_PER_ROUTE: Final[int] = 3
+PATH_SMOOTHING_M: Final[float] = 6.0
 ROAD_TAGS: Final[dict[str, str]] = {"type": "lanelet", "subtype": "road", "location": "urban", "one_way": "yes"}
 PROJECTION: Final[MapProjection] = MapProjection(0.0, 0.0)
 
@@ -98,6 +100,8 @@ class ScenarioMap:
     """Where vehicles drive on each lanelet, (N, 2) in travel order."""
     bounds: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     routes: list[Route] = field(default_factory=list)
+    arms: dict[str, float] = field(default_factory=dict)
+    """The location junction's arms: the compass name a roadmap should give each, and its outward angle there."""
 
     def lanelet(
         self, key: str, left: np.ndarray, right: np.ndarray, *, left_line: str | None = None, centre: np.ndarray | None = None
@@ -133,12 +137,21 @@ class ScenarioMap:
         return path
 
     def route_path(self, route: Route) -> np.ndarray:
-        """The centreline of a route, cut to its shares, (N, 2) about 0.5 m apart."""
+        """The centreline of a route, cut to its shares, (N, 2) about 0.5 m apart. It is smoothed
+        over ``PATH_SMOOTHING_M``, so a change to a lane beside (no routing link) is a drive across."""
         pieces = [self.centres[key] for key in route.lanelets]
         points = np.concatenate([pieces[0], *[piece[1:] for piece in pieces[1:]]])
         arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
-        wanted = np.arange(route.start_share * arc[-1], route.end_share * arc[-1], 0.5)
-        return np.stack([np.interp(wanted, arc, points[:, k]) for k in (0, 1)], axis=1)
+        keep = np.concatenate([[True], np.diff(arc) > 1e-6])
+        points, arc = points[keep], arc[keep]
+        along = np.arange(0.0, arc[-1], 0.5)
+        path = np.stack([np.interp(along, arc, points[:, k]) for k in (0, 1)], axis=1)
+        half = int(PATH_SMOOTHING_M / 0.5 / 2)
+        padded = np.concatenate([np.repeat(path[:1], half, axis=0), path, np.repeat(path[-1:], half, axis=0)])
+        kernel = np.ones(2 * half + 1) / (2 * half + 1)
+        path = np.stack([np.convolve(padded[:, k], kernel, mode="valid") for k in (0, 1)], axis=1)
+        first, last = int(route.start_share * len(path)), int(route.end_share * len(path))
+        return path[first:last]
 
 
 def true_maneuver(entry_arm_deg: float, exit_arm_deg: float) -> str:
@@ -185,6 +198,16 @@ def _plain_arm(scenario: ScenarioMap, name: str, angle_deg: float, axis: np.ndar
     return arm
 
 
+def _second_lanes(scenario: ScenarioMap, arm: Arm) -> tuple[str, str]:
+    """A second lane each way beside an unsplit arm's first, sharing its bound: (inbound, outbound) keys."""
+    w = LANE_WIDTH_M
+    inbound = scenario.lanelet(
+        f"{arm.name}_in0_2", _offset(arm.axis, w)[::-1], _offset(arm.axis, 2 * w)[::-1], left_line=f"{arm.name}_in0_r"
+    )
+    outbound = scenario.lanelet(f"{arm.name}_out0_2", _offset(arm.axis, -w), _offset(arm.axis, -2 * w), left_line=f"{arm.name}_out0_r")
+    return inbound, outbound
+
+
 def _direction(points: np.ndarray, at_end: bool) -> np.ndarray:
     step = points[-1] - points[-2] if at_end else points[1] - points[0]
     return step / np.linalg.norm(step)
@@ -207,7 +230,7 @@ def _connect(scenario: ScenarioMap, entry: Arm, exit_: Arm, *, entry_key: str | 
 def _intersection(
     name: str, arms: list[tuple[str, float, np.ndarray]], splits: dict[str, tuple[int, ...]] | None = None
 ) -> tuple[ScenarioMap, list[Arm]]:
-    scenario = ScenarioMap(name)
+    scenario = ScenarioMap(name, arms={arm_name: angle for arm_name, angle, _ in arms})
     drawn = [_plain_arm(scenario, arm_name, angle, axis, (splits or {}).get(arm_name, ())) for arm_name, angle, axis in arms]
     return scenario, drawn
 
@@ -357,7 +380,7 @@ ROUNDABOUT_ARMS: Final[dict[str, float]] = {"E": 0.0, "N": 90.0, "W": 180.0, "S"
 
 def kinked_ring() -> ScenarioMap:
     """A four-arm roundabout whose ring lanelets kink by 75 degrees at every joint."""
-    scenario = ScenarioMap("kinked_ring")
+    scenario = ScenarioMap("kinked_ring", arms=dict(ROUNDABOUT_ARMS))
     between = _ring(scenario, ROUNDABOUT_ARMS, kink_deg=75.0)
     scenario.routes = [_ring_route(between, a, b, ROUNDABOUT_ARMS) for a in ROUNDABOUT_ARMS for b in ROUNDABOUT_ARMS]
     return scenario
@@ -366,7 +389,7 @@ def kinked_ring() -> ScenarioMap:
 def ring_cut_tracks() -> ScenarioMap:
     """A four-arm roundabout; besides whole routes, tracks that start or end while circulating
     (the recording's first or last frame catches them in the ring): they have no true maneuver."""
-    scenario = ScenarioMap("ring_cut_tracks")
+    scenario = ScenarioMap("ring_cut_tracks", arms=dict(ROUNDABOUT_ARMS))
     between = _ring(scenario, ROUNDABOUT_ARMS)
     for entry in ROUNDABOUT_ARMS:
         for exit_ in ROUNDABOUT_ARMS:
@@ -380,6 +403,42 @@ def ring_cut_tracks() -> ScenarioMap:
     return scenario
 
 
+def two_lane_ring() -> ScenarioMap:
+    """A four-arm roundabout with a second, inner ring lane (reached by changing lanes, as the
+    routing graph has no link to it) and a second entry lane on the kerb side that narrows into
+    the first where it bends into the ring (it shares the first's bound, no node links it on).
+    A third of the vehicles circulate on the inner lane, a third enter on the kerb-side lane."""
+    w = LANE_WIDTH_M
+    scenario = ScenarioMap("two_lane_ring", arms=dict(ROUNDABOUT_ARMS))
+    between = _ring(scenario, ROUNDABOUT_ARMS)
+    ring_keys = sorted((key for key in scenario.centres if key.startswith("ring")), key=lambda key: int(key[4:]))
+    inner_of = {}
+    for key in ring_keys:
+        outer_left = scenario.bounds[key][0]
+        radial = outer_left / np.linalg.norm(outer_left, axis=1, keepdims=True)
+        centre = (RING_RADIUS_M - w) * radial
+        inner_of[key] = scenario.lanelet(f"{key}_inner", (RING_RADIUS_M - 1.5 * w) * radial, outer_left, centre=centre)
+    for name, angle in ROUNDABOUT_ARMS.items():
+        entry = f"{name}_in0"
+        right = scenario.bounds[entry][1]
+        # The kerb-side lane: one lane further out along the straight part (inbound lanes lie on
+        # the arm's left-normal side), then narrowing to the first lane's merge node.
+        kerb_side = _normal(_unit(angle))
+        straight = int(ARM_LENGTH_M / SAMPLE_SPACING_M)
+        kerb_right = np.concatenate([right[:straight] + w * kerb_side, right[straight:]])
+        scenario.lanelet(f"{entry}_kerb", right, kerb_right, left_line=f"{entry}_r")
+    for entry in ROUNDABOUT_ARMS:
+        for exit_ in ROUNDABOUT_ARMS:
+            route = _ring_route(between, entry, exit_, ROUNDABOUT_ARMS)
+            ring = route.lanelets[1:-1]
+            scenario.routes.append(route)
+            scenario.routes.append(Route((f"{entry}_in0_kerb", *route.lanelets[1:]), route.maneuver))
+            if len(ring) >= 3:  # far enough round to move in and out again
+                inner = (ring[0], *(inner_of[key] for key in ring[1:-1]), ring[-1])
+                scenario.routes.append(Route((route.lanelets[0], *inner, route.lanelets[-1]), route.maneuver))
+    return scenario
+
+
 T_DISTANCE_M: Final[float] = 85.0
 """How far east of the ring's centre the second junction (a T) lies."""
 
@@ -389,7 +448,7 @@ def ring_and_t() -> ScenarioMap:
     centre. Routes cross the ring, the ring and the T (their maneuver is the ring's), or only the
     T (their maneuver is the T's)."""
     t_half = 10.0
-    scenario = ScenarioMap("ring_and_t")
+    scenario = ScenarioMap("ring_and_t", arms=dict(ROUNDABOUT_ARMS))
     link_m = T_DISTANCE_M - t_half - (RING_RADIUS_M + 12.0)
     between = _ring(scenario, ROUNDABOUT_ARMS, lengths_m={"E": link_m})
     t_centre = np.array([T_DISTANCE_M, 0.0])
@@ -419,12 +478,60 @@ def ring_and_t() -> ScenarioMap:
     return scenario
 
 
+def multi_lane_cross() -> ScenarioMap:
+    """A four-arm intersection whose east-west road has two lanes each way, every lane with its
+    own connectors (the left lane turns left or goes straight, the right lane goes straight or
+    turns right); the minor arms have one lane each way."""
+    angles = {"E": 0.0, "N": 90.0, "W": 180.0, "S": 270.0}
+    scenario, drawn = _intersection(
+        "multi_lane_cross", [(n, angles[n], _straight_axis(15.0 * _unit(angles[n]), angles[n], ARM_LENGTH_M)) for n in angles]
+    )
+    arms = {arm.name: arm for arm in drawn}
+    lanes_in = {name: [arm.inbound[-1]] for name, arm in arms.items()}
+    lanes_out = {name: [arm.outbound[0]] for name, arm in arms.items()}
+    for name in ("E", "W"):
+        inbound, outbound = _second_lanes(scenario, arms[name])
+        lanes_in[name].append(inbound)
+        lanes_out[name].append(outbound)
+    for entry in drawn:
+        for exit_ in drawn:
+            if exit_ is entry:
+                continue
+            maneuver = true_maneuver(entry.angle_deg, exit_.angle_deg)
+            pairs: list[tuple[int, int]]
+            if maneuver == "straight":
+                pairs = [(k, k) for k in range(min(len(lanes_in[entry.name]), len(lanes_out[exit_.name])))]
+            elif maneuver == "left":
+                pairs = [(0, 0)]
+            else:  # right: from the kerb-side lane into the kerb-side lane
+                pairs = [(len(lanes_in[entry.name]) - 1, len(lanes_out[exit_.name]) - 1)]
+            for lane_in, lane_out in pairs:
+                start, end = lanes_in[entry.name][lane_in], lanes_out[exit_.name][lane_out]
+                connector = _link(scenario, f"{start}_to_{end}", start, end)
+                scenario.routes.append(Route((start, connector, end), maneuver))
+    return scenario
+
+
+def skewed_t() -> ScenarioMap:
+    """A T-junction whose stem meets the through road at 60 degrees, and whose through road bends
+    by 20 degrees at the junction."""
+    arms = [("E", 10.0), ("W", 170.0), ("SW", 240.0)]
+    scenario, drawn = _intersection(
+        "skewed_t", [(name, angle, _straight_axis(12.0 * _unit(angle), angle, ARM_LENGTH_M)) for name, angle in arms]
+    )
+    _intersection_routes(scenario, drawn)
+    return scenario
+
+
 SCENARIOS: Final[dict[str, Callable[[], ScenarioMap]]] = {
     "kinked_ring": kinked_ring,
     "ring_and_t": ring_and_t,
     "curved_arms": curved_arms,
     "bays_and_driveway": bays_and_driveway,
     "ring_cut_tracks": ring_cut_tracks,
+    "multi_lane_cross": multi_lane_cross,
+    "skewed_t": skewed_t,
+    "two_lane_ring": two_lane_ring,
 }
 
 

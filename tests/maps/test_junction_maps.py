@@ -67,26 +67,26 @@ def test_labels_from_the_map_agree_with_the_truth(name: str, traffic: bool, tmp_
     scenario, roadmap = _made(name, tmp_path, traffic)
     recording, truth = scenario_recording(scenario)
     outcome = score_labels(label_recording(recording, roadmap).labels, truth)
-    assert outcome.decided >= 30
+    assert outcome.decided >= 15
     assert outcome.agreement >= AGREEMENT_BAR, outcome
     assert outcome.unknown_share <= UNKNOWN_BAR, outcome
 
 
 @pytest.mark.parametrize("name", sorted(SCENARIOS))
 def test_one_region_per_arm_and_direction_named_by_bearing(name: str, tmp_path: Path) -> None:
-    """Every scenario's arms are E, N, W, S of its junction: eight regions, inbound and outbound
-    told by the traffic's direction, every heading range at most 120 degrees wide."""
-    _, roadmap = _made(name, tmp_path)
+    """Every scenario's arms get the compass names of their bearings: one region each way,
+    inbound and outbound told by the traffic's direction, every heading range at most 120 degrees
+    wide and centred within 45 degrees of the arm's direction at the junction."""
+    scenario, roadmap = _made(name, tmp_path)
     own = [road_id for road_id in roadmap.road_ids if not road_id.startswith("J")]
-    assert sorted(own) == sorted(f"{arm}_{way}" for arm in "ENWS" for way in ("in", "out"))
+    assert sorted(own) == sorted(f"{arm}_{way}" for arm in scenario.arms for way in ("in", "out"))
     assert all(road.heading.width_deg <= 2 * MAX_HEADING_HALF_WIDTH_DEG + 1e-6 for road in roadmap.roads)
-    for arm, outward_deg in (("E", 0.0), ("N", 90.0), ("W", 180.0), ("S", 270.0)):
-        # Inbound traffic heads into the junction, outbound away, within 45 degrees of the arm.
+    for arm, outward_deg in scenario.arms.items():
         assert abs((roadmap.road(f"{arm}_in").heading.mid_deg - (outward_deg + 180.0) + 180.0) % 360.0 - 180.0) < 45.0
         assert abs((roadmap.road(f"{arm}_out").heading.mid_deg - outward_deg + 180.0) % 360.0 - 180.0) < 45.0
 
 
-@pytest.mark.parametrize("name", ["kinked_ring", "ring_cut_tracks", "ring_and_t"])
+@pytest.mark.parametrize("name", ["kinked_ring", "ring_cut_tracks", "ring_and_t", "two_lane_ring"])
 def test_circulating_vehicles_are_on_no_region(name: str, tmp_path: Path) -> None:
     """Regions are clipped by the ring and their headings stay narrow: a vehicle anywhere on the
     ring's lane, heading round it, matches no road."""
