@@ -21,7 +21,16 @@ from ui import context, state
 from ui.figures import background_data_uri
 from ui.navigation import ensure_app_navigation
 from ui.road_figures import heading_rose, region_map_figure
-from ui.roads import add_road, delete_road, duplicate_road, empty_roadmap, lasso_to_polygon, set_transition, update_road
+from ui.roads import (
+    add_road,
+    delete_road,
+    duplicate_road,
+    empty_roadmap,
+    lasso_to_polygon,
+    region_form_key,
+    set_transition,
+    update_road,
+)
 
 ensure_app_navigation()
 st.title("Roads")
@@ -30,7 +39,7 @@ ctx, recording = context.page_recording("No recording in `{data_dir}`: the edito
 location = recording.location_id
 saved_path = ctx.roadmap_path(location)
 target_path = workspace_roadmap_path(location, ctx.workspace, ctx.dataset_name)
-work_key, saved_key = f"rd_work_{location}", f"rd_saved_{location}"
+work_key, saved_key, version_key = f"rd_work_{location}", f"rd_saved_{location}", f"rd_work_version_{location}"
 if work_key not in st.session_state:
     try:
         saved = Roadmap.load(saved_path).to_dict() if saved_path else empty_roadmap(location)
@@ -43,6 +52,7 @@ work: dict = st.session_state[work_key]
 
 def _set_work(data: dict) -> None:
     st.session_state[work_key] = data
+    st.session_state[version_key] = st.session_state.get(version_key, 0) + 1
 
 
 def _apply(change, *args, **kwargs) -> None:
@@ -56,14 +66,44 @@ def _apply(change, *args, **kwargs) -> None:
 
 def _add_pending() -> None:
     session = st.session_state
+    # Checked here, not by disabling the button: a name typed and not yet sent (no Enter, no blur)
+    # reaches the server with the click, so one click adds the region.
+    if not str(session.get("rd_name", "")).strip():
+        state.flash("rd", "error", "Name the region first (for example N_in).")
+        return
     _apply(add_road, session["rd_name"], session["rd_pending"], HeadingRange(float(session["rd_lo"]), float(session["rd_hi"])))
     if session.get("rd_message", ("",))[0] == "success":  # the edit was taken (state.flash's slot)
-        session.pop("rd_pending", None)
+        _forget_pending()
 
 
-def _apply_region_edit(chosen: str) -> None:
+def _forget_pending() -> None:
+    """Drop the drawn region and its form, so the next lasso starts with an empty one."""
+    for key in ("rd_pending", "rd_name", "rd_lo", "rd_hi"):
+        st.session_state.pop(key, None)
+
+
+def _apply_region_edit(chosen: str, form: str) -> None:
     session = st.session_state
-    _apply(update_road, chosen, id=session[f"rd_rename_{chosen}"], heading=(session[f"rd_lo_{chosen}"], session[f"rd_hi_{chosen}"]))
+    _apply(update_road, chosen, id=session[f"rd_rename_{form}"], heading=(session[f"rd_lo_{form}"], session[f"rd_hi_{form}"]))
+
+
+def _save() -> None:
+    """Save the working roadmap (the previous file to ``.bak``); a callback, so the page drawn next
+    already shows it saved."""
+    work = st.session_state[work_key]
+    try:
+        backup = Roadmap.from_dict(copy.deepcopy(work), source=target_path.name).save_with_backup(target_path)
+    except (RoadmapError, OSError) as error:
+        state.flash("rd", "error", f"Not saved: {error}")
+        return
+    st.session_state[saved_key] = copy.deepcopy(work)
+    state.flash("rd", "success", f"Saved to {target_path}" + (f" (the previous version is in {backup.name})." if backup else "."))
+
+
+def _revert() -> None:
+    """Back to the saved roadmap; the uploader forgets its file (a fresh one under a new key)."""
+    _set_work(copy.deepcopy(st.session_state[saved_key]))
+    st.session_state["rd_upload_round"] = st.session_state.get("rd_upload_round", 0) + 1
 
 
 def _start_from_map() -> None:
@@ -95,24 +135,18 @@ st.caption(
 state.show_flash("rd")
 
 files = st.columns([1, 1, 1, 1.3, 2])
-if files[0].button("Save", type="primary", key="rd_save"):
-    try:
-        backup = Roadmap.from_dict(copy.deepcopy(work), source=target_path.name).save_with_backup(target_path)
-        st.session_state[saved_key] = copy.deepcopy(work)
-        st.success(f"Saved to {target_path}" + (f" (the previous version is in {backup.name})." if backup else "."))
-    except (RoadmapError, OSError) as error:
-        st.error(f"Not saved: {error}")
+files[0].button("Save", type="primary", key="rd_save", on_click=_save)
 files[1].download_button(
     "Download JSON", json.dumps(work, indent=2) + "\n", file_name=roadmap_filename(location), mime="application/json", key="rd_download"
 )
-if files[2].button("Revert to saved", key="rd_revert"):
-    _set_work(copy.deepcopy(st.session_state[saved_key]))
-    st.rerun()
+files[2].button("Revert to saved", key="rd_revert", on_click=_revert)
 files[3].button(
     "Start from the map", key="rd_from_map", on_click=_start_from_map,
     help="Regions and heading ranges from the location's lanelet2 map: one per approach arm and direction, the junction left out.",
 )  # fmt: skip
-upload = files[4].file_uploader("Upload a roadmap", type=["json"], key="rd_upload", label_visibility="collapsed")
+upload = files[4].file_uploader(
+    "Upload a roadmap", type=["json"], key=f"rd_upload_{st.session_state.get('rd_upload_round', 0)}", label_visibility="collapsed"
+)
 if upload is not None and st.session_state.get("rd_uploaded") != upload.file_id:
     st.session_state["rd_uploaded"] = upload.file_id
     try:
@@ -163,7 +197,9 @@ with map_column:
         if st.session_state.get("rd_last_lasso") != signature:
             st.session_state["rd_last_lasso"] = signature
             try:
-                st.session_state["rd_pending"] = lasso_to_polygon(path["x"], path["y"])
+                polygon = lasso_to_polygon(path["x"], path["y"])
+                _forget_pending()  # a new region gets a new form, not the last one's name and range
+                st.session_state["rd_pending"] = polygon
             except ValueError as error:
                 st.error(str(error))
             st.rerun()
@@ -193,24 +229,25 @@ with side:
         st.plotly_chart(heading_rose(headings, [(lo, hi)]), key="rd_rose")
         name = st.text_input("Region name", key="rd_name", placeholder="e.g. N_in")
         add, discard = st.columns(2)
-        add.button("Add region", type="primary", key="rd_add", disabled=not name.strip(), on_click=_add_pending)
-        discard.button("Discard", key="rd_discard", on_click=lambda: st.session_state.pop("rd_pending", None))
+        add.button("Add region", type="primary", key="rd_add", on_click=_add_pending)
+        discard.button("Discard", key="rd_discard", on_click=_forget_pending)
     elif work["roads"]:
         st.markdown("**Regions**")
         ids = [road["id"] for road in work["roads"]]
         chosen = st.selectbox("Region", ids, key="rd_region")
         road = next(r for r in work["roads"] if r["id"] == chosen)
-        new_name = st.text_input("Name", value=chosen, key=f"rd_rename_{chosen}")
+        form = region_form_key(chosen, st.session_state.get(version_key, 0))
+        new_name = st.text_input("Name", value=chosen, key=f"rd_rename_{form}")
         left, right = st.columns(2)
-        lo = left.number_input("Heading from (°)", 0.0, 360.0, float(road["heading"][0]), key=f"rd_lo_{chosen}")
-        hi = right.number_input("to (°)", 0.0, 360.0, float(road["heading"][1]), key=f"rd_hi_{chosen}")
+        lo = left.number_input("Heading from (°)", 0.0, 360.0, float(road["heading"][0]), key=f"rd_lo_{form}")
+        hi = right.number_input("to (°)", 0.0, 360.0, float(road["heading"][1]), key=f"rd_hi_{form}")
         st.plotly_chart(
             heading_rose(moving_vehicle_headings(road["polygon"], recording.tracks, recording.tracks_meta), [(lo, hi)]), key="rd_rose_edit"
         )
         buttons = st.columns(3)
         # Callbacks: one run per click (the edit, then the page drawn with it), reading the boxes
         # when the button is pressed.
-        buttons[0].button("Apply", key="rd_apply", type="primary", on_click=_apply_region_edit, args=(chosen,))
+        buttons[0].button("Apply", key="rd_apply", type="primary", on_click=_apply_region_edit, args=(chosen, form))
         buttons[1].button("Duplicate", key="rd_duplicate", on_click=_apply, args=(duplicate_road, chosen))
         buttons[2].button("Delete", key="rd_delete", on_click=_apply, args=(delete_road, chosen))
     else:

@@ -10,6 +10,7 @@ from streamlit.testing.v1 import AppTest
 
 from intent_core.workspace import REPO_ROOT
 from tests.fakes.waiting import wait_until
+from ui.roads import region_form_key
 
 APP = str(REPO_ROOT / "app.py")
 
@@ -161,8 +162,9 @@ def test_roads_page_opens_on_a_roadmap_or_from_nothing(small_dataset_dir: Path, 
 
     # Edit a region by its boxes and Apply: one run takes the edit (the callback reads the boxes).
     chosen = app.selectbox(key="rd_region").value
-    app.text_input(key=f"rd_rename_{chosen}").set_value("renamed_in")
-    app.number_input(key=f"rd_lo_{chosen}").set_value(10.0)
+    form = region_form_key(chosen, 0)  # the roadmap as opened: no edit yet
+    app.text_input(key=f"rd_rename_{form}").set_value("renamed_in")
+    app.number_input(key=f"rd_lo_{form}").set_value(10.0)
     app.button(key="rd_apply").click().run()
     assert not app.exception
     work = app.session_state["rd_work_101"]

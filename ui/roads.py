@@ -34,6 +34,14 @@ def lasso_to_polygon(xs: list[float], ys: list[float]) -> list[list[float]]:
     return [[round(x, 2), round(y, 2)] for x, y in list(simple.exterior.coords)[:-1]]
 
 
+def region_form_key(road_id: str, version: int) -> str:
+    """The key suffix of the form that edits region ``road_id`` of the working roadmap's
+    ``version`` (counted up by every change to it: an edit, another roadmap, a revert, an upload),
+    so a form never outlives what it was opened on: each version gets fresh boxes showing its own
+    values, never ones typed on another."""
+    return f"{road_id}_v{version}"
+
+
 def empty_roadmap(location_id: int) -> dict[str, Any]:
     """A roadmap of a location without roads, as the editor's dict."""
     return {"format": ROADMAP_FORMAT, "locationId": location_id, "roads": [], "transitions": []}

@@ -112,7 +112,7 @@ def test_download_and_upload_a_roadmap_and_a_bad_upload_changes_nothing(page, ap
         path = tmp_path / name
         path.write_text(content)
         before = script_runs(page)
-        page.locator(".st-key-rd_upload input[type=file]").first.set_input_files(str(path))  # hidden: no :visible
+        page.locator("[class*='st-key-rd_upload_'] input[type=file]").first.set_input_files(str(path))  # hidden: no :visible
         wait_for_app(page, since=before)
 
     smaller = {**downloaded, "roads": downloaded["roads"][:5]}
@@ -128,3 +128,91 @@ def test_download_and_upload_a_roadmap_and_a_bad_upload_changes_nothing(page, ap
     page.get_by_text("Upload refused, the current roadmap is unchanged", exact=False).first.wait_for(timeout=30_000)
     page.get_by_text("Location 101 · 5 regions").first.wait_for(timeout=30_000)
     assert_no_exception(page)
+
+
+def _choose(page, key: str, option: str) -> None:
+    """Pick ``option`` in the selectbox ``key``, opening its list until it shows (a click that
+    lands while the page is drawn opens none)."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeoutError
+
+    if by_key(page, key, "input").first.input_value() == option:
+        return  # already chosen: picking it again reruns nothing
+    choice = page.get_by_role("option", name=option, exact=True)
+    for _ in range(3):
+        by_key(page, key).click()
+        try:
+            choice.wait_for(timeout=10_000)
+            break
+        except PlaywrightTimeoutError:
+            page.keyboard.press("Escape")
+    before = script_runs(page)
+    choice.click(timeout=10_000)
+    wait_for_app(page, since=before)
+
+
+def _form_value(page, box: str) -> float:
+    """The value shown in the region form's box ``box`` (rd_lo or rd_hi), whatever its version."""
+    return float(page.locator(f"[class*='st-key-{box}_N_in_v'] input:visible").first.input_value())
+
+
+def test_start_from_the_map_gives_the_region_form_the_maps_values(browser, tmp_path) -> None:
+    """#29's flow: N_in picked on the hand-drawn roadmap and a value typed, Start from the map,
+    Apply, Save: the saved JSON holds the map's heading. An upload, then Revert: the uploader is
+    empty again."""
+    import json
+
+    from intent_core.maps import roadmap_for_location
+    from intent_core.roadmap import roadmap_filename
+    from intent_core.workspace import SAMPLE_DATA_DIR
+
+    made = roadmap_for_location(SAMPLE_DATA_DIR, 101)[0].road("N_in").heading
+    hand = json.loads((SAMPLE_DATA_DIR / roadmap_filename(101)).read_text())
+    hand_heading = next(road["heading"] for road in hand["roads"] if road["id"] == "N_in")
+    assert [made.lo_deg, made.hi_deg] != hand_heading
+    with private_app(tmp_path) as url:
+        page = browser.new_page(viewport={"width": 1500, "height": 1900})
+        page.goto(f"{url}/roads")
+        wait_for_app(page)
+        page.get_by_text("Location 101 · 8 regions").first.wait_for(timeout=60_000)
+        _choose(page, "rd_region", "N_in")
+        page.wait_for_function("() => !!document.querySelector(\"[class*='st-key-rd_lo_N_in_v'] input\")", timeout=30_000)
+        assert _form_value(page, "rd_lo") == hand_heading[0]
+        box = page.locator("[class*='st-key-rd_lo_N_in_v'] input:visible").first
+        box.fill("123")
+        before = script_runs(page)
+        box.press("Tab")
+        wait_for_app(page, since=before)
+
+        before = script_runs(page)
+        by_key(page, "rd_from_map", "button").click()
+        page.get_by_text("Started from location101.osm").first.wait_for(timeout=60_000)
+        wait_for_app(page, since=before)
+        assert (_form_value(page, "rd_lo"), _form_value(page, "rd_hi")) == (made.lo_deg, made.hi_deg)
+
+        before = script_runs(page)
+        by_key(page, "rd_apply", "button").click()
+        wait_for_app(page, since=before)
+        before = script_runs(page)
+        by_key(page, "rd_save", "button").click()
+        page.get_by_text("Saved to").first.wait_for(timeout=30_000)
+        wait_for_app(page, since=before)
+        saved_file = tmp_path / "roadmaps" / roadmap_filename(101)
+        saved = json.loads(saved_file.read_text())
+        assert next(road["heading"] for road in saved["roads"] if road["id"] == "N_in") == [made.lo_deg, made.hi_deg]
+        caption = page.get_by_text("Location 101 · 8 regions").first.inner_text()
+        assert str(saved_file) in caption and "unsaved changes" not in caption
+
+        upload = tmp_path / "five.roadmap.json"
+        upload.write_text(json.dumps({**saved, "roads": saved["roads"][:5]}))
+        before = script_runs(page)
+        page.locator("[class*='st-key-rd_upload_'] input[type=file]").first.set_input_files(str(upload))
+        page.get_by_text("Location 101 · 5 regions").first.wait_for(timeout=30_000)
+        wait_for_app(page, since=before)
+        assert page.locator('[data-testid="stFileChip"]:visible').count() == 1
+        before = script_runs(page)
+        by_key(page, "rd_revert", "button").click()
+        page.get_by_text("Location 101 · 8 regions").first.wait_for(timeout=30_000)
+        wait_for_app(page, since=before)
+        page.wait_for_function("() => !document.querySelector('[data-testid=\"stFileChip\"]')", timeout=30_000)
+        assert_no_exception(page)
+        page.close()
