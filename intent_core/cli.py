@@ -438,7 +438,15 @@ def _cmd_train(args: argparse.Namespace) -> int:
         ModelConfig.of(settings.architecture, len(settings.window.input_names))  # checked here, before any data is read
     except ValueError as error:
         raise IntentError(f"Invalid training setting: {error}.") from None
-    print(f"preset {preset.name}: {preset.summary}", file=sys.stderr)
+    # The preset's recipe, then what the flags changed of it, so the first line is what will run.
+    from intent_core.model.settings import CONFIG_PARTS, settings_of
+
+    flags = {setting.name: setting.flag for part in CONFIG_PARTS for setting in settings_of(part)}
+    overridden = ", ".join(
+        flags.get(name, f"--{name}") if isinstance(value, bool) else f"{flags.get(name, f'--{name}')} {value}"
+        for name, value in given.items()
+    )
+    print(f"preset {preset.name}: {preset.summary}" + (f"; your flags set {overridden}" if overridden else ""), file=sys.stderr)
     progress = _TrainingProgress()
     result = train_and_evaluate(
         _data_spec(args), args.train, args.test, settings, out_dir=args.out, on_epoch=progress.on_epoch,
@@ -459,7 +467,13 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
     configure_torch()  # every usable core (intent_core.threads)
 
-    metrics = evaluate_saved(args.model, _data_spec(args), args.test, write=not args.no_write)
+    started = time.perf_counter()
+
+    def stage(text: str) -> None:
+        print(f"[{time.perf_counter() - started:6.1f} s] {text}", file=sys.stderr, flush=True)
+
+    metrics = evaluate_saved(args.model, _data_spec(args), args.test, write=not args.no_write, on_stage=stage)
+    stage("done")
     if not args.no_write and is_shipped_model(args.model):
         print(f"note: {args.model} is a shipped model (read-only): its metrics.json is left as released; copy the folder to keep these.")
     test = metrics["test"]
@@ -590,10 +604,13 @@ def _add_setting_arguments(command: argparse.ArgumentParser) -> None:
     for part in CONFIG_PARTS:
         for setting in settings_of(part):
             if setting.kind is bool:
-                # A True default is switched off (--no-balance), a False one on (--bidirectional).
+                # A True default is switched off (--no-balance), a False one on (--bidirectional):
+                # the help says what the flag does, then what the setting is.
+                switch = "switch off" if setting.default else "switch on"
                 command.add_argument(
-                    setting.flag, dest=setting.name, action="store_const", const=not setting.default, default=None, help=setting.help
-                )
+                    setting.flag, dest=setting.name, action="store_const", const=not setting.default, default=None,
+                    help=f"{switch}: {setting.help}",
+                )  # fmt: skip
                 continue
             kind = {
                 int: _positive_int if (setting.minimum or 0) >= 1 else int,

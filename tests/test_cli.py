@@ -178,3 +178,13 @@ def test_a_crash_is_one_line_unless_intent_debug_asks_for_the_traceback(monkeypa
     monkeypatch.setenv("INTENT_DEBUG", "1")
     with pytest.raises(RuntimeError, match="disk on fire"):
         main(["validate", str(tmp_path)])
+
+
+def test_a_switch_flags_help_says_what_the_flag_does(capsys) -> None:
+    """--no-balance turns undersampling off, --bidirectional turns the layer on: their help leads
+    with that, then says what the setting is (#29)."""
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--no-balance switch off: undersample the majority class of the training windows" in text
+    assert "--bidirectional switch on: bidirectional first layer" in text

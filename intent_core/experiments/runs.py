@@ -10,7 +10,7 @@ import hashlib
 import json
 import re
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
 from pathlib import Path
@@ -305,17 +305,24 @@ def check_split(train_ids: Sequence[int], test_ids: Sequence[int]) -> None:
         raise IntentError("Pick at least one training and one test recording.")
 
 
-def evaluate_model(model: IntentModel, spec: DataSpec, test_ids: Sequence[int]) -> dict[str, Any]:
+def evaluate_model(
+    model: IntentModel, spec: DataSpec, test_ids: Sequence[int], on_stage: Callable[[str], None] | None = None
+) -> dict[str, Any]:
     """Test metrics of ``model`` on ``test_ids``, with the baselines fitted on the model's own
-    training recordings when they can still be found (they are named in its config)."""
+    training recordings when they can still be found (they are named in its config).
+    ``on_stage`` hears each stage as it starts, in words (a long evaluation says what it does)."""
+    stage = on_stage or (lambda _: None)
+    stage(f"labelling test recordings {', '.join(map(str, test_ids))}")
     test_labelled = spec.labelled(test_ids, model.window.frame_rate_hz)
     test = windows_of(test_labelled, model.window)
+    stage(f"predicting {len(test):,} test windows")
     notes = model_data_notes(model, spec.data_dir, [recording for recording, _ in test_labelled])
     result: dict[str, Any] = {"test": {**_evaluation(model, test), "recordings": list(map(int, test_ids)), "notes": notes}}
     data = model.info.get("data", {})
     train_ids, train_dir = data.get("train_recordings"), data.get("data_dir")
     if train_ids and train_dir and Path(train_dir).is_dir():
         try:
+            stage(f"labelling training recordings {', '.join(map(str, train_ids))} for the baselines")
             train_spec = DataSpec(Path(train_dir), spec.roadmaps, spec.labels_csvs, spec.workspace, data.get("dataset"))
             train = windows_of(train_spec.labelled(train_ids, model.window.frame_rate_hz), model.window)
             if len(train) and len(test):
@@ -324,13 +331,16 @@ def evaluate_model(model: IntentModel, spec: DataSpec, test_ids: Sequence[int]) 
                 train = train.subset(split_train_val(train, procedure.val_fraction, procedure.seed, procedure.split)[0])
                 if procedure.balance:
                     train = train.subset(undersample_majority(train.label, procedure.seed))
+                stage(f"fitting the baselines (majority, kinematic, trees) on {len(train):,} training windows")
                 result["baselines"] = baseline_metrics(train, test, seed=procedure.seed)
         except IntentError:
             pass  # the baselines are context; the model's own metrics stand without them
     return result
 
 
-def evaluate_saved(model_dir: Path, spec: DataSpec, test_ids: Sequence[int], write: bool = True) -> dict[str, Any]:
+def evaluate_saved(
+    model_dir: Path, spec: DataSpec, test_ids: Sequence[int], write: bool = True, on_stage: Callable[[str], None] | None = None
+) -> dict[str, Any]:
     """Metrics of a saved model on ``test_ids``; written into its metrics.json (test, baselines).
 
     Never into a shipped model's folder (``data/models/``, read-only): its metrics are the ones
@@ -339,9 +349,11 @@ def evaluate_saved(model_dir: Path, spec: DataSpec, test_ids: Sequence[int], wri
     from intent_core.model.checkpoint import read_metrics
     from intent_core.workspace import is_shipped_model
 
+    if on_stage is not None:
+        on_stage(f"loading the model {model_dir}")
     model = IntentModel.load(model_dir)
     metrics = read_metrics(model_dir) or {}
-    evaluated = evaluate_model(model, spec, test_ids)
+    evaluated = evaluate_model(model, spec, test_ids, on_stage)
     if "baselines" not in evaluated:
         metrics.pop("baselines", None)  # they were fitted for the old test: not to be shown beside the new one
     metrics.update(evaluated)

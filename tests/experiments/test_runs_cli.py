@@ -64,7 +64,10 @@ def test_train_writes_a_complete_model_folder(trained_model) -> None:
     roadmap = Path(data["roadmaps"]["101"]["path"])
     assert data["roadmaps"]["101"]["sha256"] == hashlib.sha256(roadmap.read_bytes()).hexdigest()
     assert config["preset"] == "paper" and config["seed"] == 0 and config["project_version"] and config["created"].endswith("+00:00")
-    assert "preset paper: the paper exactly" in result.stderr
+    first_line = result.stderr.splitlines()[0]
+    assert first_line.startswith("preset paper: the paper exactly") and first_line.endswith(
+        "; your flags set --features 7, --layers 1, --units 8, --epochs 2"
+    ), first_line
     assert config["architecture"]["layers"] == 1 and config["architecture"]["activation"] == "relu"
     assert len(config["normalisation"]["mean"]) == 7
     assert config["data"]["train_recordings"] == [7] and config["data"]["test_recordings"] == [8]
@@ -92,6 +95,12 @@ def test_evaluate_rewrites_test_metrics(trained_model, small_dataset_dir: Path) 
     after = json.loads((out / "metrics.json").read_text())
     assert after["test"]["accuracy"] == pytest.approx(before["test"]["accuracy"])
     assert after["test"]["recordings"] == [8]
+    # Each stage is said as it starts, on stderr, with the time since the start.
+    stages = [re.sub(r"^\[ *[\d.]+ s\] ", "", line) for line in result.stderr.splitlines() if re.match(r"^\[ *[\d.]+ s\] ", line)]
+    assert stages[0] == f"loading the model {out}" and stages[1] == "labelling test recordings 8", stages
+    assert re.fullmatch(r"predicting [\d,]+ test windows", stages[2]) and stages[3] == "labelling training recordings 7 for the baselines"
+    assert re.fullmatch(r"fitting the baselines \(majority, kinematic, trees\) on [\d,]+ training windows", stages[4])
+    assert stages[5:] == ["done"], stages
 
     # On its own training recording the scores are flagged, and --test is what is evaluated.
     on_train = _cli("evaluate", "--model", str(out), "--data", str(small_dataset_dir), "--test", "7", "--no-write")
