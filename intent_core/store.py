@@ -22,7 +22,7 @@ from typing import Any, Final
 import numpy as np
 import pandas as pd
 
-from intent_core.constants import MANEUVERS, STATUS_AUTO, STATUS_CORRECTED, STATUSES
+from intent_core.constants import MANEUVER_UNKNOWN, MANEUVERS, STATUS_ACCEPTED, STATUS_AUTO, STATUS_CORRECTED, STATUSES
 from intent_core.errors import IntentError
 from intent_core.labelling.labels_csv import LABEL_COLUMNS
 
@@ -49,6 +49,18 @@ _CSV_TO_DB: Final[dict[str, str]] = {
     "annotator": "annotator", "updatedAt": "updated_at", "note": "note",
 }  # fmt: skip
 _UNSET: Final[object] = object()
+
+
+def maneuver_decision(auto_maneuver: str, auto_event_frame: object, maneuver: str) -> dict[str, Any]:
+    """What a maneuver key (s, l, r, t, k on the Review page) decides for a track, as
+    :meth:`LabelStore.decide` arguments: the automatic maneuver again is an accept (its event frame
+    back too); ``unknown`` has no event frame (GTL gives none); any other maneuver is a correction
+    that keeps the event frame."""
+    if maneuver == auto_maneuver:
+        return {"status": STATUS_ACCEPTED, "maneuver": maneuver, "event_frame": _plain(auto_event_frame)}
+    if maneuver == MANEUVER_UNKNOWN:
+        return {"status": STATUS_CORRECTED, "maneuver": maneuver, "event_frame": None}
+    return {"status": STATUS_CORRECTED, "maneuver": maneuver}
 
 
 class StaleEditError(IntentError):

@@ -16,14 +16,14 @@ from intent_core.labelling.pipeline import frames_table
 from intent_core.model.inference import ReviewPredictions, labels_fingerprint, mispredicted_windows, review_predictions
 from intent_core.model.metrics import classification_metrics
 from intent_core.roadmap import roadmap_filename
-from intent_core.store import LabelStore, StaleEditError
+from intent_core.store import LabelStore, StaleEditError, maneuver_decision
 from ui import context, state
 from ui.figures import background_data_uri, map_extent_m
 from ui.keyboard import keyboard_shortcuts
 from ui.model_views import confusion_figure
 from ui.navigation import ensure_app_navigation
 from ui.player import REVIEW_SPEEDS, pack_window, player, read_event, review_loop_speed, style, window_frames
-from ui.review import filter_queue, road_runs, table_edits
+from ui.review import filter_queue, first_undecided, road_runs, table_edits
 
 ensure_app_navigation()
 st.title("Review")
@@ -113,11 +113,13 @@ with review_tab:
         focus = st.session_state.pop(REVIEW_FOCUS_TRACK, None)
         if focus in queue:  # undo: back to the track undone
             st.session_state[state.REVIEW_POSITION] = queue.index(focus)
-        position = int(st.session_state.get(state.REVIEW_POSITION, 0)) % len(queue)
+        if state.REVIEW_POSITION not in st.session_state:  # a new session resumes where the work is
+            st.session_state[state.REVIEW_POSITION] = first_undecided(queue, table)
+        position = int(st.session_state[state.REVIEW_POSITION]) % len(queue)
         track_id = queue[position]
         row = table.set_index("track_id").loc[track_id]
 
-        def decide(**change) -> None:
+        def decide(advance: bool = True, **change) -> None:
             try:
                 saved = store.decide(rid, track_id, expected_version=int(row["version"]), annotator=annotator, **change)
                 what = change.get("status") or "saved"
@@ -126,7 +128,7 @@ with review_tab:
                 if saved.values["decision"] is None:
                     what = "nothing changed"
                 state.flash("rv", "success", f"Track {track_id}: {what}")
-                if "note" not in change and "event_frame" not in change:
+                if advance:  # a verdict moves on; a note or an event frame stays on the track
                     st.session_state[state.REVIEW_POSITION] = position + 1
             except StaleEditError as error:
                 state.flash("rv", "error", str(error))
@@ -161,7 +163,7 @@ with review_tab:
                 label,
                 key=f"rv_{maneuver}",
                 on_click=decide,
-                kwargs={"maneuver": maneuver, "status": "corrected"},
+                kwargs=maneuver_decision(row["auto_maneuver"], row["auto_event_frame"], maneuver),
                 disabled=not annotator,
                 help=key,
             )
@@ -256,7 +258,7 @@ with review_tab:
                 f"Set event frame to {chosen_frame}",
                 key="rv_set_event",
                 on_click=decide,
-                kwargs={"event_frame": chosen_frame},
+                kwargs={"event_frame": chosen_frame, "advance": False},
                 disabled=not annotator,
             )
             note_key = f"rv_note_{track_id}"
@@ -264,7 +266,10 @@ with review_tab:
             # The callback reads the box when the button is pressed: kwargs built here would hold
             # the value of the previous run, before the text typed just now.
             st.button(
-                "Save note", key="rv_save_note", on_click=lambda: decide(note=st.session_state.get(note_key, "")), disabled=not annotator
+                "Save note",
+                key="rv_save_note",
+                on_click=lambda: decide(advance=False, note=st.session_state.get(note_key, "")),
+                disabled=not annotator,
             )
 
 with table_tab:

@@ -313,3 +313,30 @@ def test_a_decision_without_an_annotator_or_with_an_unknown_status_is_one_senten
         store.decide(7, track, expected_version=version, annotator="  ", status="accepted")
     assert str(nameless.value) == "Enter your annotator name in the sidebar first: every decision is stored with it."
     assert store.get(7, track).version == version, "nothing was written"
+
+
+def test_a_maneuver_key_on_the_automatic_maneuver_is_an_accept_and_unknown_clears_the_event(
+    auto_labels: pd.DataFrame, tmp_path: Path
+) -> None:
+    """#29: ``s`` on a track the pipeline calls straight is an accept (with the automatic event
+    frame back after a correction), not a correction; ``k`` (unknown) leaves no event frame."""
+    from intent_core.store import maneuver_decision
+
+    store = LabelStore(tmp_path / "labels.sqlite")
+    store.import_auto(auto_labels)
+    track = _vehicle(auto_labels)
+    auto = store.get(7, track).values
+    other = next(m for m in ("straight", "left", "right") if m != auto["auto_maneuver"])
+    corrected = store.decide(7, track, expected_version=store.get(7, track).version, annotator="ana", **maneuver_decision(
+        auto["auto_maneuver"], auto["auto_event_frame"], other))  # fmt: skip
+    assert corrected.values["status"] == "corrected" and corrected.values["event_frame"] == auto["auto_event_frame"]
+    moved = store.decide(7, track, expected_version=corrected.version, annotator="ana", event_frame=int(auto["auto_event_frame"]) + 5)
+    back = store.decide(7, track, expected_version=moved.version, annotator="ana", **maneuver_decision(
+        auto["auto_maneuver"], auto["auto_event_frame"], auto["auto_maneuver"]))  # fmt: skip
+    assert back.values["status"] == "accepted" and back.values["maneuver"] == auto["auto_maneuver"]
+    assert back.values["event_frame"] == auto["auto_event_frame"], "the automatic event frame comes back with the accept"
+    unknown = store.decide(7, track, expected_version=back.version, annotator="ana", **maneuver_decision(
+        auto["auto_maneuver"], auto["auto_event_frame"], "unknown"))  # fmt: skip
+    assert unknown.values["status"] == "corrected" and unknown.values["maneuver"] == "unknown" and unknown.values["event_frame"] is None
+    row = store.labels(7).set_index("trackId").loc[track]
+    assert row["maneuver"] == "unknown" and pd.isna(row["eventFrame"])

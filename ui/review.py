@@ -38,6 +38,17 @@ def filter_queue(
     return [int(t) for t in table.loc[keep, "track_id"]]
 
 
+def first_undecided(queue: list[int], table: pd.DataFrame) -> int:
+    """Where a fresh session (a reload, a new tab) starts in ``queue``: the first track still
+    automatic or flagged for another look, else the first track."""
+    by_track = table.set_index("track_id")
+    for position, track_id in enumerate(queue):
+        row = by_track.loc[track_id]
+        if row["status"] == "auto" or row["needs_review"] == 1:
+            return position
+    return 0
+
+
 def road_runs(roads: np.ndarray, frames: np.ndarray) -> list[tuple[str, int, int]]:
     """Consecutive runs of one road label: (label, first frame, last frame)."""
     if len(roads) == 0:

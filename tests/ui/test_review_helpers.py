@@ -7,7 +7,7 @@ import pandas as pd
 
 from intent_core.model.inference import mispredicted_windows, track_predictions
 from intent_core.model.windows import WindowSet
-from ui.review import filter_queue, road_runs, table_edits
+from ui.review import filter_queue, first_undecided, road_runs, table_edits
 
 
 def _table() -> pd.DataFrame:
@@ -67,3 +67,10 @@ def test_predictions_per_track_and_mispredicted_windows() -> None:
         [2, 20, "left", "straight"],
     ]
     assert wrong["confidence"].tolist() == [0.8, 0.5]
+
+
+def test_first_undecided_is_the_first_automatic_or_flagged_track_of_the_queue() -> None:
+    table = pd.DataFrame({"track_id": [1, 2, 3, 4], "status": ["accepted", "corrected", "accepted", "auto"], "needs_review": [0, 0, 1, 0]})
+    assert first_undecided([1, 2, 3, 4], table) == 2, "flagged: the automatic label changed under a decision"
+    assert first_undecided([4, 1], table) == 0
+    assert first_undecided([1, 2], table) == 0, "everything decided: from the start"

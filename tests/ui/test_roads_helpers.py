@@ -7,7 +7,16 @@ import pytest
 
 from intent_core.errors import RoadmapError
 from intent_core.roadmap import HeadingRange, Roadmap
-from ui.roads import add_road, delete_road, duplicate_road, empty_roadmap, lasso_to_polygon, set_transition, update_road
+from ui.roads import (
+    add_road,
+    delete_road,
+    duplicate_road,
+    empty_roadmap,
+    lasso_to_polygon,
+    region_form_key,
+    set_transition,
+    update_road,
+)
 
 SQUARE = [[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]]
 
@@ -54,3 +63,8 @@ def test_edits_keep_the_roadmap_valid() -> None:
     with pytest.raises(RoadmapError, match="outside"):
         update_road(data, "A_in", heading=(0, 400))
     assert data["roads"][0]["heading"] == [350, 10], "a refused edit leaves the roadmap untouched"
+
+
+def test_a_region_form_key_changes_with_the_working_roadmaps_version() -> None:
+    assert region_form_key("N_in", 0) != region_form_key("N_in", 1) != region_form_key("S_in", 1)
+    assert region_form_key("N_in", 3) == region_form_key("N_in", 3)
