@@ -18,7 +18,7 @@ from intent_core.experiments.paper_tables import EXPERIMENTS, SPLIT_NOTE, best_a
 from intent_core.experiments.specs import AblationJobSpec, TrainJobSpec
 from intent_core.experiments.variants import VARIANT_NAMES
 from intent_core.jobs import STATE_DONE, STATE_RUNNING, JobBusyError, JobManager
-from intent_core.model.checkpoint import CURVES_FILE, read_metrics
+from intent_core.model.checkpoint import CURVES_FILE, epochs_trained, read_metrics
 from intent_core.model.metrics import baselines_of
 from intent_core.model.presets import DEFAULT_PRESET, PRESETS
 from intent_core.workspace import is_shipped_model
@@ -281,11 +281,12 @@ def saved_models_ui(ctx: context.StudioContext) -> None:
         rows.append(
             {
                 "model": folder.name, "where": "shipped" if is_shipped_model(folder) else "workspace", "test accuracy": test.get("accuracy"),
-                "test macro-F1": test.get("macro_f1"), "epochs": metrics.get("epochs_run"), "folder": str(folder),
+                "test macro-F1": test.get("macro_f1"), "epochs": epochs_trained(folder, metrics), "folder": str(folder),
             }
         )  # fmt: skip
     if rows:
-        st.dataframe(pd.DataFrame(rows), hide_index=True, width="stretch")
+        table = pd.DataFrame(rows).astype({"epochs": "Int64"})  # a model without a record shows a blank, never "None"
+        st.dataframe(table, hide_index=True, width="stretch")
         st.caption("Every model listed here can be chosen on the Playback page.")
     else:
         st.info("No saved model yet.")

@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Final
 
+import numpy as np
 import pandas as pd
 
 from intent_core.experiments.variants import (
@@ -94,8 +95,9 @@ def paper_layout_tables(results: pd.DataFrame, experiment: str, aggregate: Aggre
         {VARIANT_TITLES[n]: [aggregate(results.loc[results["variant"] == n, column]) for _, column in rows] for n in names},
         index=[label for label, _ in rows],
     )
+    # A variant the paper gives no number for (sigmoid, tanh: in words only) is NaN, shown as "–".
     published = pd.DataFrame(
-        {VARIANT_TITLES[n]: [paper.get(n, {}).get(key) for _, _, key in PAPER_TABLE_ROWS] for n in names},
+        {VARIANT_TITLES[n]: [float(paper.get(n, {}).get(key, np.nan)) for _, _, key in PAPER_TABLE_ROWS] for n in names},
         index=[label for label, _, _ in PAPER_TABLE_ROWS],
     )
     return ours, published

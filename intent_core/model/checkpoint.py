@@ -229,3 +229,16 @@ def read_metrics(folder: Path | str) -> dict[str, Any] | None:
     """A model folder's metrics.json, or None when it has none."""
     path = Path(folder) / METRICS_FILE
     return read_json(path, "Metrics") if path.is_file() else None
+
+
+def epochs_trained(folder: Path | str, metrics: dict[str, Any] | None = None) -> int | None:
+    """How many epochs a model folder's training ran: metrics.json's ``epochs_run``, else the
+    length of its history.json (a model assembled from members has only that), else None."""
+    recorded = (metrics if metrics is not None else read_metrics(folder) or {}).get("epochs_run")
+    if recorded is not None:
+        return int(recorded)
+    try:
+        history = json.loads((Path(folder) / HISTORY_FILE).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None  # no history, or a broken one: the count is a detail of a listing, not worth a failure
+    return len(history) if isinstance(history, list) else None

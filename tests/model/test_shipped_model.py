@@ -43,3 +43,17 @@ def test_the_shipped_model_scores_its_recorded_accuracy_and_beats_the_kinematic_
     kinematic = KinematicBaseline.fit(train.features, train.label, train.columns).predict(test.features, test.columns)
     kinematic_accuracy = float(np.mean(kinematic[near] == test.label[near]))
     assert accuracy > kinematic_accuracy + 0.1, (accuracy, kinematic_accuracy)
+
+
+def test_the_shipped_models_epochs_come_from_its_history() -> None:
+    """Its metrics.json has no ``epochs_run`` (it was assembled from members): the Models page
+    shows the epochs its history.json holds, not None (#29)."""
+    import json
+
+    from intent_core.model.checkpoint import epochs_trained, read_metrics
+    from intent_core.workspace import SHIPPED_MODELS_DIR
+
+    folder = SHIPPED_MODELS_DIR / "intent-base"
+    assert "epochs_run" not in (read_metrics(folder) or {})
+    assert epochs_trained(folder) == len(json.loads((folder / "history.json").read_text())) > 0
+    assert epochs_trained(folder, {"epochs_run": 7}) == 7

@@ -126,8 +126,11 @@ def test_ablation_tables_carry_the_baselines_and_best_against_base() -> None:
     from intent_core.experiments.paper_tables import best_against_base_table, paper_layout_tables, results_markdown
 
     results = _results()
-    ours, _ = paper_layout_tables(results, "2")
+    ours, published = paper_layout_tables(results, "2")
     assert ours.loc["Trees baseline accuracy", "base model"] == pytest.approx(0.7)
+    # The paper gives tanh in words only: a number the table shows as "–", never None (#29).
+    assert published["tanh"].isna().all() and published["tanh"].dtype == float
+    assert published.loc["Test Accuracy", "base model"] == pytest.approx(0.9151)
     assert ours.loc["Test Accuracy", "tanh"] == pytest.approx(0.6)
     versus = best_against_base_table(results)
     assert list(versus.index) == ["paper preset", "best preset"]
