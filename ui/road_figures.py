@@ -33,16 +33,34 @@ def region_labels(roads: list[dict[str, Any]]) -> list[tuple[float, float, str]]
     for road in roads:
         key = tuple((round(float(x), 2), round(float(y), 2)) for x, y in road["polygon"])
         groups.setdefault(key, []).append(str(road["id"]))
-    labels = []
+    labels: list[tuple[float, float, str]] = []
     for polygon, names in groups.items():
-        centre = shapely.Polygon(polygon).representative_point()
         prefixes = {name.rsplit("_", 1)[0] for name in names}
         if len(names) > 1 and len(prefixes) == 1 and all("_" in name for name in names):
             text = f"{prefixes.pop()} " + " / ".join(name.rsplit("_", 1)[1] for name in names)
         else:
             text = " / ".join(names)
-        labels.append((float(centre.x), float(centre.y), text))
+        x, y = _label_point(shapely.Polygon(polygon), [(lx, ly) for lx, ly, _ in labels])
+        labels.append((x, y, text))
     return labels
+
+
+def _label_point(polygon: shapely.Polygon, taken: list[tuple[float, float]]) -> tuple[float, float]:
+    """Where a region's label goes: inside it, along its long axis, as far as it can from the
+    labels already placed (an entry and an exit side by side would print over each other at
+    their centres)."""
+    centre = polygon.representative_point()
+    if not taken or not polygon.is_valid or polygon.area <= 0:
+        return float(centre.x), float(centre.y)
+    corners = np.asarray(polygon.minimum_rotated_rectangle.exterior.coords)[:4]
+    sides = np.diff(np.vstack([corners, corners[:1]]), axis=0)
+    axis = sides[int(np.argmax(np.linalg.norm(sides, axis=1)))]
+    middle = corners.mean(axis=0)
+    candidates = [middle + share * axis for share in np.linspace(-0.4, 0.4, 9)]
+    inside = [point for point in candidates if polygon.contains(shapely.Point(point))] or [np.array([centre.x, centre.y])]
+    placed = np.asarray(taken)
+    best = max(inside, key=lambda point: float(np.min(np.linalg.norm(placed - point, axis=1))))
+    return float(best[0]), float(best[1])
 
 
 def region_map_figure(
