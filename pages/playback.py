@@ -23,6 +23,7 @@ from intent_core.model.features import PROBABILITY_COLUMNS
 from intent_core.roadmap import roadmap_filename
 from ui import context, state
 from ui.figures import background_data_uri, map_extent_m, probability_timeline_figure, track_series_figure
+from ui.map_style import arrow_legend_html
 from ui.navigation import ensure_app_navigation
 from ui.playback_state import SPEEDS, PlaybackState, jump_to_time
 from ui.player import (
@@ -323,4 +324,6 @@ def player_ui() -> None:
 
 
 player_ui()
+if predictions_cache is not None:
+    st.html(arrow_legend_html())
 st.caption("Keys: space play/pause · ← → one frame · shift+← → 25 frames · click a vehicle to follow it, also while it plays")

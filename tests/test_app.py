@@ -283,3 +283,17 @@ def test_fake_levelx_recordings_open_in_the_app(fixture: str, request: pytest.Fi
     app.switch_page("pages/review.py").run()
     assert not app.exception and not app.error
     assert any(m.value.startswith("### Track") for m in app.markdown)
+
+
+def test_playback_explains_the_arrow_colours_under_the_map() -> None:
+    """The shipped model is chosen: a line under the map names each arrow colour (#29)."""
+    from ui.map_style import INTENTION_COLOURS
+
+    app = _app().run()
+    assert not app.exception
+    legends = [element.proto.body for element in app.get("html") if "intent-arrow-legend" in element.proto.body]
+    assert len(legends) == 1
+    for maneuver, colour in INTENTION_COLOURS.items():
+        assert f'background:{colour}"></span> {maneuver}' in legends[0]
+    app.selectbox(key="pb_model").set_value("none").run()
+    assert not [element for element in app.get("html") if "intent-arrow-legend" in element.proto.body], "no arrows, no legend"

@@ -21,3 +21,17 @@ INTENTION_TURN_DEG: Final[dict[str, float]] = {"straight": 0.0, "left": 55.0, "r
 ARROW_MIN_LENGTH_M: Final[float] = 4.0
 """An arrow at zero confidence; each grows by ARROW_LENGTH_PER_CONFIDENCE_M times its own confidence."""
 ARROW_LENGTH_PER_CONFIDENCE_M: Final[float] = 5.0
+
+
+def arrow_legend_html() -> str:
+    """What the intention arrows mean, for a line under the map: one swatch per maneuver in its
+    arrow colour, and the length rule."""
+    swatches = " ".join(
+        f'<span style="display:inline-block;width:0.9em;height:0.9em;border-radius:2px;vertical-align:-0.1em;'
+        f'background:{colour}"></span> {maneuver}'
+        for maneuver, colour in INTENTION_COLOURS.items()
+    )
+    return (
+        f'<div data-testid="intent-arrow-legend" style="font-size:0.85rem;color:#555">Intention arrows: {swatches} · '
+        f"an arrow points where the model expects the vehicle to go, and is longer when the model is surer.</div>"
+    )
