@@ -356,7 +356,19 @@ def _cmd_import(args: argparse.Namespace) -> int:
 def _data_spec(args: argparse.Namespace):
     from intent_core.experiments import DataSpec
 
-    return DataSpec(args.data, list(args.roadmap or []), list(args.labels or []), args.workspace, args.dataset)
+    files, source = _labels_of(args)
+    return DataSpec(args.data, list(args.roadmap or []), files, args.workspace, args.dataset, source)
+
+
+def _labels_of(args: argparse.Namespace) -> tuple[list[Path], str]:
+    """``--labels``: the labels CSV files given, and the source of the rest (store or auto)."""
+    from intent_core.experiments.runs import LABEL_SOURCES, LABELS_STORE
+
+    given = list(args.labels or [])
+    sources = [value for value in given if value in LABEL_SOURCES]
+    if sources and len(given) > 1:
+        raise IntentError(f"--labels {sources[0]} stands alone: give it once, or give labels CSV files instead (got {' '.join(given)}).")
+    return [Path(value) for value in given if value not in LABEL_SOURCES], (sources[0] if sources else LABELS_STORE)
 
 
 def _progress_bar(done: int, total: int, width: int = 24) -> str:
@@ -456,8 +468,18 @@ def _cmd_train(args: argparse.Namespace) -> int:
     _print_metrics("validation", metrics["val"])
     _print_metrics("test", metrics["test"])
     _print_baselines(metrics)
+    print(f"labels: {_describe_label_source(result.model.info['data']['label_source'])}")
     print(f"model saved to {args.out} ({result.seconds:.0f} s)")
     return 0
+
+
+def _describe_label_source(source: object) -> str:
+    """A model's label source in words: the store's decision count, the CSV files, or automatic."""
+    if isinstance(source, dict):
+        return f"{source['decisions']} reviewed decisions from the label store {source['store']}, automatic labels for the rest"
+    if isinstance(source, list):
+        return "labels CSV " + ", ".join(str(item["path"]) for item in source)
+    return str(source)
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
@@ -472,8 +494,10 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     def stage(text: str) -> None:
         print(f"[{time.perf_counter() - started:6.1f} s] {text}", file=sys.stderr, flush=True)
 
-    metrics = evaluate_saved(args.model, _data_spec(args), args.test, write=not args.no_write, on_stage=stage)
+    spec = _data_spec(args)
+    metrics = evaluate_saved(args.model, spec, args.test, write=not args.no_write, on_stage=stage)
     stage("done")
+    print(f"labels: {_describe_label_source(spec.label_source_record())}")
     if not args.no_write and is_shipped_model(args.model):
         print(f"note: {args.model} is a shipped model (read-only): its metrics.json is left as released; copy the folder to keep these.")
     test = metrics["test"]
@@ -518,9 +542,10 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
             flush=True,
         )
 
+    label_files, label_source = _labels_of(args)
     spec = AblationJobSpec(
         data_dir=str(args.data), train_ids=tuple(args.train), test_ids=tuple(args.test), out_dir=str(args.out),
-        roadmaps=tuple(str(p) for p in args.roadmap or ()), labels_csvs=tuple(str(p) for p in args.labels or ()),
+        roadmaps=tuple(str(p) for p in args.roadmap or ()), labels_csvs=tuple(str(p) for p in label_files), label_source=label_source,
         workspace=str(args.workspace) if args.workspace else None, dataset=args.dataset, epochs=args.epochs, seeds=args.seeds,
         only=tuple(only) if only else None, patience=args.patience, jobs=args.jobs,
         engine=engine.name, address=engine.address, ship_data=engine.ship_data, gpus_per_run=args.gpus_per_run,
@@ -564,7 +589,11 @@ def _add_data_arguments(command: argparse.ArgumentParser, with_train: bool = Tru
     command.add_argument(
         "--roadmap", type=Path, action="append", help="roadmap JSON; repeat for several locations (default: each location's)"
     )
-    command.add_argument("--labels", type=Path, action="append", help="labels CSV to use instead of automatic labels (repeatable)")
+    command.add_argument(
+        "--labels", action="append", metavar="store|auto|CSV",
+        help="where the labels come from: 'store' (default: the label store's reviewed decisions first, automatic labels for the "
+        "rest), 'auto' (the automatic labels alone), or labels CSV files (repeatable)",
+    )  # fmt: skip
     command.add_argument("--workspace", type=Path, default=None, help="workspace folder (default: data/workspace or $INTENT_WORKSPACE)")
     if with_train:
         command.add_argument("--train", type=_parse_ids, required=True, help="training recording ids, e.g. 1,2,4,5")

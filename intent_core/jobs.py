@@ -239,8 +239,9 @@ def _train(spec: TrainJobSpec, status: JobStatus, cancelled: Callable[[], bool])
     from intent_core.experiments import DataSpec, train_and_evaluate
 
     data = DataSpec(
-        Path(spec.data_dir), [Path(p) for p in spec.roadmaps], [Path(p) for p in spec.labels_csvs], spec.workspace, spec.dataset
-    )
+        Path(spec.data_dir), [Path(p) for p in spec.roadmaps], [Path(p) for p in spec.labels_csvs], spec.workspace, spec.dataset,
+        spec.label_source,
+    )  # fmt: skip
     epochs = spec.settings.training.epochs
     last_write = [0.0]
 

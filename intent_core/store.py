@@ -51,6 +51,41 @@ _CSV_TO_DB: Final[dict[str, str]] = {
 _UNSET: Final[object] = object()
 
 
+REVIEWED_COLUMNS: Final[tuple[str, ...]] = ("maneuver", "eventFrame", "status", "annotator", "updatedAt", "note")
+"""What a human decision sets on a track's labels row."""
+
+
+def overlay_decisions(automatic: pd.DataFrame, stored: pd.DataFrame) -> tuple[pd.DataFrame, int]:
+    """Labels with the reviewed decisions first: ``automatic`` (a labels table, as the pipeline
+    makes it now) with every track the store holds a human decision for (status not auto) taking
+    that decision's maneuver, event frame, status, annotator, time and note. Returns the table and
+    how many decisions it took."""
+    decided = stored[stored["status"] != STATUS_AUTO].set_index("trackId")
+    result = automatic.copy()
+    taken = result["trackId"].isin(decided.index).to_numpy()
+    if taken.any():
+        rows = decided.loc[result.loc[taken, "trackId"]]
+        for column in REVIEWED_COLUMNS:
+            values = rows[column].to_numpy()
+            if column == "eventFrame":
+                result[column] = result[column].astype("Int64")
+                result.loc[taken, column] = pd.array(values, dtype="Int64")
+            else:
+                result[column] = result[column].astype(object)
+                result.loc[taken, column] = values
+    return result, int(taken.sum())
+
+
+def reviewed_decision_counts(path: Path | str) -> dict[int, int]:
+    """Tracks with a human decision (status not auto) per recording in the store at ``path``;
+    empty when there is no store there yet (none is created)."""
+    if not Path(path).is_file():
+        return {}
+    table = LabelStore(path).table()
+    counts = table[table["status"] != STATUS_AUTO].groupby("recording_id").size()
+    return {int(rid): int(n) for rid, n in counts.items()}
+
+
 def maneuver_decision(auto_maneuver: str, auto_event_frame: object, maneuver: str) -> dict[str, Any]:
     """What a maneuver key (s, l, r, t, k on the Review page) decides for a track, as
     :meth:`LabelStore.decide` arguments: the automatic maneuver again is an accept (its event frame

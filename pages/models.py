@@ -6,6 +6,7 @@ Each tab is one ``*_ui`` function; the rules (names, splits, settings) are the c
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Final
 
 import pandas as pd
 import streamlit as st
@@ -15,12 +16,14 @@ from intent_core.errors import IntentError
 from intent_core.experiments import DataSpec, check_model_name, check_split, default_split, evaluate_model
 from intent_core.experiments.ablation import RESULTS_CSV, failed_runs
 from intent_core.experiments.paper_tables import EXPERIMENTS, SPLIT_NOTE, best_against_base_table, paper_layout_tables, split_table
+from intent_core.experiments.runs import LABELS_AUTO, LABELS_STORE
 from intent_core.experiments.specs import AblationJobSpec, TrainJobSpec
 from intent_core.experiments.variants import VARIANT_NAMES
 from intent_core.jobs import STATE_DONE, STATE_RUNNING, JobBusyError, JobManager
 from intent_core.model.checkpoint import CURVES_FILE, epochs_trained, read_metrics
 from intent_core.model.metrics import baselines_of
 from intent_core.model.presets import DEFAULT_PRESET, PRESETS
+from intent_core.store import reviewed_decision_counts
 from intent_core.workspace import is_shipped_model
 from ui import context, state
 from ui.model_views import confusion_figure, earliness_figure, history_figure, metrics_table, per_class_table
@@ -39,11 +42,19 @@ def _apply_preset() -> None:
     fill_form(TRAIN_PREFIX, PRESETS[st.session_state.get("train_preset", DEFAULT_PRESET)].settings)
 
 
-def _source_fields(ctx: context.StudioContext, train_ids: list[int], test_ids: list[int]) -> dict[str, object]:
+def _source_fields(
+    ctx: context.StudioContext, train_ids: list[int], test_ids: list[int], label_source: str = LABELS_STORE
+) -> dict[str, object]:
     return {
         "data_dir": str(ctx.data_dir), "train_ids": tuple(sorted(train_ids)), "test_ids": tuple(sorted(test_ids)),
-        "workspace": str(ctx.workspace.root), "dataset": ctx.dataset,
+        "workspace": str(ctx.workspace.root), "dataset": ctx.dataset, "label_source": label_source,
     }  # fmt: skip
+
+
+LABEL_SOURCE_TITLES: Final[dict[str, str]] = {
+    LABELS_STORE: "Reviewed first (the label store's decisions, automatic labels for the rest)",
+    LABELS_AUTO: "Automatic labels only",
+}
 
 
 def job_panel_ui(manager: JobManager) -> None:
@@ -93,6 +104,16 @@ def train_form_ui(ctx: context.StudioContext, recording_ids: list[int]) -> Train
             key="train_name",
             help="Letters, digits, '-' and '_'; saved under the workspace's models folder.",
         )
+        label_source = st.radio(
+            "Labels", list(LABEL_SOURCE_TITLES), format_func=LABEL_SOURCE_TITLES.__getitem__, key="train_label_source", horizontal=True,
+            help="Training and the test scores use the annotators' decisions where the label store has them; the model records how many.",
+        )  # fmt: skip
+        decisions = reviewed_decision_counts(ctx.workspace.store_path)
+        st.caption(
+            "The label store holds reviewed decisions on recordings "
+            + (", ".join(f"{rid:02d} ({n})" for rid, n in sorted(decisions.items())) or "none yet")
+            + ": Review decides them."
+        )
         values = settings_form_ui(TRAIN_PREFIX)
         submitted = st.form_submit_button("Start training", type="primary", key="train_submit")
     if not submitted:
@@ -107,7 +128,12 @@ def train_form_ui(ctx: context.StudioContext, recording_ids: list[int]) -> Train
     except ValueError as error:
         st.error(f"Invalid setting: {error}.")
         return None
-    return TrainJobSpec(**_source_fields(ctx, train_ids, test_ids), out_dir=str(out_dir), settings=settings, preset=preset_name)  # type: ignore[arg-type]
+    return TrainJobSpec(
+        **_source_fields(ctx, train_ids, test_ids, label_source),
+        out_dir=str(out_dir),
+        settings=settings,
+        preset=preset_name,  # type: ignore[arg-type]
+    )
 
 
 def evaluate_ui(ctx: context.StudioContext, recording_ids: list[int]) -> None:

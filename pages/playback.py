@@ -39,6 +39,7 @@ from ui.player import (
     window_frames,
     window_stride,
 )
+from ui.state import escape_markdown
 
 if TYPE_CHECKING:  # the model (and torch) load only when predictions are shown
     from intent_core.model.inference import FramePredictions
@@ -134,7 +135,7 @@ def predictions_ui(
 
 def track_details_ui(
     recording: Recording,
-    labels: LabelResult | None,
+    reviewed: pd.DataFrame | None,
     predictions_cache: FramePredictions | None,
     frame: int,
 ) -> None:
@@ -164,12 +165,14 @@ def track_details_ui(
             "road": scene.road_of_rows(rows.index.to_numpy()),
         }
     )
-    event_frame, truth = _label_of(labels, selected)
-    if labels is not None and selected in set(labels.labels["trackId"]):
-        row = labels.labels.set_index("trackId").loc[selected]
+    event_frame, truth = _label_of(reviewed, selected)
+    if reviewed is not None and selected in set(reviewed["trackId"]):
+        row = reviewed.set_index("trackId").loc[selected]
+        # Which truth this is: an annotator's decision from the label store, or the pipeline's.
+        source = f"reviewed by {escape_markdown(row['annotator'])} ({row['status']})" if row["status"] != "auto" else "automatic"
         st.markdown(
             f"**Track {selected}** · {row['class']} · entry `{row['entryRoad'] or '–'}` → exit `{row['exitRoad'] or '–'}` · "
-            f"maneuver **{row['maneuver'] or '–'}**{' · excluded: ' + row['excluded'] if row['excluded'] else ''}"
+            f"maneuver **{row['maneuver'] or '–'}** · {source}{' · excluded: ' + row['excluded'] if row['excluded'] else ''}"
             f"{f' · event at frame {event_frame}' if event_frame is not None else ''}"
         )
     else:
@@ -195,11 +198,11 @@ def track_details_ui(
         right.info("This track is excluded from prediction (pedestrian, bicycle or parked).")
 
 
-def _label_of(labels: LabelResult | None, track_id: int) -> tuple[int | None, str | None]:
-    """The track's event frame and labelled maneuver (None where it has none)."""
+def _label_of(labels: pd.DataFrame | None, track_id: int) -> tuple[int | None, str | None]:
+    """The track's event frame and labelled maneuver, reviewed first (None where it has none)."""
     if labels is None:
         return None, None
-    table = labels.labels.set_index("trackId")
+    table = labels.set_index("trackId")
     if track_id not in table.index:
         return None, None
     row = table.loc[track_id]
@@ -223,6 +226,7 @@ ensure_app_navigation()
 st.title("Playback")
 ctx, recording = context.page_recording("No recording to play in `{data_dir}`. Choose a folder of recordings in the sidebar.")
 labels, roadmap_path = road_labels_ui(ctx, recording)
+reviewed = context.reviewed_labels(ctx.workspace, labels) if labels is not None else None
 scene = context.scene_cached(recording, labels, roadmap_path)
 models = ctx.workspace.model_dirs()
 context.watch_models(ctx.workspace, models)
@@ -283,7 +287,7 @@ def player_ui() -> None:
     )
     timeline = None
     if selected is not None:
-        event_frame, truth = _label_of(labels, int(selected))
+        event_frame, truth = _label_of(reviewed, int(selected))
         timeline = pack_timeline(
             _timeline_of(predictions_cache, int(selected)),
             track_id=int(selected),
@@ -320,7 +324,7 @@ def player_ui() -> None:
         on_position=_on_position,
         on_click=_on_click,
     )
-    track_details_ui(recording, labels, predictions_cache, current.frame)
+    track_details_ui(recording, reviewed, predictions_cache, current.frame)
 
 
 player_ui()

@@ -297,3 +297,33 @@ def test_playback_explains_the_arrow_colours_under_the_map() -> None:
         assert f'background:{colour}"></span> {maneuver}' in legends[0]
     app.selectbox(key="pb_model").set_value("none").run()
     assert not [element for element in app.get("html") if "intent-arrow-legend" in element.proto.body], "no arrows, no legend"
+
+
+def test_playback_shows_the_reviewed_label_and_who_decided_it(tmp_path: Path, monkeypatch) -> None:
+    """A track corrected on Review reads as corrected in Playback, with the annotator; the
+    others read automatic (#29). The annotator's name is text, not Markdown."""
+    from intent_core.data import load_recording
+    from intent_core.labelling import label_recording
+    from intent_core.roadmap import Roadmap, roadmap_filename
+    from intent_core.store import LabelStore
+    from intent_core.workspace import SAMPLE_DATA_DIR
+
+    monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
+    labels = label_recording(
+        load_recording(SAMPLE_DATA_DIR, 1, use_cache=False), Roadmap.load(SAMPLE_DATA_DIR / roadmap_filename(101))
+    ).labels
+    store = LabelStore(tmp_path / "ws" / "labels.sqlite")
+    store.import_auto(labels)
+    kept = labels[(labels["excluded"] == "") & labels["maneuver"].isin(["straight", "left", "right"])]
+    track, other = int(kept["trackId"].iloc[0]), int(kept["trackId"].iloc[1])
+    corrected = "u_turn"
+    store.decide(1, track, expected_version=store.get(1, track).version, annotator="![x](http://host/x.png)", maneuver=corrected)
+
+    app = _app().run()
+    app.selectbox(key="pb_track_picker").set_value(track).run()
+    assert not app.exception
+    line = next(m.value for m in app.markdown if m.value.startswith(f"**Track {track}**"))
+    assert f"maneuver **{corrected}** · reviewed by \\!\\[x\\]\\(http://host/x\\.png\\) (corrected)" in line, line
+    app.selectbox(key="pb_track_picker").set_value(other).run()
+    line = next(m.value for m in app.markdown if m.value.startswith(f"**Track {other}**"))
+    assert f"maneuver **{kept['maneuver'].iloc[1]}** · automatic" in line, line

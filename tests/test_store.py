@@ -340,3 +340,28 @@ def test_a_maneuver_key_on_the_automatic_maneuver_is_an_accept_and_unknown_clear
     assert unknown.values["status"] == "corrected" and unknown.values["maneuver"] == "unknown" and unknown.values["event_frame"] is None
     row = store.labels(7).set_index("trackId").loc[track]
     assert row["maneuver"] == "unknown" and pd.isna(row["eventFrame"])
+
+
+def test_overlay_takes_each_human_decision_and_leaves_the_rest_automatic(auto_labels: pd.DataFrame, tmp_path: Path) -> None:
+    from intent_core.store import overlay_decisions
+
+    store = LabelStore(tmp_path / "labels.sqlite")
+    store.import_auto(auto_labels)
+    first, second = _vehicle(auto_labels, 0), _vehicle(auto_labels, 1)
+    store.decide(7, first, expected_version=store.get(7, first).version, annotator="ana", maneuver="u_turn", event_frame=123, note="n")
+    store.decide(7, second, expected_version=store.get(7, second).version, annotator="bo", status="rejected")
+    merged, taken = overlay_decisions(auto_labels, store.labels(7))
+    assert taken == 2 and len(merged) == len(auto_labels)
+    by_track = merged.set_index("trackId")
+    assert by_track.loc[first, ["maneuver", "eventFrame", "status", "annotator", "note"]].tolist() == [
+        "u_turn",
+        123,
+        "corrected",
+        "ana",
+        "n",
+    ]
+    assert by_track.loc[second, "status"] == "rejected" and by_track.loc[second, "annotator"] == "bo"
+    rest = merged[~merged["trackId"].isin([first, second])].reset_index(drop=True)
+    expected = auto_labels[~auto_labels["trackId"].isin([first, second])].reset_index(drop=True)
+    pd.testing.assert_frame_equal(rest, expected, check_dtype=False)
+    assert overlay_decisions(auto_labels, store.labels(7).assign(status="auto"))[1] == 0

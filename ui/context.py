@@ -224,6 +224,18 @@ def _labels(_recording: Recording, recording_key: tuple, roadmap_path: str, road
     return label_recording(_recording, Roadmap.load(roadmap_path))
 
 
+def reviewed_labels(workspace: Workspace, labels: LabelResult) -> pd.DataFrame:
+    """The recording's labels with the label store's reviewed decisions first, the automatic ones
+    for the rest (a query of one recording's rows: read fresh each run, so a decision made on
+    Review shows at once)."""
+    from intent_core.store import overlay_decisions
+
+    if not workspace.store_path.is_file():
+        return labels.labels
+    stored = LabelStore(workspace.store_path).labels(labels.recording.recording_id)
+    return overlay_decisions(labels.labels, stored)[0] if len(stored) else labels.labels
+
+
 def labels_cached(source: RecordingSource, recording: Recording, roadmap_path: Path) -> LabelResult:
     """The automatic labels of a recording with a roadmap, cached while both stay unchanged."""
     key = (source.dataset, str(source.folder), source.key, _fingerprint(source))

@@ -44,6 +44,15 @@ def clean_annotator(name: object) -> str:
     return printable.strip()[:MAX_ANNOTATOR_CHARS].strip()
 
 
+MARKDOWN_SPECIALS: Final[str] = "\\`*_{}[]<>()#+-.!|~"
+
+
+def escape_markdown(text: object) -> str:
+    """``text`` as literal Markdown: every character Markdown could read as markup backslashed,
+    so a name like ``![x](http://host/x.png)`` shows as typed and fetches nothing."""
+    return "".join(f"\\{character}" if character in MARKDOWN_SPECIALS else character for character in str(text))
+
+
 def restore(key: str, default: object) -> None:
     """Give a sidebar widget back the value kept for it (``default`` the first time)."""
     state = st.session_state

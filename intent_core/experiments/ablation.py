@@ -145,8 +145,9 @@ def ship_data(spec: AblationJobSpec) -> ShippedData:
 
 def _data_of(spec: AblationJobSpec) -> DataSpec:
     return DataSpec(
-        Path(spec.data_dir), [Path(p) for p in spec.roadmaps], [Path(p) for p in spec.labels_csvs], spec.workspace, spec.dataset
-    )
+        Path(spec.data_dir), [Path(p) for p in spec.roadmaps], [Path(p) for p in spec.labels_csvs], spec.workspace, spec.dataset,
+        spec.label_source,
+    )  # fmt: skip
 
 
 def _run_on_node(run: _Run, shipped: ShippedData | None) -> tuple[dict[str, Any], dict[str, bytes]]:

@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 
 from intent_core import __version__
+from intent_core.constants import STATUS_AUTO
 from intent_core.data import Recording, RecordingMeta, adapter_for, find_recording, load_recording
 from intent_core.data.resample import resample_labels, resample_recording
 from intent_core.errors import IntentError
@@ -39,6 +40,12 @@ MODEL_NAME_PATTERN: Final[str] = r"[A-Za-z0-9_-]+"
 SPLITS_FILE: Final[str] = "splits.json"
 
 
+LABELS_STORE: Final[str] = "store"
+LABELS_AUTO: Final[str] = "auto"
+LABEL_SOURCES: Final[tuple[str, ...]] = (LABELS_STORE, LABELS_AUTO)
+AUTOMATIC_LABELS: Final[str] = "automatic (RLA, GTL, VFA)"
+
+
 @dataclass
 class DataSpec:
     """Where recordings and their labels come from."""
@@ -49,6 +56,12 @@ class DataSpec:
     workspace: Workspace | Path | str | None = None
     dataset: str | None = None
     """The adapter's name; None detects it from ``data_dir``."""
+    label_source: str = LABELS_STORE
+    """Where the labels of recordings no labels CSV covers come from: ``store`` (the default: the
+    reviewed decisions of the workspace's label store first, automatic labels for the rest and
+    for recordings it holds no decision on) or ``auto`` (the pipeline's alone)."""
+    store_decisions: dict[int, int] = field(default_factory=dict, init=False, repr=False, compare=False)
+    """Reviewed decisions taken per recording by :meth:`labelled` (for the provenance)."""
 
     def __post_init__(self) -> None:
         self.data_dir = Path(self.data_dir)
@@ -56,6 +69,22 @@ class DataSpec:
         self.labels_csvs = [Path(p) for p in self.labels_csvs]
         if not isinstance(self.workspace, Workspace):
             self.workspace = Workspace.resolve(self.workspace)
+        if self.label_source not in LABEL_SOURCES:
+            raise IntentError(
+                f"Unknown label source {self.label_source!r} (expected one of {', '.join(LABEL_SOURCES)}, or labels CSV files)."
+            )
+
+    def _stored_labels(self, recording_ids: Sequence[int]) -> dict[int, pd.DataFrame]:
+        """The label store's tables of the recordings it holds human decisions on, by recording
+        (none for ``auto``, or without a store)."""
+        path = self.space.store_path
+        if self.label_source == LABELS_AUTO or not path.is_file():
+            return {}
+        from intent_core.store import LabelStore
+
+        store = LabelStore(path)
+        tables = {int(rid): store.labels(int(rid)) for rid in recording_ids}
+        return {rid: table for rid, table in tables.items() if (table["status"] != STATUS_AUTO).any()}
 
     @property
     def space(self) -> Workspace:
@@ -103,7 +132,10 @@ class DataSpec:
     def labelled(self, recording_ids: Sequence[int], frame_rate_hz: float | None = None) -> list[tuple[Recording, pd.DataFrame]]:
         """Each recording with its labels table (from a labels CSV when one covers it), resampled
         to ``frame_rate_hz`` when given and different (the labels' frames follow)."""
+        from intent_core.store import overlay_decisions
+
         from_csv = self.csv_labels()
+        stored = self._stored_labels(recording_ids)
         result = []
         for recording_id in recording_ids:
             recording = load_recording(self.data_dir, recording_id, workspace=self.space, dataset=self.dataset)
@@ -111,6 +143,9 @@ class DataSpec:
                 labels = from_csv[from_csv["recordingId"] == recording.recording_id].reset_index(drop=True)
             else:
                 labels = label_recording(recording, self.roadmap_for(recording.location_id)).labels
+                if recording.recording_id in stored:
+                    labels, taken = overlay_decisions(labels, stored[recording.recording_id])
+                    self.store_decisions[recording.recording_id] = taken
             if frame_rate_hz is not None and recording.meta.frame_rate_hz != frame_rate_hz:
                 labels = resample_labels(labels, recording.meta.frame_rate_hz, frame_rate_hz)
                 recording = resample_recording(recording, frame_rate_hz)
@@ -132,12 +167,23 @@ class DataSpec:
             "data_dir": str(Path(self.data_dir).resolve()),
             "locations": {str(recording.recording_id): recording.location_id for recording, _ in labelled},
             "roadmaps": roadmaps,
-            "label_source": (
-                [{"path": str(p), "sha256": _sha256(Path(p))} for p in self.labels_csvs]
-                if self.labels_csvs
-                else "automatic (RLA, GTL, VFA)"
-            ),
+            "label_source": self.label_source_record(),
         }
+
+    def label_source_record(self) -> Any:
+        """Where the labels :meth:`labelled` gave came from, for a model's provenance: the CSV
+        files, the label store with the reviewed decisions it took (per recording, training and
+        test alike), or the automatic labels."""
+        if self.labels_csvs:
+            return [{"path": str(p), "sha256": _sha256(Path(p))} for p in self.labels_csvs]
+        if any(self.store_decisions.values()):
+            return {
+                "store": str(self.space.store_path),
+                "decisions": sum(self.store_decisions.values()),
+                "by_recording": {str(rid): n for rid, n in sorted(self.store_decisions.items())},
+                "rest": AUTOMATIC_LABELS,
+            }
+        return AUTOMATIC_LABELS
 
 
 def _sha256(path: Path) -> str:
@@ -323,7 +369,7 @@ def evaluate_model(
     if train_ids and train_dir and Path(train_dir).is_dir():
         try:
             stage(f"labelling training recordings {', '.join(map(str, train_ids))} for the baselines")
-            train_spec = DataSpec(Path(train_dir), spec.roadmaps, spec.labels_csvs, spec.workspace, data.get("dataset"))
+            train_spec = DataSpec(Path(train_dir), spec.roadmaps, spec.labels_csvs, spec.workspace, data.get("dataset"), spec.label_source)
             train = windows_of(train_spec.labelled(train_ids, model.window.frame_rate_hz), model.window)
             if len(train) and len(test):
                 # The training procedure's own split and balancing, so the baselines match train's.

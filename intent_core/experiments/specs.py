@@ -25,6 +25,8 @@ class DataSource:
     labels_csvs: tuple[str, ...] = ()
     workspace: str | None = None
     dataset: str | None = None
+    label_source: str = "store"
+    """``store`` (reviewed decisions first) or ``auto``, for recordings no labels CSV covers."""
 
 
 def _require(data: dict[str, Any], names: tuple[str, ...], what: str) -> None:
@@ -42,6 +44,7 @@ def _source_from(data: dict[str, Any]) -> dict[str, Any]:
         "labels_csvs": tuple(str(p) for p in data.get("labels_csvs", ())),
         "workspace": data.get("workspace"),
         "dataset": data.get("dataset"),
+        "label_source": str(data.get("label_source", "store")),
     }
 
 

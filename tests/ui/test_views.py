@@ -163,3 +163,11 @@ def test_annotator_names_from_the_url_are_cleaned() -> None:
     assert clean_annotator("bob\x00\n") == "bob"
     assert clean_annotator(["a", "b"]) == "" and clean_annotator(None) == ""
     assert len(clean_annotator("x" * 500)) == MAX_ANNOTATOR_CHARS
+
+
+def test_escape_markdown_leaves_no_markup() -> None:
+    from ui.state import escape_markdown
+
+    assert escape_markdown("![x](http://h/x.png)") == "\\!\\[x\\]\\(http://h/x\\.png\\)"
+    assert escape_markdown("**bold** `code` <b>") == "\\*\\*bold\\*\\* \\`code\\` \\<b\\>"
+    assert escape_markdown("ana") == "ana" and escape_markdown(7) == "7"
