@@ -94,9 +94,11 @@ def options_ui(recording: Recording, models: list[Path], has_labels: bool, on_ju
         model_choice=columns[1].selectbox(
             "Intention model",
             ["none", *[str(path) for path in models]],
-            index=1 if models and has_labels else 0,
+            # A model another page asked for (Review's "Open in Playback") is already in the state,
+            # and wins; a default beside it would only draw Streamlit's warning.
+            index=1 if models and has_labels and state.PLAYBACK_MODEL not in st.session_state else 0,
             format_func=lambda value: "no predictions" if value == "none" else Path(value).name,
-            key="pb_model",
+            key=state.PLAYBACK_MODEL,
         ),
         trail_s=columns[2].slider("Trails (s)", 0.0, MAX_TRAIL_S, 2.0, 0.5, key="pb_trails"),
         show_excluded=columns[3].toggle(

@@ -359,4 +359,4 @@ with mistakes_tab:
             if picked:
                 pick = wrong.iloc[picked[0]]
                 if right.button(f"Open track {int(pick['trackId'])} at frame {int(pick['endFrame'])} in Playback", key="rv_open"):
-                    state.open_in_playback(ctx.source, int(pick["endFrame"]), int(pick["trackId"]))
+                    state.open_in_playback(ctx.source, int(pick["endFrame"]), int(pick["trackId"]), model=chosen)

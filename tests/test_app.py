@@ -327,3 +327,21 @@ def test_playback_shows_the_reviewed_label_and_who_decided_it(tmp_path: Path, mo
     app.selectbox(key="pb_track_picker").set_value(other).run()
     line = next(m.value for m in app.markdown if m.value.startswith(f"**Track {other}**"))
     assert f"maneuver **{kept['maneuver'].iloc[1]}** · automatic" in line, line
+
+
+def test_a_model_asked_for_by_another_page_draws_playbacks_arrows(tmp_path: Path, monkeypatch) -> None:
+    """Review's "Open in Playback" leaves the inspected model in the state: Playback uses it, not
+    the shipped default, and shows no warning about it (#29)."""
+    import shutil
+
+    from intent_core.workspace import SHIPPED_MODELS_DIR
+    from ui import state
+
+    monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
+    copy = tmp_path / "ws" / "models" / "inspected"
+    shutil.copytree(SHIPPED_MODELS_DIR / "intent-base", copy)
+    app = _app()
+    app.session_state[state.PLAYBACK_MODEL] = str(copy)
+    app.run()
+    assert not app.exception and not app.warning
+    assert app.selectbox(key=state.PLAYBACK_MODEL).value == str(copy)

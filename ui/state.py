@@ -26,6 +26,8 @@ RECORDING: Final[str] = "recording_key"
 ANNOTATOR: Final[str] = "annotator"
 SELECTED_TRACK: Final[str] = "pb_selected_track"
 REVIEW_POSITION: Final[str] = "rv_position"
+PLAYBACK_MODEL: Final[str] = "pb_model"
+"""The Playback page's model picker (a folder, or "none")."""
 EVALUATION: Final[str] = "eval_result"
 
 T = TypeVar("T")
@@ -89,10 +91,13 @@ def set_playback_state(source: RecordingSource, state: PlaybackState) -> None:
     st.session_state[playback_state_key(source)] = state
 
 
-def open_in_playback(source: RecordingSource, frame: int, track: int | None = None) -> None:
-    """Switch to Playback, paused at ``frame`` of ``source`` with ``track`` selected."""
+def open_in_playback(source: RecordingSource, frame: int, track: int | None = None, model: str | None = None) -> None:
+    """Switch to Playback, paused at ``frame`` of ``source`` with ``track`` selected and, when
+    given, ``model`` (its folder) drawing the arrows: what was being looked at, not the default."""
     set_playback_state(source, PlaybackState(frame=int(frame)))
     st.session_state[SELECTED_TRACK] = None if track is None else int(track)
+    if model is not None:
+        st.session_state[PLAYBACK_MODEL] = str(model)
     st.switch_page(PLAYBACK_PAGE)
 
 
