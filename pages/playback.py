@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Final
 
 import numpy as np
 import pandas as pd
@@ -259,6 +259,9 @@ def _on_pick() -> None:
     st.session_state[state.SELECTED_TRACK] = st.session_state["pb_track_picker"]
 
 
+NO_FADE_CSS: Final[str] = "[data-testid='stElementContainer'][data-stale='true'] { opacity: 1 !important; transition: none !important; }"
+
+
 def _jump() -> None:
     if st.session_state["pb_jump"] is not None:
         state.set_playback_state(source, jump_to_time(state.playback_state(source), st.session_state["pb_jump"], frame_rate, num_frames))
@@ -266,6 +269,10 @@ def _jump() -> None:
         st.session_state[START_TOKEN_KEY] = st.session_state.get(START_TOKEN_KEY, 0) + 1
 
 
+# Streamlit fades an element while the run that will redraw it goes on: each stretch the player
+# asks for would dim the map and the track below it for the whole round trip. Nothing here is
+# stale in that sense (the player keeps playing what it has), so nothing fades.
+st.html(f"<style>{NO_FADE_CSS}</style>")
 options = options_ui(recording, models, labels is not None, on_jump=_jump)
 predictions_cache = predictions_ui(ctx, recording, labels, models, options.model_choice)
 background = background_data_uri(recording) if recording.background_path else None

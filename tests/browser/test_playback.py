@@ -238,3 +238,42 @@ def test_speed_buttons_shift_keys_slider_and_hover(page, app_url: str) -> None:
     expect(tip).to_be_visible(timeout=5_000)
     expect(tip).to_contain_text(f"track {target['track']} · car · {target['speed']:.1f} m/s")
     assert_no_exception(page)
+
+
+# Samples, each animation frame for ``seconds``, whether the map is faded (an ancestor's opacity
+# below 0.99) and whether any element waits for a rerun (Streamlit's data-stale): (faded, stale, samples).
+COUNT_FADED_FRAMES = """async (seconds) => {
+    const canvas = document.querySelector('[data-player="map"]');
+    let faded = 0, stale = 0, samples = 0;
+    const start = performance.now();
+    await new Promise((done) => {
+        const step = (now) => {
+            let opacity = 1;
+            for (let node = canvas; node && node !== document.body; node = node.parentElement) {
+                opacity *= Number(getComputedStyle(node).opacity);
+            }
+            samples += 1;
+            if (opacity < 0.99) { faded += 1; }
+            if (document.querySelector('[data-stale="true"]')) { stale += 1; }
+            if (now - start < seconds * 1000) { requestAnimationFrame(step); } else { done(); }
+        };
+        requestAnimationFrame(step);
+    });
+    return [faded, stale, samples];
+}"""
+
+
+def test_the_map_never_fades_while_the_next_stretch_comes(page, app_url: str) -> None:
+    """#29: at x4 the player asks for a new stretch every few seconds; while the page reruns for
+    it, the map stays at full opacity (it did fade to a third in 79 of 101 samples)."""
+    _open_player(page, app_url)
+    page.locator('[data-player-action="speed"][data-speed="4"]').click()
+    page.evaluate("() => document.activeElement && document.activeElement.blur()")
+    page.keyboard.press("Space")
+    page.wait_for_function(f"() => document.querySelector('{PLAYER}').dataset.playing === 'true'")
+    faded, stale, samples = page.evaluate(COUNT_FADED_FRAMES, 6.0)
+    page.keyboard.press("Space")
+    assert samples > 30
+    assert stale > 0, "a rerun for the next stretch came while sampling (else this test saw nothing)"
+    assert faded == 0, f"the map was faded in {faded} of {samples} samples"
+    assert_no_exception(page)
