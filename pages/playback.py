@@ -237,6 +237,18 @@ frame_rate = recording.meta.frame_rate_hz
 num_frames = recording.num_frames
 START_TOKEN_KEY = "pb_start_token"
 
+if state.playback_state_key(source) not in st.session_state:
+    # A fresh session (a link, a reload): the address says what to show, paused there.
+    wanted = state.playback_from_url(
+        st.query_params, num_frames, {int(t) for t in recording.tracks_meta["trackId"]}, {path.name: str(path) for path in models}
+    )
+    if "frame" in wanted:
+        state.set_playback_state(source, PlaybackState(frame=wanted["frame"]))
+    if "track" in wanted:
+        st.session_state[state.SELECTED_TRACK] = wanted["track"]
+    if "model" in wanted:
+        st.session_state[state.PLAYBACK_MODEL] = wanted["model"]
+
 
 def _on_position() -> None:
     event = read_event(st.session_state.get("pb_player"))
@@ -334,6 +346,18 @@ def player_ui() -> None:
         on_click=_on_click,
     )
     track_details_ui(recording, reviewed, predictions_cache, current.frame)
+    _write_url(current, st.session_state.get(state.SELECTED_TRACK))
+
+
+def _write_url(current: PlaybackState, selected: int | None) -> None:
+    """Put what is shown into the address (the frame only when paused: no churn while playing)."""
+    fields = state.playback_url(source.key, None if current.playing else current.frame, selected, options.model_choice)
+    for name in (state.FRAME_QUERY_PARAM, state.TRACK_QUERY_PARAM, state.MODEL_QUERY_PARAM):
+        if name not in fields and name in st.query_params and not (name == state.FRAME_QUERY_PARAM and current.playing):
+            del st.query_params[name]
+    for name, value in fields.items():
+        if st.query_params.get(name) != value:
+            st.query_params[name] = value
 
 
 player_ui()

@@ -345,3 +345,26 @@ def test_a_model_asked_for_by_another_page_draws_playbacks_arrows(tmp_path: Path
     app.run()
     assert not app.exception and not app.warning
     assert app.selectbox(key=state.PLAYBACK_MODEL).value == str(copy)
+
+
+def test_playbacks_address_opens_a_frame_track_and_model_and_follows_what_is_shown() -> None:
+    """#29: ?recording=02&frame=312&track=3&model=none opens recording 02 paused at frame 312
+    with track 3 and no arrows; a pick and a jump go back into the address, so a reload keeps them."""
+    app = _app()
+    app.query_params.update({"recording": "02", "frame": "312", "track": "3", "model": "none"})
+    app.run()
+    assert not app.exception
+    assert app.sidebar.selectbox(key="recording_key").value == "02"
+    data = _player_data(app)
+    assert data["start"]["frame"] == 312 and data["selected"] == 3
+    assert app.selectbox(key="pb_model").value == "none"
+    assert app.query_params["recording"] == "02" and app.query_params["frame"] == "312" and app.query_params["track"] == "3"
+    app.number_input(key="pb_jump").set_value(20.0).run()
+    app.selectbox(key="pb_track_picker").set_value(5).run()
+    assert app.query_params["frame"] == "500" and app.query_params["track"] == "5" and app.query_params["model"] == "none"
+
+    # A value that does not fit is left out: the page's own default stands.
+    wrong = _app()
+    wrong.query_params.update({"frame": "999999", "track": "notanumber", "model": "gone"})
+    wrong.run()
+    assert not wrong.exception and _player_data(wrong)["start"]["frame"] == 0 and _player_data(wrong)["selected"] is None

@@ -167,7 +167,9 @@ def sidebar() -> StudioContext:
             st.warning(problem)
         if not recordings.empty:
             keys = recordings["key"].tolist()
-            state.restore(state.RECORDING, keys[0])
+            # A link or a reload names its recording in the address (?recording=07).
+            from_url = st.query_params.get(state.RECORDING_QUERY_PARAM)
+            state.restore(state.RECORDING, from_url if from_url in keys else keys[0])
             if session[state.RECORDING] not in keys:
                 state.set_kept(state.RECORDING, keys[0])
             labels = {row["key"]: _format_recording(row) for _, row in recordings.iterrows()}

@@ -7,7 +7,8 @@ page reads back later or another page writes, so they are spelled once.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import Any, Final, TypeVar
 
 import streamlit as st
@@ -28,6 +29,41 @@ SELECTED_TRACK: Final[str] = "pb_selected_track"
 REVIEW_POSITION: Final[str] = "rv_position"
 PLAYBACK_MODEL: Final[str] = "pb_model"
 """The Playback page's model picker (a folder, or "none")."""
+RECORDING_QUERY_PARAM: Final[str] = "recording"
+FRAME_QUERY_PARAM: Final[str] = "frame"
+TRACK_QUERY_PARAM: Final[str] = "track"
+MODEL_QUERY_PARAM: Final[str] = "model"
+"""Playback's address holds what it shows (?recording=01&frame=312&track=3&model=intent-base): a
+link opens exactly that, and a reload keeps it."""
+
+
+def playback_from_url(params: Mapping[str, str], num_frames: int, track_ids: set[int], model_names: dict[str, str]) -> dict[str, Any]:
+    """What Playback's address asks for, checked: ``frame`` (within the recording), ``track`` (one
+    of it), ``model`` (a folder, by the name shown in ``model_names``: name -> folder). A value
+    that does not fit is left out (the page's own default stands)."""
+    wanted: dict[str, Any] = {}
+    frame, track, model = params.get(FRAME_QUERY_PARAM), params.get(TRACK_QUERY_PARAM), params.get(MODEL_QUERY_PARAM)
+    if frame is not None and str(frame).isdigit() and int(frame) < num_frames:
+        wanted["frame"] = int(frame)
+    if track is not None and str(track).isdigit() and int(track) in track_ids:
+        wanted["track"] = int(track)
+    if model == "none" or model in model_names:
+        wanted["model"] = "none" if model == "none" else model_names[model]
+    return wanted
+
+
+def playback_url(recording_key: str, frame: int | None, track: int | None, model: str | None) -> dict[str, str]:
+    """The address fields of what Playback shows (``frame`` None while playing: no address churn)."""
+    fields = {RECORDING_QUERY_PARAM: recording_key}
+    if frame is not None:
+        fields[FRAME_QUERY_PARAM] = str(int(frame))
+    if track is not None:
+        fields[TRACK_QUERY_PARAM] = str(int(track))
+    if model is not None:
+        fields[MODEL_QUERY_PARAM] = "none" if model == "none" else Path(model).name
+    return fields
+
+
 EVALUATION: Final[str] = "eval_result"
 
 T = TypeVar("T")

@@ -277,3 +277,23 @@ def test_the_map_never_fades_while_the_next_stretch_comes(page, app_url: str) ->
     assert stale > 0, "a rerun for the next stretch came while sampling (else this test saw nothing)"
     assert faded == 0, f"the map was faded in {faded} of {samples} samples"
     assert_no_exception(page)
+
+
+def test_a_reload_keeps_the_frame_and_the_track(page, app_url: str) -> None:
+    """#29: the address holds what Playback shows: a link opens it, a step writes it, a reload keeps it."""
+    _open_player(page, f"{app_url}/?frame=600&track=3")
+    page.wait_for_function(
+        f"() => {{ const r = document.querySelector('{PLAYER}'); return r.dataset.frame === '600' && r.dataset.selected === '3'; }}",
+        timeout=30_000,
+    )
+    page.locator('[data-player-action="fwd25"]').click()
+    page.wait_for_function(f"() => document.querySelector('{PLAYER}').dataset.frame === '625'")
+    page.wait_for_function("() => new URLSearchParams(location.search).get('frame') === '625'", timeout=30_000)
+    assert "track=3" in page.url
+    page.reload()
+    wait_for_app(page)
+    page.wait_for_function(
+        f"() => {{ const r = document.querySelector('{PLAYER}'); return r && r.dataset.frame === '625' && r.dataset.selected === '3'; }}",
+        timeout=60_000,
+    )
+    assert_no_exception(page)

@@ -20,6 +20,12 @@ def _current_track(page) -> int:
     return int(TRACK.search(heading).group(1))
 
 
+def _automatic_maneuver(page) -> str:
+    """The current track's automatic maneuver, from the line under its heading ("automatic: **left**")."""
+    line = page.get_by_text(re.compile(r"automatic: ")).first.inner_text()
+    return re.search(r"automatic: (\S+)", line).group(1)
+
+
 def _wait_enabled(page, key: str) -> None:
     """Until the button with ``key`` is drawn enabled (the run that saw the annotator name)."""
     page.wait_for_function(
@@ -128,6 +134,8 @@ def test_every_decision_key_moves_and_undoes_and_the_event_frame_is_the_paused_o
     for key, outcome in (("a", "accepted"), ("s", "corrected as straight"), ("r", "corrected as right"),
                          ("t", "corrected as u_turn"), ("k", "corrected as unknown"), ("x", "rejected")):  # fmt: skip
         track = _current_track(page)
+        if outcome.startswith("corrected as ") and _automatic_maneuver(page) == outcome.removeprefix("corrected as "):
+            outcome = outcome.replace("corrected", "accepted")  # the automatic maneuver's own key is an accept (#29)
         _press_and_wait(page, key, f"Track {track}: {outcome}")
         decided[track] = outcome
         assert _current_track(page) != track, f"{key} moves on to the next track"
@@ -166,7 +174,7 @@ def test_every_decision_key_moves_and_undoes_and_the_event_frame_is_the_paused_o
     with page.expect_download() as download:
         by_key(page, "rv_dl_frames", "button").click()
     frames = pd.read_csv(download.value.path(), keep_default_na=False)
-    straight = next(track for track, outcome in decided.items() if outcome == "corrected as straight")
+    straight = next(track for track, outcome in decided.items() if outcome.endswith(" as straight"))
     assert (frames.loc[frames["trackId"] == straight, "maneuver"] == "straight").all()
     with page.expect_download() as download:
         page.get_by_role("button", name=re.compile("Labels CSV of recording")).click()

@@ -171,3 +171,15 @@ def test_escape_markdown_leaves_no_markup() -> None:
     assert escape_markdown("![x](http://h/x.png)") == "\\!\\[x\\]\\(http://h/x\\.png\\)"
     assert escape_markdown("**bold** `code` <b>") == "\\*\\*bold\\*\\* \\`code\\` \\<b\\>"
     assert escape_markdown("ana") == "ana" and escape_markdown(7) == "7"
+
+
+def test_playback_address_is_checked_and_written_back() -> None:
+    from ui.state import playback_from_url, playback_url
+
+    models = {"intent-base": "/m/intent-base"}
+    asked = {"frame": "312", "track": "3", "model": "intent-base"}
+    assert playback_from_url(asked, 3750, {1, 3}, models) == {"frame": 312, "track": 3, "model": "/m/intent-base"}
+    assert playback_from_url({"frame": "3750", "track": "-3", "model": "x"}, 3750, {3}, models) == {}
+    assert playback_from_url({"model": "none"}, 10, set(), models) == {"model": "none"}
+    assert playback_url("01", 312, 3, "/m/intent-base") == {"recording": "01", "frame": "312", "track": "3", "model": "intent-base"}
+    assert playback_url("01", None, None, None) == {"recording": "01"}
