@@ -497,7 +497,6 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     spec = _data_spec(args)
     metrics = evaluate_saved(args.model, spec, args.test, write=not args.no_write, on_stage=stage)
     stage("done")
-    print(f"labels: {_describe_label_source(spec.label_source_record())}")
     if not args.no_write and is_shipped_model(args.model):
         print(f"note: {args.model} is a shipped model (read-only): its metrics.json is left as released; copy the folder to keep these.")
     test = metrics["test"]
@@ -517,6 +516,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
             if b["n"]
         )
     )
+    print(f"labels: {_describe_label_source(spec.label_source_record())}")
     return 0
 
 

@@ -148,18 +148,19 @@ with review_tab:
 
         state.show_flash("rv", toast=True)
 
-        actions = st.columns(10)
-        actions[0].button(
+        # One row of buttons as wide as their labels (ten equal columns cut "Unknown" and
+        # "Previous" at 1366 px), wrapping where the window is narrower still.
+        actions = st.container(horizontal=True, wrap=True, gap="small", key="rv_actions")
+        actions.button(
             "Accept", key="rv_accept", type="primary", on_click=decide, kwargs={"status": "accepted"}, disabled=not annotator, help="a"
         )
-        for column, maneuver, label, key in zip(
-            actions[1:6],
+        for maneuver, label, key in zip(
             ("straight", "left", "right", "u_turn", "unknown"),
             ("Straight", "Left", "Right", "U-turn", "Unknown"),
             ("s", "l", "r", "t", "k"),
             strict=True,
         ):
-            column.button(
+            actions.button(
                 label,
                 key=f"rv_{maneuver}",
                 on_click=decide,
@@ -167,10 +168,10 @@ with review_tab:
                 disabled=not annotator,
                 help=key,
             )
-        actions[6].button("Reject", key="rv_reject", on_click=decide, kwargs={"status": "rejected"}, disabled=not annotator, help="x")
-        actions[7].button("Previous", key="rv_prev", on_click=move, args=(-1,), help="p or ←")
-        actions[8].button("Next", key="rv_next", on_click=move, args=(1,), help="n or →")
-        actions[9].button("Undo", key="rv_undo", on_click=undo, disabled=not annotator, help="u")
+        actions.button("Reject", key="rv_reject", on_click=decide, kwargs={"status": "rejected"}, disabled=not annotator, help="x")
+        actions.button("Previous", key="rv_prev", on_click=move, args=(-1,), help="p or ←")
+        actions.button("Next", key="rv_next", on_click=move, args=(1,), help="n or →")
+        actions.button("Undo", key="rv_undo", on_click=undo, disabled=not annotator, help="u")
         keyboard_shortcuts(
             {
                 "a": ["Accept"],

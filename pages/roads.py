@@ -270,7 +270,17 @@ with side:
         st.caption("No track's label differs from the saved roadmap.")
     else:
         st.caption(f"{len(changes)} tracks labelled differently than with the saved roadmap: pick one to see it on the map.")
-        st.dataframe(changes, hide_index=True, height=160)
+        # Short headers and narrow columns: all five fit the side column (eventFrame_now was cut off).
+        st.dataframe(
+            changes, hide_index=True, height=160, width="stretch", key="rd_changes",
+            column_config={
+                "trackId": st.column_config.NumberColumn("track", width="small"),
+                "maneuver_saved": st.column_config.TextColumn("saved", width="small"),
+                "maneuver_now": st.column_config.TextColumn("now", width="small"),
+                "eventFrame_saved": st.column_config.NumberColumn("event saved", width="small"),
+                "eventFrame_now": st.column_config.NumberColumn("event now", width="small"),
+            },
+        )  # fmt: skip
     candidates = sorted(set(changes["trackId"].tolist()) | set(report.without_exit) | set(report.without_entry))
     if candidates:
         picked = st.selectbox(

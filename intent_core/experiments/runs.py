@@ -395,9 +395,7 @@ def evaluate_saved(
     from intent_core.model.checkpoint import read_metrics
     from intent_core.workspace import is_shipped_model
 
-    if on_stage is not None:
-        on_stage(f"loading the model {model_dir}")
-    model = IntentModel.load(model_dir)
+    model = IntentModel.load(model_dir)  # quick; a broken folder is then one sentence, before any progress line
     metrics = read_metrics(model_dir) or {}
     evaluated = evaluate_model(model, spec, test_ids, on_stage)
     if "baselines" not in evaluated:

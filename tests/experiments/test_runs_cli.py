@@ -97,10 +97,11 @@ def test_evaluate_rewrites_test_metrics(trained_model, small_dataset_dir: Path) 
     assert after["test"]["recordings"] == [8]
     # Each stage is said as it starts, on stderr, with the time since the start.
     stages = [re.sub(r"^\[ *[\d.]+ s\] ", "", line) for line in result.stderr.splitlines() if re.match(r"^\[ *[\d.]+ s\] ", line)]
-    assert stages[0] == f"loading the model {out}" and stages[1] == "labelling test recordings 8", stages
-    assert re.fullmatch(r"predicting [\d,]+ test windows", stages[2]) and stages[3] == "labelling training recordings 7 for the baselines"
-    assert re.fullmatch(r"fitting the baselines \(majority, kinematic, trees\) on [\d,]+ training windows", stages[4])
-    assert stages[5:] == ["done"], stages
+    assert stages[0] == "labelling test recordings 8", stages
+    assert re.fullmatch(r"predicting [\d,]+ test windows", stages[1]) and stages[2] == "labelling training recordings 7 for the baselines"
+    assert re.fullmatch(r"fitting the baselines \(majority, kinematic, trees\) on [\d,]+ training windows", stages[3])
+    assert stages[4:] == ["done"], stages
+    assert lines[-1] == "labels: automatic (RLA, GTL, VFA)", "the label source closes the report"
 
     # On its own training recording the scores are flagged, and --test is what is evaluated.
     on_train = _cli("evaluate", "--model", str(out), "--data", str(small_dataset_dir), "--test", "7", "--no-write")
