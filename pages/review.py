@@ -24,6 +24,7 @@ from ui.model_views import confusion_figure
 from ui.navigation import ensure_app_navigation
 from ui.player import REVIEW_SPEEDS, pack_window, player, read_event, review_loop_speed, style, window_frames
 from ui.review import filter_queue, first_undecided, road_runs, table_edits
+from ui.state import escape_markdown
 
 ensure_app_navigation()
 st.title("Review")
@@ -59,7 +60,7 @@ if not annotator:
 
 progress = store.progress(rid)
 reviewed, total = (int(progress.loc[rid, "reviewed"]), int(progress.loc[rid, "total"])) if rid in progress.index else (0, 0)
-st.progress(reviewed / max(total, 1), text=f"recording {rid:02d}: {reviewed} / {total} tracks reviewed")
+progress_text = f"recording {rid:02d}: {reviewed} / {total} tracks reviewed"
 
 models = ctx.workspace.model_dirs()
 context.watch_models(ctx.workspace, models)
@@ -78,8 +79,12 @@ def predictions_ui(model_choice: str | None) -> ReviewPredictions | None:
 
 
 with review_tab:
-    # Pills wrap onto a second line instead of cutting chips off.
-    columns = st.columns([1.4, 1.8, 1.4, 0.8, 1.4])
+    # The filters fold away (they are set once, the decisions are made many times), so the track's
+    # loop and its buttons fit a 1366x768 laptop screen; pills wrap instead of cutting chips off.
+    progress_column, filters_column = st.columns([1, 2.2], vertical_alignment="center")
+    progress_column.progress(reviewed / max(total, 1), text=progress_text)
+    filters = filters_column.expander("Filters: status, maneuver, class, flagged, model", expanded=False)
+    columns = filters.columns([1.4, 1.8, 1.4, 0.9, 1.4])
     statuses = columns[0].pills(
         "Status",
         STATUSES,
@@ -100,7 +105,7 @@ with review_tab:
     if model_choice:
         predicted = predictions_ui(model_choice)
         predictions = predicted.per_track if predicted is not None and len(predicted.windows) else None
-        left, right = st.columns(2)
+        left, right = filters.columns(2)
         disagree_only = left.toggle("Only where the model disagrees", key="rv_disagree")
         max_confidence = right.slider("Model confidence at most", 0.34, 1.0, 1.0, 0.01, key="rv_confidence")
     queue = filter_queue(
@@ -188,14 +193,13 @@ with review_tab:
                 "u": ["Undo"],
             }
         )
-        st.caption("Keys: a accept · s/l/r straight/left/right · t u-turn · k unknown · x reject · n/→ next · p/← previous · u undo")
         # The track's header comes after the buttons, so they stay in place from track to track.
         st.markdown(
             f"### Track {track_id} · {row['class']} · {position + 1} of {len(queue)}\n"
             f"status **{row['status']}**{' · ⚑ flagged: the automatic label changed' if row['needs_review'] else ''} · "
             f"automatic: **{row['auto_maneuver'] or '–'}** (event {row['auto_event_frame'] if pd.notna(row['auto_event_frame']) else '–'}) · "
             f"current: **{row['maneuver'] or '–'}** (event {row['event_frame'] if pd.notna(row['event_frame']) else '–'})"
-            f"{' · by ' + row['annotator'] if row['annotator'] else ''}{' · excluded: ' + row['excluded'] if row['excluded'] else ''}"
+            f"{' · by ' + escape_markdown(row['annotator']) if row['annotator'] else ''}{' · excluded: ' + row['excluded'] if row['excluded'] else ''}"
         )
         rows = recording.tracks.index[recording.tracks["trackId"] == track_id].to_numpy()
         frames = recording.tracks["frame"].to_numpy()[rows]
@@ -247,7 +251,7 @@ with review_tab:
                     "loop": [first, last],
                     "keys": "review",
                     "speeds": list(REVIEW_SPEEDS),
-                    "maxHeightShare": 0.5,
+                    "maxHeightShare": 0.42,  # the loop, its controls and the buttons above fit 768 px
                 },
                 on_position=_on_loop_position,
                 on_click=lambda: None,
@@ -272,6 +276,8 @@ with review_tab:
                 on_click=lambda: decide(advance=False, note=st.session_state.get(note_key, "")),
                 disabled=not annotator,
             )
+        # Under the loop: the buttons' own tooltips say the same, and the loop keeps its place above.
+        st.caption("Keys: a accept · s/l/r straight/left/right · t u-turn · k unknown · x reject · n/→ next · p/← previous · u undo")
 
 with table_tab:
     st.caption("Edit maneuver, status or note in place: each change is saved through the label store, with the audit, at once.")

@@ -125,7 +125,10 @@ def test_every_decision_key_moves_and_undoes_and_the_event_frame_is_the_paused_o
     wait_for_app(page)
     _wait_enabled(page, "rv_accept")
     page.wait_for_function("() => typeof document.__intentKeys === 'function'", timeout=30_000)
-    # Only tracks nobody decided yet (the server's store is shared with the other tests).
+    # Only tracks nobody decided yet (the server's store is shared with the other tests): the
+    # filters are folded away, open them first.
+    page.get_by_text("Filters: status, maneuver, class, flagged, model").first.click()
+    by_key(page, "rv_status").wait_for(timeout=30_000)
     for status in ("accepted", "corrected", "rejected"):
         before = script_runs(page)
         by_key(page, "rv_status").get_by_role("button", name=status).click()
@@ -219,3 +222,30 @@ def test_a_misprediction_opens_in_playback_at_its_frame_with_its_track(page, app
         timeout=60_000,
     )
     assert_no_exception(page)
+
+
+@pytest.mark.parametrize("width,height", [(1366, 768)])
+def test_review_fits_a_laptop_screen(browser, app_url: str, width: int, height: int) -> None:
+    """#29: at 1366x768 the decision buttons and the whole loop are in view, and no button label is cut."""
+    page = browser.new_page(viewport={"width": width, "height": height})
+    page.goto(f"{app_url}/review?annotator=layout-annotator")
+    wait_for_app(page)
+    page.wait_for_function("() => Number(document.querySelector('[data-player=\"root\"]')?.dataset.draws) > 0", timeout=60_000)
+    boxes = page.evaluate(
+        """() => {
+            const rect = (element) => element.getBoundingClientRect();
+            const stage = rect(document.querySelector('[data-player="root"] .intent-player-stage'));
+            const buttons = Array.from(document.querySelectorAll('.st-key-rv_actions button')).filter((b) => b.offsetParent !== null);
+            return {
+                stageBottom: stage.bottom, height: innerHeight, count: buttons.length,
+                lowestButton: Math.max(...buttons.map((b) => rect(b).bottom)),
+                cut: buttons.filter((b) => b.scrollWidth > b.clientWidth + 1).map((b) => b.innerText),
+            };
+        }"""
+    )
+    assert boxes["count"] == 10
+    assert boxes["stageBottom"] <= boxes["height"] and boxes["lowestButton"] <= boxes["height"], boxes
+    assert boxes["cut"] == [], f"labels cut: {boxes['cut']}"
+    screenshot(page, f"review-{width}x{height}")
+    assert_no_exception(page)
+    page.close()
