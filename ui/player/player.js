@@ -5,7 +5,9 @@
 // once, handles the keys itself, and reports to the page only when something happens: play,
 // pause, step, seek (with the exact frame shown), a click, or a stretch about to run out.
 
-const PREFETCH_S = 3.0;        // ask for the next stretch when this much (at the speed) is left
+const PREFETCH_S = 3.0;        // ask for the next stretch when this much (at the speed) is left, at least
+const PREFETCH_MARGIN = 2.0;   // ... or this many times the last round trip for a stretch, when that is longer
+const MAX_PREFETCH_SHARE = 0.8; // ... but never before this share of the stretch ahead has been played
 const STEP_REPORT_MS = 150;    // steps in quick succession are reported once
 const RING_PX = 14;
 
@@ -44,6 +46,8 @@ class Player {
     this.selected = null;
     this.hover = null;
     this.refillAsked = null;
+    this.refillAskedAt = null;
+    this.roundTripS = 0;
     this.stepTimer = null;
     this.background = null;
     this.backgroundKey = null;
@@ -64,7 +68,13 @@ class Player {
     const firstData = !this.data || this.data.id !== data.id;
     this.data = data;
     this.window = data.window;
+    if (this.refillAskedAt !== null) {
+      // How long the page took for the stretch asked for: the next one is asked that much earlier.
+      this.roundTripS = (performance.now() - this.refillAskedAt) / 1000;
+      this.refillAskedAt = null;
+    }
     this.refillAsked = null;
+    this.stretchFrom = this.state.frame;  // where the player was when this stretch came
     if (data.backgroundKey !== this.backgroundKey) {
       this.backgroundKey = data.backgroundKey;
       this.background = null;
@@ -338,8 +348,12 @@ class Player {
       }
       if (state.playing) { state.frame = frame; }
       const left = (lastLoaded - frame) / (rate * state.speed);
-      if (!this.data.loop && left < PREFETCH_S && lastLoaded < high && this.refillAsked !== lastLoaded) {
+      // A busy machine answers slowly: ask early enough for the answer to come before the end.
+      const span = (lastLoaded - (this.stretchFrom ?? frame)) / (rate * state.speed);
+      const lead = Math.min(Math.max(PREFETCH_S, PREFETCH_MARGIN * this.roundTripS), Math.max(PREFETCH_S, MAX_PREFETCH_SHARE * span));
+      if (!this.data.loop && left < lead && lastLoaded < high && this.refillAsked !== lastLoaded) {
         this.refillAsked = lastLoaded;
+        this.refillAskedAt = performance.now();
         this.report("refill");
       }
     } else if (!this.data.loop) {

@@ -1,0 +1,131 @@
+"""Playback at every speed in a real browser, beside a busy process (#29's targets).
+
+Run: ``.venv/bin/python -m benchmarks.bench_playback_speeds [--seconds 8] [--busy 1]``.
+
+It serves the app on the bundled sample with the shipped model, opens Playback in headless
+Chromium (1600x1000), and for each speed x1 to x8: starts playing from frame 200, waits
+``--warmup`` seconds, then over ``--seconds`` counts the recording frames the player passed per
+second of wall time. The baseline in the same run is the nominal rate, 25 frames/s times the speed;
+the ratio is printed (target >= 0.9). It also counts the animation frames in which the map was
+faded (target 0), the longest hold of the frame (a stall), and at x1 the time from a click on a
+vehicle to its timeline being drawn (target <= 1 s). ``--busy N`` keeps N other processes spinning
+on the CPU meanwhile (the issue's case: a user's machine is never idle).
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import tempfile
+import time
+from pathlib import Path
+
+RECORDING_RATE_HZ = 25.0
+SPEEDS = (1, 2, 4, 8)
+
+# Over ``seconds``, each animation frame: the player's frame, whether the map is faded, the wall time.
+SAMPLE_PLAYING = """async (seconds) => {
+    const root = document.querySelector('[data-player="root"]');
+    const canvas = document.querySelector('[data-player="map"]');
+    const frames = [], times = [];
+    let faded = 0;
+    const start = performance.now();
+    await new Promise((done) => {
+        const step = (now) => {
+            let opacity = 1;
+            for (let node = canvas; node && node !== document.body; node = node.parentElement) {
+                opacity *= Number(getComputedStyle(node).opacity);
+            }
+            if (opacity < 0.99) { faded += 1; }
+            frames.push(Number(root.dataset.frame)); times.push(now);
+            if (now - start < seconds * 1000) { requestAnimationFrame(step); } else { done(); }
+        };
+        requestAnimationFrame(step);
+    });
+    let hold = 0, since = times[0];
+    for (let i = 1; i < frames.length; i++) {
+        if (frames[i] !== frames[i - 1]) { since = times[i]; } else { hold = Math.max(hold, times[i] - since); }
+    }
+    return {passed: frames[frames.length - 1] - frames[0], wall_s: (times[times.length - 1] - times[0]) / 1000,
+            faded, samples: frames.length, longest_hold_ms: hold};
+}"""
+
+
+def _spin(stop_at: float) -> None:
+    while time.monotonic() < stop_at:
+        pass
+
+
+def main() -> None:
+    """Print the ratio to the nominal rate, the faded samples and the longest hold per speed."""
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--seconds", type=float, default=8.0, help="measuring time per speed")
+    parser.add_argument("--warmup", type=float, default=2.0, help="seconds played before measuring")
+    parser.add_argument("--busy", type=int, default=1, help="CPU-bound processes running meanwhile")
+    args = parser.parse_args()
+
+    from playwright.sync_api import sync_playwright
+
+    from tests.browser.conftest import CHROMIUM_FLAGS, start_streamlit, stop, wait_for_app
+    from tests.browser.test_playback import PLAYER
+
+    busy = [multiprocessing.Process(target=_spin, args=(time.monotonic() + 3600,), daemon=True) for _ in range(max(0, args.busy))]
+    for process in busy:
+        process.start()
+    print(f"baseline: the nominal rate, {RECORDING_RATE_HZ:g} recording frames/s x the speed; {args.busy} busy process(es) beside")
+    print(f"{'speed':>6} {'frames/s':>9} {'nominal':>8} {'ratio':>6} {'faded':>10} {'longest hold':>13}")
+    try:
+        with tempfile.TemporaryDirectory() as scratch:
+            server, url = start_streamlit(Path(scratch))
+            try:
+                with sync_playwright() as playwright:
+                    browser = playwright.chromium.launch(executable_path="/usr/bin/chromium", args=CHROMIUM_FLAGS)
+                    page = browser.new_page(viewport={"width": 1600, "height": 1000})
+                    page.goto(url)
+                    wait_for_app(page)
+                    page.wait_for_function(f"() => Number(document.querySelector('{PLAYER}')?.dataset.draws) > 0", timeout=120_000)
+                    for speed in SPEEDS:
+                        page.evaluate(f"() => document.querySelector('{PLAYER}').__player.seek(200, true)")
+                        page.wait_for_function(f"() => document.querySelector('{PLAYER}').dataset.frame === '200'", timeout=60_000)
+                        page.locator(f'[data-player-action="speed"][data-speed="{speed}"]').click()
+                        page.evaluate("() => document.activeElement && document.activeElement.blur()")
+                        page.keyboard.press("Space")
+                        page.wait_for_timeout(int(args.warmup * 1000))
+                        figures = page.evaluate(SAMPLE_PLAYING, args.seconds)
+                        page.keyboard.press("Space")
+                        rate = figures["passed"] / figures["wall_s"]
+                        nominal = RECORDING_RATE_HZ * speed
+                        print(
+                            f"{'x' + str(speed):>6} {rate:>9.1f} {nominal:>8.0f} {rate / nominal:>6.2f} "
+                            f"{figures['faded']:>4}/{figures['samples']:<5} {figures['longest_hold_ms']:>10.0f} ms"
+                        )
+                    # A click on a vehicle while playing at x1: until its timeline is drawn.
+                    page.locator('[data-player-action="speed"][data-speed="1"]').click()
+                    page.keyboard.press("Space")
+                    page.wait_for_timeout(1500)
+                    clicked = page.evaluate(
+                        f"""() => new Promise((done) => {{
+                            const root = document.querySelector('{PLAYER}'), player = root.__player, w = player.window;
+                            const index = w.frames.indexOf(Number(root.dataset.frame));
+                            const row = w.offsets[Math.max(index, 0)];
+                            const box = player.canvas.getBoundingClientRect();
+                            const [u, v] = player.toPx(w.x[row], w.y[row]);
+                            const started = performance.now();
+                            player.canvas.dispatchEvent(new MouseEvent('click', {{clientX: box.left + u / player.ratio,
+                                clientY: box.top + v / player.ratio, bubbles: true}}));
+                            const track = String(w.track[row]);
+                            const wait = () => root.dataset.strip === track ? done(performance.now() - started) : requestAnimationFrame(wait);
+                            wait();
+                        }})"""
+                    )
+                    print(f"a click on a vehicle while playing at x1 drew its timeline in {clicked:.0f} ms (target <= 1000 ms)")
+                    browser.close()
+            finally:
+                stop(server)
+    finally:
+        for process in busy:
+            process.terminate()
+
+
+if __name__ == "__main__":
+    main()
