@@ -75,7 +75,8 @@ def road_labels_ui(ctx: context.StudioContext, recording: Recording) -> tuple[La
 def options_ui(recording: Recording, models: list[Path], has_labels: bool, on_jump: Callable[[], None]) -> MapOptions:
     """Classes, model, trails and toggles above the map, and the jump-to-second box beside them
     (one row, to leave the map room)."""
-    columns = st.columns([2.8, 1.7, 1.1, 0.9, 0.8, 0.9])
+    # The toggles get room for their whole labels (at 1366 px "Excluded" read "E…").
+    columns = st.columns([2.3, 1.6, 1.1, 1.25, 0.85, 0.9])
     columns[5].number_input(
         "Jump to (s)",
         0.0,

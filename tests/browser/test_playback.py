@@ -176,6 +176,13 @@ def test_the_map_and_its_controls_fit_the_window(browser, app_url: str, width: i
         play = page.locator('[data-player-action="play"]').bounding_box()
         assert stage["y"] + stage["height"] <= height, f"the map ends at {stage['y'] + stage['height']:.0f} px of {height}"
         assert play["y"] >= 0 and play["y"] + play["height"] <= stage["y"], "the controls above the map are in view"
+        # No label above the map is cut to "Exclu…" (#29).
+        cut = page.evaluate(
+            """() => Array.from(document.querySelectorAll('.st-key-pb_excluded *, .st-key-pb_ids *, .st-key-pb_trails *'))
+                .filter((e) => e.offsetParent !== null && getComputedStyle(e).textOverflow === 'ellipsis' && e.scrollWidth > e.clientWidth + 1)
+                .map((e) => e.innerText)"""
+        )
+        assert cut == [], f"labels cut at {width}x{height}: {cut}"
     finally:
         page.close()
 

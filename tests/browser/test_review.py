@@ -239,7 +239,8 @@ def test_review_fits_a_laptop_screen(browser, app_url: str, width: int, height: 
             return {
                 stageBottom: stage.bottom, height: innerHeight, count: buttons.length,
                 lowestButton: Math.max(...buttons.map((b) => rect(b).bottom)),
-                cut: buttons.filter((b) => b.scrollWidth > b.clientWidth + 1).map((b) => b.innerText),
+                cut: buttons.filter((b) => [b, ...b.querySelectorAll('*')].some((e) =>
+                    e.scrollWidth > e.clientWidth + 1 && (e === b || getComputedStyle(e).textOverflow === 'ellipsis'))).map((b) => b.innerText),
             };
         }"""
     )
