@@ -57,12 +57,22 @@ LABEL_SOURCE_TITLES: Final[dict[str, str]] = {
 }
 
 
+WATCHED_JOB: Final[str] = "models_watched_job"
+
+
 def job_panel_ui(manager: JobManager) -> None:
     """The running or last job: progress, live curves, cancel. Polls the job's status file."""
     jobs = manager.jobs()
     if not jobs:
         return
     job = jobs[0]
+    # A job this session saw running has just finished: the whole page reruns once, so the lists
+    # it feeds (Results folder, Saved models, the model pickers) show what it made without a reload.
+    if job.state == STATE_RUNNING or not job.finished:
+        st.session_state[WATCHED_JOB] = job.job_id
+    elif st.session_state.get(WATCHED_JOB) == job.job_id:
+        del st.session_state[WATCHED_JOB]
+        st.rerun(scope="app")
     st.subheader(f"Job: {job.name}")
     if job.state == STATE_RUNNING or not job.finished:
         st.progress(min(job.progress, 1.0), text=f"{job.kind} · {job.message or job.state}")
@@ -334,6 +344,8 @@ manager = JobManager(ctx.workspace)
 recording_ids = [int(r) for r in ctx.recordings["recordingId"]] if not ctx.recordings.empty else []
 job_fragment = st.fragment(run_every=1.0)(job_panel_ui)
 
+# The running or last job above the tabs: an ablation's progress shows whichever tab is open.
+job_fragment(manager)
 train_tab, evaluate_tab, ablation_tab, saved_tab = st.tabs(["Train", "Evaluate", "Ablation", "Saved models"])
 with train_tab:
     if not recording_ids:
@@ -342,7 +354,6 @@ with train_tab:
         train_spec = train_form_ui(ctx, recording_ids)
         if train_spec is not None:
             start_job(manager, train_spec, Path(train_spec.out_dir).name, f"Training {Path(train_spec.out_dir).name} started.")
-    job_fragment(manager)
 with evaluate_tab:
     evaluate_ui(ctx, recording_ids)
 with ablation_tab:
@@ -352,7 +363,7 @@ with ablation_tab:
     ablation_spec = ablation_form_ui(ctx, recording_ids)
     if ablation_spec is not None:
         start_job(
-            manager, ablation_spec, f"ablation {Path(ablation_spec.out_dir).name}", "Ablation started: see its progress in the Train tab."
+            manager, ablation_spec, f"ablation {Path(ablation_spec.out_dir).name}", "Ablation started: its progress shows above the tabs."
         )
     results_ui(ctx)
 with saved_tab:

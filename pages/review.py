@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Final
 
 import pandas as pd
 import streamlit as st
@@ -279,12 +280,16 @@ with review_tab:
         # Under the loop: the buttons' own tooltips say the same, and the loop keeps its place above.
         st.caption("Keys: a accept · s/l/r straight/left/right · t u-turn · k unknown · x reject · n/→ next · p/← previous · u undo")
 
+TABLE_HEIGHT_PX: Final[int] = 640
+
 with table_tab:
     st.caption("Edit maneuver, status or note in place: each change is saved through the label store, with the audit, at once.")
     editor_key = f"rv_editor_{rid}_{st.session_state.get('rv_editor_round', 0)}"
     shown = table[["track_id", "class", "excluded", "auto_maneuver", "maneuver", "status", "note", "annotator", "updated_at", "version"]]
+    # Tall enough for most of a recording's tracks at once (it showed 10 rows in half a screen).
     edited = st.data_editor(
-        shown, key=editor_key, hide_index=True, width="stretch", disabled=["track_id", "class", "excluded", "auto_maneuver", "annotator", "updated_at", "version"],
+        shown, key=editor_key, hide_index=True, width="stretch", height=TABLE_HEIGHT_PX,
+        disabled=["track_id", "class", "excluded", "auto_maneuver", "annotator", "updated_at", "version"],
         column_config={
             "maneuver": st.column_config.SelectboxColumn("maneuver", options=list(MANEUVERS)),
             "status": st.column_config.SelectboxColumn("status", options=list(STATUSES)),
@@ -293,16 +298,20 @@ with table_tab:
     )  # fmt: skip
     changes = table_edits(shown, edited)
     if changes:
-        problems = []
+        problems, saved = [], []
         for change in changes:
             values = {key: change[key] for key in ("maneuver", "status", "note") if key in change}
             try:
                 store.decide(rid, change["track_id"], expected_version=change["version"], annotator=annotator, **values)
+                saved.append(int(change["track_id"]))
             except IntentError as error:
                 problems.append(str(error))
         st.session_state["rv_editor_round"] = st.session_state.get("rv_editor_round", 0) + 1
         st.session_state["rv_table_problems"] = problems
+        if saved:  # each edit is confirmed, as the buttons' decisions are
+            state.flash("rv_table", "success", f"Saved {', '.join(f'track {t}' for t in saved)} in the label store.")
         st.rerun()
+    state.show_flash("rv_table", toast=True)
     for problem in st.session_state.pop("rv_table_problems", []):
         st.error(problem)
 
