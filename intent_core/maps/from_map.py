@@ -340,30 +340,49 @@ def _turning_pieces(lanelets: tuple[MapLanelet, ...], pieces: list[int], from_st
     return taken
 
 
-def _clusters(members: set[int], lanelets: tuple[MapLanelet, ...], successors: list[list[int]], distance_m: float) -> list[set[int]]:
-    """Members joined by succession or by areas within ``distance_m`` of each other."""
-    parent = {i: i for i in members}
+class _Components:
+    """Union-find over a set of lanelet indices: join pairs, then read the groups."""
 
-    def find(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
+    def __init__(self, members: set[int]) -> None:
+        self.parent = {i: i for i in members}
+
+    def find(self, i: int) -> int:
+        """The representative of ``i``'s group (paths halved on the way)."""
+        while self.parent[i] != i:
+            self.parent[i] = self.parent[self.parent[i]]
+            i = self.parent[i]
         return i
 
-    for i in members:
-        for j in successors[i]:
-            if j in members:
-                parent[find(i)] = find(j)
+    def join(self, a: int, b: int) -> None:
+        """Put ``a`` and ``b`` in one group."""
+        self.parent[self.find(a)] = self.find(b)
+
+    def join_successors(self, successors: list[list[int]]) -> None:
+        """Join every member with the members that continue it."""
+        for i in self.parent:
+            for j in successors[i]:
+                if j in self.parent:
+                    self.join(i, j)
+
+    def groups(self) -> list[list[int]]:
+        """The groups as sorted lists, in the order of their smallest member."""
+        groups: dict[int, list[int]] = {}
+        for i in sorted(self.parent):
+            groups.setdefault(self.find(i), []).append(i)
+        return list(groups.values())
+
+
+def _clusters(members: set[int], lanelets: tuple[MapLanelet, ...], successors: list[list[int]], distance_m: float) -> list[set[int]]:
+    """Members joined by succession or by areas within ``distance_m`` of each other."""
+    components = _Components(members)
+    components.join_successors(successors)
     ordered = sorted(members)
     if ordered:
         polygons = [lanelets[i].polygon for i in ordered]
         tree = shapely.STRtree(polygons)
         for a, b in tree.query(polygons, predicate="dwithin", distance=distance_m).T:
-            parent[find(ordered[a])] = find(ordered[b])
-    groups: dict[int, set[int]] = {}
-    for i in ordered:
-        groups.setdefault(find(i), set()).add(i)
-    return list(groups.values())
+            components.join(ordered[a], ordered[b])
+    return [set(group) for group in components.groups()]
 
 
 def find_junctions(lanelets: tuple[MapLanelet, ...], successors: list[list[int]], owner: list[int] | None = None) -> list[Junction]:
@@ -460,27 +479,15 @@ def _side_by_side(lanelets: tuple[MapLanelet, ...]) -> list[list[int]]:
 
 def _groups(members: set[int], lanelets: tuple[MapLanelet, ...], successors: list[list[int]]) -> list[list[int]]:
     """Members joined by succession or by a shared bound (lanes side by side), as sorted lists."""
-    parent = {i: i for i in members}
-
-    def find(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    def join(a: int, b: int) -> None:
-        parent[find(a)] = find(b)
-
+    components = _Components(members)
+    components.join_successors(successors)
     by_bound: dict[int, list[int]] = {}
     for i in members:
-        for j in successors[i]:
-            if j in members:
-                join(i, j)
         for bound in (lanelets[i].left_id, lanelets[i].right_id):
             by_bound.setdefault(bound, []).append(i)
     for sharing in by_bound.values():
         for other in sharing[1:]:
-            join(sharing[0], other)
+            components.join(sharing[0], other)
     # Lanes drawn side by side without a shared way still touch: join lanelets whose areas meet.
     ordered = sorted(members)
     if ordered:
@@ -489,11 +496,8 @@ def _groups(members: set[int], lanelets: tuple[MapLanelet, ...], successors: lis
         for a, b in tree.query(polygons, predicate="intersects").T:
             first, second = lanelets[ordered[a]], lanelets[ordered[b]]
             if _turn_deg(_mean_direction_deg([first]), _mean_direction_deg([second])) <= JOIN_MAX_TURN_DEG:
-                join(ordered[a], ordered[b])
-    groups: dict[int, list[int]] = {}
-    for i in ordered:
-        groups.setdefault(find(i), []).append(i)
-    return list(groups.values())
+                components.join(ordered[a], ordered[b])
+    return components.groups()
 
 
 def _mean_direction_deg(lanelets: list[MapLanelet]) -> float:
