@@ -22,6 +22,20 @@ import tempfile
 from pathlib import Path
 
 RECORDING_RATE_HZ = 25.0
+# Clicks the first vehicle of the frame shown (while playing) and resolves with the milliseconds
+# until its own timeline is drawn under the map.
+CLICK_TO_TIMELINE_MS = """() => new Promise((done) => {
+    const root = document.querySelector('[data-player="root"]'), player = root.__player, w = player.window;
+    const index = w.frames.indexOf(Number(root.dataset.frame));
+    const row = w.offsets[Math.max(index, 0)];
+    const box = player.canvas.getBoundingClientRect();
+    const [u, v] = player.toPx(w.x[row], w.y[row]);
+    const started = performance.now();
+    player.canvas.dispatchEvent(new MouseEvent('click', {clientX: box.left + u / player.ratio, clientY: box.top + v / player.ratio, bubbles: true}));
+    const track = String(w.track[row]);
+    const wait = () => root.dataset.strip === track ? done(performance.now() - started) : requestAnimationFrame(wait);
+    wait();
+})"""
 
 
 def measure(scale: float, seconds: float) -> dict[str, float]:
@@ -57,20 +71,7 @@ def measure(scale: float, seconds: float) -> dict[str, float]:
                     }}"""
                 )
                 # A click while playing: how long until the track's own timeline is drawn.
-                clicked = page.evaluate(
-                    f"""() => new Promise((done) => {{
-                        const root = document.querySelector('{PLAYER}'), player = root.__player, w = player.window;
-                        const index = w.frames.indexOf(Number(root.dataset.frame));
-                        const row = w.offsets[index];
-                        const box = player.canvas.getBoundingClientRect();
-                        const [u, v] = player.toPx(w.x[row], w.y[row]);
-                        const started = performance.now();
-                        player.canvas.dispatchEvent(new MouseEvent('click', {{clientX: box.left + u / player.ratio, clientY: box.top + v / player.ratio, bubbles: true}}));
-                        const track = String(w.track[row]);
-                        const wait = () => root.dataset.strip === track ? done(performance.now() - started) : requestAnimationFrame(wait);
-                        wait();
-                    }})"""
-                )
+                clicked = page.evaluate(CLICK_TO_TIMELINE_MS)
                 browser.close()
         finally:
             process.terminate()

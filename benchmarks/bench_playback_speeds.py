@@ -66,6 +66,7 @@ def main() -> None:
 
     from playwright.sync_api import sync_playwright
 
+    from benchmarks.bench_playback_browser import CLICK_TO_TIMELINE_MS
     from tests.browser.conftest import CHROMIUM_FLAGS, start_streamlit, stop, wait_for_app
     from tests.browser.test_playback import PLAYER
 
@@ -103,21 +104,7 @@ def main() -> None:
                     page.locator('[data-player-action="speed"][data-speed="1"]').click()
                     page.keyboard.press("Space")
                     page.wait_for_timeout(1500)
-                    clicked = page.evaluate(
-                        f"""() => new Promise((done) => {{
-                            const root = document.querySelector('{PLAYER}'), player = root.__player, w = player.window;
-                            const index = w.frames.indexOf(Number(root.dataset.frame));
-                            const row = w.offsets[Math.max(index, 0)];
-                            const box = player.canvas.getBoundingClientRect();
-                            const [u, v] = player.toPx(w.x[row], w.y[row]);
-                            const started = performance.now();
-                            player.canvas.dispatchEvent(new MouseEvent('click', {{clientX: box.left + u / player.ratio,
-                                clientY: box.top + v / player.ratio, bubbles: true}}));
-                            const track = String(w.track[row]);
-                            const wait = () => root.dataset.strip === track ? done(performance.now() - started) : requestAnimationFrame(wait);
-                            wait();
-                        }})"""
-                    )
+                    clicked = page.evaluate(CLICK_TO_TIMELINE_MS)
                     print(f"a click on a vehicle while playing at x1 drew its timeline in {clicked:.0f} ms (target <= 1000 ms)")
                     browser.close()
             finally:
