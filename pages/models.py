@@ -118,12 +118,15 @@ def train_form_ui(ctx: context.StudioContext, recording_ids: list[int]) -> Train
             "Labels", list(LABEL_SOURCE_TITLES), format_func=LABEL_SOURCE_TITLES.__getitem__, key="train_label_source", horizontal=True,
             help="Training and the test scores use the annotators' decisions where the label store has them; the model records how many.",
         )  # fmt: skip
-        decisions = reviewed_decision_counts(ctx.workspace.store_path)
-        st.caption(
-            "The label store holds reviewed decisions on recordings "
-            + (", ".join(f"{rid:02d} ({n})" for rid, n in sorted(decisions.items())) or "none yet")
-            + ": Review decides them."
-        )
+        try:
+            decisions = reviewed_decision_counts(ctx.workspace.store_path)
+            st.caption(
+                "The label store holds reviewed decisions on recordings "
+                + (", ".join(f"{rid:02d} ({n})" for rid, n in sorted(decisions.items())) or "none yet")
+                + ": Review decides them."
+            )
+        except IntentError as error:
+            st.caption(f"⚠ {error} Training with the reviewed labels will stop on it; choose the automatic labels.")
         values = settings_form_ui(TRAIN_PREFIX)
         submitted = st.form_submit_button("Start training", type="primary", key="train_submit")
     if not submitted:

@@ -368,3 +368,16 @@ def test_playbacks_address_opens_a_frame_track_and_model_and_follows_what_is_sho
     wrong.query_params.update({"frame": "999999", "track": "notanumber", "model": "gone"})
     wrong.run()
     assert not wrong.exception and _player_data(wrong)["start"]["frame"] == 0 and _player_data(wrong)["selected"] is None
+
+
+def test_playback_with_an_unreadable_label_store_shows_the_automatic_labels(tmp_path: Path, monkeypatch) -> None:
+    """A broken labels.sqlite costs the reviewed labels, with one sentence, never the page."""
+    monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
+    (tmp_path / "ws").mkdir()
+    (tmp_path / "ws" / "labels.sqlite").write_bytes(b"not a database at all" * 100)
+    app = _app().run()
+    assert not app.exception
+    assert any(w.value.startswith("The label store cannot be read (") for w in app.warning)
+    assert any(w.value.endswith("showing the automatic labels.") for w in app.warning)
+    app.selectbox(key="pb_track_picker").set_value(3).run()
+    assert any(m.value.startswith("**Track 3**") and "· automatic" in m.value for m in app.markdown)

@@ -234,7 +234,12 @@ def reviewed_labels(workspace: Workspace, labels: LabelResult) -> pd.DataFrame:
 
     if not workspace.store_path.is_file():
         return labels.labels
-    stored = LabelStore(workspace.store_path).labels(labels.recording.recording_id)
+    try:
+        stored = LabelStore(workspace.store_path).labels(labels.recording.recording_id)
+    except (IntentError, sqlite3.Error) as error:
+        # A store that cannot be read costs the reviewed labels, not the page.
+        st.warning(f"The label store cannot be read ({error}); showing the automatic labels.")
+        return labels.labels
     return overlay_decisions(labels.labels, stored)[0] if len(stored) else labels.labels
 
 
