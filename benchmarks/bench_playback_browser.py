@@ -44,8 +44,8 @@ def measure(scale: float, seconds: float) -> dict[str, float]:
 
     from intent_core.sample import generate_sample
     from intent_core.sample.geometry import CROSSING_101
-    from tests.browser.conftest import CHROMIUM_FLAGS, start_streamlit, wait_for_app
-    from tests.browser.test_playback import COUNT_CHANGED_FRAMES, PLAYER
+    from tests.browser.conftest import CHROMIUM_FLAGS, start_streamlit
+    from tests.browser.test_playback import COUNT_CHANGED_FRAMES, PLAYER, _open_player
 
     with tempfile.TemporaryDirectory() as scratch:
         data, workspace = Path(scratch) / "data", Path(scratch) / "workspace"
@@ -56,9 +56,7 @@ def measure(scale: float, seconds: float) -> dict[str, float]:
             with sync_playwright() as playwright:
                 browser = playwright.chromium.launch(executable_path="/usr/bin/chromium", args=CHROMIUM_FLAGS)
                 page = browser.new_page(viewport={"width": 1600, "height": 1000})
-                page.goto(url)
-                wait_for_app(page)
-                page.wait_for_function(f"() => Number(document.querySelector('{PLAYER}')?.dataset.draws) > 0", timeout=120_000)
+                _open_player(page, url, timeout_ms=120_000)
                 page.evaluate(f"() => document.querySelector('{PLAYER}').__player.seek(1000, true)")  # the busy middle
                 page.wait_for_function(f"() => document.querySelector('{PLAYER}').__player.window.frames.includes(1000)", timeout=60_000)
                 page.keyboard.press("Space")

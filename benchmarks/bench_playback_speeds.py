@@ -67,8 +67,8 @@ def main() -> None:
     from playwright.sync_api import sync_playwright
 
     from benchmarks.bench_playback_browser import CLICK_TO_TIMELINE_MS
-    from tests.browser.conftest import CHROMIUM_FLAGS, start_streamlit, stop, wait_for_app
-    from tests.browser.test_playback import PLAYER
+    from tests.browser.conftest import CHROMIUM_FLAGS, start_streamlit, stop
+    from tests.browser.test_playback import PLAYER, _open_player
 
     busy = [multiprocessing.Process(target=_spin, args=(time.monotonic() + 3600,), daemon=True) for _ in range(max(0, args.busy))]
     for process in busy:
@@ -82,9 +82,7 @@ def main() -> None:
                 with sync_playwright() as playwright:
                     browser = playwright.chromium.launch(executable_path="/usr/bin/chromium", args=CHROMIUM_FLAGS)
                     page = browser.new_page(viewport={"width": 1600, "height": 1000})
-                    page.goto(url)
-                    wait_for_app(page)
-                    page.wait_for_function(f"() => Number(document.querySelector('{PLAYER}')?.dataset.draws) > 0", timeout=120_000)
+                    _open_player(page, url, timeout_ms=120_000)
                     for speed in SPEEDS:
                         page.evaluate(f"() => document.querySelector('{PLAYER}').__player.seek(200, true)")
                         page.wait_for_function(f"() => document.querySelector('{PLAYER}').dataset.frame === '200'", timeout=60_000)

@@ -353,9 +353,9 @@ def player_ui() -> None:
 def _write_url(current: PlaybackState, selected: int | None) -> None:
     """Put what is shown into the address (the frame only when paused: no churn while playing)."""
     fields = state.playback_url(source.key, None if current.playing else current.frame, selected, options.model_choice)
-    for name in (state.FRAME_QUERY_PARAM, state.TRACK_QUERY_PARAM, state.MODEL_QUERY_PARAM):
-        if name not in fields and name in st.query_params and not (name == state.FRAME_QUERY_PARAM and current.playing):
-            del st.query_params[name]
+    # The model is always chosen and a playing frame keeps its last paused value: only a track can go.
+    if state.TRACK_QUERY_PARAM not in fields and state.TRACK_QUERY_PARAM in st.query_params:
+        del st.query_params[state.TRACK_QUERY_PARAM]
     for name, value in fields.items():
         if st.query_params.get(name) != value:
             st.query_params[name] = value

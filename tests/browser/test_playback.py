@@ -49,10 +49,11 @@ def _player_frame(page) -> int:
     return int(page.locator(PLAYER).get_attribute("data-frame"))
 
 
-def _open_player(page, url: str) -> None:
+def _open_player(page, url: str, timeout_ms: int = 60_000) -> None:
+    """Open ``url`` and wait until the player has drawn its first frame (the benchmarks use it too)."""
     page.goto(url)
     wait_for_app(page)
-    page.wait_for_function(f"() => Number(document.querySelector('{PLAYER}')?.dataset.draws) > 0", timeout=60_000)
+    page.wait_for_function(f"() => Number(document.querySelector('{PLAYER}')?.dataset.draws) > 0", timeout=timeout_ms)
 
 
 def test_pages_open_without_exceptions(page, app_url: str) -> None:
