@@ -15,12 +15,14 @@ import numpy as np
 import torch
 
 from benchmarks._tiled import tiled_recording
+from intent_core.data import Recording
 from intent_core.model.checkpoint import IntentModel
 from intent_core.model.network import IntentLSTM, ModelConfig
 from intent_core.model.settings import TrainConfig, WindowConfig
 from intent_core.model.training import train_model
 from intent_core.model.windows import Standardiser, WindowSet
-from intent_core.workspace import SHIPPED_MODELS_DIR
+from intent_core.roadmap import Roadmap, roadmap_filename
+from intent_core.workspace import SAMPLE_DATA_DIR, SHIPPED_MODELS_DIR
 
 
 def _random_windows(count: int, window: int = 20, features: int = 11) -> WindowSet:
@@ -67,6 +69,11 @@ def matmul_gflops(size: int = 1024, repeats: int = 20) -> float:
     return 2 * size**3 * repeats / (time.perf_counter() - started) / 1e9
 
 
+def _roadmap(recording: Recording) -> Roadmap:
+    """The sample roadmap of the tiled recording's location (junction-relative models read it)."""
+    return Roadmap.load(SAMPLE_DATA_DIR / roadmap_filename(recording.location_id))
+
+
 def dense_inference(model: IntentModel, peak_gflops: float) -> None:
     """Per-frame inference with about 150 vehicles (goal: at most 10 ms at 2 threads), for the
     model and for one of its networks, beside the floor the machine's matrix rate sets."""
@@ -77,7 +84,7 @@ def dense_inference(model: IntentModel, peak_gflops: float) -> None:
     if model.members:
         counts_by_model["one network"] = dataclasses.replace(model, members=[])
     for name, candidate in counts_by_model.items():
-        predictor = candidate.predictor(recording)
+        predictor = candidate.predictor(recording, roadmap=_roadmap(recording))
         sampled = np.arange(0, recording.num_frames, 5)
         counts = np.array([len(predictor.visible_at(f)) for f in sampled])
         dense = sampled[(counts >= 140) & (counts <= 160)][:60]
@@ -133,7 +140,7 @@ def main() -> None:
         print("model: untrained base architecture (no shipped model found)")
 
     recording = tiled_recording(300_000)
-    predictor = model.predictor(recording)
+    predictor = model.predictor(recording, roadmap=_roadmap(recording))
     sampled = np.arange(0, recording.num_frames, 5)
     counts = np.array([len(predictor.visible_at(f)) for f in sampled])
     busy_frames = sampled[(counts >= 45) & (counts <= 55)][:200]

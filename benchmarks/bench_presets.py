@@ -13,7 +13,7 @@ import argparse
 import time
 
 from intent_core.experiments import DataSpec, train_and_evaluate
-from intent_core.model.metrics import baselines_of
+from intent_core.model.metrics import accuracy_within, baselines_of
 from intent_core.model.presets import PRESETS
 from intent_core.workspace import SAMPLE_DATA_DIR
 
@@ -27,8 +27,7 @@ def _ids(text: str) -> list[int]:
 
 
 def _within(block: dict, seconds: float) -> float:
-    bins = [b for b in block["earliness"] if b["n"] and b["to_s"] is not None and b["to_s"] <= seconds]
-    return sum(b["accuracy"] * b["n"] for b in bins) / max(1, sum(b["n"] for b in bins))
+    return accuracy_within(block["earliness"], seconds) or 0.0
 
 
 def _row(name: str, block: dict) -> str:

@@ -17,6 +17,8 @@ from typing import TYPE_CHECKING
 from intent_core.errors import IntentError
 from intent_core.sample import DEFAULT_DURATION_S, DEFAULT_SEED, RECORDINGS_PER_LOCATION
 
+ABLATE_DEFAULT_EPOCHS = 50
+
 if TYPE_CHECKING:
     from intent_core.data.adapter import DatasetAdapter
 
@@ -76,15 +78,15 @@ def _positive_int(text: str) -> int:
 
 def _cmd_sample(args: argparse.Namespace) -> int:
     from intent_core.sample import generate_sample
-    from intent_core.sample.geometry import SAMPLE_LOCATIONS
+    from intent_core.sample.geometry import ALL_LOCATIONS, SAMPLE_LOCATIONS
 
     locations = SAMPLE_LOCATIONS
     if args.locations:
         wanted = set(args.locations)
-        locations = tuple(loc for loc in SAMPLE_LOCATIONS if loc.location_id in wanted)
+        locations = tuple(loc for loc in ALL_LOCATIONS if loc.location_id in wanted)
         unknown = wanted - {loc.location_id for loc in locations}
         if unknown:
-            known = ", ".join(str(loc.location_id) for loc in SAMPLE_LOCATIONS)
+            known = ", ".join(str(loc.location_id) for loc in ALL_LOCATIONS)
             raise IntentError(f"Unknown sample location {', '.join(map(str, sorted(unknown)))} (known: {known}).")
     started = time.perf_counter()
     if args.format == "interaction":
@@ -520,7 +522,47 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_ablate_locations(args: argparse.Namespace) -> int:
+    from intent_core.engine import Progress
+    from intent_core.experiments.locations import DEFAULT_PRESETS, LOCATIONS_CSV, LOCATIONS_MD, run_location_split
+
+    if args.only or args.engine != "local":
+        raise IntentError("--split location compares presets (--presets), on this machine: leave out --only and --engine.")
+    presets = [name.strip() for name in args.presets.split(",")] if args.presets else list(DEFAULT_PRESETS)
+    data = _data_spec(args)
+    started = time.perf_counter()
+
+    def done(row: dict, finished: int, total: int) -> None:
+        progress = Progress(finished, total, time.perf_counter() - started)
+        what = f"location {row['held_out']} held out, {row['preset']} seed {row['seed']}"
+        if row.get("error"):
+            print(f"[{progress.describe()}] {what}: failed: {row['error']}", flush=True)
+            return
+        print(
+            f"[{progress.describe()}] {what}: accuracy {row['lstm_accuracy']:.3f} (trees {row['trees_accuracy']:.3f}, "
+            f"kinematic {row['kinematic_accuracy']:.3f}) in {row['seconds']:.0f} s",
+            flush=True,
+        )
+
+    epochs = args.epochs if args.epochs != ABLATE_DEFAULT_EPOCHS else None
+    try:
+        results = run_location_split(
+            data, [*args.train, *args.test], args.out, presets=presets, seeds=args.seeds, epochs=epochs, jobs=args.jobs,
+            force=args.force, on_done=done,
+        )  # fmt: skip
+    except ValueError as error:
+        raise IntentError(str(error)) from None
+    except KeyboardInterrupt:
+        print(f"interrupted: the runs finished so far are in {args.out}/{LOCATIONS_CSV}", file=sys.stderr)
+        return 130
+    print(f"results written to {args.out}/{LOCATIONS_CSV} and {args.out}/{LOCATIONS_MD}")
+    failed = results[results["error"] != ""]
+    return _report_failures("run(s)", [f"location {r.held_out} {r.preset} seed {r.seed}: {r.error}" for r in failed.itertuples()])
+
+
 def _cmd_ablate(args: argparse.Namespace) -> int:
+    if args.split == "location":
+        return _cmd_ablate_locations(args)
     from intent_core.engine import Progress
     from intent_core.experiments.ablation import failed_runs, run_ablation
     from intent_core.experiments.specs import AblationJobSpec
@@ -663,7 +705,13 @@ def build_parser() -> argparse.ArgumentParser:
     sample.add_argument(
         "--recordings-per-location", type=_positive_int, default=RECORDINGS_PER_LOCATION, help="recordings per location (last one held out)"
     )
-    sample.add_argument("--locations", type=_parse_ids, default=None, help="comma-separated sample location ids (101,102)")
+    sample.add_argument(
+        "--locations",
+        type=_parse_ids,
+        default=None,
+        help="comma-separated location ids: the sample's 101,102 (default) and the generated layouts 103 (skewed crossing), "
+        "104 (Y-junction), 105 (narrow T-junction)",
+    )
     sample.add_argument(
         "--format", choices=("ind", "round", "unid", "interaction"), default="ind",
         help="the dataset layout to write: inD (the bundled sample), rounD or uniD (inD's layout, their classes), INTERACTION",
@@ -768,7 +816,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_data_arguments(ablate)
     ablate.add_argument("--out", type=Path, required=True, help="results folder (new or empty)")
     ablate.add_argument("--force", action="store_true", help="write into the --out folder even if it holds files")
-    ablate.add_argument("--epochs", type=_positive_int, default=50)
+    ablate.add_argument(
+        "--epochs",
+        type=_positive_int,
+        default=ABLATE_DEFAULT_EPOCHS,
+        help=f"epochs per run (default {ABLATE_DEFAULT_EPOCHS}; with --split location, each preset's own)",
+    )
     ablate.add_argument("--seeds", type=_positive_int, default=1, help="seeds per variant (mean and std reported)")
     ablate.add_argument("--only", default=None, help="comma-separated variants, e.g. base,tanh,features_5")
     ablate.add_argument("--jobs", type=_positive_int, default=None, help="parallel processes (default: one per core)")
@@ -779,6 +832,14 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=0.0,
         help="with --engine ray: the share of a GPU each run asks for, e.g. 0.25 (default 0: CPU)",
+    )
+    ablate.add_argument(
+        "--split", choices=("recordings", "location"), default="recordings",
+        help="recordings: train on --train, test on --test (default); location: leave one location out, over the recordings of "
+        "--train and --test together, each location held out in turn",
+    )  # fmt: skip
+    ablate.add_argument(
+        "--presets", default=None, help="with --split location: comma-separated presets to compare (default: best,transfer)"
     )
     ablate.set_defaults(handler=_cmd_ablate)
 

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any, Final
 
 from intent_core.errors import IntentError
-from intent_core.experiments.specs import JOB_ABLATE, JOB_TRAIN, AblationJobSpec, JobSpec, TrainJobSpec, job_spec_from_dict
+from intent_core.experiments.specs import JOB_ABLATE, JOB_TRAIN, SPLIT_LOCATION, AblationJobSpec, JobSpec, TrainJobSpec, job_spec_from_dict
 from intent_core.fileio import atomic_write_text
 from intent_core.threads import configure_torch, run_in_background
 from intent_core.workspace import Workspace
@@ -283,7 +283,16 @@ def _ablate(spec: AblationJobSpec, status: JobStatus, cancelled: Callable[[], bo
         status.message = f"runs: {Progress(finished, total, time.perf_counter() - started, failed[0]).describe()} ({spec.engine} engine)"
         status.write()
 
-    run_ablation(spec, on_done=done)
+    if spec.split == SPLIT_LOCATION:
+        from intent_core.experiments.ablation import data_of
+        from intent_core.experiments.locations import DEFAULT_PRESETS, run_location_split
+
+        run_location_split(
+            data_of(spec), [*spec.train_ids, *spec.test_ids], Path(spec.out_dir), presets=spec.presets or DEFAULT_PRESETS, seeds=spec.seeds,
+            epochs=spec.epochs, jobs=spec.jobs, on_done=done,
+        )  # fmt: skip
+    else:
+        run_ablation(spec, on_done=done)
     return {"results_dir": spec.out_dir}
 
 

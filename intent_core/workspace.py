@@ -26,6 +26,8 @@ MODEL_WEIGHTS_FILE: Final[str] = "weights.safetensors"
 """A model folder's weights (the checkpoint module's WEIGHTS_FILE), spelled here for the same reason:
 the pages key their model caches by it before torch is imported."""
 ABLATION_RESULTS_FILE: Final[str] = "results.csv"
+LOCATION_RESULTS_FILE: Final[str] = "locations.csv"
+"""A leave-one-location-out sweep's results (see :mod:`intent_core.experiments.locations`)."""
 
 
 @dataclass(frozen=True)
@@ -93,9 +95,11 @@ class Workspace:
 
     def ablation_dirs(self) -> list[Path]:
         """Ablation result folders: this workspace's (newest first), then the shipped ones."""
-        mine = sorted((p.parent for p in self.ablations_dir.glob(f"*/{ABLATION_RESULTS_FILE}")), reverse=True)
-        shipped = sorted(p.parent for p in SHIPPED_RESULTS_DIR.glob(f"*/{ABLATION_RESULTS_FILE}"))
-        return mine + shipped
+
+        def folders(root: Path) -> set[Path]:
+            return {p.parent for name in (ABLATION_RESULTS_FILE, LOCATION_RESULTS_FILE) for p in root.glob(f"*/{name}")}
+
+        return sorted(folders(self.ablations_dir), reverse=True) + sorted(folders(SHIPPED_RESULTS_DIR))
 
 
 def is_shipped_model(folder: Path) -> bool:

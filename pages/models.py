@@ -15,9 +15,11 @@ from intent_core.engine import ENGINE_RAY, ENGINES, EngineConfig, describe_clust
 from intent_core.errors import IntentError
 from intent_core.experiments import DataSpec, check_model_name, check_split, default_split, evaluate_model
 from intent_core.experiments.ablation import RESULTS_CSV, failed_runs
+from intent_core.experiments.locations import DEFAULT_PRESETS as DEFAULT_LOCATION_PRESETS
+from intent_core.experiments.locations import SCORE_TITLES, display_table, location_groups, read_location_results
 from intent_core.experiments.paper_tables import EXPERIMENTS, SPLIT_NOTE, best_against_base_table, paper_layout_tables, split_table
 from intent_core.experiments.runs import LABELS_AUTO, LABELS_STORE
-from intent_core.experiments.specs import AblationJobSpec, TrainJobSpec
+from intent_core.experiments.specs import ABLATION_SPLITS, SPLIT_LOCATION, SPLIT_RECORDINGS, AblationJobSpec, TrainJobSpec
 from intent_core.experiments.variants import VARIANT_NAMES
 from intent_core.jobs import STATE_DONE, STATE_RUNNING, JobBusyError, JobManager
 from intent_core.model.checkpoint import CURVES_FILE, epochs_trained, read_metrics
@@ -232,7 +234,14 @@ def engine_ui() -> EngineConfig:
 
 def ablation_form_ui(ctx: context.StudioContext, recording_ids: list[int]) -> AblationJobSpec | None:
     """The ablation form; the job spec when it is submitted and valid, else None."""
-    engine = engine_ui()
+    split = st.radio(
+        "Split", ABLATION_SPLITS, horizontal=True, key="ablation_split",
+        format_func=lambda name: "the paper's variants on these recordings" if name == SPLIT_RECORDINGS else "leave one location out",
+        help="Leave one location out trains each preset on every location but one and tests it on that one, each location in turn "
+        "(the recordings below, training and test together): how well a model does at a junction it never saw.",
+    )  # fmt: skip
+    by_location = split == SPLIT_LOCATION
+    engine = EngineConfig("local") if by_location else engine_ui()
     with st.form("ablation_form"):
         default_train, default_test = default_split(ctx.data_dir, recording_ids) if recording_ids else ([], [])
         left, right = st.columns(2)
@@ -240,21 +249,47 @@ def ablation_form_ui(ctx: context.StudioContext, recording_ids: list[int]) -> Ab
         test_ids = right.multiselect("Test recordings", recording_ids, default=default_test, format_func=_recording_label)
         columns = st.columns(3)
         epochs = columns[0].number_input("Epochs", 1, 500, 20, key="ablation_epochs")
-        seeds = columns[1].number_input("Seeds", 1, 10, 1, key="ablation_seeds")
-        only = columns[2].multiselect("Variants (empty = all)", VARIANT_NAMES, key="ablation_only")
+        seeds = columns[1].number_input("Seeds", 1, 10, 3 if by_location else 1, key=f"ablation_seeds_{split}")
+        if by_location:
+            only = columns[2].multiselect("Presets", list(PRESETS), default=list(DEFAULT_LOCATION_PRESETS), key="ablation_presets")
+        else:
+            only = columns[2].multiselect("Variants (empty = all)", VARIANT_NAMES, key="ablation_only")
         submitted = st.form_submit_button("Run ablation", key="ablation_submit")
     if not submitted:
         return None
     try:
-        check_split(train_ids, test_ids)
+        if by_location:
+            location_groups(DataSpec(ctx.data_dir, workspace=ctx.workspace, dataset=ctx.dataset), [*train_ids, *test_ids])
+            if not only:
+                raise IntentError("Pick at least one preset to compare.")
+        else:
+            check_split(train_ids, test_ids)
     except IntentError as error:
         st.error(str(error))
         return None
     out_dir = ctx.workspace.new_ablation_dir()
     return AblationJobSpec(
         **_source_fields(ctx, train_ids, test_ids), out_dir=str(out_dir), epochs=int(epochs), seeds=int(seeds),  # type: ignore[arg-type]
-        only=tuple(only) or None, engine=engine.name, address=engine.address, ship_data=engine.ship_data,
+        only=None if by_location else tuple(only) or None, engine=engine.name, address=engine.address, ship_data=engine.ship_data,
+        split=split, presets=tuple(only) if by_location else None,
     )  # fmt: skip
+
+
+def location_results_ui(results: pd.DataFrame) -> None:
+    """A leave-one-location-out folder: per held-out location and preset, the network and the
+    baselines on the same windows, as mean ± sd over seeds."""
+    failed = results[results["error"] != ""]
+    if len(failed):
+        st.warning(
+            f"{len(failed)} run(s) failed and are left out of the tables: "
+            + "; ".join(f"location {row.held_out} {row.preset} seed {row.seed}: {row.error}" for row in failed.itertuples())
+        )
+    if len(failed) == len(results):
+        st.info("No finished run yet.")
+        return
+    for score, title in SCORE_TITLES.items():
+        st.markdown(f"**Leave one location out: {title}** (mean ± sd over seeds; baselines fitted on each run's training windows)")
+        st.dataframe(display_table(results, score), hide_index=True, width="stretch")
 
 
 def results_ui(ctx: context.StudioContext) -> None:
@@ -265,6 +300,10 @@ def results_ui(ctx: context.StudioContext) -> None:
     typed = st.text_input("…or a path to a results folder", key="ablation_folder_typed", placeholder="/path/to/results")
     folder = typed or folder
     if not folder:
+        return
+    by_location = read_location_results(folder)
+    if by_location is not None:
+        location_results_ui(by_location)
         return
     results_path = Path(folder) / RESULTS_CSV
     if not results_path.is_file():

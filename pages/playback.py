@@ -110,7 +110,7 @@ def options_ui(recording: Recording, models: list[Path], has_labels: bool, on_ju
 
 
 def predictions_ui(
-    ctx: context.StudioContext, recording: Recording, labels: LabelResult | None, models: list[Path], choice: str
+    ctx: context.StudioContext, recording: Recording, labels: LabelResult | None, roadmap_path: Path | None, models: list[Path], choice: str
 ) -> FramePredictions | None:
     """The chosen model's per-frame predictions, with its notes; None without a usable one."""
     if choice == "none":
@@ -120,12 +120,12 @@ def predictions_ui(
             )
         return None
     if labels is None:
-        st.info("Predictions need the location's roadmap (to know which vehicles are eligible).")
+        st.info("Predictions need the location's roadmap (which vehicles are eligible, where each one is in the junction): no arrows.")
         return None
     try:
         model_dir = next(path for path in models if str(path) == choice)
         model = context.load_model_cached(model_dir)
-        predictor = context.predictor_cached(model, model_dir, recording, labels)
+        predictor = context.predictor_cached(model, model_dir, recording, labels, roadmap_path)
     except (IntentError, StopIteration) as error:
         st.error(f"The model cannot be used: {error or 'it is gone from its folder'}")
         return None
@@ -287,7 +287,7 @@ def _jump() -> None:
 # stale in that sense (the player keeps playing what it has), so nothing fades.
 st.html(f"<style>{NO_FADE_CSS}</style>")
 options = options_ui(recording, models, labels is not None, on_jump=_jump)
-predictions_cache = predictions_ui(ctx, recording, labels, models, options.model_choice)
+predictions_cache = predictions_ui(ctx, recording, labels, roadmap_path, models, options.model_choice)
 background = background_data_uri(recording) if recording.background_path else None
 
 

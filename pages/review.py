@@ -16,7 +16,7 @@ from intent_core.labelling.labels_csv import labels_csv_text
 from intent_core.labelling.pipeline import frames_table
 from intent_core.model.inference import ReviewPredictions, labels_fingerprint, mispredicted_windows, review_predictions
 from intent_core.model.metrics import classification_metrics
-from intent_core.roadmap import roadmap_filename
+from intent_core.roadmap import Roadmap, roadmap_filename
 from intent_core.store import LabelStore, StaleEditError, maneuver_decision
 from ui import context, state
 from ui.figures import background_data_uri, map_extent_m
@@ -74,9 +74,11 @@ def predictions_ui(model_choice: str | None) -> ReviewPredictions | None:
     if not model_choice:
         return None
     labels = store.labels(rid)
-    key = (model_choice, str(ctx.source.folder), rid, labels_fingerprint(labels))
+    key = (model_choice, str(ctx.source.folder), rid, labels_fingerprint(labels), roadmap_path.stat().st_mtime)
     model = context.load_model_cached(Path(model_choice))
-    return state.session_object(key, lambda: review_predictions(model, recording, labels), slot="rv_predictions")
+    return state.session_object(
+        key, lambda: review_predictions(model, recording, labels, Roadmap.load(roadmap_path)), slot="rv_predictions"
+    )
 
 
 with review_tab:

@@ -14,13 +14,12 @@ from streamlit.testing.v1 import AppTest
 from intent_core.data import load_recording
 from intent_core.labelling import label_recording
 from intent_core.roadmap import Roadmap, roadmap_filename
-from intent_core.workspace import REPO_ROOT, SAMPLE_DATA_DIR, SHIPPED_MODELS_DIR
+from intent_core.workspace import REPO_ROOT, SAMPLE_DATA_DIR
 from tests.fakes.waiting import wait_until
 from tests.test_app import _caption_with
 from tests.test_cli import TINY_MODEL
 
 APP = str(REPO_ROOT / "app.py")
-SHIPPED_MODEL = str(SHIPPED_MODELS_DIR / "intent-base")
 
 
 def _page(path: str) -> AppTest:
@@ -95,10 +94,16 @@ def _queue_size(app: AppTest) -> int:
 
 @pytest.mark.slow
 def test_review_model_filters_table_and_mispredictions(tmp_path: Path, monkeypatch) -> None:
+    from intent_core.cli import main
     from intent_core.model.checkpoint import IntentModel
     from intent_core.model.inference import review_predictions
     from intent_core.store import LabelStore
 
+    # A weak model (2 epochs, trained at the T-junction only) disagrees on part of the crossing's
+    # tracks and is unsure of some: the shipped one is right about nearly every track it trained on.
+    weak = str(tmp_path / "ws" / "models" / "weak")
+    train = ["train", "--data", str(SAMPLE_DATA_DIR), "--train", "4", "--test", "6", "--out", weak, "--labels", "auto"]
+    assert main([*train, "--epochs", "2", "--layers", "1", "--units", "8", "--workspace", str(tmp_path / "ws")]) == 0
     monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
     app = _page("pages/review.py")
     app.sidebar.text_input(key="annotator").set_value("ana").run()
@@ -106,14 +111,14 @@ def test_review_model_filters_table_and_mispredictions(tmp_path: Path, monkeypat
 
     store = LabelStore(tmp_path / "ws" / "labels.sqlite")
     recording = load_recording(SAMPLE_DATA_DIR, 1, use_cache=False)
-    predicted = review_predictions(IntentModel.load(Path(SHIPPED_MODEL)), recording, store.labels(1))
+    predicted = review_predictions(IntentModel.load(Path(weak)), recording, store.labels(1))
     table = store.table(1)
     reviewable = table[table["excluded"] == ""].merge(predicted.per_track, left_on="track_id", right_on="trackId")
     disagreeing = int((reviewable["predicted"] != reviewable["maneuver"]).sum())
     unsure = int((reviewable["confidence"] <= 0.6).sum())
     assert 0 < disagreeing < everyone and 0 < unsure < everyone
 
-    app.selectbox(key="rv_model").set_value(SHIPPED_MODEL).run()
+    app.selectbox(key="rv_model").set_value(weak).run()
     assert not app.exception and _queue_size(app) == everyone
     app.toggle(key="rv_disagree").set_value(True).run()
     assert _queue_size(app) == disagreeing
@@ -129,7 +134,7 @@ def test_review_model_filters_table_and_mispredictions(tmp_path: Path, monkeypat
     assert shown.set_index("track_id").loc[first, "status"] == "accepted"
 
     # Mispredictions: the accuracy over the windows and the table of the wrong ones.
-    app.selectbox(key="rv_mis_model").set_value(SHIPPED_MODEL).run()
+    app.selectbox(key="rv_mis_model").set_value(weak).run()
     assert not app.exception
     windows, probabilities = predicted.windows, predicted.probabilities
     accuracy = float(np.mean(probabilities.argmax(axis=1) == windows.label))
@@ -282,3 +287,18 @@ def test_models_ablation_on_ray_names_an_unreachable_cluster_and_its_job_carries
     assert (spec["kind"], spec["engine"], spec["address"], spec["ship_data"]) == ("ablate", "ray", address, False)
     wait_until(lambda: manager.get(job.job_id).finished, 120, "the ablation job to end")
     assert (manager.get(job.job_id).state, manager.get(job.job_id).error) == ("failed", sentence)
+
+
+def test_models_ablation_tab_shows_a_leave_one_location_out_folder_as_mean_and_sd(tmp_path: Path, monkeypatch) -> None:
+    folder = REPO_ROOT / "docs" / "results" / "sample-locations"
+    results = pd.read_csv(folder / "locations.csv", keep_default_na=False)
+    app = _models_page(tmp_path, monkeypatch)
+    app.text_input(key="ablation_folder_typed").set_value(str(folder)).run()
+    assert not app.exception and not app.error
+    # The first table is the accuracy over all windows (the second, within 3 s of the event).
+    overall = next(frame.value for frame in app.dataframe if "network" in frame.value.columns)
+    transfer_102 = results[(results["preset"] == "transfer") & (results["held_out"] == 102)]["lstm_accuracy"].astype(float)
+    shown = overall[(overall["preset"] == "transfer") & (overall["held-out location"] == 102)].iloc[0]
+    assert shown["network"] == f"{transfer_102.mean():.3f} ± {transfer_102.std(ddof=0):.3f}"
+    assert shown["runs"] == len(transfer_102) == 3
+    assert {"trees (inD columns)", "trees (the network's inputs)", "kinematic rule"} <= set(overall.columns)

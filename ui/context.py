@@ -278,15 +278,24 @@ def load_model_cached(folder: Path) -> IntentModel:
 
 
 @st.cache_resource(show_spinner=False, max_entries=4)
-def _predictor(_model_object: IntentModel, _recording: Recording, key: tuple, _excluded: pd.Series | None) -> RecordingPredictor:
-    return _model_object.predictor(_recording, _excluded)
+def _predictor(
+    _model_object: IntentModel, _recording: Recording, key: tuple, _excluded: pd.Series | None, roadmap_path: str | None
+) -> RecordingPredictor:
+    roadmap = Roadmap.load(roadmap_path) if roadmap_path else None
+    return _model_object.predictor(_recording, _excluded, roadmap)
 
 
-def predictor_cached(model: IntentModel, model_dir: Path, recording: Recording, labels: LabelResult | None) -> RecordingPredictor:
-    """A model's batched predictor over a recording, cached per model version and recording."""
+def predictor_cached(
+    model: IntentModel, model_dir: Path, recording: Recording, labels: LabelResult | None, roadmap_path: Path | None = None
+) -> RecordingPredictor:
+    """A model's batched predictor over a recording, cached per model version, recording and
+    roadmap (which hides the vehicles past their exit, and feeds junction-relative models)."""
     excluded = labels.labels.set_index("trackId")["excluded"] if labels is not None else None
-    key = (str(model_dir), _mtime(Path(model_dir) / MODEL_WEIGHTS_FILE), str(recording.source_dir), recording.recording_id, id(labels))
-    return _predictor(model, recording, key, excluded)
+    key = (
+        str(model_dir), _mtime(Path(model_dir) / MODEL_WEIGHTS_FILE), str(recording.source_dir), recording.recording_id, id(labels),
+        _mtime(roadmap_path) if roadmap_path is not None else None,
+    )  # fmt: skip
+    return _predictor(model, recording, key, excluded, str(roadmap_path) if roadmap_path is not None else None)
 
 
 @st.cache_resource(show_spinner=False, max_entries=4)

@@ -80,7 +80,7 @@ def _run_one(run: _Run) -> dict[str, Any]:
 
     configure_torch(threads=run.threads)
     spec = run.spec
-    data = _data_of(spec)
+    data = data_of(spec)
     # The sweep's epochs, seed and patience first: a variant's own settings (best's patience) win.
     base = PRESETS["paper"].settings.with_values({"epochs": spec.epochs, "seed": run.seed, "patience": spec.patience})
     settings = run.variant.settings(base)
@@ -123,7 +123,7 @@ def ship_data(spec: AblationJobSpec) -> ShippedData:
     """Read the split's recordings, their locations' roadmaps and the labels CSVs (on the driver)."""
     from intent_core.data import find_recording
 
-    data = _data_of(spec)
+    data = data_of(spec)
     data_dir = Path(spec.data_dir)
     recordings: dict[str, bytes] = {}
     locations = set()
@@ -143,7 +143,8 @@ def ship_data(spec: AblationJobSpec) -> ShippedData:
     return ShippedData(recordings, roadmaps, labels, origins)
 
 
-def _data_of(spec: AblationJobSpec) -> DataSpec:
+def data_of(spec: AblationJobSpec) -> DataSpec:
+    """The recordings and labels a sweep's spec names."""
     return DataSpec(
         Path(spec.data_dir), [Path(p) for p in spec.roadmaps], [Path(p) for p in spec.labels_csvs], spec.workspace, spec.dataset,
         spec.label_source,

@@ -28,6 +28,7 @@ from intent_core.fileio import atomic_write_text, require_empty_folder, staged_f
 from intent_core.labelling import label_recording, read_labels_csv
 from intent_core.model.checkpoint import CURVES_FILE, METRICS_FILE, IntentModel
 from intent_core.model.features import MANEUVER_CLASSES
+from intent_core.model.junction import JUNCTION_COLUMNS, with_junction_columns
 from intent_core.model.metrics import KinematicBaseline, MajorityBaseline, TreesBaseline, classification_metrics, one_hot
 from intent_core.model.network import ModelConfig
 from intent_core.model.settings import ModelSettings, TrainConfig, WindowConfig
@@ -114,6 +115,15 @@ class DataSpec:
         """The roadmap of a location (see :meth:`roadmap_path_for`)."""
         return Roadmap.load(self.roadmap_path_for(location_id))
 
+    def junction_roadmap_for(self, recording: Recording) -> Roadmap:
+        """The roadmap junction-relative inputs read for ``recording``; one sentence when it has none."""
+        try:
+            return self.roadmap_for(recording.location_id)
+        except IntentError as error:
+            raise IntentError(
+                f"Recording {recording.recording_id:02d}: the model reads the junction from its location's roadmap, and {error}"
+            ) from None
+
     def csv_labels(self) -> pd.DataFrame | None:
         """Every given labels CSV as one labels table, or None without any."""
         if not self.labels_csvs:
@@ -129,9 +139,12 @@ class DataSpec:
         """A recording's frame rate, from its meta alone."""
         return self.meta_of(recording_id).frame_rate_hz
 
-    def labelled(self, recording_ids: Sequence[int], frame_rate_hz: float | None = None) -> list[tuple[Recording, pd.DataFrame]]:
+    def labelled(
+        self, recording_ids: Sequence[int], frame_rate_hz: float | None = None, junction: bool = False
+    ) -> list[tuple[Recording, pd.DataFrame]]:
         """Each recording with its labels table (from a labels CSV when one covers it), resampled
-        to ``frame_rate_hz`` when given and different (the labels' frames follow)."""
+        to ``frame_rate_hz`` when given and different (the labels' frames follow); with
+        ``junction``, its tracks get the junction-relative columns of its location's roadmap."""
         from intent_core.store import overlay_decisions
 
         from_csv = self.csv_labels()
@@ -149,6 +162,8 @@ class DataSpec:
             if frame_rate_hz is not None and recording.meta.frame_rate_hz != frame_rate_hz:
                 labels = resample_labels(labels, recording.meta.frame_rate_hz, frame_rate_hz)
                 recording = resample_recording(recording, frame_rate_hz)
+            if junction:
+                recording = with_junction_columns(recording, self.junction_roadmap_for(recording))
             result.append((recording, labels))
         return result
 
@@ -212,12 +227,26 @@ def _evaluation(model: IntentModel, windows: WindowSet) -> dict[str, Any]:
     return classification_metrics(windows.label, model.predict_raw(windows.features), windows.time_to_event_s)
 
 
-def baseline_metrics(train: WindowSet, test: WindowSet, seed: int = 0) -> dict[str, Any]:
-    """The three baselines fitted on the (balanced) training windows, scored on ``test``."""
+TREES_ON_INPUTS: Final[str] = "trees_inputs"
+"""The baseline name of the trees fitted on a junction-relative model's own inputs."""
+
+
+def baseline_metrics(train: WindowSet, test: WindowSet, seed: int = 0, window: WindowConfig | None = None) -> dict[str, Any]:
+    """The three baselines fitted on the (balanced) training windows, scored on ``test``, on the
+    usual inD columns. Windows of junction-relative inputs (``window`` says so) add the trees on
+    the model's own inputs (:data:`TREES_ON_INPUTS`), so the table shows what the network adds."""
+    junction_inputs = window is not None and window.needs_roadmap
+    if junction_inputs:
+        assert window is not None
+        usual = [index for index, name in enumerate(train.columns) if name not in JUNCTION_COLUMNS]
+        encoded_train, encoded_test = train.encoded(window), test.encoded(window)
+        train, test = (
+            replace(part, features=part.features[:, :, usual], columns=tuple(part.columns[i] for i in usual)) for part in (train, test)
+        )
     majority = MajorityBaseline.fit(train.label)
     kinematic = KinematicBaseline.fit(train.features, train.label, train.columns)
     trees = TreesBaseline.fit(train.features, train.label, train.columns, seed=seed)
-    return {
+    result: dict[str, Any] = {
         "trees": classification_metrics(test.label, trees.predict_proba(test.features, test.columns), test.time_to_event_s),
         "majority": {
             **classification_metrics(test.label, one_hot(majority.predict(len(test))), test.time_to_event_s),
@@ -228,6 +257,12 @@ def baseline_metrics(train: WindowSet, test: WindowSet, seed: int = 0) -> dict[s
             "threshold_deg": kinematic.threshold_deg,
         },
     }
+    if junction_inputs:
+        on_inputs = TreesBaseline.fit(encoded_train.features, encoded_train.label, encoded_train.columns, seed=seed)
+        result[TREES_ON_INPUTS] = classification_metrics(
+            encoded_test.label, on_inputs.predict_proba(encoded_test.features, encoded_test.columns), encoded_test.time_to_event_s
+        )
+    return result
 
 
 def train_and_evaluate(
@@ -251,9 +286,9 @@ def train_and_evaluate(
         require_empty_folder(out_dir, force, "model")
     # The model's rate is its first training recording's; every other recording is resampled to it.
     window = settings.window.at_frame_rate(spec.frame_rate_of(train_ids[0]))
-    train_labelled = spec.labelled(train_ids, window.frame_rate_hz)
+    train_labelled = spec.labelled(train_ids, window.frame_rate_hz, junction=window.needs_roadmap)
     all_train = windows_of(train_labelled, window)
-    test = windows_of(spec.labelled(test_ids, window.frame_rate_hz), window)
+    test = windows_of(spec.labelled(test_ids, window.frame_rate_hz, junction=window.needs_roadmap), window)
     if len(all_train) == 0:
         raise IntentError(
             f"Recordings {', '.join(map(str, train_ids))} give no training windows (no straight/left/right track with an event frame)."
@@ -305,7 +340,7 @@ def train_and_evaluate(
         "test": _evaluation(model, test),
         "val": _evaluation(single, val),
         "train": {key: value for key, value in _evaluation(single, train).items() if key in ("n", "accuracy", "macro_f1", "loss")},
-        "baselines": baseline_metrics(train, test, seed=training.seed),
+        "baselines": baseline_metrics(train, test, seed=training.seed, window=window),
         "epochs_run": len(trained.history),
         "stopped_early": trained.stopped_early,
         "cancelled": cancelled,
@@ -334,7 +369,12 @@ def model_data_notes(model: IntentModel, data_dir: Path | str, recordings: Seque
         notes.append(f"Recording {listed} was used to train this model: its scores are not a held-out test.")
     seen = set(map(int, (data.get("locations") or {}).values()))
     unseen = sorted({r.location_id for r in recordings} - seen) if seen else []
-    if unseen:
+    if unseen and model.window.needs_roadmap:
+        notes.append(
+            f"Location {', '.join(map(str, unseen))} was never seen in training: this model reads the junction from the roadmap, "
+            "so its arrows are only as good as the roads drawn there (every arm's entry and exit road)."
+        )
+    elif unseen:
         notes.append(f"Location {', '.join(map(str, unseen))} was never seen in training: expect lower accuracy than on a known junction.")
     notes += sorted({w for r in recordings for w in r.warnings if w.startswith("Recorded at ")})
     return notes
@@ -359,7 +399,7 @@ def evaluate_model(
     ``on_stage`` hears each stage as it starts, in words (a long evaluation says what it does)."""
     stage = on_stage or (lambda _: None)
     stage(f"labelling test recordings {', '.join(map(str, test_ids))}")
-    test_labelled = spec.labelled(test_ids, model.window.frame_rate_hz)
+    test_labelled = spec.labelled(test_ids, model.window.frame_rate_hz, junction=model.window.needs_roadmap)
     test = windows_of(test_labelled, model.window)
     stage(f"predicting {len(test):,} test windows")
     notes = model_data_notes(model, spec.data_dir, [recording for recording, _ in test_labelled])
@@ -370,7 +410,8 @@ def evaluate_model(
         try:
             stage(f"labelling training recordings {', '.join(map(str, train_ids))} for the baselines")
             train_spec = DataSpec(Path(train_dir), spec.roadmaps, spec.labels_csvs, spec.workspace, data.get("dataset"), spec.label_source)
-            train = windows_of(train_spec.labelled(train_ids, model.window.frame_rate_hz), model.window)
+            train_labelled = train_spec.labelled(train_ids, model.window.frame_rate_hz, junction=model.window.needs_roadmap)
+            train = windows_of(train_labelled, model.window)
             if len(train) and len(test):
                 # The training procedure's own split and balancing, so the baselines match train's.
                 procedure = model.training or TrainConfig()
@@ -378,7 +419,7 @@ def evaluate_model(
                 if procedure.balance:
                     train = train.subset(undersample_majority(train.label, procedure.seed))
                 stage(f"fitting the baselines (majority, kinematic, trees) on {len(train):,} training windows")
-                result["baselines"] = baseline_metrics(train, test, seed=procedure.seed)
+                result["baselines"] = baseline_metrics(train, test, seed=procedure.seed, window=model.window)
         except IntentError:
             pass  # the baselines are context; the model's own metrics stand without them
     return result

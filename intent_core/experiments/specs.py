@@ -12,6 +12,9 @@ from intent_core.model.settings import ModelSettings
 
 JOB_TRAIN: Final[str] = "train"
 JOB_ABLATE: Final[str] = "ablate"
+SPLIT_RECORDINGS: Final[str] = "recordings"
+SPLIT_LOCATION: Final[str] = "location"
+ABLATION_SPLITS: Final[tuple[str, ...]] = (SPLIT_RECORDINGS, SPLIT_LOCATION)
 
 
 @dataclass(frozen=True)
@@ -85,9 +88,17 @@ class AblationJobSpec(DataSource):
     address: str | None = None
     ship_data: bool = False
     gpus_per_run: float = 0.0
+    split: str = SPLIT_RECORDINGS
+    """``recordings`` (the variants on train/test) or ``location`` (leave one location out over
+    the train and test recordings together, comparing ``presets``)."""
+    presets: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         self.engine_config  # noqa: B018 -- validates engine, address and ship_data together
+        if self.split not in ABLATION_SPLITS:
+            raise ValueError(f"split must be one of {', '.join(ABLATION_SPLITS)}, got {self.split!r}")
+        if self.split == SPLIT_LOCATION and self.engine != "local":
+            raise ValueError("A leave-one-location-out sweep runs on this machine: choose the local engine.")
         if not 0.0 <= self.gpus_per_run <= 1.0:
             raise ValueError(f"gpus_per_run must be in [0, 1] (a share of one GPU per run), got {self.gpus_per_run}")
         if self.gpus_per_run and self.engine != "ray":
@@ -112,6 +123,7 @@ class AblationJobSpec(DataSource):
             only=tuple(only) if only else None, patience=data.get("patience"), jobs=data.get("jobs"),
             engine=str(data.get("engine") or "local"), address=data.get("address") or None,
             ship_data=bool(data.get("ship_data", False)), gpus_per_run=float(data.get("gpus_per_run") or 0.0),
+            split=str(data.get("split") or SPLIT_RECORDINGS), presets=tuple(data["presets"]) if data.get("presets") else None,
         )  # fmt: skip
 
 

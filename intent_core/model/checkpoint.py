@@ -28,6 +28,7 @@ from intent_core.workspace import MODEL_CONFIG_FILE, MODEL_WEIGHTS_FILE
 if TYPE_CHECKING:
     from intent_core.data.recording import Recording
     from intent_core.model.inference import RecordingPredictor
+    from intent_core.roadmap import Roadmap
 
 MODEL_FORMAT: Final[str] = "intent-model/1"
 WEIGHTS_FILE: Final[str] = MODEL_WEIGHTS_FILE
@@ -218,11 +219,11 @@ class IntentModel:
             members=members,
         )
 
-    def predictor(self, recording: Recording, excluded: pd.Series | None = None) -> RecordingPredictor:
+    def predictor(self, recording: Recording, excluded: pd.Series | None = None, roadmap: Roadmap | None = None) -> RecordingPredictor:
         """Batched predictions over ``recording`` (see :class:`~intent_core.model.inference.RecordingPredictor`)."""
         from intent_core.model.inference import RecordingPredictor
 
-        return RecordingPredictor(self, recording, excluded)
+        return RecordingPredictor(self, recording, excluded, roadmap)
 
 
 def read_metrics(folder: Path | str) -> dict[str, Any] | None:

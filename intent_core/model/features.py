@@ -7,6 +7,7 @@ from typing import Final
 import numpy as np
 
 from intent_core.constants import MANEUVER_LEFT, MANEUVER_RIGHT, MANEUVER_STRAIGHT
+from intent_core.model.junction import JUNCTION_COLUMNS
 
 MANEUVER_CLASSES: Final[tuple[str, ...]] = (MANEUVER_STRAIGHT, MANEUVER_LEFT, MANEUVER_RIGHT)
 PROBABILITY_COLUMNS: Final[tuple[str, ...]] = tuple(f"p_{name}" for name in MANEUVER_CLASSES)
@@ -23,12 +24,15 @@ FEATURE_SETS: Final[dict[str, tuple[str, ...]]] = {
     "7": _BASE_5 + _ACCEL,
     "11": _BASE_5 + _ACCEL + _LON_LAT,
     "13": _BASE_5 + _ACCEL + _LON_LAT + _SIZE,
+    "junction": _BASE_5 + _ACCEL + _LON_LAT + JUNCTION_COLUMNS,
 }
+"""``junction`` adds the junction-relative columns (see :mod:`intent_core.model.junction`), which
+need the location's roadmap; its own encoding keeps only what moves with the junction."""
 DEFAULT_FEATURE_SET: Final[str] = "11"
 
 
 def feature_columns(feature_set: str | int) -> tuple[str, ...]:
-    """The inD columns of a feature set ("5", "7", "11" or "13"), in model input order."""
+    """The columns of a feature set ("5", "7", "11", "13" or "junction"), in model input order."""
     key = str(feature_set)
     if key not in FEATURE_SETS:
         raise ValueError(f"Unknown feature set {feature_set!r} (expected one of {', '.join(FEATURE_SETS)}).")
@@ -44,7 +48,17 @@ the same on every arm. The absolute position stays: it carries the lane."""
 ENCODING_RELATIVE_FOURIER: Final[str] = "relative_fourier"
 """``relative`` plus sin/cos of the position at wavelengths from a lane's width to a junction's:
 a network reads a lane from these far more easily than from one number per axis."""
-ENCODINGS: Final[tuple[str, ...]] = (ENCODING_RAW, ENCODING_RELATIVE, ENCODING_RELATIVE_FOURIER)
+ENCODING_JUNCTION: Final[str] = "junction"
+"""Nothing that changes when the junction and its tracks are moved or rotated: the absolute
+position, heading and x/y velocities and accelerations are dropped, and the motion relative to the
+window's last frame is added to the vehicle-frame and junction-relative columns."""
+ENCODINGS: Final[tuple[str, ...]] = (ENCODING_RAW, ENCODING_RELATIVE, ENCODING_RELATIVE_FOURIER, ENCODING_JUNCTION)
+FRAME_DEPENDENT_COLUMNS: Final[tuple[str, ...]] = (*_BASE_5, *_ACCEL)
+"""The columns whose values change when a junction is rotated or moved (dropped by ``junction``)."""
+_JUNCTION_MOTION: Final[tuple[str, ...]] = ("dHeadingToLast",)
+# No displacement to the last frame here: it would be a difference of positions in the recording's
+# frame, which float32 windows hold to 1e-5 m only near the origin. The junction's centre seen from
+# the vehicle (jCentreFwd/Lat) already traces the path, to the same precision wherever it lies.
 _RELATIVE_EXTRA: Final[tuple[str, ...]] = ("headingSin", "headingCos", "dLonToLast", "dLatToLast", "dHeadingToLast")
 FOURIER_WAVELENGTHS_M: Final[tuple[float, ...]] = (3.0, 6.0, 12.0, 24.0, 48.0)
 _FOURIER_EXTRA: Final[tuple[str, ...]] = tuple(
@@ -60,7 +74,14 @@ def encoded_names(columns: tuple[str, ...], encoding: str) -> tuple[str, ...]:
         return tuple(c for c in columns if c != "heading") + _RELATIVE_EXTRA
     if encoding == ENCODING_RELATIVE_FOURIER:
         return tuple(c for c in columns if c != "heading") + _RELATIVE_EXTRA + _FOURIER_EXTRA
+    if encoding == ENCODING_JUNCTION:
+        return tuple(c for c in columns if c not in FRAME_DEPENDENT_COLUMNS) + _JUNCTION_MOTION
     raise ValueError(f"Unknown encoding {encoding!r} (expected one of {', '.join(ENCODINGS)}).")
+
+
+def needs_roadmap(columns: tuple[str, ...]) -> bool:
+    """Whether windows of ``columns`` need the location's roadmap (junction-relative columns)."""
+    return any(column in JUNCTION_COLUMNS for column in columns)
 
 
 def encode_windows(features: np.ndarray, columns: tuple[str, ...], encoding: str) -> np.ndarray:
@@ -76,6 +97,9 @@ def encode_windows(features: np.ndarray, columns: tuple[str, ...], encoding: str
     d_lon = dx * cos_last + dy * sin_last
     d_lat = -dx * sin_last + dy * cos_last
     d_heading = np.angle(np.exp(1j * (radians - last)))
+    if encoding == ENCODING_JUNCTION:
+        kept = [index for index, name in enumerate(columns) if name not in FRAME_DEPENDENT_COLUMNS]
+        return np.concatenate([features[:, :, kept], d_heading[:, :, None]], axis=-1).astype(np.float32)
     kept = [index for index, name in enumerate(columns) if name != "heading"]
     parts = [np.sin(radians), np.cos(radians), d_lon, d_lat, d_heading]
     if encoding == ENCODING_RELATIVE_FOURIER:

@@ -15,13 +15,16 @@ import torch
 from intent_core.constants import EXCLUDED_NONE
 from intent_core.data.recording import Recording, track_runs
 from intent_core.data.resample import resample_recording, resampled_note
+from intent_core.errors import IntentError
 from intent_core.labelling.vfa import exclusion_reasons
 from intent_core.model.features import MANEUVER_CLASSES, PROBABILITY_COLUMNS
+from intent_core.model.junction import past_exit, with_junction_columns
 from intent_core.model.network import IntentLSTM
 from intent_core.model.windows import WindowSet, build_windows, window_row_index
 
 if TYPE_CHECKING:
     from intent_core.model.checkpoint import IntentModel
+    from intent_core.roadmap import Roadmap
 
 PREDICT_BATCH: Final[int] = 1024
 KEPT_WINDOW_FRAMES: Final[int] = 3000
@@ -48,9 +51,12 @@ class RecordingPredictor:
 
     A recording at another frame rate than the model's is resampled to the model's rate inside
     (``notes`` says so); frames asked for and returned are always the recording's own.
+
+    With the location's ``roadmap``, a vehicle gets no prediction at the frames after it reached
+    an exit road (its maneuver has happened); a model of junction-relative inputs needs it.
     """
 
-    def __init__(self, model: IntentModel, recording: Recording, excluded: pd.Series | None = None) -> None:
+    def __init__(self, model: IntentModel, recording: Recording, excluded: pd.Series | None = None, roadmap: Roadmap | None = None) -> None:
         self.model = model
         self.source_recording = recording
         self.source_hz = recording.meta.frame_rate_hz
@@ -58,7 +64,16 @@ class RecordingPredictor:
         reasons = exclusion_reasons(recording.tracks, recording.tracks_meta) if excluded is None else excluded
         self.recording = resample_recording(recording, self.model_hz)
         self.notes = [resampled_note(self.source_hz, self.model_hz)] if self.source_hz != self.model_hz else []
+        if model.window.needs_roadmap:
+            if roadmap is None:
+                raise IntentError(
+                    f"This model reads the junction from the location's roadmap, and location {recording.location_id} has none: "
+                    "draw its roads on the Roads page (or start them from its map)."
+                )
+            self.recording = with_junction_columns(self.recording, roadmap)
         tracks = self.recording.tracks
+        # Per row: the maneuver has happened (no roadmap: never known, so never hidden).
+        self.past_exit = past_exit(tracks, roadmap) if roadmap is not None else np.zeros(len(tracks), dtype=bool)
         # The feature columns themselves (no copy of the rows): a window gathers its rows from them.
         self.feature_columns = [tracks[column].to_numpy() for column in model.window.columns]
         track_ids = tracks["trackId"].to_numpy()
@@ -96,8 +111,13 @@ class RecordingPredictor:
         return features
 
     def visible_at(self, frame: int) -> np.ndarray:
-        """Positions (into the eligible tracks) of the vehicles present at recording ``frame``."""
-        return np.flatnonzero((self.source_first <= frame) & (self.source_last >= frame))
+        """Positions (into the eligible tracks) of the vehicles present at recording ``frame`` that
+        have not yet reached their exit road."""
+        positions = np.flatnonzero((self.source_first <= frame) & (self.source_last >= frame))
+        if not len(positions):
+            return positions
+        model_frames = self._model_frames(positions, np.full(len(positions), frame))
+        return positions[~self.past_exit[self.start_rows[positions] + (model_frames - self.first_frames[positions])]]
 
     def frame_probabilities(self, frame: int) -> pd.DataFrame:
         """trackId and p_straight/p_left/p_right of every eligible vehicle visible at ``frame``,
@@ -116,6 +136,10 @@ class RecordingPredictor:
         frames = np.asarray(frames, dtype=np.int64)
         visible = (self.source_first[None, :] <= frames[:, None]) & (self.source_last[None, :] >= frames[:, None])
         frame_index, positions = np.nonzero(visible)
+        if self.past_exit.any() and len(positions):
+            model_frames = self._model_frames(positions, frames[frame_index])
+            pending = ~self.past_exit[self.start_rows[positions] + (model_frames - self.first_frames[positions])]
+            frame_index, positions = frame_index[pending], positions[pending]
         end_frames = frames[frame_index]
         probabilities = self._probabilities(positions, end_frames) if len(positions) else np.zeros((0, len(MANEUVER_CLASSES)))
         result = pd.DataFrame(probabilities, columns=list(PROBABILITY_COLUMNS))
@@ -233,8 +257,13 @@ class ReviewPredictions:
     """trackId, predicted, confidence."""
 
 
-def review_predictions(model: IntentModel, recording: Recording, labels: pd.DataFrame) -> ReviewPredictions:
-    """The model's predictions on the windows of ``labels`` (a labels table of ``recording``)."""
+def review_predictions(model: IntentModel, recording: Recording, labels: pd.DataFrame, roadmap: Roadmap | None = None) -> ReviewPredictions:
+    """The model's predictions on the windows of ``labels`` (a labels table of ``recording``);
+    a model of junction-relative inputs needs the location's ``roadmap``."""
+    if model.window.needs_roadmap:
+        if roadmap is None:
+            raise IntentError(f"This model reads the junction from the location's roadmap, and location {recording.location_id} has none.")
+        recording = with_junction_columns(recording, roadmap)
     windows = build_windows(recording, labels, model.window)
     empty = np.zeros((0, len(MANEUVER_CLASSES)), dtype=np.float32)
     probabilities = model.predict_raw(windows.features) if len(windows) else empty

@@ -219,3 +219,11 @@ def baselines_of(metrics: dict[str, Any]) -> dict[str, dict[str, Any]]:
     if set(block) == {"test"} and isinstance(block["test"], dict):
         return dict(block["test"])
     return dict(block)
+
+
+def accuracy_within(earliness: list[dict[str, Any]], seconds: float) -> float | None:
+    """The accuracy over the earliness bins that end at or before ``seconds`` (weighted by their
+    windows), None when they hold no window."""
+    bins = [b for b in earliness if b["n"] and b["to_s"] is not None and b["to_s"] <= seconds]
+    count = sum(b["n"] for b in bins)
+    return sum(b["accuracy"] * b["n"] for b in bins) / count if count else None

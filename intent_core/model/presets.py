@@ -1,4 +1,5 @@
-"""Named training recipes: ``paper`` is the paper exactly; ``best`` is this project's own.
+"""Named training recipes: ``paper`` is the paper exactly; ``best`` is this project's own on known
+junctions; ``transfer`` is for junctions a model never saw (it needs each location's roadmap).
 
 A preset is a whole :class:`~intent_core.model.settings.ModelSettings`. The CLI and the Models
 page start from one and let the user override any setting.
@@ -9,10 +10,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Final
 
-from intent_core.model.features import ENCODING_RELATIVE_FOURIER
+from intent_core.model.features import ENCODING_JUNCTION, ENCODING_RELATIVE_FOURIER
 from intent_core.model.settings import (
     DEFAULT_PRESET_NAME,
     MONITOR_VAL_MACRO_F1,
+    SCHEDULE_COSINE,
     ArchitectureConfig,
     ModelSettings,
     TrainConfig,
@@ -45,6 +47,27 @@ PRESETS: Final[dict[str, Preset]] = {
             window=WindowConfig(encoding=ENCODING_RELATIVE_FOURIER, stride_frames=4),
             architecture=ArchitectureConfig(dropout=0.2),
             training=TrainConfig(patience=12, monitor=MONITOR_VAL_MACRO_F1, ensemble=3),
+        ),
+    ),
+    "transfer": Preset(
+        name="transfer",
+        summary=(
+            "for junctions it never saw: no absolute position or heading, only the vehicle-frame motion and where the vehicle "
+            "is on its way through the junction (from the location's roadmap); one tanh LSTM layer of 32 units, windows every "
+            "0.32 s, Adam 0.002 with a cosine schedule, batch 64, early stopping on the validation macro-F1; the mean of 3 seeds"
+        ),
+        settings=ModelSettings(
+            window=WindowConfig(feature_set="junction", encoding=ENCODING_JUNCTION, stride_frames=8),
+            architecture=ArchitectureConfig(layers=1, units=32, activation="tanh", dropout=0.1),
+            training=TrainConfig(
+                epochs=30,
+                batch_size=64,
+                learning_rate=0.002,
+                lr_schedule=SCHEDULE_COSINE,
+                patience=8,
+                monitor=MONITOR_VAL_MACRO_F1,
+                ensemble=3,
+            ),
         ),
     ),
 }

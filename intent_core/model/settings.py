@@ -22,6 +22,7 @@ from intent_core.model.features import (
     encode_windows,
     encoded_names,
     feature_columns,
+    needs_roadmap,
 )
 
 ACTIVATIONS: Final[tuple[str, ...]] = ("relu", "tanh", "sigmoid")
@@ -138,7 +139,8 @@ class WindowConfig:
     """
 
     feature_set: str = setting(
-        DEFAULT_FEATURE_SET, label="Feature set", help="which inD columns the model reads (paper: 11)", flag="--features",
+        DEFAULT_FEATURE_SET, label="Feature set", help="which inD columns the model reads (paper: 11; junction adds the junction-relative columns, which need the roadmap)",
+        flag="--features",
         choices=tuple(FEATURE_SETS),
     )  # fmt: skip
     window_frames: int = 20
@@ -149,7 +151,8 @@ class WindowConfig:
     encoding: str = setting(
         ENCODING_RAW, label="Encoding", choices=ENCODINGS,
         help="raw: the columns as they are (paper); relative: heading as sin/cos and the motion relative to the window's last "
-        "frame; relative_fourier: relative plus the position as sin/cos at 3-48 m wavelengths",
+        "frame; relative_fourier: relative plus the position as sin/cos at 3-48 m wavelengths; junction: only what moves with "
+        "the junction (vehicle-frame motion and the junction-relative columns)",
     )  # fmt: skip
     frame_rate_hz: float = PAPER_FRAME_RATE_HZ
     """The rate the frame counts refer to: the model's rate (data at another rate is resampled)."""
@@ -177,6 +180,11 @@ class WindowConfig:
     def columns(self) -> tuple[str, ...]:
         """The recording columns a window is cut from."""
         return feature_columns(self.feature_set)
+
+    @property
+    def needs_roadmap(self) -> bool:
+        """Whether the windows read the location's roadmap (the junction-relative columns)."""
+        return needs_roadmap(self.columns)
 
     @property
     def input_names(self) -> tuple[str, ...]:

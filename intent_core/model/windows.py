@@ -20,6 +20,7 @@ import pandas as pd
 
 from intent_core.constants import EXCLUDED_NONE
 from intent_core.data.recording import Recording, track_runs
+from intent_core.errors import IntentError
 from intent_core.model.features import ENCODING_RAW, MANEUVER_CLASSES
 from intent_core.model.settings import SPLIT_BY_TRACK, SPLIT_RANDOM_WINDOW, SPLITS
 
@@ -127,6 +128,10 @@ def build_windows(recording: Recording, labels: pd.DataFrame, config: WindowConf
     """
     columns = config.columns
     tracks = recording.tracks
+    missing = [column for column in columns if column not in tracks.columns]
+    if missing:
+        why = "the junction-relative inputs come from the location's roadmap" if config.needs_roadmap else "the feature set reads them"
+        raise IntentError(f"Recording {recording.recording_id:02d} has no column {', '.join(missing[:3])} ({why}).")
     usable = labels[
         (labels["excluded"].fillna("") == EXCLUDED_NONE) & labels["maneuver"].isin(MANEUVER_CLASSES) & labels["eventFrame"].notna()
     ]

@@ -269,3 +269,39 @@ T_JUNCTION_102: Final[Location] = Location(
 )
 
 SAMPLE_LOCATIONS: Final[tuple[Location, ...]] = (CROSSING_101, T_JUNCTION_102)
+"""The bundled sample's locations (data/sample)."""
+
+# More junction layouts, generated on demand (``sample --locations``), not shipped: other angles,
+# lane widths and arm counts, so a model of junction-relative inputs learns junctions, not one
+# junction, and leave-one-location-out has junctions of each kind to hold out (#28).
+SKEWED_CROSSING_103: Final[Location] = Location(
+    location_id=103,
+    name="Generated skewed crossing",
+    arms=(Arm("A", 0.0), Arm("B", 70.0, minor=True), Arm("C", 180.0), Arm("D", 235.0, minor=True)),
+    view_width_m=126.0,
+    view_height_m=92.0,
+    center_offset_m=(-6.0, 4.0),
+    lane_width_m=3.25,
+    junction_radius_m=12.0,
+)
+Y_JUNCTION_104: Final[Location] = Location(
+    location_id=104,
+    name="Generated Y-junction",
+    arms=(Arm("A", 90.0), Arm("B", 215.0, minor=True), Arm("C", 330.0)),
+    view_width_m=118.0,
+    view_height_m=94.0,
+    lane_width_m=3.75,
+    junction_radius_m=10.0,
+)
+T_JUNCTION_105: Final[Location] = Location(
+    location_id=105,
+    name="Generated T-junction (narrow)",
+    arms=(Arm("A", 40.0), Arm("B", 220.0), Arm("C", 310.0, minor=True)),
+    view_width_m=120.0,
+    view_height_m=90.0,
+    center_offset_m=(5.0, 3.0),
+    lane_width_m=3.0,
+    junction_radius_m=9.0,
+)
+LAYOUT_LOCATIONS: Final[tuple[Location, ...]] = (SKEWED_CROSSING_103, Y_JUNCTION_104, T_JUNCTION_105)
+ALL_LOCATIONS: Final[tuple[Location, ...]] = SAMPLE_LOCATIONS + LAYOUT_LOCATIONS

@@ -59,13 +59,15 @@ def test_event_frames_follow_the_rate() -> None:
 
 def test_a_model_reads_a_recording_at_another_rate(small_dataset_dir: Path) -> None:
     from intent_core.model.checkpoint import IntentModel
+    from intent_core.roadmap import Roadmap
     from intent_core.workspace import SHIPPED_MODELS_DIR
 
     model = IntentModel.load(SHIPPED_MODELS_DIR / "intent-base")
     recording = load_recording(small_dataset_dir, 7, use_cache=False)
-    predictor = model.predictor(recording)
+    roadmap = Roadmap.load(small_dataset_dir / "location_101.roadmap.json")
+    predictor = model.predictor(recording, roadmap=roadmap)
     slow_recording = resample_recording(recording, 10.0)
-    slow = model.predictor(slow_recording)
+    slow = model.predictor(slow_recording, roadmap=roadmap)
     assert slow.notes == ["Recorded at 10 Hz, resampled to the model's 25 Hz."] and predictor.notes == []
     # Frames in and out are the recording's own (10 Hz); the vehicles are the same ones.
     frame_25 = 250

@@ -253,7 +253,7 @@ def test_presets_fill_the_settings_and_flags_override_them(small_dataset_dir: Pa
     bogus = _cli(
         "train", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(tmp_path / "x"), "--preset", "bogus"
     )
-    assert bogus.returncode == 1 and bogus.stderr.strip() == "error: Unknown preset 'bogus' (the presets are paper, best)."
+    assert bogus.returncode == 1 and bogus.stderr.strip() == "error: Unknown preset 'bogus' (the presets are paper, best, transfer)."
     out = tmp_path / "best"
     result = _cli(
         "train", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(out),

@@ -12,7 +12,7 @@ import pytest
 from intent_core.errors import IntentError
 from intent_core.experiments import model_data_notes
 from intent_core.experiments.specs import AblationJobSpec, TrainJobSpec, job_spec_from_dict
-from intent_core.model.settings import ModelSettings
+from intent_core.model.settings import ModelSettings, WindowConfig
 
 SOURCE: dict[str, Any] = {
     "data_dir": "/data/inD", "train_ids": (1, 2), "test_ids": (3,), "roadmaps": ("/maps/location_1.roadmap.json",),
@@ -54,6 +54,7 @@ class _Recording:
 @dataclass
 class _Model:
     info: dict[str, Any]
+    window: WindowConfig = field(default_factory=WindowConfig)
 
 
 def test_model_notes_name_training_recordings_unseen_locations_and_resampling(tmp_path: Path) -> None:
@@ -69,6 +70,12 @@ def test_model_notes_name_training_recordings_unseen_locations_and_resampling(tm
     elsewhere = tmp_path / "other"
     assert model_data_notes(model, elsewhere, [_Recording(2, 101)]) == []  # type: ignore[arg-type]
     assert model_data_notes(_Model({"data": {**data, "locations": {}}}), elsewhere, [_Recording(2, 102)]) == []  # type: ignore[arg-type]
+    # A model that reads the junction from the roadmap is made for new junctions: the note says what it hangs on.
+    reads_roadmap = _Model({"data": data}, WindowConfig(feature_set="junction", encoding="junction"))
+    assert model_data_notes(reads_roadmap, elsewhere, [_Recording(5, 102)]) == [  # type: ignore[arg-type]
+        "Location 102 was never seen in training: this model reads the junction from the roadmap, so its arrows are only as good "
+        "as the roads drawn there (every arm's entry and exit road)."
+    ]
 
 
 def test_a_markdown_table_shows_missing_values_as_a_dash_and_numbers_to_four_places() -> None:
@@ -87,3 +94,14 @@ def test_a_markdown_table_shows_missing_values_as_a_dash_and_numbers_to_four_pla
         "| Test Accuracy | 0.9151 | – |",
         "| Test Loss | – | n/a |",
     ]
+
+
+def test_a_leave_one_location_out_sweep_spec_round_trips_and_runs_on_this_machine_only() -> None:
+    spec = AblationJobSpec(data_dir="/d", train_ids=(1, 2), test_ids=(3,), out_dir="/o", split="location", presets=("best", "transfer"))
+    again = job_spec_from_dict(json.loads(json.dumps(spec.to_dict())))
+    assert again == spec and isinstance(again, AblationJobSpec) and again.presets == ("best", "transfer")
+    assert job_spec_from_dict({**spec.to_dict(), "split": None, "presets": None}).split == "recordings"
+    with pytest.raises(ValueError, match="split must be one of recordings, location, got 'tracks'"):
+        AblationJobSpec(data_dir="/d", train_ids=(1,), test_ids=(2,), out_dir="/o", split="tracks")
+    with pytest.raises(ValueError, match="runs on this machine: choose the local engine"):
+        AblationJobSpec(data_dir="/d", train_ids=(1,), test_ids=(2,), out_dir="/o", split="location", engine="ray")

@@ -134,3 +134,38 @@ def test_review_predictions_per_track_is_the_last_window(model: IntentModel, sma
     track = int(result.per_track["trackId"].iloc[0])
     last = int(np.flatnonzero(result.windows.track_id == track)[np.argmax(result.windows.end_frame[result.windows.track_id == track])])
     assert result.per_track.set_index("trackId").loc[track, "confidence"] == pytest.approx(result.probabilities[last].max())
+
+
+def test_with_the_roadmap_a_vehicle_past_its_exit_gets_no_prediction(model: IntentModel, small_dataset_dir: Path) -> None:
+    from intent_core.labelling import label_recording
+    from intent_core.roadmap import Roadmap
+
+    recording = load_recording(small_dataset_dir, 7, use_cache=False)
+    roadmap = Roadmap.load(small_dataset_dir / "location_101.roadmap.json")
+    labels = label_recording(recording, roadmap).labels.set_index("trackId")
+    predictor = model.predictor(recording, roadmap=roadmap)
+    blind = model.predictor(recording)
+    # A track with an event: shown before its exit road, not from the frame after it occupies it alone.
+    track = next(t for t in predictor.track_ids if labels.loc[t, "maneuver"] in ("left", "right") and labels.loc[t, "eventFrame"] > 0)
+    event = int(labels.loc[track, "eventFrame"])
+    frames = np.arange(event - 30, event + 30)
+    shown = predictor.frames_probabilities(frames)
+    shown_frames = shown.loc[shown["trackId"] == track, "frame"].to_numpy()
+    assert shown_frames.min() == event - 30
+    assert event - 5 <= shown_frames.max() < event + 1, (shown_frames.max(), event)
+    everything = blind.frames_probabilities(frames)
+    assert (everything["trackId"] == track).sum() == len(frames), "without a roadmap nothing is known to have happened"
+    assert track not in set(predictor.frame_probabilities(event + 29)["trackId"])
+
+
+def test_a_junction_model_without_a_roadmap_is_one_sentence(small_dataset_dir: Path) -> None:
+    from intent_core.errors import IntentError
+    from intent_core.model.features import ENCODING_JUNCTION
+
+    window = WindowConfig(feature_set="junction", encoding=ENCODING_JUNCTION)
+    size = len(window.input_names)
+    network = IntentLSTM(ModelConfig(input_size=size, layers=1, units=4))
+    junction_model = IntentModel(network=network, window=window, standardiser=Standardiser((0.0,) * size, (1.0,) * size))
+    recording = load_recording(small_dataset_dir, 7, use_cache=False)
+    with pytest.raises(IntentError, match="reads the junction from the location's roadmap, and location 101 has none"):
+        junction_model.predictor(recording)

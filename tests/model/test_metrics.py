@@ -121,3 +121,16 @@ def test_a_class_never_predicted_has_precision_zero_and_no_windows_have_no_loss(
     assert precision == {"straight": 0.5, "left": 0.0, "right": 0.0}
     empty = classification_metrics(np.zeros(0, dtype=np.int64), np.zeros((0, 3)))
     assert empty["n"] == 0 and empty["loss"] is None and empty["accuracy"] is None
+
+
+def test_accuracy_within_weights_the_bins_that_end_in_time_by_their_windows() -> None:
+    from intent_core.model.metrics import accuracy_within
+
+    bins = [
+        {"from_s": 2.0, "to_s": 2.5, "n": 30, "accuracy": 1.0},
+        {"from_s": 2.5, "to_s": 3.0, "n": 10, "accuracy": 0.6},
+        {"from_s": 3.0, "to_s": 4.0, "n": 50, "accuracy": 0.0},
+        {"from_s": 6.0, "to_s": None, "n": 99, "accuracy": 0.0},
+    ]
+    assert accuracy_within(bins, 3.0) == pytest.approx((30 * 1.0 + 10 * 0.6) / 40)
+    assert accuracy_within(bins, 2.0) is None

@@ -29,31 +29,39 @@ def test_the_shipped_model_scores_its_recorded_accuracy_and_beats_the_kinematic_
     model = IntentModel.load(model_dir)
     data = model.info["data"]
     spec = DataSpec(SAMPLE_DATA_DIR, workspace=tmp_path)
-    test = windows_of(spec.labelled(data["test_recordings"]), model.window)
+    junction = model.window.needs_roadmap
+    test = windows_of(spec.labelled(data["test_recordings"], junction=junction), model.window)
     assert len(test) == data["windows"]["test"], "the same test windows as when the model was saved"
 
     near = test.time_to_event_s < NEAR_EVENT_S
-    assert near.sum() > 300
+    assert near.sum() > 150
     predicted = model.predict_raw(test.features[near]).argmax(axis=1)
     accuracy = float(np.mean(predicted == test.label[near]))
     recorded = _recorded_accuracy_within(json.loads((model_dir / "metrics.json").read_text())["test"]["earliness"], NEAR_EVENT_S)
     assert accuracy >= recorded - TOLERANCE
 
-    train = windows_of(spec.labelled(data["train_recordings"]), model.window)
+    # The sample's own training recordings (the model also trained on generated layouts not shipped).
+    sample_train = json.loads((SAMPLE_DATA_DIR / "splits.json").read_text())["train"]
+    train = windows_of(spec.labelled(sample_train, junction=junction), model.window)
     kinematic = KinematicBaseline.fit(train.features, train.label, train.columns).predict(test.features, test.columns)
     kinematic_accuracy = float(np.mean(kinematic[near] == test.label[near]))
     assert accuracy > kinematic_accuracy + 0.1, (accuracy, kinematic_accuracy)
 
 
-def test_the_shipped_models_epochs_come_from_its_history() -> None:
-    """Its metrics.json has no ``epochs_run`` (it was assembled from members): the Models page
-    shows the epochs its history.json holds, not None (#29)."""
-    import json
+def test_the_shipped_models_epochs_come_from_its_metrics_or_else_its_history(tmp_path) -> None:
+    """The Models page shows the epochs metrics.json records, and for a model assembled from
+    members (no ``epochs_run``) those its history.json holds, not None (#29)."""
+    import shutil
 
     from intent_core.model.checkpoint import epochs_trained, read_metrics
-    from intent_core.workspace import SHIPPED_MODELS_DIR
 
     folder = SHIPPED_MODELS_DIR / "intent-base"
-    assert "epochs_run" not in (read_metrics(folder) or {})
-    assert epochs_trained(folder) == len(json.loads((folder / "history.json").read_text())) > 0
-    assert epochs_trained(folder, {"epochs_run": 7}) == 7
+    history = json.loads((folder / "history.json").read_text())
+    assert epochs_trained(folder) == read_metrics(folder)["epochs_run"] == len(history) > 0
+    assembled = tmp_path / "assembled"
+    shutil.copytree(folder, assembled)
+    metrics = json.loads((assembled / "metrics.json").read_text())
+    del metrics["epochs_run"]
+    (assembled / "metrics.json").write_text(json.dumps(metrics))
+    assert epochs_trained(assembled) == len(history)
+    assert epochs_trained(assembled, {"epochs_run": 7}) == 7

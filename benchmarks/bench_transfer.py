@@ -1,0 +1,99 @@
+"""Junctions a model never saw (#28): leave one location out over the sample's two locations and
+the generated layouts (a skewed crossing, a Y-junction, a narrow T-junction), and the transfer
+preset against the best one at locations seen in training.
+
+Run: ``.venv/bin/python -m benchmarks.bench_transfer [--presets transfer] [--seeds 3] [--out DIR]``
+(about 15 minutes on 2 cores for the transfer preset's 15 runs, one network each; ``--seen
+best,transfer`` adds the sample's own split, about 20 and 3 minutes: both presets as they ship,
+3 networks each). The junction folder is generated once into
+``DIR/junctions`` (the sample's recordings 1-6 exactly, then 3 recordings per layout).
+
+Prints the leave-one-location-out table (mean ± sd over seeds per held-out location, the network
+and the baselines on its own windows) and the issue's bars: per held-out location, the transfer
+preset at least 0.85 within 3 s of the event and 0.70 over all windows, and ahead of the trees on
+both input sets and of the kinematic rule; on the seen locations, within 0.02 of the best preset.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from intent_core.experiments import DataSpec, train_and_evaluate
+from intent_core.experiments.locations import MODELS, NEAR_EVENT_S, display_table, run_location_split, summary_table
+from intent_core.experiments.runs import TREES_ON_INPUTS
+from intent_core.model.metrics import accuracy_within
+from intent_core.model.presets import PRESETS
+from intent_core.sample import generate_sample
+from intent_core.sample.geometry import ALL_LOCATIONS
+
+NEAR_BAR = 0.85
+ALL_BAR = 0.70
+SEEN_TOLERANCE = 0.02
+SAMPLE_TRAIN, SAMPLE_TEST = [1, 2, 4, 5], [3, 6]
+
+
+def junction_folder(out: Path) -> Path:
+    """The sample's locations and the generated layouts, 3 recordings each (generated once)."""
+    folder = out / "junctions"
+    if not (folder / "splits.json").is_file():
+        started = time.perf_counter()
+        generate_sample(folder, locations=ALL_LOCATIONS)
+        print(f"generated {folder} in {time.perf_counter() - started:.0f} s", flush=True)
+    return folder
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--presets", default="transfer")
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--out", type=Path, default=Path("data/workspace/bench_transfer"))
+    parser.add_argument(
+        "--seen",
+        default="",
+        help="also train these presets (e.g. best,transfer) on the sample's split 1,2,4,5 / 3,6: locations seen in training",
+    )
+    args = parser.parse_args()
+    folder = junction_folder(args.out)
+    data = DataSpec(folder, label_source="auto", workspace=args.out / "workspace")
+    ids = list(range(1, 3 * len(ALL_LOCATIONS) + 1))
+    started = time.perf_counter()
+
+    def done(row: dict, finished: int, total: int) -> None:
+        print(f"[{finished}/{total}, {time.perf_counter() - started:.0f} s] location {row['held_out']} {row['preset']} "
+              f"seed {row['seed']}: {row.get('lstm_accuracy', float('nan')):.3f} {row.get('error') or ''}", flush=True)  # fmt: skip
+
+    results = run_location_split(
+        data, ids, args.out / "locations", presets=args.presets.split(","), seeds=args.seeds, jobs=1, force=True, on_done=done
+    )
+    for score in ("accuracy", "near_accuracy"):
+        print(f"\n{score} (mean ± sd over {args.seeds} seeds)")
+        print(display_table(results, score).to_string(index=False))
+    summary = summary_table(results)
+    print("\nbars (transfer):")
+    for row in summary[summary["preset"] == "transfer"].itertuples():
+        values = row._asdict()
+        near, overall = values["lstm_near_accuracy_mean"], values["lstm_accuracy_mean"]
+        rivals = {m: values[f"{m}_accuracy_mean"] for m in MODELS if m in ("trees", TREES_ON_INPUTS, "kinematic")}
+        behind = [m for m, value in rivals.items() if value >= overall]
+        print(f"  location {row.held_out}: within {NEAR_EVENT_S:g} s {near:.3f} ({'ok' if near >= NEAR_BAR else 'missed'}), "
+              f"all windows {overall:.3f} ({'ok' if overall >= ALL_BAR else 'missed'}), "
+              f"ahead of {', '.join(rivals)}: {'ok' if not behind else 'missed (' + ', '.join(behind) + ')'}")  # fmt: skip
+    if args.seen:
+        scores = {}
+        for name in args.seen.split(","):
+            run = train_and_evaluate(DataSpec(folder, label_source="auto"), SAMPLE_TRAIN, SAMPLE_TEST, PRESETS[name].settings, preset=name)
+            test = run.metrics["test"]
+            scores[name] = test["accuracy"]
+            print(f"seen locations, {name}: accuracy {test['accuracy']:.3f}, within {NEAR_EVENT_S:g} s "
+                  f"{accuracy_within(test['earliness'], NEAR_EVENT_S):.3f} ({run.seconds:.0f} s)", flush=True)  # fmt: skip
+        if {"best", "transfer"} <= set(scores):
+            gap = scores["transfer"] - scores["best"]
+            print(
+                f"  bar: transfer within {SEEN_TOLERANCE} of best over all windows: {gap:+.3f} ({'ok' if gap >= -SEEN_TOLERANCE else 'missed'})"
+            )
+
+
+if __name__ == "__main__":
+    main()

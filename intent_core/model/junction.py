@@ -1,0 +1,213 @@
+"""Junction-relative inputs: where a vehicle is on its way through the junction, from the roadmap.
+
+Absolute positions name a lane only at the junction a model was trained on. These columns say the
+same things in terms every junction has, computed from the track and the location's roadmap:
+
+- the junction's centre seen from the vehicle (forward and to its left, m);
+- its entry road: how far it has turned from the road's direction (rad), how far it still is from
+  the road's inner end (m, along the road) and how far left of the road's axis it drives (m);
+- the number of arms;
+- per maneuver (straight, left, right): whether an exit road lies that way from the entry road,
+  and how far the vehicle still has to turn to drive along it (rad).
+
+Measured and dropped (leave-one-location-out, README): where each exit road's inner end lies seen
+from the vehicle. It describes one junction's size and shape, and both the network and the trees
+on these inputs did better at new junctions without it.
+
+Every value is a distance or an angle between the vehicle and the roadmap, so moving or rotating
+a junction together with its tracks leaves them unchanged. Only differences of headings are used,
+and the centre, the roads' axes and ends move with the roadmap.
+
+The roadmap's geometry: each road's axis runs through its polygon's vertex mean along its heading
+range's mid heading. The centre is the point closest (least squares) to every axis; an axis far
+from the others (a second junction's road) is dropped and the centre refitted once. A road whose
+direction points at the centre is an entry road, any other an exit road.
+
+Entry road of a row: the entry road the track last occupied alone (RLA's unique road), so it is
+kept through the junction and after; before a track first occupies one, the entry road nearest to
+it whose heading range holds its heading (any entry road when none does).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Final
+
+import numpy as np
+import pandas as pd
+import shapely
+
+from intent_core.constants import MANEUVER_LEFT, MANEUVER_RIGHT, MANEUVER_STRAIGHT
+from intent_core.data.recording import track_runs
+from intent_core.labelling.rla import NO_UNIQUE_ROAD, label_roads
+from intent_core.roadmap import maneuver_from_turn, wrap_deg_signed
+
+if TYPE_CHECKING:
+    from intent_core.data.recording import Recording
+    from intent_core.roadmap import Roadmap
+
+SECTORS: Final[tuple[tuple[str, str, float], ...]] = (
+    (MANEUVER_STRAIGHT, "Straight", 0.0),
+    (MANEUVER_LEFT, "Left", 90.0),
+    (MANEUVER_RIGHT, "Right", -90.0),
+)
+"""(maneuver, column infix, the turn in degrees an ideal exit that way needs)."""
+CENTRE_COLUMNS: Final[tuple[str, ...]] = ("jCentreFwd", "jCentreLat")
+ENTRY_COLUMNS: Final[tuple[str, ...]] = ("jEntryTurn", "jEntryAlong", "jEntryAcross")
+ARMS_COLUMNS: Final[tuple[str, ...]] = ("jArms",)
+EXIT_COLUMNS: Final[tuple[str, ...]] = tuple(f"jExit{infix}{part}" for _, infix, _ in SECTORS for part in ("", "Turn"))
+JUNCTION_COLUMNS: Final[tuple[str, ...]] = CENTRE_COLUMNS + ENTRY_COLUMNS + ARMS_COLUMNS + EXIT_COLUMNS
+"""Every junction-relative column, in the order :func:`junction_columns` returns them."""
+AXIS_OUTLIER_M: Final[float] = 15.0
+"""An axis farther than this (and than twice the median) from the fitted centre is another junction's."""
+
+
+@dataclass(frozen=True)
+class JunctionGeometry:
+    """A roadmap's junction. Per road (R,): ``origin_m`` (R, 2) its axis point, ``direction``
+    (R, 2) unit vectors of its mid heading, ``mid_heading_deg``, ``inbound`` (an entry road),
+    ``inner_m`` (R, 2) the point of its axis at its inner end (nearest the centre)."""
+
+    centre_m: np.ndarray
+    origin_m: np.ndarray
+    direction: np.ndarray
+    mid_heading_deg: np.ndarray
+    inbound: np.ndarray
+    inner_m: np.ndarray
+
+    @property
+    def arm_count(self) -> int:
+        """The number of entry roads (one per arm of a junction drawn road by road)."""
+        return int(self.inbound.sum())
+
+    @classmethod
+    def of(cls, roadmap: Roadmap) -> JunctionGeometry:
+        """The junction of ``roadmap`` (see the module docstring)."""
+        mids = np.array([road.heading.mid_deg for road in roadmap.roads], dtype=float)
+        radians = np.radians(mids)
+        direction = np.stack([np.cos(radians), np.sin(radians)], axis=1)
+        origin = np.array([np.mean(np.asarray(road.polygon, dtype=float), axis=0) for road in roadmap.roads])
+        centre = _closest_point(origin, direction, np.ones(len(origin), dtype=bool))
+        normal = np.stack([-direction[:, 1], direction[:, 0]], axis=1)
+        distance = np.abs(np.einsum("ij,ij->i", centre[None, :] - origin, normal))
+        kept = distance <= max(AXIS_OUTLIER_M, 2.0 * float(np.median(distance)))
+        if not kept.all() and kept.sum() >= 2:
+            centre = _closest_point(origin, direction, kept)
+        inbound = np.einsum("ij,ij->i", centre[None, :] - origin, direction) > 0
+        # The inner end: the vertex projection along the axis nearest the centre.
+        inner = np.empty_like(origin)
+        for index, road in enumerate(roadmap.roads):
+            along = (np.asarray(road.polygon, dtype=float) - origin[index]) @ direction[index]
+            inner[index] = origin[index] + direction[index] * (along.max() if inbound[index] else along.min())
+        return cls(centre_m=centre, origin_m=origin, direction=direction, mid_heading_deg=mids, inbound=inbound, inner_m=inner)
+
+
+def _closest_point(origin: np.ndarray, direction: np.ndarray, kept: np.ndarray) -> np.ndarray:
+    """The point (2,) nearest (least squares) to the lines through ``origin`` along ``direction``
+    (R, 2) where ``kept``; the mean origin when the lines are (nearly) parallel."""
+    normal = np.stack([-direction[kept, 1], direction[kept, 0]], axis=1)
+    matrix = normal.T @ normal
+    if len(normal) < 2 or np.linalg.cond(matrix) > 1e6:
+        return origin[kept].mean(axis=0)
+    target = (normal * np.einsum("ij,ij->i", normal, origin[kept])[:, None]).sum(axis=0)
+    return np.linalg.solve(matrix, target)
+
+
+def _in_vehicle_frame(dx: np.ndarray, dy: np.ndarray, cos_h: np.ndarray, sin_h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return dx * cos_h + dy * sin_h, -dx * sin_h + dy * cos_h
+
+
+def entry_roads(tracks: pd.DataFrame, roadmap: Roadmap, geometry: JunctionGeometry) -> np.ndarray:
+    """Index (N,) of each row's entry road (see the module docstring), -1 without entry roads.
+
+    ``tracks`` is sorted by trackId then frame.
+    """
+    count = len(tracks)
+    inbound_index = np.flatnonzero(geometry.inbound)
+    if count == 0 or len(inbound_index) == 0:
+        return np.full(count, -1, dtype=np.int64)
+    unique = label_roads(tracks, roadmap).unique_road.astype(np.int64)
+    on_entry = (unique != NO_UNIQUE_ROAD) & geometry.inbound[np.maximum(unique, 0)]
+    # Forward fill within each track: the last entry road occupied alone.
+    positions = np.where(on_entry, np.arange(count), -1)
+    starts, _ = track_runs(tracks["trackId"].to_numpy())
+    run_start = np.repeat(starts, np.diff(np.append(starts, count)))
+    filled = np.maximum.accumulate(positions)
+    seen = filled >= run_start
+    entry = np.where(seen, unique[np.maximum(filled, 0)], -1)
+    missing = np.flatnonzero(~seen)
+    if len(missing):
+        x, y = tracks["xCenter"].to_numpy()[missing], tracks["yCenter"].to_numpy()[missing]
+        heading = tracks["heading"].to_numpy()[missing]
+        shapes = np.array([roadmap.roads[i].shape for i in inbound_index], dtype=object)
+        points = shapely.points(x, y)
+        distance = shapely.distance(points[:, None], shapes[None, :])
+        fits = np.stack([roadmap.roads[i].heading.contains(heading) for i in inbound_index], axis=1)
+        score = distance + np.where(fits, 0.0, 1e6)
+        entry[missing] = inbound_index[np.argmin(score, axis=1)]
+    return entry
+
+
+def junction_columns(tracks: pd.DataFrame, roadmap: Roadmap) -> pd.DataFrame:
+    """The junction-relative columns (:data:`JUNCTION_COLUMNS`) of every row of ``tracks``
+    (sorted by trackId then frame), float32, index kept."""
+    if not roadmap.roads:
+        return pd.DataFrame(
+            np.zeros((len(tracks), len(JUNCTION_COLUMNS)), dtype=np.float32), columns=list(JUNCTION_COLUMNS), index=tracks.index
+        )
+    geometry = JunctionGeometry.of(roadmap)
+    x, y = tracks["xCenter"].to_numpy(dtype=float), tracks["yCenter"].to_numpy(dtype=float)
+    heading_deg = tracks["heading"].to_numpy(dtype=float)
+    radians = np.radians(heading_deg)
+    cos_h, sin_h = np.cos(radians), np.sin(radians)
+    columns: dict[str, np.ndarray] = {}
+    columns["jCentreFwd"], columns["jCentreLat"] = _in_vehicle_frame(geometry.centre_m[0] - x, geometry.centre_m[1] - y, cos_h, sin_h)
+    entry = entry_roads(tracks, roadmap, geometry)
+    known = entry >= 0
+    road = np.maximum(entry, 0)
+    direction = geometry.direction[road]
+    from_origin_x, from_origin_y = x - geometry.origin_m[road, 0], y - geometry.origin_m[road, 1]
+    to_inner_x, to_inner_y = geometry.inner_m[road, 0] - x, geometry.inner_m[road, 1] - y
+    columns["jEntryTurn"] = np.where(known, np.radians(wrap_deg_signed(heading_deg - geometry.mid_heading_deg[road])), 0.0)
+    columns["jEntryAlong"] = np.where(known, to_inner_x * direction[:, 0] + to_inner_y * direction[:, 1], 0.0)
+    columns["jEntryAcross"] = np.where(known, -from_origin_x * direction[:, 1] + from_origin_y * direction[:, 0], 0.0)
+    columns["jArms"] = np.full(len(x), float(geometry.arm_count))
+
+    # Per entry road, the exit road chosen for each maneuver (the one nearest its ideal turn).
+    road_count = len(geometry.inbound)
+    chosen = np.full((road_count, len(SECTORS)), -1, dtype=np.int64)
+    for entry_index in np.flatnonzero(geometry.inbound):
+        turns = np.asarray(wrap_deg_signed(geometry.mid_heading_deg - geometry.mid_heading_deg[entry_index]), dtype=float)
+        for sector, (maneuver, _, ideal_deg) in enumerate(SECTORS):
+            candidates = [i for i in np.flatnonzero(~geometry.inbound) if maneuver_from_turn(float(turns[i])) == maneuver]
+            if candidates:
+                chosen[entry_index, sector] = min(candidates, key=lambda i: abs(float(turns[i]) - ideal_deg))
+    for sector, (_, infix, _) in enumerate(SECTORS):
+        exit_road = np.where(known, chosen[road, sector], -1)
+        present = exit_road >= 0
+        exit_safe = np.maximum(exit_road, 0)
+        turn = np.radians(wrap_deg_signed(geometry.mid_heading_deg[exit_safe] - heading_deg))
+        columns[f"jExit{infix}"] = present.astype(float)
+        columns[f"jExit{infix}Turn"] = np.where(present, turn, 0.0)
+    return pd.DataFrame({name: columns[name].astype(np.float32) for name in JUNCTION_COLUMNS}, index=tracks.index)
+
+
+def with_junction_columns(recording: Recording, roadmap: Roadmap) -> Recording:
+    """The recording with :data:`JUNCTION_COLUMNS` added to its tracks (replaced if present)."""
+    tracks = recording.tracks.drop(columns=[c for c in JUNCTION_COLUMNS if c in recording.tracks.columns])
+    return replace(recording, tracks=pd.concat([tracks, junction_columns(tracks, roadmap)], axis=1))
+
+
+def past_exit(tracks: pd.DataFrame, roadmap: Roadmap) -> np.ndarray:
+    """Boolean (N,): the row's track has already occupied an exit road alone (its maneuver has
+    happened, so there is nothing left to predict). ``tracks`` is sorted by trackId then frame."""
+    count = len(tracks)
+    if count == 0 or not roadmap.roads:
+        return np.zeros(count, dtype=bool)
+    geometry = JunctionGeometry.of(roadmap)
+    unique = label_roads(tracks, roadmap).unique_road.astype(np.int64)
+    on_exit = (unique != NO_UNIQUE_ROAD) & ~geometry.inbound[np.maximum(unique, 0)]
+    positions = np.where(on_exit, np.arange(count), -1)
+    starts, _ = track_runs(tracks["trackId"].to_numpy())
+    run_start = np.repeat(starts, np.diff(np.append(starts, count)))
+    return np.maximum.accumulate(positions) >= run_start

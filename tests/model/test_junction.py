@@ -1,0 +1,157 @@
+"""Junction-relative inputs (#28): what they measure on a hand-made junction, and that moving and
+rotating a junction with its tracks leaves the encoded windows unchanged."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from intent_core.data import load_recording
+from intent_core.labelling import label_recording
+from intent_core.model.features import ENCODING_JUNCTION, FRAME_DEPENDENT_COLUMNS
+from intent_core.model.junction import JUNCTION_COLUMNS, JunctionGeometry, junction_columns, past_exit, with_junction_columns
+from intent_core.model.settings import WindowConfig
+from intent_core.model.windows import build_windows
+from intent_core.roadmap import HeadingRange, Road, Roadmap
+from intent_core.sample.geometry import CROSSING_101
+
+
+def _rect(x0: float, y0: float, x1: float, y1: float) -> tuple[tuple[float, float], ...]:
+    return ((x0, y0), (x1, y0), (x1, y1), (x0, y1))
+
+
+def _plus_junction() -> Roadmap:
+    """Four arms around (0, 0), right-hand traffic, lanes 4 m wide, roads from 5 to 50 m out.
+    W_in carries eastbound traffic in y in [-4, 0]; N_out leaves north in x in [0, 4]."""
+    roads = [
+        Road("W_in", _rect(-50, -4, -5, 0), HeadingRange(330, 30)),
+        Road("W_out", _rect(-50, 0, -5, 4), HeadingRange(150, 210)),
+        Road("E_in", _rect(5, 0, 50, 4), HeadingRange(150, 210)),
+        Road("E_out", _rect(5, -4, 50, 0), HeadingRange(330, 30)),
+        Road("S_in", _rect(0, -50, 4, -5), HeadingRange(60, 120)),
+        Road("S_out", _rect(-4, -50, 0, -5), HeadingRange(240, 300)),
+        Road("N_in", _rect(-4, 5, 0, 50), HeadingRange(240, 300)),
+        Road("N_out", _rect(0, 5, 4, 50), HeadingRange(60, 120)),
+    ]
+    return Roadmap(location_id=1, roads=roads)
+
+
+def _tracks(x: list[float], y: list[float], heading: list[float], track_id: int = 1) -> pd.DataFrame:
+    return pd.DataFrame({"trackId": track_id, "frame": np.arange(len(x)), "xCenter": x, "yCenter": y, "heading": heading})
+
+
+def test_the_centre_and_the_entry_and_exit_roads_come_from_the_roads_axes() -> None:
+    geometry = JunctionGeometry.of(_plus_junction())
+    np.testing.assert_allclose(geometry.centre_m, [0.0, 0.0], atol=1e-9)
+    assert geometry.inbound.tolist() == [True, False, True, False, True, False, True, False]
+    assert geometry.arm_count == 4
+    np.testing.assert_allclose(geometry.inner_m[0], [-5.0, -2.0])  # W_in's axis at its inner end
+    np.testing.assert_allclose(geometry.inner_m[7], [2.0, 5.0])  # N_out's axis where it starts
+
+
+def test_a_vehicle_approaching_from_the_west_sees_the_junction_ahead_and_each_exit_where_it_is() -> None:
+    # 20 m west of the centre in W_in's lane centre (y = -2), heading east (0 degrees).
+    columns = junction_columns(_tracks([-20.0], [-2.0], [0.0]), _plus_junction()).iloc[0]
+    assert columns["jCentreFwd"] == pytest.approx(20.0)
+    assert columns["jCentreLat"] == pytest.approx(2.0)  # the centre lies 2 m to its left
+    assert columns["jEntryTurn"] == pytest.approx(0.0)
+    assert columns["jEntryAlong"] == pytest.approx(15.0)  # W_in ends at x = -5
+    assert columns["jEntryAcross"] == pytest.approx(0.0)  # on W_in's axis
+    assert columns["jArms"] == 4
+    assert (columns["jExitStraight"], columns["jExitLeft"], columns["jExitRight"]) == (1, 1, 1)
+    assert columns["jExitLeftTurn"] == pytest.approx(math.pi / 2)  # N_out runs at 90 degrees
+    assert columns["jExitRightTurn"] == pytest.approx(-math.pi / 2)
+    assert columns["jExitStraightTurn"] == pytest.approx(0.0, abs=1e-6)
+    # 30 degrees into a left turn, the left exit is 60 degrees away and the straight one 30 to the right.
+    turned = junction_columns(_tracks([-20.0, -3.0], [-2.0, -1.0], [0.0, 30.0]), _plus_junction()).iloc[1]
+    assert turned["jExitLeftTurn"] == pytest.approx(math.radians(60.0))
+    assert turned["jExitStraightTurn"] == pytest.approx(math.radians(-30.0))
+
+
+def test_the_entry_road_is_kept_through_the_junction_and_a_missing_exit_is_absent() -> None:
+    roadmap = _plus_junction()
+    roadmap = Roadmap(location_id=1, roads=[r for r in roadmap.roads if r.id != "N_out"])  # no left exit from the west
+    # On W_in, then in the box turning left (no road), then 30 degrees into the turn.
+    tracks = _tracks([-20.0, -6.0, -1.0], [-2.0, -2.0, -1.0], [0.0, 0.0, 30.0])
+    columns = junction_columns(tracks, roadmap)
+    assert columns["jEntryTurn"].iloc[2] == pytest.approx(math.radians(30.0))
+    assert columns["jEntryAlong"].iloc[2] == pytest.approx(-4.0)  # 4 m past W_in's inner end
+    assert columns["jExitLeft"].tolist() == [0.0, 0.0, 0.0]
+    assert columns["jExitLeftTurn"].tolist() == [0.0, 0.0, 0.0]
+    assert columns["jExitRightTurn"].iloc[2] == pytest.approx(math.radians(-120.0))
+    assert columns["jArms"].iloc[0] == 4
+
+
+def test_a_track_first_seen_off_every_road_takes_the_nearest_entry_road_its_heading_fits() -> None:
+    # 60 m south (past S_in's far end), heading north: S_in, not W_in or the others.
+    columns = junction_columns(_tracks([2.0], [-60.0], [90.0]), _plus_junction()).iloc[0]
+    assert columns["jEntryAlong"] == pytest.approx(55.0)
+    assert columns["jEntryTurn"] == pytest.approx(0.0)
+
+
+def test_past_exit_starts_where_the_track_first_occupies_an_exit_road_alone() -> None:
+    tracks = pd.concat(
+        [
+            _tracks([-20.0, -1.0, 2.0, 2.0, 2.0], [-2.0, -1.0, 3.0, 10.0, 60.0], [0.0, 45.0, 90.0, 90.0, 90.0], track_id=1),
+            _tracks([-20.0, -10.0], [-2.0, -2.0], [0.0, 0.0], track_id=2),
+        ],
+        ignore_index=True,
+    )
+    assert past_exit(tracks, _plus_junction()).tolist() == [False, False, False, True, True, False, False]
+
+
+def _rigid(recording_tracks: pd.DataFrame, roadmap: Roadmap, angle_deg: float, shift: tuple[float, float]) -> tuple[pd.DataFrame, Roadmap]:
+    """Tracks and roadmap rotated by ``angle_deg`` about the origin, then moved by ``shift``."""
+    c, s = math.cos(math.radians(angle_deg)), math.sin(math.radians(angle_deg))
+
+    def move(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return c * x - s * y + shift[0], s * x + c * y + shift[1]
+
+    tracks = recording_tracks.copy()
+    tracks["xCenter"], tracks["yCenter"] = move(tracks["xCenter"].to_numpy(), tracks["yCenter"].to_numpy())
+    # In float64: the loader's float32 heading, turned in float32, would move by up to 3e-5 degrees.
+    tracks["heading"] = (tracks["heading"].astype(float) + angle_deg) % 360.0
+    for vx, vy in (("xVelocity", "yVelocity"), ("xAcceleration", "yAcceleration")):
+        tracks[vx], tracks[vy] = c * tracks[vx] - s * tracks[vy], s * tracks[vx] + c * tracks[vy]
+    roads = []
+    for road in roadmap.roads:
+        xs, ys = move(*np.asarray(road.polygon, dtype=float).T)
+        heading = HeadingRange((road.heading.lo_deg + angle_deg) % 360.0, (road.heading.hi_deg + angle_deg) % 360.0)
+        roads.append(Road(road.id, tuple(zip(xs.tolist(), ys.tolist(), strict=True)), heading))
+    return tracks, Roadmap(location_id=roadmap.location_id, roads=roads)
+
+
+@pytest.mark.parametrize(("angle_deg", "shift"), [(0.0, (250.0, -80.0)), (73.0, (-40.0, 15.0)), (200.0, (1000.0, 1000.0))])
+def test_the_encoded_windows_are_the_same_when_the_junction_and_its_tracks_are_moved_and_rotated(
+    small_dataset_dir, angle_deg: float, shift: tuple[float, float]
+) -> None:
+    recording = load_recording(small_dataset_dir, 7)
+    roadmap = CROSSING_101.roadmap()
+    labels = label_recording(recording, roadmap).labels
+    config = WindowConfig(feature_set="junction", encoding=ENCODING_JUNCTION, stride_frames=4)
+    original = build_windows(with_junction_columns(recording, roadmap), labels, config)
+    moved_tracks, moved_roadmap = _rigid(recording.tracks, roadmap, angle_deg, shift)
+    moved_recording = with_junction_columns(type(recording)(recording.meta, recording.tracks_meta, moved_tracks), moved_roadmap)
+    moved = build_windows(moved_recording, labels, config)
+    assert len(original) > 100
+    assert set(config.input_names).isdisjoint(FRAME_DEPENDENT_COLUMNS)
+    # The raw positions did move: the invariance is the encoding's, not an unmoved copy.
+    assert np.abs(moved.features - original.features).max() > 10.0
+    np.testing.assert_allclose(config.encode(moved.features), config.encode(original.features), atol=1e-5, rtol=0)
+    # The road labels of the moved tracks are the same too (RLA itself is invariant).
+    np.testing.assert_array_equal(past_exit(moved_tracks, moved_roadmap), past_exit(recording.tracks, roadmap))
+
+
+def test_every_junction_column_is_finite_on_a_whole_recording(small_dataset_dir) -> None:
+    recording = load_recording(small_dataset_dir, 8)
+    from intent_core.sample.geometry import T_JUNCTION_102
+
+    columns = junction_columns(recording.tracks, T_JUNCTION_102.roadmap())
+    assert list(columns.columns) == list(JUNCTION_COLUMNS)
+    assert np.isfinite(columns.to_numpy()).all()
+    assert set(columns["jArms"].unique()) == {3.0}
+    # A T-junction: from each arm, two of the three maneuvers have an exit.
+    assert (columns[["jExitStraight", "jExitLeft", "jExitRight"]].sum(axis=1) == 2).all()
