@@ -2,21 +2,31 @@
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import io
 import json
 import re
 import subprocess
-import sys
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
-from intent_core.workspace import REPO_ROOT
+from intent_core.cli import main
 
 
-def _cli(*args: str, timeout: int = 300) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "intent_core", *args], cwd=REPO_ROOT, capture_output=True, text=True, timeout=timeout)
+def _cli(*args: str) -> subprocess.CompletedProcess[str]:
+    """``python -m intent_core ARGS``, run in this process: the same entry point, exit status and
+    output, without a new interpreter importing torch for each of this file's 22 commands.
+    tests/labelling/test_pipeline.py and tests/data/test_ind.py run the real process."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main(list(args))
+        except SystemExit as exit_:  # argparse refusing a flag
+            code = exit_.code if isinstance(exit_.code, int) else 1
+    return subprocess.CompletedProcess(["python", "-m", "intent_core", *args], code, out.getvalue(), err.getvalue())
 
 
 @pytest.fixture(scope="module")
