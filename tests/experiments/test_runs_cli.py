@@ -8,18 +8,22 @@ import io
 import json
 import re
 import subprocess
+import sys
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
 from intent_core.cli import main
+from intent_core.workspace import REPO_ROOT
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess[str]:
     """``python -m intent_core ARGS``, run in this process: the same entry point, exit status and
-    output, without a new interpreter importing torch for each of this file's 22 commands.
+    output, without a new interpreter importing torch for each of this file's commands.
     tests/labelling/test_pipeline.py and tests/data/test_ind.py run the real process."""
+    if args[0] == "ablate":  # a sweep spawns worker processes: from a process of its own, as users run it
+        return subprocess.run([sys.executable, "-m", "intent_core", *args], cwd=REPO_ROOT, capture_output=True, text=True, timeout=600)
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         try:
