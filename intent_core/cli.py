@@ -522,27 +522,34 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_ablate_locations(args: argparse.Namespace) -> int:
+def _sweep_printer(name_of: Callable[[dict], str], scores_of: Callable[[dict], str]) -> Callable[[dict, int, int], None]:
+    """A sweep's ``on_done``: a line per finished run, with the progress so far and the time left."""
     from intent_core.engine import Progress
+
+    started = time.perf_counter()
+
+    def done(row: dict, finished: int, total: int) -> None:
+        progress = Progress(finished, total, time.perf_counter() - started)
+        result = f"failed: {row['error']}" if row.get("error") else scores_of(row)
+        print(f"[{progress.describe()}] {name_of(row)}: {result}", flush=True)
+
+    return done
+
+
+def _cmd_ablate_locations(args: argparse.Namespace) -> int:
     from intent_core.experiments.locations import DEFAULT_PRESETS, LOCATIONS_CSV, LOCATIONS_MD, run_location_split
 
     if args.only or args.engine != "local":
         raise IntentError("--split location compares presets (--presets), on this machine: leave out --only and --engine.")
     presets = [name.strip() for name in args.presets.split(",")] if args.presets else list(DEFAULT_PRESETS)
     data = _data_spec(args)
-    started = time.perf_counter()
-
-    def done(row: dict, finished: int, total: int) -> None:
-        progress = Progress(finished, total, time.perf_counter() - started)
-        what = f"location {row['held_out']} held out, {row['preset']} seed {row['seed']}"
-        if row.get("error"):
-            print(f"[{progress.describe()}] {what}: failed: {row['error']}", flush=True)
-            return
-        print(
-            f"[{progress.describe()}] {what}: accuracy {row['lstm_accuracy']:.3f} (trees {row['trees_accuracy']:.3f}, "
-            f"kinematic {row['kinematic_accuracy']:.3f}) in {row['seconds']:.0f} s",
-            flush=True,
-        )
+    done = _sweep_printer(
+        lambda row: f"location {row['held_out']} held out, {row['preset']} seed {row['seed']}",
+        lambda row: (
+            f"accuracy {row['lstm_accuracy']:.3f} (trees {row['trees_accuracy']:.3f}, "
+            f"kinematic {row['kinematic_accuracy']:.3f}) in {row['seconds']:.0f} s"
+        ),
+    )
 
     epochs = args.epochs if args.epochs != ABLATE_DEFAULT_EPOCHS else None
     try:
@@ -563,7 +570,6 @@ def _cmd_ablate_locations(args: argparse.Namespace) -> int:
 def _cmd_ablate(args: argparse.Namespace) -> int:
     if args.split == "location":
         return _cmd_ablate_locations(args)
-    from intent_core.engine import Progress
     from intent_core.experiments.ablation import failed_runs, run_ablation
     from intent_core.experiments.specs import AblationJobSpec
 
@@ -571,18 +577,10 @@ def _cmd_ablate(args: argparse.Namespace) -> int:
     engine = _engine(args)
     if args.gpus_per_run and not engine.is_ray:
         raise IntentError(f"--gpus-per-run needs --engine ray, got --engine {engine.name}.")
-    started = time.perf_counter()
-
-    def done(row: dict, finished: int, total: int) -> None:
-        progress = Progress(finished, total, time.perf_counter() - started)
-        if row.get("error"):
-            print(f"[{progress.describe()}] {row['variant']} seed {row['seed']}: failed: {row['error']}", flush=True)
-            return
-        print(
-            f"[{progress.describe()}] {row['variant']} seed {row['seed']}: test accuracy {row['test_accuracy']:.4f}, "
-            f"macro-F1 {row['test_macro_f1']:.4f} ({row['seconds']:.0f} s)",
-            flush=True,
-        )
+    done = _sweep_printer(
+        lambda row: f"{row['variant']} seed {row['seed']}",
+        lambda row: f"test accuracy {row['test_accuracy']:.4f}, macro-F1 {row['test_macro_f1']:.4f} ({row['seconds']:.0f} s)",
+    )
 
     label_files, label_source = _labels_of(args)
     spec = AblationJobSpec(
