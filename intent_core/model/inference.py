@@ -97,6 +97,14 @@ class RecordingPredictor:
         mapped = np.rint(source_frames * (self.model_hz / self.source_hz)).astype(np.int64)
         return np.clip(mapped, self.first_frames[positions], self.last_frames[positions])
 
+    def _pending(self, positions: np.ndarray, source_frames: np.ndarray) -> np.ndarray:
+        """Boolean (N,): the vehicle at each position (N,) has not reached its exit road by the
+        recording frame beside it (N,), visible there."""
+        if not self.past_exit.any() or not len(positions):
+            return np.ones(len(positions), dtype=bool)
+        rows = self.start_rows[positions] + (self._model_frames(positions, source_frames) - self.first_frames[positions])
+        return ~self.past_exit[rows]
+
     def _probabilities(self, positions: np.ndarray, source_frames: np.ndarray) -> np.ndarray:
         end_frames = self._model_frames(positions, source_frames)
         rows, _ = window_row_index(self.start_rows[positions], self.first_frames[positions], end_frames, self.model.window.window_frames)
@@ -114,10 +122,7 @@ class RecordingPredictor:
         """Positions (into the eligible tracks) of the vehicles present at recording ``frame`` that
         have not yet reached their exit road."""
         positions = np.flatnonzero((self.source_first <= frame) & (self.source_last >= frame))
-        if not len(positions):
-            return positions
-        model_frames = self._model_frames(positions, np.full(len(positions), frame))
-        return positions[~self.past_exit[self.start_rows[positions] + (model_frames - self.first_frames[positions])]]
+        return positions[self._pending(positions, np.full(len(positions), frame))]
 
     def frame_probabilities(self, frame: int) -> pd.DataFrame:
         """trackId and p_straight/p_left/p_right of every eligible vehicle visible at ``frame``,
@@ -136,10 +141,8 @@ class RecordingPredictor:
         frames = np.asarray(frames, dtype=np.int64)
         visible = (self.source_first[None, :] <= frames[:, None]) & (self.source_last[None, :] >= frames[:, None])
         frame_index, positions = np.nonzero(visible)
-        if self.past_exit.any() and len(positions):
-            model_frames = self._model_frames(positions, frames[frame_index])
-            pending = ~self.past_exit[self.start_rows[positions] + (model_frames - self.first_frames[positions])]
-            frame_index, positions = frame_index[pending], positions[pending]
+        pending = self._pending(positions, frames[frame_index])
+        frame_index, positions = frame_index[pending], positions[pending]
         end_frames = frames[frame_index]
         probabilities = self._probabilities(positions, end_frames) if len(positions) else np.zeros((0, len(MANEUVER_CLASSES)))
         result = pd.DataFrame(probabilities, columns=list(PROBABILITY_COLUMNS))
