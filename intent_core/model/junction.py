@@ -117,6 +117,16 @@ def _in_vehicle_frame(dx: np.ndarray, dy: np.ndarray, cos_h: np.ndarray, sin_h: 
     return dx * cos_h + dy * sin_h, -dx * sin_h + dy * cos_h
 
 
+def _last_row_so_far(mask: np.ndarray, track_ids: np.ndarray) -> np.ndarray:
+    """Per row (N,), the last row up to it of the same track where ``mask`` holds, else -1
+    (rows sorted by track, then frame)."""
+    count = len(mask)
+    starts, _ = track_runs(track_ids)
+    run_start = np.repeat(starts, np.diff(np.append(starts, count)))
+    filled = np.maximum.accumulate(np.where(mask, np.arange(count), -1))
+    return np.where(filled >= run_start, filled, -1)
+
+
 def entry_roads(tracks: pd.DataFrame, roadmap: Roadmap, geometry: JunctionGeometry) -> np.ndarray:
     """Index (N,) of each row's entry road (see the module docstring), -1 without entry roads.
 
@@ -128,12 +138,8 @@ def entry_roads(tracks: pd.DataFrame, roadmap: Roadmap, geometry: JunctionGeomet
         return np.full(count, -1, dtype=np.int64)
     unique = label_roads(tracks, roadmap).unique_road.astype(np.int64)
     on_entry = (unique != NO_UNIQUE_ROAD) & geometry.inbound[np.maximum(unique, 0)]
-    # Forward fill within each track: the last entry road occupied alone.
-    positions = np.where(on_entry, np.arange(count), -1)
-    starts, _ = track_runs(tracks["trackId"].to_numpy())
-    run_start = np.repeat(starts, np.diff(np.append(starts, count)))
-    filled = np.maximum.accumulate(positions)
-    seen = filled >= run_start
+    filled = _last_row_so_far(on_entry, tracks["trackId"].to_numpy())  # the last entry road occupied alone
+    seen = filled >= 0
     entry = np.where(seen, unique[np.maximum(filled, 0)], -1)
     missing = np.flatnonzero(~seen)
     if len(missing):
@@ -207,7 +213,4 @@ def past_exit(tracks: pd.DataFrame, roadmap: Roadmap) -> np.ndarray:
     geometry = JunctionGeometry.of(roadmap)
     unique = label_roads(tracks, roadmap).unique_road.astype(np.int64)
     on_exit = (unique != NO_UNIQUE_ROAD) & ~geometry.inbound[np.maximum(unique, 0)]
-    positions = np.where(on_exit, np.arange(count), -1)
-    starts, _ = track_runs(tracks["trackId"].to_numpy())
-    run_start = np.repeat(starts, np.diff(np.append(starts, count)))
-    return np.maximum.accumulate(positions) >= run_start
+    return _last_row_so_far(on_exit, tracks["trackId"].to_numpy()) >= 0
