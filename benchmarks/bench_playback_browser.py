@@ -22,12 +22,15 @@ import tempfile
 from pathlib import Path
 
 RECORDING_RATE_HZ = 25.0
-# Clicks the first vehicle of the frame shown (while playing) and resolves with the milliseconds
+# Clicks a vehicle of the frame shown (while playing), not the selected one, and resolves with the milliseconds
 # until its own timeline is drawn under the map.
 CLICK_TO_TIMELINE_MS = """() => new Promise((done) => {
     const root = document.querySelector('[data-player="root"]'), player = root.__player, w = player.window;
-    const index = w.frames.indexOf(Number(root.dataset.frame));
-    const row = w.offsets[Math.max(index, 0)];
+    const index = Math.max(w.frames.indexOf(Number(root.dataset.frame)), 0);
+    // A vehicle other than the one selected, one with a prediction where the frame has one.
+    const rows = [...Array(w.offsets[index + 1] - w.offsets[index]).keys()].map((k) => w.offsets[index] + k);
+    const others = rows.filter((r) => w.track[r] !== player.selected);
+    const row = others.find((r) => w.turn[r] >= 0) ?? others[0] ?? w.offsets[index];
     const box = player.canvas.getBoundingClientRect();
     const [u, v] = player.toPx(w.x[row], w.y[row]);
     const started = performance.now();

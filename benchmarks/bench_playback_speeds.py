@@ -7,8 +7,8 @@ Chromium (1600x1000), and for each speed x1 to x8: starts playing from frame 200
 ``--warmup`` seconds, then over ``--seconds`` counts the recording frames the player passed per
 second of wall time. The baseline in the same run is the nominal rate, 25 frames/s times the speed;
 the ratio is printed (target >= 0.9). It also counts the animation frames in which the map was
-faded (target 0), the longest hold of the frame (a stall), and at x1 the time from a click on a
-vehicle to its timeline being drawn (target <= 1 s). ``--busy N`` keeps N other processes spinning
+faded (target 0), the longest hold of the frame (a stall), and at x1 and x8 the time from each of
+``--clicks`` clicks on a vehicle to its timeline being drawn (target <= 1 s). ``--busy N`` keeps N other processes spinning
 on the CPU meanwhile (the issue's case: a user's machine is never idle).
 """
 
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import multiprocessing
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -62,6 +63,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=8.0, help="measuring time per speed")
     parser.add_argument("--warmup", type=float, default=2.0, help="seconds played before measuring")
     parser.add_argument("--busy", type=int, default=1, help="CPU-bound processes running meanwhile")
+    parser.add_argument("--clicks", type=int, default=5, help="clicks on vehicles per speed (x1 and x8)")
     args = parser.parse_args()
 
     from playwright.sync_api import sync_playwright
@@ -98,12 +100,21 @@ def main() -> None:
                             f"{'x' + str(speed):>6} {rate:>9.1f} {nominal:>8.0f} {rate / nominal:>6.2f} "
                             f"{figures['faded']:>4}/{figures['samples']:<5} {figures['longest_hold_ms']:>10.0f} ms"
                         )
-                    # A click on a vehicle while playing at x1: until its timeline is drawn.
-                    page.locator('[data-player-action="speed"][data-speed="1"]').click()
-                    page.keyboard.press("Space")
-                    page.wait_for_timeout(1500)
-                    clicked = page.evaluate(CLICK_TO_TIMELINE_MS)
-                    print(f"a click on a vehicle while playing at x1 drew its timeline in {clicked:.0f} ms (target <= 1000 ms)")
+                    # Clicks on vehicles while playing, at x1 and x8: until each one's timeline is drawn.
+                    for speed in (1, 8):
+                        page.locator(f'[data-player-action="speed"][data-speed="{speed}"]').click()
+                        page.evaluate("() => document.activeElement && document.activeElement.blur()")
+                        page.keyboard.press("Space")
+                        page.wait_for_timeout(1500)
+                        clicks = []
+                        for _ in range(args.clicks):
+                            clicks.append(page.evaluate(CLICK_TO_TIMELINE_MS))
+                            page.wait_for_timeout(700)
+                        page.keyboard.press("Space")
+                        print(
+                            f"{args.clicks} clicks on vehicles while playing at x{speed}: timeline drawn in median "
+                            f"{statistics.median(clicks):.0f} ms, worst {max(clicks):.0f} ms (target <= 1000 ms)"
+                        )
                     browser.close()
             finally:
                 stop(server)

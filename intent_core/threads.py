@@ -16,6 +16,12 @@ from typing import Final
 
 BACKGROUND_NICENESS: Final[int] = 10
 """How much nicer (lower priority) a background training or ablation worker runs."""
+APP_TORCH_THREADS: Final[int] = 1
+"""Intra-op threads in the app's own process. Its model work is small batches (a stretch of frames,
+one track's timeline) beside the browser that draws them, so the machine is never idle. On 2 cores
+(``python -m benchmarks.bench_app_threads``) a second thread gains a quarter when nothing else runs
+and costs 2.2-3.2x beside one busy process. Training and evaluation run in processes of their own
+under :func:`torch_threads`."""
 
 
 def usable_cores() -> int:
@@ -51,11 +57,11 @@ _warm_up: threading.Thread | None = None
 
 
 def warm_torch_in_background() -> None:
-    """Import torch and set its threads (:func:`configure_torch`) on a thread of its own, once per
+    """Import torch and set the app's threads (APP_TORCH_THREADS) on a thread of its own, once per
     process: the app's first page then loads the recording and its labels while torch (two
     seconds of imports) comes in beside it, instead of before it. A page that needs a model
     imports torch itself and simply waits for the import to finish."""
     global _warm_up
     if _warm_up is None and "torch" not in sys.modules:
-        _warm_up = threading.Thread(target=configure_torch, name="torch-warm-up", daemon=True)
+        _warm_up = threading.Thread(target=configure_torch, kwargs={"threads": APP_TORCH_THREADS}, name="torch-warm-up", daemon=True)
         _warm_up.start()

@@ -140,34 +140,32 @@ def track_details_ui(
     recording: Recording,
     reviewed: pd.DataFrame | None,
     predictions_cache: FramePredictions | None,
-    frame: int,
+    frame: int | None,
 ) -> None:
     """The selected track below the map: its roads and label, speed and heading over time, and its
-    intention probabilities with the event and the last scored window end marked."""
+    intention probabilities with the event, the last scored window end and ``frame`` marked.
+    ``frame`` None (playing): the label line only. Two charts redrawn with every stretch kept the
+    browser from drawing a clicked vehicle's strip for seconds on a busy machine."""
     tracks = recording.tracks
     ids = [int(t) for t in recording.tracks_meta["trackId"]]
     selected = st.session_state.get(state.SELECTED_TRACK)
     if selected not in ids:
         selected = None
-    st.session_state["pb_track_picker"] = selected
+    # The picker belongs to the selection it shows: a click on the map makes a new one. Kept under
+    # one key, a stretch request sent before the browser had the clicked track would carry the
+    # picker's old value and undo the click.
+    choices = [None, *ids]
     st.selectbox(
         "Selected track (or click a vehicle on the map)",
-        [None, *ids],
-        key="pb_track_picker",
+        choices,
+        index=choices.index(selected),
+        key=track_picker_key(selected),
         format_func=lambda t: "none" if t is None else f"track {t}",
         on_change=_on_pick,
+        args=(track_picker_key(selected),),
     )
     if selected is None:
         return
-    rows = tracks[tracks["trackId"] == selected]
-    series = pd.DataFrame(
-        {
-            "frame": rows["frame"].to_numpy(),
-            "speed": np.hypot(rows["xVelocity"], rows["yVelocity"]).to_numpy(),
-            "heading": rows["heading"].to_numpy(),
-            "road": scene.road_of_rows(rows.index.to_numpy()),
-        }
-    )
     event_frame, truth = _label_of(reviewed, selected)
     if reviewed is not None and selected in set(reviewed["trackId"]):
         row = reviewed.set_index("trackId").loc[selected]
@@ -180,6 +178,21 @@ def track_details_ui(
         )
     else:
         st.markdown(f"**Track {selected}**")
+    if frame is None:
+        st.caption(
+            "Playing: the strip under the map shows this track's intention timeline as it goes. "
+            "Pause (space) for its speed, heading and probability charts."
+        )
+        return
+    rows = tracks[tracks["trackId"] == selected]
+    series = pd.DataFrame(
+        {
+            "frame": rows["frame"].to_numpy(),
+            "speed": np.hypot(rows["xVelocity"], rows["yVelocity"]).to_numpy(),
+            "heading": rows["heading"].to_numpy(),
+            "road": scene.road_of_rows(rows.index.to_numpy()),
+        }
+    )
     left, right = st.columns(2)
     left.plotly_chart(track_series_figure(series, frame=frame, event_frame=event_frame, frame_rate_hz=frame_rate), key="pb_series")
     timeline = _timeline_of(predictions_cache, selected)
@@ -237,6 +250,7 @@ source = ctx.source
 frame_rate = recording.meta.frame_rate_hz
 num_frames = recording.num_frames
 START_TOKEN_KEY = "pb_start_token"
+TRACK_PICKER_KEY = "pb_track_picker"
 
 if state.playback_state_key(source) not in st.session_state:
     # A fresh session (a link, a reload): the address says what to show, paused there.
@@ -268,8 +282,15 @@ def _on_click() -> None:
             state.set_playback_state(source, PlaybackState(frame=event.clicked_frame, playing=False, speed=current.speed))
 
 
-def _on_pick() -> None:
-    st.session_state[state.SELECTED_TRACK] = st.session_state["pb_track_picker"]
+def track_picker_key(selected: int | None) -> str:
+    """The track picker's widget key while ``selected`` is the selected track."""
+    return f"{TRACK_PICKER_KEY}:{selected}"
+
+
+def _on_pick(key: str) -> None:
+    if key != track_picker_key(st.session_state.get(state.SELECTED_TRACK)):
+        return  # an earlier picker's value, sent again by the browser: the selection moved on
+    st.session_state[state.SELECTED_TRACK] = st.session_state[key]
 
 
 NO_FADE_CSS: Final[str] = "[data-testid='stElementContainer'][data-stale='true'] { opacity: 1 !important; transition: none !important; }"
@@ -346,7 +367,7 @@ def player_ui() -> None:
         on_position=_on_position,
         on_click=_on_click,
     )
-    track_details_ui(recording, reviewed, predictions_cache, current.frame)
+    track_details_ui(recording, reviewed, predictions_cache, None if current.playing else current.frame)
     _write_url(current, st.session_state.get(state.SELECTED_TRACK))
 
 

@@ -100,8 +100,13 @@ with review_tab:
     class_options = sorted(table["class"].unique())
     classes = columns[2].pills("Class", class_options, selection_mode="multi", default=class_options, key="rv_classes", wrap=True)
     flagged_only = columns[3].toggle("Flagged", key="rv_flagged", help="Only the tracks whose automatic label changed after a decision")
+    # A model when there is one (the shipped one first, as on Playback): its guess beside each track.
     model_choice = columns[4].selectbox(
-        "Model", [None, *[str(m) for m in models]], format_func=lambda p: "no model" if p is None else Path(p).name, key="rv_model"
+        "Model",
+        [None, *[str(m) for m in models]],
+        index=1 if models else 0,
+        format_func=lambda p: "no model" if p is None else Path(p).name,
+        key="rv_model",
     )
     disagree_only, max_confidence = False, 1.0
     predictions = None
@@ -353,6 +358,7 @@ with mistakes_tab:
     chosen = st.selectbox(
         "Model",
         [None, *[str(m) for m in models]],
+        index=1 if models else 0,
         format_func=lambda p: "choose a model" if p is None else Path(p).name,
         key="rv_mis_model",
     )

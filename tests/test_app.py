@@ -34,6 +34,11 @@ def _player_data(app: AppTest) -> dict:
     return json.loads(component.proto.json)
 
 
+def _track_picker(app: AppTest):
+    """Playback's track picker (its key names the selection it shows)."""
+    return next(box for box in app.selectbox if box.key.startswith("pb_track_picker:"))
+
+
 def test_playback_page_opens_on_the_sample_and_jumps() -> None:
     app = _app().run()
     assert not app.exception
@@ -51,7 +56,7 @@ def test_playback_page_opens_on_the_sample_and_jumps() -> None:
 
 def test_playback_shows_a_picked_tracks_details() -> None:
     app = _app().run()
-    app.selectbox(key="pb_track_picker").set_value(3).run()
+    _track_picker(app).set_value(3).run()
     assert not app.exception
     assert any(markdown.value.startswith("**Track 3**") for markdown in app.markdown)
 
@@ -320,11 +325,11 @@ def test_playback_shows_the_reviewed_label_and_who_decided_it(tmp_path: Path, mo
     store.decide(1, track, expected_version=store.get(1, track).version, annotator="![x](http://host/x.png)", maneuver=corrected)
 
     app = _app().run()
-    app.selectbox(key="pb_track_picker").set_value(track).run()
+    _track_picker(app).set_value(track).run()
     assert not app.exception
     line = next(m.value for m in app.markdown if m.value.startswith(f"**Track {track}**"))
     assert f"maneuver **{corrected}** · reviewed by \\!\\[x\\]\\(http://host/x\\.png\\) (corrected)" in line, line
-    app.selectbox(key="pb_track_picker").set_value(other).run()
+    _track_picker(app).set_value(other).run()
     line = next(m.value for m in app.markdown if m.value.startswith(f"**Track {other}**"))
     assert f"maneuver **{kept['maneuver'].iloc[1]}** · automatic" in line, line
 
@@ -360,7 +365,7 @@ def test_playbacks_address_opens_a_frame_track_and_model_and_follows_what_is_sho
     assert app.selectbox(key="pb_model").value == "none"
     assert app.query_params["recording"] == "02" and app.query_params["frame"] == "312" and app.query_params["track"] == "3"
     app.number_input(key="pb_jump").set_value(20.0).run()
-    app.selectbox(key="pb_track_picker").set_value(5).run()
+    _track_picker(app).set_value(5).run()
     assert app.query_params["frame"] == "500" and app.query_params["track"] == "5" and app.query_params["model"] == "none"
 
     # A value that does not fit is left out: the page's own default stands.
@@ -379,5 +384,5 @@ def test_playback_with_an_unreadable_label_store_shows_the_automatic_labels(tmp_
     assert not app.exception
     assert any(w.value.startswith("The label store cannot be read (") for w in app.warning)
     assert any(w.value.endswith("showing the automatic labels.") for w in app.warning)
-    app.selectbox(key="pb_track_picker").set_value(3).run()
+    _track_picker(app).set_value(3).run()
     assert any(m.value.startswith("**Track 3**") and "· automatic" in m.value for m in app.markdown)

@@ -60,3 +60,26 @@ def test_a_new_session_resumes_at_the_first_undecided_track(tmp_path: Path, monk
     assert _current_track(again) == waiting
     header = next(m.value for m in again.markdown if m.value.startswith("### Track"))
     assert " · 3 of " in header, header
+
+
+def test_both_model_pickers_open_on_the_shipped_model_and_show_its_guess(tmp_path: Path, monkeypatch) -> None:
+    """#29: with a model at hand, Review no longer opens on "no model"."""
+    from intent_core.data import load_recording
+    from intent_core.model.checkpoint import IntentModel
+    from intent_core.model.inference import review_predictions
+    from intent_core.roadmap import Roadmap, roadmap_filename
+    from intent_core.workspace import SAMPLE_DATA_DIR, SHIPPED_MODELS_DIR
+
+    monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
+    app = _page("pages/review.py")
+    app.sidebar.text_input(key="annotator").set_value("ana").run()
+    shipped = str(SHIPPED_MODELS_DIR / "intent-base")
+    assert app.selectbox(key="rv_model").value == shipped and app.selectbox(key="rv_mis_model").value == shipped
+    track = _current_track(app)
+    recording = load_recording(SAMPLE_DATA_DIR, 1, use_cache=False)
+    roadmap = Roadmap.load(SAMPLE_DATA_DIR / roadmap_filename(recording.location_id))
+    store = LabelStore(tmp_path / "ws" / "labels.sqlite")
+    guess = review_predictions(IntentModel.load(Path(shipped)), recording, store.labels(1), roadmap).per_track.set_index("trackId")
+    assert track in guess.index, "the first track in the queue is one the model predicts"
+    expected = f"Model: **{guess.loc[track, 'predicted']}** ({guess.loc[track, 'confidence']:.0%})"
+    assert any(caption.value.startswith(expected) for caption in app.caption), expected

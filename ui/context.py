@@ -266,9 +266,9 @@ def scene_cached(recording: Recording, labels: LabelResult | None, roadmap_path:
 @st.cache_resource(show_spinner="Loading model…", max_entries=4)
 def _model(folder: str, mtime: float) -> IntentModel:
     from intent_core.model.checkpoint import IntentModel
-    from intent_core.threads import configure_torch
+    from intent_core.threads import APP_TORCH_THREADS, configure_torch
 
-    configure_torch()
+    configure_torch(threads=APP_TORCH_THREADS)
     return IntentModel.load(folder)
 
 
