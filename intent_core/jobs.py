@@ -133,6 +133,16 @@ class JobStatus:
     def finished(self) -> bool:
         return self.state in FINISHED_STATES
 
+    def running_for_s(self, now: datetime | None = None) -> float | None:
+        """Seconds since the job was created (None without a readable creation time): an ablation
+        whose runs report only when they end shows its bar empty for a run's length, and the
+        panel says meanwhile how long it has been at it."""
+        try:
+            created = datetime.fromisoformat(self.created)
+        except ValueError:
+            return None
+        return max(0.0, ((now or datetime.now(UTC)) - created).total_seconds())
+
     def to_dict(self) -> dict[str, Any]:
         data = dict(vars(self))
         data["folder"] = str(self.folder)

@@ -5,13 +5,14 @@ Each tab is one ``*_ui`` function; the rules (names, splits, settings) are the c
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Final
 
 import pandas as pd
 import streamlit as st
 
-from intent_core.engine import ENGINE_RAY, ENGINES, EngineConfig, describe_cluster
+from intent_core.engine import ENGINE_RAY, ENGINES, EngineConfig, describe_cluster, format_duration
 from intent_core.errors import IntentError
 from intent_core.experiments import DataSpec, check_model_name, check_split, default_split, evaluate_model
 from intent_core.experiments.ablation import RESULTS_CSV, failed_runs
@@ -22,7 +23,7 @@ from intent_core.experiments.runs import LABELS_AUTO, LABELS_STORE
 from intent_core.experiments.specs import ABLATION_SPLITS, SPLIT_LOCATION, SPLIT_RECORDINGS, AblationJobSpec, TrainJobSpec
 from intent_core.experiments.variants import VARIANT_NAMES
 from intent_core.jobs import STATE_DONE, STATE_RUNNING, JobBusyError, JobManager
-from intent_core.model.checkpoint import CURVES_FILE, epochs_trained, read_metrics
+from intent_core.model.checkpoint import CURVES_FILE, HISTORY_FILE, epochs_trained, read_metrics
 from intent_core.model.metrics import baselines_of
 from intent_core.model.presets import DEFAULT_PRESET, PRESETS
 from intent_core.store import reviewed_decision_counts
@@ -30,7 +31,7 @@ from intent_core.workspace import is_shipped_model
 from ui import context, state
 from ui.model_views import confusion_figure, earliness_figure, history_figure, metrics_table, per_class_table
 from ui.navigation import ensure_app_navigation
-from ui.settings_form import fill_form, settings_form_ui
+from ui.settings_form import fill_form, form_filled, settings_form_ui
 
 TRAIN_PREFIX = "train"
 
@@ -41,7 +42,8 @@ def _recording_label(recording_id: int) -> str:
 
 def _apply_preset() -> None:
     """Fill the training form with the chosen preset's values (the form's widgets are keyed)."""
-    fill_form(TRAIN_PREFIX, PRESETS[st.session_state.get("train_preset", DEFAULT_PRESET)].settings)
+    state.keep("train_preset")
+    fill_form(TRAIN_PREFIX, PRESETS[st.session_state["train_preset"]].settings)
 
 
 def _source_fields(
@@ -77,7 +79,9 @@ def job_panel_ui(manager: JobManager) -> None:
         st.rerun(scope="app")
     st.subheader(f"Job: {job.name}")
     if job.state == STATE_RUNNING or not job.finished:
-        st.progress(min(job.progress, 1.0), text=f"{job.kind} · {job.message or job.state}")
+        running_s = job.running_for_s()
+        running = f" · {format_duration(running_s)} so far" if running_s is not None else ""
+        st.progress(min(job.progress, 1.0), text=f"{job.kind} · {job.message or job.state}{running}")
         if st.button("Cancel", key="models_cancel", type="secondary"):
             manager.cancel(job.job_id)
             st.toast("Cancelling: training stops after the current batch.")
@@ -98,39 +102,50 @@ def job_panel_ui(manager: JobManager) -> None:
 
 
 def train_form_ui(ctx: context.StudioContext, recording_ids: list[int]) -> TrainJobSpec | None:
-    """The training form; the job spec when it is submitted and valid (problems shown), else None."""
+    """The training form; the job spec when it is submitted and valid (problems shown), else None.
+    No st.form: every field is kept as it changes (``ui.state.keep``), so a visit to another page
+    and back finds the form as it was left, not its defaults."""
     default_train, default_test = default_split(ctx.data_dir, recording_ids)
+    state.restore("train_preset", DEFAULT_PRESET)
     preset_name = st.selectbox(
         "Preset", list(PRESETS), key="train_preset", on_change=_apply_preset,
         format_func=lambda name: f"{name}: {PRESETS[name].summary}", help="Fills every field below; change any of them before starting.",
     )  # fmt: skip
-    if "train_epochs" not in st.session_state:
+    if not form_filled(TRAIN_PREFIX):
         _apply_preset()
-    with st.form("train_form"):
-        left, right = st.columns(2)
-        train_ids = left.multiselect("Training recordings", recording_ids, default=default_train, format_func=_recording_label)
-        test_ids = right.multiselect("Held-out test recordings", recording_ids, default=default_test, format_func=_recording_label)
-        name = st.text_input(
-            "Model name",
-            value="my-model",
-            key="train_name",
-            help="Letters, digits, '-' and '_'; saved under the workspace's models folder.",
+    for key, default in (("train_ids", default_train), ("test_ids", default_test)):
+        # Recordings another data folder had are not offered here: kept, they would be refused.
+        state.restore(key, default)
+        state.set_kept(key, [rid for rid in st.session_state[key] if rid in recording_ids])
+    state.restore("train_name", "my-model")
+    state.restore("train_label_source", LABELS_STORE)
+    left, right = st.columns(2)
+    kept = {"on_change": state.keep, "format_func": _recording_label}
+    train_ids = left.multiselect("Training recordings", recording_ids, key="train_ids", args=("train_ids",), **kept)
+    test_ids = right.multiselect("Held-out test recordings", recording_ids, key="test_ids", args=("test_ids",), **kept)
+    name = st.text_input(
+        "Model name",
+        key="train_name",
+        on_change=state.keep,
+        args=("train_name",),
+        help="Letters, digits, '-' and '_'; saved under the workspace's models folder.",
+    )
+    label_source = st.radio(
+        "Labels", list(LABEL_SOURCE_TITLES), format_func=LABEL_SOURCE_TITLES.__getitem__, key="train_label_source", horizontal=True,
+        on_change=state.keep, args=("train_label_source",),
+        help="Training and the test scores use the annotators' decisions where the label store has them; the model records how many.",
+    )  # fmt: skip
+    try:
+        decisions = reviewed_decision_counts(ctx.workspace.store_path)
+        st.caption(
+            "The label store holds reviewed decisions on recordings "
+            + (", ".join(f"{rid:02d} ({n})" for rid, n in sorted(decisions.items())) or "none yet")
+            + ": Review decides them."
         )
-        label_source = st.radio(
-            "Labels", list(LABEL_SOURCE_TITLES), format_func=LABEL_SOURCE_TITLES.__getitem__, key="train_label_source", horizontal=True,
-            help="Training and the test scores use the annotators' decisions where the label store has them; the model records how many.",
-        )  # fmt: skip
-        try:
-            decisions = reviewed_decision_counts(ctx.workspace.store_path)
-            st.caption(
-                "The label store holds reviewed decisions on recordings "
-                + (", ".join(f"{rid:02d} ({n})" for rid, n in sorted(decisions.items())) or "none yet")
-                + ": Review decides them."
-            )
-        except IntentError as error:
-            st.caption(f"⚠ {error} Training with the reviewed labels will stop on it; choose the automatic labels.")
-        values = settings_form_ui(TRAIN_PREFIX)
-        submitted = st.form_submit_button("Start training", type="primary", key="train_submit")
+    except IntentError as error:
+        st.caption(f"⚠ {error} Training with the reviewed labels will stop on it; choose the automatic labels.")
+    values = settings_form_ui(TRAIN_PREFIX)
+    submitted = st.button("Start training", type="primary", key="train_submit")
     if not submitted:
         return None
     try:
@@ -341,13 +356,31 @@ def results_ui(ctx: context.StudioContext) -> None:
     if not versus.empty:
         st.markdown("**The paper's setup against the best preset** (mean over seeds; baselines on each model's windows)")
         st.dataframe(versus.style.format("{:.4f}", na_rep="–"), width="stretch")
-    curves = sorted(Path(folder).glob(f"runs/*/{CURVES_FILE}")) or sorted(Path(folder).glob(f"*{CURVES_FILE}"))
-    if curves:
-        st.markdown("**Training curves**")
-        picked = st.selectbox(
+    training_curves_ui(Path(folder))
+
+
+def training_curves_ui(folder: Path) -> None:
+    """One run's loss and accuracy per epoch, drawn from its history (zoom, hover, whole epochs);
+    a folder written before runs kept their history shows its pictures."""
+    histories = sorted(folder.glob(f"runs/*/{HISTORY_FILE}"))
+    curves = histories or sorted(folder.glob(f"runs/*/{CURVES_FILE}")) or sorted(folder.glob(f"*{CURVES_FILE}"))
+    if not curves:
+        return
+    st.markdown("**Training curves**")
+    picked = Path(
+        st.selectbox(
             "Run", [str(p) for p in curves], format_func=lambda p: Path(p).parent.name if "runs" in p else Path(p).name, key="ablation_run"
         )
-        st.image(picked)
+    )
+    if picked.name != HISTORY_FILE:
+        st.image(str(picked))
+        return
+    try:
+        history = json.loads(picked.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as error:
+        st.warning(f"{picked} cannot be read ({error}): expected the run's epochs as JSON, written by `ablate`.")
+        return
+    st.plotly_chart(history_figure(history), key="ablation_curves")
 
 
 def saved_models_ui(ctx: context.StudioContext) -> None:

@@ -212,10 +212,14 @@ with review_tab:
         rows = recording.tracks.index[recording.tracks["trackId"] == track_id].to_numpy()
         frames = recording.tracks["frame"].to_numpy()[rows]
         roads = result.roads.road.astype(str).to_numpy()[rows]
-        st.caption("Roads: " + " → ".join(f"{label} ({last - first + 1} frames)" for label, first, last in road_runs(roads, frames)))
+        guess = ""
         if predictions is not None and track_id in set(predictions["trackId"]):
             prediction = predictions.set_index("trackId").loc[track_id]
-            st.caption(f"Model: **{prediction['predicted']}** ({prediction['confidence']:.0%}) on the last window before the horizon")
+            guess = f" · Model: **{prediction['predicted']}** ({prediction['confidence']:.0%}) on the last window before the horizon"
+        # One line for both: at 1366x768 a second one pushed the loop's foot below the screen.
+        st.caption(
+            "Roads: " + " → ".join(f"{label} ({last - first + 1} frames)" for label, first, last in road_runs(roads, frames)) + guess
+        )
 
         scene = context.scene_cached(recording, result, roadmap_path)
         first, last = int(frames.min()), int(frames.max())

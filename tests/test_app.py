@@ -126,6 +126,30 @@ def test_models_page_trains_a_tiny_model_and_lists_it(tmp_path: Path, monkeypatc
     assert any("exists already" in error.value for error in app.error)
 
 
+def test_the_train_form_is_as_it_was_left_after_a_visit_to_another_page(tmp_path: Path, monkeypatch) -> None:
+    """#29: the form kept nothing of what was typed once the page was left (a st.form, unsubmitted)."""
+    from intent_core.model.presets import PRESETS
+
+    monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
+    app = _app().run()
+    app.switch_page("pages/models.py").run()
+    preset = next(name for name in PRESETS if name != app.selectbox(key="train_preset").value)
+    app.selectbox(key="train_preset").set_value(preset).run()
+    assert app.number_input(key="train_epochs").value == PRESETS[preset].settings.values()["epochs"]
+    app.text_input(key="train_name").set_value("kept-name").run()
+    app.number_input(key="train_epochs").set_value(7).run()
+    app.multiselect(key="test_ids").set_value([5]).run()
+    app.switch_page("pages/playback.py").run()
+    assert not app.exception
+    app.switch_page("pages/models.py").run()
+    assert not app.exception
+    assert app.selectbox(key="train_preset").value == preset
+    assert app.text_input(key="train_name").value == "kept-name"
+    assert app.number_input(key="train_epochs").value == 7
+    assert app.multiselect(key="test_ids").value == [5]
+    assert app.number_input(key="train_units").value == PRESETS[preset].settings.values()["units"], "the preset's other values"
+
+
 @pytest.mark.slow
 def test_review_page_stores_decisions_and_survives_a_new_session(tmp_path: Path, monkeypatch) -> None:
     from intent_core.store import LabelStore

@@ -228,6 +228,25 @@ def test_models_ablation_tab_shows_a_results_folder_and_names_a_wrong_one(tmp_pa
     assert app.selectbox(key="ablation_run").options == ["base_curves.png", "best_curves.png"]
     assert len(app.get("image")) == 1, "the chosen run's training curves"
 
+    # A folder whose runs kept their history: the curves are a chart (zoom, hover) on whole epochs.
+    fresh = tmp_path / "fresh"
+    for run, accuracies in (("base_s0", [0.5, 0.7, 0.8]), ("tanh_s0", [0.4, 0.6])):
+        (fresh / "runs" / run).mkdir(parents=True)
+        history = [{"epoch": i + 1, "train_loss": 1.0 - a, "val_loss": 1.1 - a, "train_accuracy": a, "val_accuracy": a - 0.05}
+                   for i, a in enumerate(accuracies)]  # fmt: skip
+        (fresh / "runs" / run / "history.json").write_text(json.dumps(history))
+        (fresh / "runs" / run / "curves.png").write_bytes(b"")  # the picture beside it is not shown
+    results.to_csv(fresh / "results.csv", index=False)
+    app.text_input(key="ablation_folder_typed").set_value(str(fresh)).run()
+    assert not app.exception and not app.error
+    assert app.selectbox(key="ablation_run").options == ["base_s0", "tanh_s0"]
+    app.selectbox(key="ablation_run").set_value(str(fresh / "runs" / "tanh_s0" / "history.json")).run()
+    (chart,) = [element for element in app.main if element.type == "plotly_chart"]
+    figure = json.loads(chart.proto.spec)
+    val_accuracy = next(trace for trace in figure["data"] if trace["name"] == "val accuracy")
+    assert val_accuracy["x"] == [1, 2] and val_accuracy["y"] == pytest.approx([0.35, 0.55])
+    assert figure["layout"]["xaxis"]["tickformat"] == "d" and figure["layout"]["yaxis2"]["range"] == [0, 1.02]
+
     app.text_input(key="ablation_folder_typed").set_value(str(tmp_path / "nowhere")).run()
     assert [error.value for error in app.error] == [
         f"{tmp_path / 'nowhere' / 'results.csv'} does not exist (expected a folder written by `python -m intent_core ablate`)."

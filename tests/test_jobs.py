@@ -145,3 +145,12 @@ def test_a_stale_start_lock_of_a_dead_process_is_taken_over(workspace: Path, mon
     assert started.name == "after a crash"
     assert not (manager.root / "start.lock").exists()
     _wait(manager, started.job_id)  # the spec is incomplete: the worker fails fast
+
+
+def test_a_job_says_how_long_it_has_been_running(tmp_path: Path) -> None:
+    from datetime import UTC, datetime
+
+    status = JobStatus(job_id="j", folder=tmp_path, kind="ablate", state="running", created="2026-12-18T10:00:00+00:00")
+    assert status.running_for_s(datetime(2026, 12, 18, 10, 1, 5, tzinfo=UTC)) == 65.0
+    assert status.running_for_s(datetime(2026, 12, 18, 9, 0, tzinfo=UTC)) == 0.0, "a clock set back reads as just started"
+    assert JobStatus(job_id="j", folder=tmp_path, kind="ablate", state="running", created="").running_for_s() is None

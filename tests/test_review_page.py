@@ -82,4 +82,4 @@ def test_both_model_pickers_open_on_the_shipped_model_and_show_its_guess(tmp_pat
     guess = review_predictions(IntentModel.load(Path(shipped)), recording, store.labels(1), roadmap).per_track.set_index("trackId")
     assert track in guess.index, "the first track in the queue is one the model predicts"
     expected = f"Model: **{guess.loc[track, 'predicted']}** ({guess.loc[track, 'confidence']:.0%})"
-    assert any(caption.value.startswith(expected) for caption in app.caption), expected
+    assert any(expected in caption.value for caption in app.caption), expected

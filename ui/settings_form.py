@@ -8,6 +8,7 @@ from typing import Any
 import streamlit as st
 
 from intent_core.model.settings import CONFIG_PARTS, ModelSettings, Setting, settings_of
+from ui.state import KEPT_PREFIX, keep, restore, set_kept
 
 
 def form_settings() -> list[Setting]:
@@ -30,10 +31,16 @@ def widget_value(setting: Setting, value: Any) -> Any:
 
 
 def fill_form(prefix: str, settings: ModelSettings) -> None:
-    """Put every setting of ``settings`` into its widget's state (a preset picked)."""
+    """Put every setting of ``settings`` into its widget's state and its kept copy (a preset
+    picked): the values outlive a visit to another page (:func:`ui.state.restore`)."""
     values = settings.values()
     for setting in form_settings():
-        st.session_state[widget_key(prefix, setting)] = widget_value(setting, values[setting.name])
+        set_kept(widget_key(prefix, setting), widget_value(setting, values[setting.name]))
+
+
+def form_filled(prefix: str) -> bool:
+    """Whether the form's values are kept in this session (filled once, by a preset)."""
+    return all(KEPT_PREFIX + widget_key(prefix, setting) in st.session_state for setting in form_settings())
 
 
 def _float_format(setting: Setting) -> str:
@@ -41,20 +48,27 @@ def _float_format(setting: Setting) -> str:
 
 
 def setting_widget(container: Any, prefix: str, setting: Setting) -> Any:
-    """One setting's widget in ``container``; returns its value."""
+    """One setting's widget in ``container``, given its kept value (:func:`fill_form` first) and
+    keeping every change; returns its value."""
     key = widget_key(prefix, setting)
+    restore(key, None)
+    kept = {"key": key, "help": setting.help, "on_change": keep, "args": (key,)}
     if setting.choices is not None:
-        return container.selectbox(setting.label, list(setting.choices), key=key, help=setting.help)
+        return container.selectbox(setting.label, list(setting.choices), **kept)
     if setting.kind is bool:
-        return container.checkbox(setting.label, key=key, help=setting.help)
+        return container.checkbox(setting.label, **kept)
     if setting.kind is int:
         return container.number_input(
-            setting.label, int(setting.minimum or 0), int(setting.maximum or 10**6), step=int(setting.step or 1), key=key, help=setting.help
+            setting.label, int(setting.minimum or 0), int(setting.maximum or 10**6), step=int(setting.step or 1), **kept
         )
     return container.number_input(
-        setting.label, float(setting.minimum or 0.0), float(setting.maximum or 1e6), step=setting.step, format=_float_format(setting),
-        key=key, help=setting.help,
-    )  # fmt: skip
+        setting.label,
+        float(setting.minimum or 0.0),
+        float(setting.maximum or 1e6),
+        step=setting.step,
+        format=_float_format(setting),
+        **kept,
+    )
 
 
 def settings_form_ui(prefix: str, columns: int = 4) -> dict[str, Any]:

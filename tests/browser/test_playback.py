@@ -305,3 +305,35 @@ def test_a_reload_keeps_the_frame_and_the_track(page, app_url: str) -> None:
         timeout=60_000,
     )
     assert_no_exception(page)
+
+
+# Whether any two of the id labels' boxes ({x, y} centres, width, height) overlap.
+LABELS_OVERLAP = """(labels) => labels.some((a, i) => labels.slice(i + 1).some((b) =>
+    Math.abs(a.x - b.x) * 2 < a.width + b.width && Math.abs(a.y - b.y) * 2 < a.height + b.height))"""
+
+
+def test_id_labels_never_draw_over_each_other(page, app_url: str) -> None:
+    """#29: ids of queued vehicles were drawn on top of each other."""
+    _open_player(page, f"{app_url}/?frame=600")
+    page.wait_for_function(f"() => document.querySelector('{PLAYER}').dataset.frame === '600'", timeout=30_000)
+    shown = page.evaluate(
+        f"""() => {{ const p = document.querySelector('{PLAYER}').__player, w = p.window, i = w.frames.indexOf(p.shownFrame());
+            return w.track.slice(w.offsets[i], w.offsets[i + 1]); }}"""
+    )
+    last = max(shown)  # placed last of all unless it is selected
+    _open_player(page, f"{app_url}/?frame=600&track={last}")
+    page.wait_for_function(f"(t) => document.querySelector('{PLAYER}').dataset.selected === t", arg=str(last), timeout=30_000)
+    # Four agents 2 px apart and one alone: the crowd's labels go around them, the lone one above.
+    spots = page.evaluate(
+        f"""() => document.querySelector('{PLAYER}').__player.constructor.placeLabels(
+            [[100, 100], [102, 100], [104, 100], [106, 100], [300, 300]], [14, 14, 14, 14, 7], 12, 14)"""
+    )
+    assert spots[4] == [300, 286], "a lone agent's id goes right above it"
+    boxes = [{"x": s[0], "y": s[1], "width": w + 2, "height": 14} for s, w in zip(spots, [14, 14, 14, 14, 7], strict=True) if s]
+    assert len(boxes) >= 4, f"the crowd's first ids find spots around it: {spots}"
+    assert not page.evaluate(LABELS_OVERLAP, boxes), spots
+    # On the map: the ids drawn at this frame, the selected one among them, none over another.
+    drawn = page.evaluate(f"() => document.querySelector('{PLAYER}').__player.labels")
+    assert any(label["track"] == last for label in drawn), "the selected agent's id is always drawn"
+    assert len(drawn) >= 5 and not page.evaluate(LABELS_OVERLAP, drawn), drawn
+    assert_no_exception(page)

@@ -189,8 +189,8 @@ def test_a_misprediction_opens_in_playback_at_its_frame_with_its_track(page, app
     page.goto(f"{app_url}/review")
     wait_for_app(page)
     page.get_by_role("tab", name="Mispredictions").click()
-    # The shipped model is chosen already (#29: the picker no longer opens on "choose a model").
-    assert "intent-base" in by_key(page, "rv_mis_model").first.inner_text(timeout=30_000)
+    # The shipped model is chosen already (#29: the picker no longer opens on "choose a model"):
+    # its mispredictions are listed without a pick.
     grid = by_key(page, "rv_mis_table").locator('[data-testid="stDataFrameResizable"]').first
     grid.wait_for(timeout=60_000)
     box = grid.bounding_box()

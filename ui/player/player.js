@@ -19,6 +19,23 @@ function formatTime(frame, rate) {
   return `${minutes}:${(seconds - 60 * minutes).toFixed(2).padStart(5, "0")}`;
 }
 
+// Where each id label goes, without two overlapping: label i (in priority order) tries above its
+// agent, then below, right and left of it; the first spot clear of every label placed before it
+// wins, and a label with no clear spot is left out (hover and click still name that agent).
+// anchors: [[u, v], ...] (px), widths: [px, ...]; returns [[x, y] centres or null, ...].
+function placeLabels(anchors, widths, height, offset) {
+  const placed = [], result = [];
+  for (let i = 0; i < anchors.length; i++) {
+    const [u, v] = anchors[i], w = widths[i] + 2, h = height + 2;
+    const spots = [[u, v - offset], [u, v + offset], [u + offset + w / 2, v], [u - offset - w / 2, v]];
+    const free = spots.find(([x, y]) => placed.every((box) =>
+      Math.abs(box[0] - x) * 2 >= box[2] + w || Math.abs(box[1] - y) * 2 >= box[3] + h));
+    if (free) { placed.push([free[0], free[1], w, h]); }
+    result.push(free || null);
+  }
+  return result;
+}
+
 // Index of the last element of the ascending array <= value (-1 when none).
 function floorIndex(array, value) {
   let low = 0, high = array.length - 1, found = -1;
@@ -499,6 +516,7 @@ class Player {
       ctx.arc(u, v, RING_PX * ratio, 0, 2 * Math.PI);
       ctx.stroke();
     }
+    this.labels = [];
     if (this.data.showIds) {
       ctx.font = `${12 * ratio}px sans-serif`;
       ctx.textAlign = "center";
@@ -506,12 +524,21 @@ class Player {
       ctx.lineWidth = 3 * ratio;
       ctx.strokeStyle = "rgba(30,30,30,0.9)";
       ctx.fillStyle = "#ffffff";
-      for (let i = 0; i < this.agentCount; i++) {
-        const [u, v] = this.toPx(rows.x[i], rows.y[i] + 2.4);
-        const text = String(w.track[rows.start + i]);
-        ctx.strokeText(text, u, v);
-        ctx.fillText(text, u, v);
-      }
+      // The selected and the hovered agent's ids first: they always find a spot.
+      const order = [...Array(this.agentCount).keys()].sort((a, b) => {
+        const rank = (i) => (w.track[rows.start + i] === this.selected ? 0 : w.track[rows.start + i] === this.hover ? 1 : 2);
+        return rank(a) - rank(b) || a - b;
+      });
+      const texts = order.map((i) => String(w.track[rows.start + i]));
+      const spots = placeLabels(
+        order.map((i) => this.toPx(rows.x[i], rows.y[i])), texts.map((text) => ctx.measureText(text).width), 12 * ratio, 14 * ratio,
+      );
+      spots.forEach((spot, k) => {
+        if (spot === null) { return; }
+        ctx.strokeText(texts[k], spot[0], spot[1]);
+        ctx.fillText(texts[k], spot[0], spot[1]);
+        this.labels.push({ track: Number(texts[k]), x: spot[0], y: spot[1], width: ctx.measureText(texts[k]).width, height: 12 * ratio });
+      });
     }
   }
 
@@ -596,6 +623,8 @@ class Player {
     this.root.dataset.strip = String(timeline.track);
   }
 }
+
+Player.placeLabels = placeLabels;  // for the browser tests
 
 export default function (component) {
   const { data, parentElement, setStateValue, setTriggerValue } = component;
