@@ -217,6 +217,15 @@ def _report_failures(what: str, failures: list[str]) -> int:
     return 1
 
 
+def _check_output_files(args: argparse.Namespace, what: str) -> None:
+    """``--out`` (a ``what`` file) and ``--frames-out``, before any work: not a folder, a name that fits."""
+    from intent_core.fileio import check_output_file
+
+    check_output_file(args.out, what)
+    if getattr(args, "frames_out", None) is not None:
+        check_output_file(args.frames_out, "per-frame CSV")
+
+
 def _cmd_label(args: argparse.Namespace) -> int:
     from intent_core.data import load_recording
     from intent_core.labelling import label_recording, write_frames_csv, write_labels_csv
@@ -226,6 +235,7 @@ def _cmd_label(args: argparse.Namespace) -> int:
         return _cmd_label_all(args)
     if args.engine != "local" or args.address or args.ship_data or args.import_to_store:
         raise IntentError("--engine ray, --address, --ship-data and --import label every recording: use them with --all.")
+    _check_output_files(args, "labels CSV")
 
     started = time.perf_counter()
     recording = load_recording(args.data, args.recording, workspace=args.workspace, dataset=args.dataset)
@@ -251,6 +261,7 @@ def _cmd_roadmap_from_map(args: argparse.Namespace) -> int:
     from intent_core.maps import roadmap_for_location
     from intent_core.maps.from_map import LEFT_OUT_REASONS
 
+    _check_output_files(args, "roadmap JSON")
     if args.out.exists() and not args.force:
         raise IntentError(f"{args.out} exists: pass --force to replace it (a roadmap someone edited would be lost).")
     started = time.perf_counter()
@@ -292,6 +303,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
     from intent_core.labelling.pipeline import frames_table
     from intent_core.roadmap import Roadmap
 
+    _check_output_files(args, "labels CSV")
     store = _store(args)
     if not args.all:
         args.recording = find_recording(args.data, args.recording, args.dataset).recording_id
@@ -854,6 +866,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     handler: Callable[[argparse.Namespace], int] = args.handler
     try:
+        from intent_core.fileio import check_output_name
+
+        # Every file or folder a command writes is named before it works (#32: a 250-byte model
+        # name failed after the whole training).
+        for name in ("out", "frames_out"):
+            if getattr(args, name, None) is not None:
+                check_output_name(getattr(args, name), f"--{name.replace('_', '-')}")
         return handler(args)
     except IntentError as error:
         print(f"error: {error}", file=sys.stderr)

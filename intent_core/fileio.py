@@ -9,6 +9,7 @@ import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Final
 
 from intent_core.errors import IntentError
 
@@ -41,9 +42,33 @@ def atomic_write_text(path: Path | str, text: str) -> None:
     atomic_write(path, write)
 
 
+MAX_NAME_BYTES: Final[int] = 200
+"""The longest file or folder name the project writes: file systems allow 255 bytes, and the
+staging copy of a write (``.NAME.xxxxxxxx.tmp``) adds 14, so longer names failed after the work."""
+
+
+def check_output_name(path: Path | str, what: str) -> None:
+    """Refuse, before any work, a ``what`` whose file or folder name is longer than MAX_NAME_BYTES."""
+    name = Path(path).name
+    size = len(os.fsencode(name))
+    if size > MAX_NAME_BYTES:
+        raise IntentError(
+            f"The {what} name {name[:40]}… is {size} bytes long: at most {MAX_NAME_BYTES} bytes (the file system allows 255 and "
+            "a safe write adds 14)."
+        )
+
+
+def check_output_file(path: Path | str, what: str) -> None:
+    """Refuse, before any work, a ``what`` file whose path is a folder or whose name is too long."""
+    check_output_name(path, what)
+    if Path(path).is_dir():
+        raise IntentError(f"{path} is a folder: expected the path of the {what} file to write.")
+
+
 def require_empty_folder(path: Path | str, force: bool, what: str) -> None:
     """Refuse to write ``what`` into a folder that holds files already, unless ``force``."""
     path = Path(path)
+    check_output_name(path, what)
     if path.exists() and not path.is_dir():
         raise IntentError(f"{path} is a file, not a folder (expected a folder for the {what}).")
     if not force and path.is_dir() and any(path.iterdir()):

@@ -94,6 +94,24 @@ def _write_json(path: Path, data: dict[str, Any]) -> None:
     atomic_write_text(path, json.dumps(data, indent=2))
 
 
+def process_identity(pid: int) -> str | None:
+    """What tells process ``pid`` from a later one given the same number: the boot and the
+    process's start time in clock ticks (Linux /proc; None where that cannot be read)."""
+    try:
+        with open("/proc/sys/kernel/random/boot_id", encoding="ascii") as boot, open(f"/proc/{pid}/stat", encoding="ascii") as stat:
+            return f"{boot.read().strip()}:{stat.read().rsplit(') ', 1)[1].split()[19]}"
+    except (OSError, IndexError):
+        return None
+
+
+def _job_alive(pid: int | None, identity: str | None) -> bool:
+    """Whether the process that ran a job still runs: its pid, and (where recorded) the same
+    process, not another one that was given the pid after a crash or a reboot."""
+    if not _pid_alive(pid):
+        return False
+    return identity is None or process_identity(int(pid or 0)) in (identity, None)
+
+
 def _pid_alive(pid: int | None) -> bool:
     if not pid:
         return False
@@ -123,6 +141,8 @@ class JobStatus:
     created: str = ""
     updated: str = ""
     pid: int | None = None
+    pid_identity: str | None = None
+    """:func:`process_identity` of ``pid`` (a status written before it was recorded has None)."""
     progress: float = 0.0
     message: str = ""
     history: list[dict[str, Any]] = field(default_factory=list)
@@ -153,7 +173,7 @@ class JobStatus:
         data = json.loads((folder / "status.json").read_text(encoding="utf-8"))
         data["folder"] = folder
         status = cls(**{key: data[key] for key in cls.__dataclass_fields__ if key in data})
-        if not status.finished and not _pid_alive(status.pid):
+        if not status.finished and not _job_alive(status.pid, status.pid_identity):
             # The worker is gone without a final word: it crashed or was killed.
             status.state = STATE_FAILED
             status.error = status.error or f"The worker stopped unexpectedly (see {folder / 'worker.log'})."
@@ -223,7 +243,7 @@ class JobManager:
             start_new_session=True,  # survives a restart of the app's server
         )
         log.close()
-        status.pid = process.pid
+        status.pid, status.pid_identity = process.pid, process_identity(process.pid)
         status.write()
         return status
 
@@ -233,7 +253,7 @@ class JobManager:
         folder = self.root / job_id
         (folder / "cancel").touch()
         status = JobStatus.read(folder)
-        if status.kind == "ablate" and not status.finished and status.pid is not None and _pid_alive(status.pid):
+        if status.kind == "ablate" and not status.finished and status.pid is not None and _job_alive(status.pid, status.pid_identity):
             import signal
 
             os.killpg(status.pid, signal.SIGTERM)
@@ -314,7 +334,7 @@ def run_job(folder: Path) -> int:
     configure_torch(leave_one_core=True)
     status = JobStatus.read(folder)
     spec = json.loads((folder / "spec.json").read_text(encoding="utf-8"))
-    status.state, status.pid = STATE_RUNNING, os.getpid()
+    status.state, status.pid, status.pid_identity = STATE_RUNNING, os.getpid(), process_identity(os.getpid())
     status.write()
 
     def cancelled() -> bool:
@@ -330,9 +350,15 @@ def run_job(folder: Path) -> int:
         status.state, status.error = STATE_FAILED, f"Unexpected {type(error).__name__}: {error} (details in {folder / 'worker.log'})."
     else:
         status.result = result
-        status.state = STATE_CANCELLED if result.get("cancelled") or cancelled() else STATE_DONE
+        # A training's result says whether it stopped early; a Cancel after its last epoch came
+        # too late to stop anything, and the model it saved is kept and said so.
+        stopped = result["cancelled"] if "cancelled" in result else cancelled()
+        late = not stopped and cancelled()
+        status.state = STATE_CANCELLED if stopped else STATE_DONE
         status.progress = 1.0 if status.state == STATE_DONE else status.progress
-        status.message = "cancelled" if status.state == STATE_CANCELLED else "finished"
+        status.message = (
+            "cancelled" if stopped else "finished: the cancel came after the last epoch, the model is kept" if late else "finished"
+        )
     status.write()
     return 0 if status.state == STATE_DONE else 1
 

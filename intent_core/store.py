@@ -10,12 +10,13 @@ pipeline's answer changes under a decided track, the track is flagged for re-rev
 
 from __future__ import annotations
 
+import contextlib
 import sqlite3
 import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from datetime import UTC, datetime
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import Any, Final
 
@@ -141,6 +142,10 @@ def _audit(
     )
 
 
+FUTURE_TOLERANCE_S: Final[float] = 300.0
+"""How far ahead of this machine's clock an imported decision may be dated (clocks drift)."""
+
+
 def _parse_time(text: str) -> datetime | None:
     try:
         parsed = datetime.fromisoformat(text)
@@ -162,12 +167,25 @@ class ImportReport:
     kept_newer: list[tuple[int, int]] = field(default_factory=list)
     changes: list[dict[str, Any]] = field(default_factory=list)
     dry_run: bool = False
+    future_dated: list[tuple[int, str]] = field(default_factory=list)
+    """(CSV line, updatedAt) of the rows refused for a time ahead of this machine's clock."""
+    taken_as_now: int = 0
+    """Rows dated in the future that ``overwrite`` took, at the import's own time."""
 
     def summary(self) -> str:
         verb = "would write" if self.dry_run else "wrote"
         text = f"{verb} {self.written} track(s), {self.unchanged} unchanged"
         if self.kept_newer:
             text += f"; kept {len(self.kept_newer)} newer decision(s); use --overwrite to replace them"
+        if self.future_dated:
+            line, stamp = self.future_dated[0]
+            text += (
+                f"; refused {len(self.future_dated)} row(s) dated in the future (line {line}: updatedAt {stamp}, more than "
+                f"{FUTURE_TOLERANCE_S // 60:.0f} min ahead of this machine's clock): correct the time or use --overwrite to take "
+                "them at the import's time"
+            )
+        if self.taken_as_now:
+            text += f"; {self.taken_as_now} row(s) dated in the future were taken at the import's time"
         return text
 
 
@@ -180,27 +198,87 @@ def _plain(value: Any) -> Any:
     return value
 
 
+WAIT_S: Final[float] = 10.0
+"""How long a read or a decision waits for another process's write (SQLite's busy timeout)."""
+IMPORT_WAIT_S: Final[float] = 300.0
+"""How long an import waits for another one: imports queue behind each other instead of failing."""
+HOLDER_SUFFIX: Final[str] = ".holder"
+"""Beside the store while a long write (an import) runs: who holds the write lock, for the message
+another process gets when it cannot wait any longer."""
+
+
+class LabelStoreError(IntentError):
+    """The label store file cannot be read or written: locked, read-only, damaged or not a store."""
+
+
+def _store_fault(path: Path, error: Exception) -> LabelStoreError:
+    """One sentence for a SQLite failure on the store at ``path``: what, where, what to do."""
+    text = str(getattr(error, "__cause__", None) or error) if "Execution failed" in str(error) else str(error)
+    if "locked" in text or "busy" in text:
+        holder = Path(str(path) + HOLDER_SUFFIX)
+        who = holder.read_text(encoding="utf-8", errors="replace").strip() if holder.is_file() else ""
+        held_by = f" by {who}" if who else " by another process (an import from the command line, or a second app)"
+        return LabelStoreError(
+            f"Label store {path} is busy: its write lock is held{held_by}; nothing was saved, try again when it is done."
+        )
+    if "readonly" in text or "read-only" in text:
+        return LabelStoreError(
+            f"Label store {path} is read-only (its file, folder or disk): nothing was saved; make it writable and retry."
+        )
+    if "malformed" in text or "not a database" in text or "file is encrypted" in text:
+        return LabelStoreError(
+            f"Label store {path} is damaged ({text}): nothing was read or written; restore it from a backup, or move it away to start a new store."
+        )
+    return LabelStoreError(f"Label store {path} cannot be used ({text}): nothing was saved.")
+
+
 class LabelStore:
-    """Labels of any number of recordings in one SQLite file. Safe for several processes."""
+    """Labels of any number of recordings in one SQLite file. Safe for several processes. Every
+    SQLite failure reaches the caller as one LabelStoreError sentence."""
 
     def __init__(self, path: Path | str) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        try:
-            with self._connect() as connection:
-                connection.execute("PRAGMA journal_mode=WAL")
-                connection.executescript(_SCHEMA)
-        except sqlite3.DatabaseError as error:
-            raise IntentError(f"Label store {self.path} is not a readable SQLite database ({error}).") from None
+        if self.path.is_file() and self.path.stat().st_size == 0:
+            # A store that was ever used has its tables: an empty file is a lost one, not a new one.
+            raise LabelStoreError(
+                f"Label store {self.path} is an empty file (0 bytes), not a new store: move it away to start a new one, "
+                "or put the backup of the store in its place."
+            )
+        with self._connect() as connection:
+            connection.execute("PRAGMA journal_mode=WAL")
+            connection.executescript(_SCHEMA)
 
     @contextmanager
-    def _connect(self) -> Iterator[sqlite3.Connection]:
-        connection = sqlite3.connect(self.path, timeout=10.0, isolation_level=None)
+    def _connect(self, wait_s: float | None = None) -> Iterator[sqlite3.Connection]:
+        try:
+            connection = sqlite3.connect(self.path, timeout=WAIT_S if wait_s is None else wait_s, isolation_level=None)
+        except sqlite3.Error as error:
+            raise _store_fault(self.path, error) from None
         connection.row_factory = sqlite3.Row
         try:
             yield connection
+        except (sqlite3.Error, pd.errors.DatabaseError) as error:
+            raise _store_fault(self.path, error) from None
         finally:
             connection.close()
+
+    @contextmanager
+    def _long_write(self, wait_s: float) -> Iterator[sqlite3.Connection]:
+        """A write transaction that may take a while (an import): it waits ``wait_s`` for another
+        one, and names this process beside the store while it holds the lock."""
+        import os
+        import sys
+
+        holder = Path(str(self.path) + HOLDER_SUFFIX)
+        with self._connect(wait_s=wait_s) as connection:
+            connection.execute("BEGIN IMMEDIATE")
+            with contextlib.suppress(OSError):  # a read-only folder: the message says "another process" instead
+                holder.write_text(f"process {os.getpid()} ({' '.join(sys.argv[:3])[:120]})", encoding="utf-8")
+            try:
+                yield connection
+            finally:
+                holder.unlink(missing_ok=True)
 
     # Reading ---------------------------------------------------------------------------------
 
@@ -268,8 +346,7 @@ class LabelStore:
         decisions. Returns counts of inserted, updated and flagged tracks."""
         counts = {"inserted": 0, "updated": 0, "flagged": 0}
         now = _now()
-        with self._connect() as connection:
-            connection.execute("BEGIN IMMEDIATE")
+        with self._long_write(WAIT_S) as connection:  # a page opening waits no longer than a decision
             existing = (
                 {
                     (row["recording_id"], row["track_id"]): dict(row)
@@ -438,11 +515,20 @@ class LabelStore:
         """
         report = ImportReport(dry_run=dry_run)
         now = _now()
-        with self._connect() as connection:
-            connection.execute("BEGIN IMMEDIATE")
-            for record in labels.to_dict("records"):
+        latest = datetime.fromisoformat(now) + timedelta(seconds=FUTURE_TOLERANCE_S)
+        with self._long_write(IMPORT_WAIT_S) as connection:  # a second import queues behind the first
+            for line, record in enumerate(labels.to_dict("records"), start=2):  # line 1 is the header
                 values = {db: _plain(record[csv]) for csv, db in _CSV_TO_DB.items()}
                 key = (int(values["recording_id"]), int(values["track_id"]))
+                # A time ahead of the clock (a laptop set wrong) would win every later comparison:
+                # it is refused, or with ``overwrite`` taken at the import's own time.
+                stamped = _parse_time(values["updated_at"] or "")
+                if stamped is not None and stamped > latest:
+                    if not overwrite:
+                        report.future_dated.append((line, str(values["updated_at"])))
+                        continue
+                    values["updated_at"] = now
+                    report.taken_as_now += 1
                 row = connection.execute("SELECT * FROM labels WHERE recording_id=? AND track_id=?", key).fetchone()
                 current = dict(row) if row is not None else None
                 changed = [c for c in list(values)[2:] if current is None or current[c] != values[c]]

@@ -43,23 +43,30 @@ except IntentError as error:
     st.stop()
 
 REVIEW_FOCUS_TRACK = "rv_focus_track"
-store = LabelStore(ctx.workspace.store_path)
 # Notices come and go; one fixed slot keeps the elements after it (the tabs) the same elements, so
 # entering a name does not re-create the tabs (which would flicker and reset the open tab).
 notices = st.container()
 import_key = ("rv_imported", str(ctx.source.folder), ctx.source.key, str(roadmap_path), roadmap_path.stat().st_mtime)
-if not st.session_state.get(str(import_key)):
-    counts = store.import_auto(result.labels)
-    st.session_state[str(import_key)] = True
-    if counts["flagged"]:
-        notices.warning(f"The automatic labels changed under {counts['flagged']} track(s) you had decided: they are flagged for re-review.")
 rid = recording.recording_id
-table = store.table(rid)
+try:
+    store = LabelStore(ctx.workspace.store_path)
+    if not st.session_state.get(str(import_key)):
+        counts = store.import_auto(result.labels)
+        st.session_state[str(import_key)] = True
+        if counts["flagged"]:
+            notices.warning(
+                f"The automatic labels changed under {counts['flagged']} track(s) you had decided: they are flagged for re-review."
+            )
+    table = store.table(rid)
+    progress = store.progress(rid)
+except IntentError as error:  # the store is locked, read-only or damaged: one sentence, and a way on
+    st.error(str(error))
+    st.button("Try again", key="rv_store_retry")
+    st.stop()
 annotator = ctx.annotator
 if not annotator:
     notices.info("Enter your annotator name in the sidebar: every decision is stored with it.")
 
-progress = store.progress(rid)
 reviewed, total = (int(progress.loc[rid, "reviewed"]), int(progress.loc[rid, "total"])) if rid in progress.index else (0, 0)
 progress_text = f"recording {rid:02d}: {reviewed} / {total} tracks reviewed"
 
@@ -152,7 +159,11 @@ with review_tab:
             st.session_state[state.REVIEW_POSITION] = position + step
 
         def undo() -> None:
-            undone = store.undo_last(annotator) if annotator else None
+            try:
+                undone = store.undo_last(annotator) if annotator else None
+            except IntentError as error:
+                state.flash("rv", "error", str(error))
+                return
             if undone is not None and undone.recording_id == rid:
                 st.session_state[REVIEW_FOCUS_TRACK] = undone.track_id
             state.flash(

@@ -17,6 +17,7 @@ from safetensors.numpy import load_file
 
 from intent_core.cli import main
 from intent_core.constants import MANEUVER_LEFT, MANEUVER_RIGHT, MANEUVER_STRAIGHT
+from intent_core.errors import IntentError
 
 TINY_MODEL = ("--epochs", "1", "--layers", "1", "--units", "4", "--features", "5")
 
@@ -188,3 +189,35 @@ def test_a_switch_flags_help_says_what_the_flag_does(capsys) -> None:
     text = " ".join(capsys.readouterr().out.split())
     assert "--no-balance switch off: undersample the majority class of the training windows" in text
     assert "--bidirectional switch on: bidirectional first layer" in text
+
+
+def test_an_output_name_too_long_or_a_folder_for_a_file_is_refused_before_any_work(small_dataset_dir: Path, tmp_path: Path, capsys) -> None:
+    """#32: a 242-255 byte model name failed after the whole training (the staging name passed
+    255 bytes); a folder given as --out of a CSV printed "unexpected IsADirectoryError"."""
+    import time
+
+    started = time.perf_counter()
+    long_name = "m" * 230
+    argv = ["train", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", *TINY_MODEL, "--labels", "auto"]
+    status, _, stderr = _run(capsys, *argv, "--out", str(tmp_path / long_name))
+    assert status == 1 and "is 230 bytes long: at most 200 bytes" in stderr and "unexpected" not in stderr
+    assert not (tmp_path / long_name).exists()
+    assert time.perf_counter() - started < 5, "refused before the recordings were even read"
+    status, _, stderr = _run(capsys, "label", "--data", str(small_dataset_dir), "--recording", "7", "--out", str(tmp_path))
+    assert status == 1 and stderr.strip() == f"error: {tmp_path} is a folder: expected the path of the labels CSV file to write."
+    out = tmp_path / "l.csv"
+    status, _, stderr = _run(
+        capsys, "label", "--data", str(small_dataset_dir), "--recording", "7", "--out", str(out), "--frames-out", str(tmp_path)
+    )
+    assert status == 1 and "is a folder: expected the path of the per-frame CSV file" in stderr and not out.exists()
+    status, _, stderr = _run(capsys, "export", "--data", str(small_dataset_dir), "--recording", "7", "--out", str(tmp_path / ("e" * 201)))
+    assert status == 1 and "is 201 bytes long" in stderr
+
+
+def test_a_model_name_too_long_is_refused_with_the_limit(tmp_path: Path) -> None:
+    from intent_core.experiments import check_model_name
+    from intent_core.workspace import Workspace
+
+    with pytest.raises(IntentError, match="is 256 bytes long: at most 200 bytes"):
+        check_model_name("n" * 256, Workspace(tmp_path))
+    assert check_model_name("n" * 200, Workspace(tmp_path)) == Workspace(tmp_path).model_dir("n" * 200)

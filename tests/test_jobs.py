@@ -154,3 +154,44 @@ def test_a_job_says_how_long_it_has_been_running(tmp_path: Path) -> None:
     assert status.running_for_s(datetime(2026, 12, 18, 10, 1, 5, tzinfo=UTC)) == 65.0
     assert status.running_for_s(datetime(2026, 12, 18, 9, 0, tzinfo=UTC)) == 0.0, "a clock set back reads as just started"
     assert JobStatus(job_id="j", folder=tmp_path, kind="ablate", state="running", created="").running_for_s() is None
+
+
+def test_a_pid_given_to_another_process_is_not_the_job(workspace: Path) -> None:
+    """#32: after a crash or a reboot the pid in status.json may belong to another process; the
+    job then counted as running forever and no new job could start."""
+    import os
+
+    from intent_core.jobs import process_identity
+
+    manager = JobManager(workspace)
+    for job_id, identity in (("reused", "another-boot:12345"), ("ours", process_identity(os.getpid()))):
+        folder = manager.root / job_id
+        folder.mkdir()
+        JobStatus(job_id=job_id, folder=folder, kind="train", state="running", pid=os.getpid(), pid_identity=identity).write()
+    reused = manager.get("reused")
+    assert reused.state == STATE_FAILED and "stopped unexpectedly" in reused.error
+    assert manager.get("ours").state == "running", "the same process (this one) still counts"
+    assert identity is not None and identity.count(":") == 1
+
+
+def test_a_cancel_after_the_last_epoch_keeps_the_model_and_says_so(workspace: Path, monkeypatch) -> None:
+    """#32: it said "cancelled" while the model was saved and listed."""
+    import json
+
+    import intent_core.jobs as jobs
+
+    folder = JobManager(workspace).root / "late"
+    folder.mkdir()
+    (folder / "spec.json").write_text(json.dumps({"kind": "train", **_train_spec(workspace, workspace / "models" / "m", epochs=1)}))
+    JobStatus(job_id="late", folder=folder, kind="train", state="queued").write()
+
+    def trained_then_cancelled(spec, status, cancelled) -> dict:
+        (folder / "cancel").touch()  # pressed while the model was being saved
+        return {"model_dir": spec.out_dir, "cancelled": False}
+
+    monkeypatch.setattr(jobs, "_train", trained_then_cancelled)
+    monkeypatch.setattr(jobs, "configure_torch", lambda **_: 1)
+    monkeypatch.setattr(jobs, "run_in_background", lambda: None)
+    assert jobs.run_job(folder) == 0
+    status = JobStatus.read(folder)
+    assert status.state == STATE_DONE and "the cancel came after the last epoch, the model is kept" in status.message

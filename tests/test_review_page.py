@@ -83,3 +83,34 @@ def test_both_model_pickers_open_on_the_shipped_model_and_show_its_guess(tmp_pat
     assert track in guess.index, "the first track in the queue is one the model predicts"
     expected = f"Model: **{guess.loc[track, 'predicted']}** ({guess.loc[track, 'confidence']:.0%})"
     assert any(expected in caption.value for caption in app.caption), expected
+
+
+def test_a_damaged_empty_or_busy_store_is_one_sentence_on_the_page(tmp_path: Path, monkeypatch) -> None:
+    """#32: random bytes, a 0-byte file or a held write lock gave a raw traceback on Review."""
+    import sqlite3
+
+    import intent_core.store as store_module
+
+    monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
+    path = tmp_path / "ws" / "labels.sqlite"
+    path.parent.mkdir(parents=True)
+    for content, expected in ((b"\x8f\x00 random bytes " * 64, "is damaged"), (b"", "is an empty file (0 bytes), not a new store")):
+        path.write_bytes(content)
+        app = _page("pages/review.py")
+        assert not app.exception, app.exception
+        assert [error.value for error in app.error] and expected in app.error[0].value, [error.value for error in app.error]
+        assert path.read_bytes() == content, "the file is left as it was"
+    path.unlink()
+    LabelStore(path)  # a good, new store; then another process holds its write lock
+    monkeypatch.setattr(store_module, "WAIT_S", 0.2)
+    holder = sqlite3.connect(path, isolation_level=None)
+    holder.execute("BEGIN IMMEDIATE")
+    try:
+        app = _page("pages/review.py")
+        assert not app.exception and "is busy: its write lock is held by another process" in app.error[0].value
+        assert app.button(key="rv_store_retry")
+    finally:
+        holder.execute("ROLLBACK")
+        holder.close()
+    app.button(key="rv_store_retry").click().run()
+    assert not app.exception and not app.error, "once the lock is gone the page opens"

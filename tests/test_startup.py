@@ -80,6 +80,6 @@ def test_torch_warms_up_on_a_thread_of_its_own_once() -> None:
         "threads.warm_torch_in_background(); assert threads._warm_up is first\n"
         "first.join(timeout=120)\n"
         "import torch\n"
-        "assert torch.get_num_threads() == threads.torch_threads(), torch.get_num_threads()\n"
+        "assert torch.get_num_threads() == threads.APP_TORCH_THREADS, torch.get_num_threads()\n"
     )
     assert "torch" in _modules_after(code)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 import pandas as pd
@@ -129,8 +130,77 @@ def test_bad_decisions_and_a_corrupt_store_give_one_sentence(auto_labels: pd.Dat
         store.decide(7, track, expected_version=0, annotator="ana", maneuver="sideways")
     broken = tmp_path / "broken.sqlite"
     broken.write_bytes(b"this is not sqlite" * 100)
-    with pytest.raises(IntentError, match="not a readable SQLite database"):
+    with pytest.raises(IntentError, match=r"is damaged \(file is not a database\): nothing was read or written; restore it"):
         LabelStore(broken)
+
+
+def test_every_store_fault_is_one_sentence_and_loses_nothing(auto_labels: pd.DataFrame, tmp_path: Path, monkeypatch) -> None:
+    """#32: truncated or damaged files, a held write lock and a read-only file gave raw sqlite3
+    errors; a 0-byte file was taken as a new, empty store."""
+    import sqlite3
+
+    import intent_core.store as store_module
+    from intent_core.store import LabelStoreError
+
+    path = tmp_path / "labels.sqlite"
+    store, track = _decided_store(auto_labels, path)
+    decided = store.get(7, track).values
+
+    empty = tmp_path / "empty.sqlite"
+    empty.touch()
+    with pytest.raises(LabelStoreError, match="is an empty file \\(0 bytes\\), not a new store"):
+        LabelStore(empty)
+    assert empty.stat().st_size == 0, "nothing written into it"
+
+    truncated = tmp_path / "truncated.sqlite"
+    truncated.write_bytes(path.read_bytes()[:100])
+    with pytest.raises(LabelStoreError, match=r"damaged|cannot be used"):
+        LabelStore(truncated).table()
+
+    # Another process holds the write lock (a long import): a decision waits, then one sentence
+    # that names the holder; the decision made before is still there.
+    monkeypatch.setattr(store_module, "WAIT_S", 0.2)
+    holder = sqlite3.connect(path, isolation_level=None)
+    holder.execute("BEGIN IMMEDIATE")
+    (tmp_path / "labels.sqlite.holder").write_text("process 4242 (python -m intent_core import)")
+    with pytest.raises(
+        LabelStoreError, match=r"is busy: its write lock is held by process 4242 \(python -m intent_core import\); nothing was saved"
+    ):
+        store.decide(7, track, expected_version=store.get(7, track).version, annotator="bo", maneuver="right")
+    holder.execute("ROLLBACK")
+    holder.close()
+    (tmp_path / "labels.sqlite.holder").unlink()
+    assert store.get(7, track).values == decided
+
+    # A file that may be read and not written (a read-only mode; as root, chmod alone stops nothing).
+    real_connect = sqlite3.connect
+    monkeypatch.setattr(store_module.sqlite3, "connect", lambda target, **kw: real_connect(f"file:{target}?mode=ro", uri=True, **kw))
+    with pytest.raises(LabelStoreError, match=r"is read-only \(its file, folder or disk\): nothing was saved"):
+        store.decide(7, track, expected_version=store.get(7, track).version, annotator="bo", maneuver="right")
+    monkeypatch.setattr(store_module.sqlite3, "connect", real_connect)
+    assert store.get(7, track).values == decided
+
+
+def test_a_second_import_queues_behind_the_first(auto_labels: pd.DataFrame, tmp_path: Path, monkeypatch) -> None:
+    """#32: a second concurrent import failed after 10 s; it now waits for the first (IMPORT_WAIT_S)."""
+    import sqlite3
+    import threading
+
+    path = tmp_path / "labels.sqlite"
+    store, _ = _decided_store(auto_labels, path)
+    exported = store.labels()
+    second = LabelStore(path)
+    holder = sqlite3.connect(path, isolation_level=None, check_same_thread=False)
+    holder.execute("BEGIN IMMEDIATE")
+    release = threading.Timer(1.5, lambda: holder.execute("ROLLBACK"))
+    release.start()
+    import intent_core.store as store_module
+
+    monkeypatch.setattr(store_module, "WAIT_S", 0.2)  # a decision would give up long before
+    report = second.import_csv(exported)
+    release.join()
+    holder.close()
+    assert report.unchanged == len(exported)
 
 
 def test_a_decision_that_changes_nothing_writes_nothing(auto_labels: pd.DataFrame, tmp_path: Path) -> None:
@@ -192,13 +262,37 @@ def test_a_newer_export_replaces_an_older_decision_with_audit(auto_labels: pd.Da
     # bo decided first; alice's later decision arrives in her export.
     path = tmp_path / "alice.csv"
     labels = source.labels()
-    labels.loc[labels["trackId"] == track, "updatedAt"] = "2999-01-01T00:00:00+00:00"
+    later = (datetime.now(UTC) + timedelta(seconds=60)).isoformat(timespec="seconds")  # within the clocks' tolerance
+    labels.loc[labels["trackId"] == track, "updatedAt"] = later
     write_labels_csv(labels, path)
     report = target.import_csv(read_labels_csv(path))
-    assert report.written == 1 and not report.kept_newer
+    assert report.written == 1 and not report.kept_newer and not report.future_dated
     assert target.get(7, track).values["maneuver"] == "left"
     last = target.audit(7, track).iloc[-1]
     assert (last["annotator"], last["field"], last["old"], last["new"]) == ("alice", "maneuver", "right", "left")
+
+
+def test_a_row_dated_in_the_future_is_refused_with_its_line(auto_labels: pd.DataFrame, tmp_path: Path) -> None:
+    """#32: a row dated 2099 (a laptop's clock ahead) replaced today's correction on a plain import."""
+    source, track = _decided_store(auto_labels, tmp_path / "a.sqlite")
+    target = LabelStore(tmp_path / "b.sqlite")
+    target.import_auto(auto_labels)
+    target.decide(7, track, expected_version=target.get(7, track).version, annotator="bo", maneuver="right")
+    labels = source.labels()
+    labels.loc[labels["trackId"] == track, "updatedAt"] = "2099-01-01T00:00:00+00:00"
+    path = tmp_path / "ahead.csv"
+    write_labels_csv(labels, path)
+    line = int(labels.reset_index(drop=True).index[labels["trackId"].to_numpy() == track][0]) + 2
+    report = target.import_csv(read_labels_csv(path))
+    assert report.future_dated == [(line, "2099-01-01T00:00:00+00:00")] and report.written == 0
+    assert (
+        f"refused 1 row(s) dated in the future (line {line}: updatedAt 2099-01-01T00:00:00+00:00, more than 5 min ahead" in report.summary()
+    )
+    assert target.get(7, track).values["maneuver"] == "right", "today's decision stays"
+    taken = target.import_csv(read_labels_csv(path), overwrite=True)
+    assert taken.written == 1 and taken.taken_as_now == 1
+    stored = datetime.fromisoformat(target.get(7, track).values["updated_at"])
+    assert abs((stored - datetime.now(UTC)).total_seconds()) < 60, "kept at the import's own time, not 2099"
 
 
 @pytest.mark.slow

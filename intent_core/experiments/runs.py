@@ -24,7 +24,7 @@ from intent_core.constants import STATUS_AUTO
 from intent_core.data import Recording, RecordingMeta, adapter_for, find_recording, load_recording
 from intent_core.data.resample import resample_labels, resample_recording
 from intent_core.errors import IntentError
-from intent_core.fileio import atomic_write_text, require_empty_folder, staged_folder
+from intent_core.fileio import atomic_write_text, check_output_name, require_empty_folder, staged_folder
 from intent_core.labelling import label_recording, read_labels_csv
 from intent_core.model.checkpoint import CURVES_FILE, METRICS_FILE, IntentModel
 from intent_core.model.features import MANEUVER_CLASSES
@@ -479,6 +479,7 @@ def check_model_name(name: str, workspace: Workspace) -> Path:
     """The folder a new model called ``name`` goes to; IntentError for a bad or taken name."""
     if not re.fullmatch(MODEL_NAME_PATTERN, name or ""):
         raise IntentError(f"Model name {name!r} may only hold letters, digits, '-' and '_'.")
+    check_output_name(name, "model folder")
     folder = workspace.model_dir(name)
     if folder.exists():
         raise IntentError(f"A model named {name!r} exists already in {workspace.models_dir}: choose another name.")

@@ -37,6 +37,8 @@ METRICS_FILE: Final[str] = "metrics.json"
 HISTORY_FILE: Final[str] = "history.json"
 CURVES_FILE: Final[str] = "curves.png"
 MEMBERS_DIR: Final[str] = "members"
+MAX_JSON_BYTES: Final[int] = 4 * 1024 * 1024
+"""The largest config, metrics or history file read (the shipped model's are 3-15 KB)."""
 
 
 class ModelFileError(IntentError, ValueError):
@@ -83,6 +85,11 @@ def read_json(path: Path, what: str) -> dict[str, Any]:
     """A JSON object from ``path``; ModelFileError naming ``what`` when it is missing or broken."""
     if not path.is_file():
         raise ModelFileError(f"{what} {path} is missing.")
+    size = path.stat().st_size
+    if size > MAX_JSON_BYTES:
+        raise ModelFileError(
+            f"{what} {path} is {size / 2**20:.0f} MB: at most {MAX_JSON_BYTES // 2**20} MB is read (a model's are a few KB)."
+        )
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as error:
@@ -154,8 +161,9 @@ class IntentModel:
         return folder
 
     @classmethod
-    def load(cls, folder: Path | str) -> IntentModel:
-        """Load a model folder; every problem is one ModelFileError sentence."""
+    def load(cls, folder: Path | str, *, _nested: bool = False) -> IntentModel:
+        """Load a model folder; every problem is one ModelFileError sentence. Members of an
+        ensemble (``_nested``) may not list members of their own."""
         folder = Path(folder)
         if not folder.is_dir():
             raise ModelFileError(f"Model folder {folder} does not exist (expected {CONFIG_FILE} and {WEIGHTS_FILE} in it).")
@@ -175,6 +183,10 @@ class IntentModel:
             raise ModelFileError(
                 f"Model config {folder / CONFIG_FILE} is incomplete or invalid ({type(error).__name__}: {error})."
             ) from None
+        if architecture.num_classes != len(MANEUVER_CLASSES):
+            raise ModelFileError(
+                f"Model config {folder / CONFIG_FILE} has {architecture.num_classes} output classes (expected {len(MANEUVER_CLASSES)})."
+            )
         if len(standardiser.mean) != architecture.input_size or len(window.input_names) != architecture.input_size:
             raise ModelFileError(
                 f"Model config {folder / CONFIG_FILE} is inconsistent: {len(window.input_names)} inputs, "
@@ -205,10 +217,15 @@ class IntentModel:
             "ensemble_members",
         }
         members = []
-        for relative in config.get("ensemble_members", [])[:MAX_ENSEMBLE]:
-            member = cls.load(folder / str(relative)) if str(relative).startswith(f"{MEMBERS_DIR}/") else None
-            if member is None or member.window != window:
-                raise ModelFileError(f"Model {folder}: ensemble member {relative!r} is missing or has another window than the model.")
+        listed = config.get("ensemble_members", [])
+        if not isinstance(listed, list) or len(listed) > MAX_ENSEMBLE:
+            raise ModelFileError(f"Model config {folder / CONFIG_FILE}: ensemble_members must be a list of at most {MAX_ENSEMBLE} folders.")
+        if _nested and listed:
+            raise ModelFileError(f"Model {folder}: an ensemble member lists members of its own ({listed!r}): members are plain models.")
+        for relative in listed:
+            member = cls.load(_member_folder(folder, relative), _nested=True)
+            if member.window != window:
+                raise ModelFileError(f"Model {folder}: ensemble member {relative!r} has another window than the model.")
             members.append(member)
         return cls(
             network=network,
@@ -224,6 +241,18 @@ class IntentModel:
         from intent_core.model.inference import RecordingPredictor
 
         return RecordingPredictor(self, recording, excluded, roadmap)
+
+
+def _member_folder(folder: Path, relative: object) -> Path:
+    """The folder of an ensemble member listed as ``relative``: a folder right inside the model's
+    ``members/``, after resolving links and ``..`` (never the model itself or another folder)."""
+    members = (folder / MEMBERS_DIR).resolve()
+    target = (folder / str(relative)).resolve() if isinstance(relative, str) else None
+    if target is None or target.parent != members or not target.is_dir():
+        raise ModelFileError(
+            f"Model {folder}: ensemble member {relative!r} is not a folder inside {folder / MEMBERS_DIR} (expected '{MEMBERS_DIR}/<k>')."
+        )
+    return target
 
 
 def read_metrics(folder: Path | str) -> dict[str, Any] | None:

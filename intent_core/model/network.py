@@ -16,7 +16,7 @@ import torch
 from torch import nn
 
 from intent_core.model.features import MANEUVER_CLASSES
-from intent_core.model.settings import MAX_INPUT_SIZE, MAX_LAYERS, MAX_UNITS, ArchitectureConfig
+from intent_core.model.settings import MAX_CLASSES, MAX_INPUT_SIZE, MAX_LAYERS, MAX_UNITS, ArchitectureConfig
 
 
 @dataclass(frozen=True)
@@ -40,6 +40,8 @@ class ModelConfig:
                 f"layers, units and input_size may be at most {MAX_LAYERS}, {MAX_UNITS} and {MAX_INPUT_SIZE}, "
                 f"got {self.layers}, {self.units}, {self.input_size}"
             )
+        if not 2 <= self.num_classes <= MAX_CLASSES:
+            raise ValueError(f"num_classes must be between 2 and {MAX_CLASSES}, got {self.num_classes}")
         ArchitectureConfig.from_dict(asdict(self))  # the architecture's own checks (activation, dropout, l2)
 
     @classmethod

@@ -9,6 +9,7 @@ builds its choices from here without paying for torch on ``--help`` or ``label``
 
 from __future__ import annotations
 
+import math
 from dataclasses import MISSING, asdict, dataclass, field, fields, replace
 from typing import Any, ClassVar, Final, TypeVar
 
@@ -44,6 +45,13 @@ MAX_LAYERS: Final[int] = 8
 MAX_UNITS: Final[int] = 1024
 MAX_INPUT_SIZE: Final[int] = 64
 MAX_ENSEMBLE: Final[int] = 8
+MAX_FRAME_RATE_HZ: Final[float] = 1000.0
+MIN_FRAME_RATE_HZ: Final[float] = 0.1
+MAX_WINDOW_S: Final[float] = 10.0
+"""The longest window and stride a model may hold, as the settings offer them (bounds a config
+file read from disk too: a million-frame window would allocate gigabytes on load)."""
+MAX_HORIZON_S: Final[float] = 10.0
+MAX_CLASSES: Final[int] = 16
 
 
 @dataclass(frozen=True)
@@ -165,16 +173,18 @@ class WindowConfig:
     )  # fmt: skip
 
     def __post_init__(self) -> None:
-        if not self.frame_rate_hz > 0:
-            raise ValueError(f"frame_rate_hz must be positive, got {self.frame_rate_hz}")
+        if not MIN_FRAME_RATE_HZ <= self.frame_rate_hz <= MAX_FRAME_RATE_HZ:
+            raise ValueError(f"frame_rate_hz must be between {MIN_FRAME_RATE_HZ:g} and {MAX_FRAME_RATE_HZ:g}, got {self.frame_rate_hz}")
         feature_columns(self.feature_set)
         encoded_names(self.columns, self.encoding)
-        if self.window_frames < 1:
-            raise ValueError(f"window_frames must be at least 1, got {self.window_frames}")
-        if self.stride_frames < 1:
-            raise ValueError(f"stride_frames must be at least 1, got {self.stride_frames}")
-        if self.horizon_s < 0:
-            raise ValueError(f"horizon_s must not be negative, got {self.horizon_s}")
+        # Whole frames up to MAX_WINDOW_S (the settings' own maximum, rounded up to a frame).
+        most_frames = math.ceil(MAX_WINDOW_S * self.frame_rate_hz)
+        if not 1 <= self.window_frames <= most_frames:
+            raise ValueError(f"window_frames must be between 1 and {most_frames} ({MAX_WINDOW_S:g} s), got {self.window_frames}")
+        if not 1 <= self.stride_frames <= most_frames:
+            raise ValueError(f"stride_frames must be between 1 and {most_frames} ({MAX_WINDOW_S:g} s), got {self.stride_frames}")
+        if not 0 <= self.horizon_s <= MAX_HORIZON_S:
+            raise ValueError(f"horizon_s must be between 0 and {MAX_HORIZON_S:g} s, got {self.horizon_s}")
 
     @property
     def columns(self) -> tuple[str, ...]:

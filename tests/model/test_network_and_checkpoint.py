@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -196,6 +197,20 @@ def test_weights_load_without_executing_code(tmp_path: Path) -> None:
         (lambda c: c.update(features=["xCenter", "yCenter", "heading", "xVelocity", "latVelocity"]), "lists features"),
         (lambda c: c["normalisation"].update(std=[1.0, 0.0, 1.0, 1.0, 1.0]), "positive, finite deviations"),
         (lambda c: c["normalisation"].update(mean=[float("nan")] * 5), "finite means"),
+        # #32: bounded before anything is allocated (a million-frame window took 95 s and 6.4 GB).
+        (lambda c: c["window"].update(window_frames=1_000_000), "window_frames must be between 1 and 250 (10 s), got 1000000"),
+        (lambda c: c["window"].update(window_frames=10**12), "window_frames must be between 1 and 250"),
+        (lambda c: c["window"].update(window_frames=1e400), "OverflowError"),
+        (lambda c: c["window"].update(frame_rate_hz=1e5), "frame_rate_hz must be between 0.1 and 1000"),
+        (lambda c: c["window"].update(horizon_s=1e308), "horizon_s must be between 0 and 10 s"),
+        (lambda c: c["architecture"].update(num_classes=10**9), "num_classes must be between 2 and 16"),
+        (lambda c: c["architecture"].update(num_classes=4), "has 4 output classes (expected 3)"),
+        (lambda c: c.update(ensemble_members="members/1"), "ensemble_members must be a list of at most 8 folders"),
+        (lambda c: c.update(ensemble_members=["members/1"] * 9), "ensemble_members must be a list of at most 8 folders"),
+        (lambda c: c.update(ensemble_members=["members/.."]), "ensemble member 'members/..' is not a folder inside"),
+        (lambda c: c.update(ensemble_members=["members/../../elsewhere"]), "is not a folder inside"),
+        (lambda c: c.update(ensemble_members=["members/absent"]), "ensemble member 'members/absent' is not a folder inside"),
+        (lambda c: c.update(ensemble_members=[7]), "ensemble member 7 is not a folder inside"),
     ],
 )
 def test_an_out_of_bounds_or_inconsistent_config_is_refused(tmp_path: Path, edit, expected: str) -> None:
@@ -205,7 +220,40 @@ def test_an_out_of_bounds_or_inconsistent_config_is_refused(tmp_path: Path, edit
     config = json.loads(config_path.read_text())
     edit(config)
     config_path.write_text(json.dumps(config))
-    with pytest.raises(ModelFileError, match=expected.replace("(", "\\(").replace("[", "\\[")):
+    with pytest.raises(ModelFileError, match=re.escape(expected)):
+        IntentModel.load(folder)
+
+
+def test_ensemble_members_lie_inside_the_model_and_list_no_members(tmp_path: Path) -> None:
+    """#32: ``members/../../elsewhere`` loaded another folder's network; ``members/..`` loaded the
+    model itself about 370 times (815 MB) before an OSError."""
+    folder = tmp_path / "m"
+    _saved_model(folder)
+    _saved_model(tmp_path / "elsewhere")
+    (folder / "members").mkdir()
+    _saved_model(folder / "members" / "1")
+    config_path = folder / "config.json"
+    config = json.loads(config_path.read_text())
+    config_path.write_text(json.dumps({**config, "ensemble_members": ["members/1"]}))
+    assert len(IntentModel.load(folder).members) == 1
+    (folder / "members" / "2").symlink_to(tmp_path / "elsewhere")  # a link out of the folder
+    config_path.write_text(json.dumps({**config, "ensemble_members": ["members/2"]}))
+    with pytest.raises(ModelFileError, match="ensemble member 'members/2' is not a folder inside"):
+        IntentModel.load(folder)
+    member_config = folder / "members" / "1" / "config.json"
+    member_config.write_text(json.dumps({**json.loads(member_config.read_text()), "ensemble_members": ["members/1"]}))
+    config_path.write_text(json.dumps({**config, "ensemble_members": ["members/1"]}))
+    with pytest.raises(ModelFileError, match="an ensemble member lists members of its own"):
+        IntentModel.load(folder)
+
+
+def test_an_oversized_config_is_refused_unread(tmp_path: Path) -> None:
+    folder = tmp_path / "m"
+    _saved_model(folder)
+    config_path = folder / "config.json"
+    config = json.loads(config_path.read_text())
+    config_path.write_text(json.dumps({**config, "padding": "x" * (5 * 2**20)}))
+    with pytest.raises(ModelFileError, match=r"is 5 MB: at most 4 MB is read"):
         IntentModel.load(folder)
 
 

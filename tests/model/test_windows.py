@@ -142,8 +142,21 @@ def test_window_config_validates_and_round_trips() -> None:
     config = WindowConfig(feature_set="7", window_frames=25, stride_frames=6, horizon_s=1.5)
     assert WindowConfig.from_dict(config.to_dict()) == config
     assert config.horizon_frames(25.0) == 38
-    with pytest.raises(ValueError, match="window_frames must be at least 1, got 0"):
+    with pytest.raises(ValueError, match=r"window_frames must be between 1 and 250 \(10 s\), got 0"):
         WindowConfig(window_frames=0)
+    # A config read from disk is bounded before anything is allocated (#32).
+    with pytest.raises(ValueError, match="window_frames must be between 1 and 250"):
+        WindowConfig(window_frames=251)
+    assert WindowConfig(window_frames=100, frame_rate_hz=10.0).window_s == 10.0
+    for bad, message in (
+        ({"frame_rate_hz": 1e5}, "frame_rate_hz must be between 0.1 and 1000"),
+        ({"frame_rate_hz": float("nan")}, "frame_rate_hz must be between"),
+        ({"horizon_s": 1e308}, "horizon_s must be between 0 and 10 s"),
+        ({"horizon_s": float("nan")}, "horizon_s must be between"),
+        ({"stride_frames": 10**12}, "stride_frames must be between 1 and 250"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            WindowConfig(**bad)
 
 
 def test_windows_in_seconds_follow_the_frame_rate() -> None:
