@@ -32,6 +32,7 @@ from ui import context, state
 from ui.model_views import confusion_figure, earliness_figure, history_figure, metrics_table, per_class_table
 from ui.navigation import ensure_app_navigation
 from ui.settings_form import fill_form, form_filled, settings_form_ui
+from ui.state import escape_markdown
 
 TRAIN_PREFIX = "train"
 
@@ -77,7 +78,7 @@ def job_panel_ui(manager: JobManager) -> None:
     elif st.session_state.get(WATCHED_JOB) == job.job_id:
         del st.session_state[WATCHED_JOB]
         st.rerun(scope="app")
-    st.subheader(f"Job: {job.name}")
+    st.subheader(f"Job: {escape_markdown(job.name)}")
     if job.state == STATE_RUNNING or not job.finished:
         running_s = job.running_for_s()
         running = f" · {format_duration(running_s)} so far" if running_s is not None else ""
@@ -92,7 +93,7 @@ def job_panel_ui(manager: JobManager) -> None:
             blocks = {"model (test)": finished["test"], **{f"baseline: {k}": v for k, v in baselines_of(finished).items()}}
             st.dataframe(metrics_table(blocks), width="stretch")
     elif job.error:
-        st.error(f"{job.kind} {job.state}: {job.error}")
+        st.error(f"{job.kind} {job.state}: {escape_markdown(job.error)}")
     else:
         st.warning(f"{job.kind} {job.state}.")
     if job.kind == "train" and job.history:
@@ -143,7 +144,7 @@ def train_form_ui(ctx: context.StudioContext, recording_ids: list[int]) -> Train
             + ": Review decides them."
         )
     except IntentError as error:
-        st.caption(f"⚠ {error} Training with the reviewed labels will stop on it; choose the automatic labels.")
+        st.caption(f"⚠ {escape_markdown(error)} Training with the reviewed labels will stop on it; choose the automatic labels.")
     values = settings_form_ui(TRAIN_PREFIX)
     submitted = st.button("Start training", type="primary", key="train_submit")
     if not submitted:
@@ -153,10 +154,10 @@ def train_form_ui(ctx: context.StudioContext, recording_ids: list[int]) -> Train
         out_dir = check_model_name(name, ctx.workspace)
         settings = PRESETS[preset_name].settings.with_values(values)
     except IntentError as error:
-        st.error(str(error))
+        st.error(escape_markdown(error))
         return None
     except ValueError as error:
-        st.error(f"Invalid setting: {error}.")
+        st.error(f"Invalid setting: {escape_markdown(error)}.")
         return None
     return TrainJobSpec(
         **_source_fields(ctx, train_ids, test_ids, label_source),
@@ -186,7 +187,7 @@ def evaluate_ui(ctx: context.StudioContext, recording_ids: list[int]) -> None:
                 spec = DataSpec(ctx.data_dir, workspace=ctx.workspace, dataset=ctx.dataset)
                 st.session_state[state.EVALUATION] = (chosen, tuple(eval_ids), evaluate_model(model, spec, eval_ids))
         except IntentError as error:
-            st.error(str(error))
+            st.error(escape_markdown(error))
     result = st.session_state.get(state.EVALUATION)
     if not result or result[0] != chosen:
         return
@@ -194,7 +195,7 @@ def evaluate_ui(ctx: context.StudioContext, recording_ids: list[int]) -> None:
     test = metrics["test"]
     st.caption(f"{test['n']} windows from recordings {', '.join(map(_recording_label, ids))}")
     for note in test.get("notes", []):
-        st.warning(note)
+        st.warning(escape_markdown(note))
     baselines = baselines_of(metrics)
     st.dataframe(metrics_table({"model": test, **{f"baseline: {k}": v for k, v in baselines.items()}}), width="stretch")
     left, right = st.columns(2)
@@ -236,7 +237,7 @@ def engine_ui() -> EngineConfig:
     if cluster and cluster.get("asked") != address:
         cluster = None  # asked of another address: not this one's answer
     if cluster and "error" in cluster:
-        st.error(cluster["error"])
+        st.error(escape_markdown(cluster["error"]))
     elif cluster:
         columns = st.columns(4)
         for column, (label, key) in zip(
@@ -280,7 +281,7 @@ def ablation_form_ui(ctx: context.StudioContext, recording_ids: list[int]) -> Ab
         else:
             check_split(train_ids, test_ids)
     except IntentError as error:
-        st.error(str(error))
+        st.error(escape_markdown(error))
         return None
     out_dir = ctx.workspace.new_ablation_dir()
     return AblationJobSpec(
@@ -297,7 +298,9 @@ def location_results_ui(results: pd.DataFrame) -> None:
     if len(failed):
         st.warning(
             f"{len(failed)} run(s) failed and are left out of the tables: "
-            + "; ".join(f"location {row.held_out} {row.preset} seed {row.seed}: {row.error}" for row in failed.itertuples())
+            + "; ".join(
+                f"location {row.held_out} {row.preset} seed {row.seed}: {escape_markdown(row.error)}" for row in failed.itertuples()
+            )
         )
     if len(failed) == len(results):
         st.info("No finished run yet.")
@@ -322,12 +325,12 @@ def results_ui(ctx: context.StudioContext) -> None:
         return
     results_path = Path(folder) / RESULTS_CSV
     if not results_path.is_file():
-        st.error(f"{results_path} does not exist (expected a folder written by `python -m intent_core ablate`).")
+        st.error(f"{escape_markdown(results_path)} does not exist (expected a folder written by `python -m intent_core ablate`).")
         return
     try:
         results = pd.read_csv(results_path)
     except (pd.errors.ParserError, UnicodeDecodeError) as error:
-        st.error(f"{results_path} is not a readable results CSV ({error}).")
+        st.error(escape_markdown(f"{results_path} is not a readable results CSV ({error})."))
         return
     if "variant" not in results:
         st.error(f"{results_path} has no variant column (expected a results CSV written by `python -m intent_core ablate`).")
@@ -336,7 +339,7 @@ def results_ui(ctx: context.StudioContext) -> None:
     if len(failed):
         st.warning(
             f"{len(failed)} run(s) failed and are left out of the tables: "
-            + "; ".join(f"{row.variant} seed {row.seed}: {row.error}" for row in failed.itertuples())
+            + "; ".join(f"{row.variant} seed {row.seed}: {escape_markdown(row.error)}" for row in failed.itertuples())
         )
         results = results.drop(index=failed.index)
     for experiment, caption, _ in EXPERIMENTS:
@@ -378,7 +381,9 @@ def training_curves_ui(folder: Path) -> None:
     try:
         history = json.loads(picked.read_text(encoding="utf-8"))
     except (OSError, ValueError) as error:
-        st.warning(f"{picked} cannot be read ({error}): expected the run's epochs as JSON, written by `ablate`.")
+        st.warning(
+            f"{escape_markdown(picked)} cannot be read ({escape_markdown(error)}): expected the run's epochs as JSON, written by `ablate`."
+        )
         return
     st.plotly_chart(history_figure(history), key="ablation_curves")
 
@@ -409,7 +414,7 @@ def start_job(manager: JobManager, spec: TrainJobSpec | AblationJobSpec, name: s
         manager.start(spec.kind, spec, name=name)
         st.toast(started)
     except (JobBusyError, ValueError) as error:
-        st.error(str(error))
+        st.error(escape_markdown(error))
 
 
 ensure_app_navigation()

@@ -68,7 +68,7 @@ def road_labels_ui(ctx: context.StudioContext, recording: Recording) -> tuple[La
     try:
         return context.labels_cached(ctx.source, recording, roadmap_path), roadmap_path
     except IntentError as error:
-        st.error(f"Road labels are off: {error}")
+        st.error(f"Road labels are off: {escape_markdown(error)}")
         return None, roadmap_path
 
 
@@ -127,12 +127,12 @@ def predictions_ui(
         model = context.load_model_cached(model_dir)
         predictor = context.predictor_cached(model, model_dir, recording, labels, roadmap_path)
     except (IntentError, StopIteration) as error:
-        st.error(f"The model cannot be used: {error or 'it is gone from its folder'}")
+        st.error(f"The model cannot be used: {escape_markdown(error or 'it is gone from its folder')}")
         return None
     from intent_core.experiments import model_data_notes
 
     for note in model_data_notes(model, ctx.data_dir, [recording]) + predictor.notes:
-        st.caption(f"⚠ {note}")
+        st.caption(f"⚠ {escape_markdown(note)}")
     return context.frame_predictions(predictor, model_dir, recording)
 
 

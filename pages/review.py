@@ -39,7 +39,7 @@ if roadmap_path is None:
 try:
     result = context.labels_cached(ctx.source, recording, roadmap_path)
 except IntentError as error:
-    st.error(str(error))
+    st.error(escape_markdown(error))
     st.stop()
 
 REVIEW_FOCUS_TRACK = "rv_focus_track"
@@ -60,7 +60,7 @@ try:
     table = store.table(rid)
     progress = store.progress(rid)
 except IntentError as error:  # the store is locked, read-only or damaged: one sentence, and a way on
-    st.error(str(error))
+    st.error(escape_markdown(error))
     st.button("Try again", key="rv_store_retry")
     st.stop()
 annotator = ctx.annotator
@@ -381,7 +381,7 @@ with mistakes_tab:
         predicted = predictions_ui(chosen)
         windows, probabilities = predicted.windows, predicted.probabilities
         for note in model_data_notes(context.load_model_cached(Path(chosen)), ctx.data_dir, [recording]):
-            st.warning(note)
+            st.warning(escape_markdown(note))
         if windows is None or len(windows) == 0:
             st.info("No labelled straight/left/right windows in this recording.")
         else:

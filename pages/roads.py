@@ -31,6 +31,7 @@ from ui.roads import (
     set_transition,
     update_road,
 )
+from ui.state import escape_markdown
 
 ensure_app_navigation()
 st.title("Roads")
@@ -44,7 +45,7 @@ if work_key not in st.session_state:
     try:
         saved = Roadmap.load(saved_path).to_dict() if saved_path else empty_roadmap(location)
     except RoadmapError as error:
-        st.error(f"The saved roadmap cannot be used ({error}); starting from an empty one.")
+        st.error(f"The saved roadmap cannot be used ({escape_markdown(error)}); starting from an empty one.")
         saved = empty_roadmap(location)
     st.session_state[work_key], st.session_state[saved_key] = saved, copy.deepcopy(saved)
 work: dict = st.session_state[work_key]
@@ -201,7 +202,7 @@ with map_column:
                 _forget_pending()  # a new region gets a new form, not the last one's name and range
                 st.session_state["rd_pending"] = polygon
             except ValueError as error:
-                st.error(str(error))
+                st.error(escape_markdown(error))
             st.rerun()
     st.caption("Draw a region with the lasso (drag on the map), then name it and set its heading range on the right.")
 

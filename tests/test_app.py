@@ -11,6 +11,7 @@ from streamlit.testing.v1 import AppTest
 from intent_core.workspace import REPO_ROOT
 from tests.fakes.waiting import wait_until
 from ui.roads import region_form_key
+from ui.state import escape_markdown
 
 APP = str(REPO_ROOT / "app.py")
 
@@ -284,7 +285,8 @@ def test_roads_page_starts_from_the_map_and_keeps_unsaved_edits(interaction_dir:
     app.button(key="rd_revert").click().run()
     app.button(key="rd_from_map").click().run()
     assert not app.exception
-    assert any(s.value == "Started from DR_SMP_Crossing.osm: 8 regions, one per arm and direction (not saved yet)." for s in app.success)
+    started = escape_markdown("Started from DR_SMP_Crossing.osm: 8 regions, one per arm and direction (not saved yet).")
+    assert any(s.value == started for s in app.success), "the message, as text"
     work = app.session_state["rd_work_1"]
     assert [road["id"] for road in work["roads"]] == ["E_in", "E_out", "N_in", "N_out", "W_in", "W_out", "SE_in", "SE_out"]
     assert work["fromMap"]["file"] == "DR_SMP_Crossing.osm" and "unsaved changes" in app.caption[0].value

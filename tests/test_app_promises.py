@@ -18,6 +18,7 @@ from intent_core.workspace import REPO_ROOT, SAMPLE_DATA_DIR
 from tests.fakes.waiting import wait_until
 from tests.test_app import _caption_with
 from tests.test_cli import TINY_MODEL
+from ui.state import escape_markdown
 
 APP = str(REPO_ROOT / "app.py")
 
@@ -81,7 +82,7 @@ def test_roads_duplicate_transition_override_and_a_backup_on_the_second_save(tmp
 
     # The second save keeps the first in .bak, and holds the override.
     app.button(key="rd_save").click().run()
-    assert any(".bak" in success.value for success in app.success)
+    assert any(escape_markdown(".bak") in success.value for success in app.success)
     assert target.with_name(target.name + ".bak").read_text() == first_saved
     saved = Roadmap.load(target)
     assert saved.maneuver(entry, exit_) == "u_turn"
@@ -249,7 +250,9 @@ def test_models_ablation_tab_shows_a_results_folder_and_names_a_wrong_one(tmp_pa
 
     app.text_input(key="ablation_folder_typed").set_value(str(tmp_path / "nowhere")).run()
     assert [error.value for error in app.error] == [
-        f"{tmp_path / 'nowhere' / 'results.csv'} does not exist (expected a folder written by `python -m intent_core ablate`)."
+        escape_markdown(
+            f"{tmp_path / 'nowhere' / 'results.csv'} does not exist (expected a folder written by `python -m intent_core ablate`)."
+        )
     ]
 
 
@@ -292,7 +295,7 @@ def test_models_ablation_on_ray_names_an_unreachable_cluster_and_its_job_carries
     app.text_input(key="ablation_address").set_value(address).run()
     app.button(key="ablation_cluster_check").click().run()
     assert not app.exception
-    assert [error.value for error in app.error] == [sentence]
+    assert [error.value for error in app.error] == [escape_markdown(sentence)]
     app.text_input(key="ablation_address").set_value("").run()
     assert not app.error, "the answer was for the other address"
 

@@ -10,6 +10,7 @@ import pandas as pd
 
 from intent_core.store import LabelStore
 from tests.test_app_promises import _page
+from ui.state import escape_markdown
 
 
 def _current_track(app) -> int:
@@ -98,7 +99,7 @@ def test_a_damaged_empty_or_busy_store_is_one_sentence_on_the_page(tmp_path: Pat
         path.write_bytes(content)
         app = _page("pages/review.py")
         assert not app.exception, app.exception
-        assert [error.value for error in app.error] and expected in app.error[0].value, [error.value for error in app.error]
+        assert [error.value for error in app.error] and escape_markdown(expected) in app.error[0].value, [e.value for e in app.error]
         assert path.read_bytes() == content, "the file is left as it was"
     path.unlink()
     LabelStore(path)  # a good, new store; then another process holds its write lock
@@ -107,7 +108,7 @@ def test_a_damaged_empty_or_busy_store_is_one_sentence_on_the_page(tmp_path: Pat
     holder.execute("BEGIN IMMEDIATE")
     try:
         app = _page("pages/review.py")
-        assert not app.exception and "is busy: its write lock is held by another process" in app.error[0].value
+        assert not app.exception and escape_markdown("is busy: its write lock is held by another process") in app.error[0].value
         assert app.button(key="rv_store_retry")
     finally:
         holder.execute("ROLLBACK")

@@ -10,6 +10,7 @@ from intent_core.roadmap import roadmap_filename
 from tests.test_app import _caption_with
 from tests.test_app_promises import _page
 from ui.roads import region_form_key
+from ui.state import escape_markdown
 
 # A small square on the sample's location 101, away from its roads (dataset metres).
 SQUARE = [[20.0, -20.0], [30.0, -20.0], [30.0, -30.0], [20.0, -30.0]]
@@ -55,7 +56,7 @@ def test_the_region_form_shows_the_map_made_region_after_start_from_the_map(tmp_
     # The page drawn after the save already says so: the workspace file, nothing unsaved.
     caption = _caption_with(app, "Location 101")
     assert f"saved in `{saved}`" in caption and "unsaved changes" not in caption
-    assert any(message.value.startswith(f"Saved to {saved}") for message in app.success)
+    assert any(message.value.startswith(escape_markdown(f"Saved to {saved}")) for message in app.success)
 
 
 def test_an_applied_edit_gives_a_fresh_form_and_revert_forgets_it(tmp_path: Path, monkeypatch) -> None:
@@ -82,7 +83,7 @@ def test_one_click_adds_a_named_region_and_a_nameless_one_is_refused(tmp_path: P
     app.session_state["rd_pending"] = SQUARE
     app.run()
     app.button(key="rd_add").click().run()
-    assert any(error.value == "Name the region first (for example N_in)." for error in app.error)
+    assert any(error.value == escape_markdown("Name the region first (for example N_in).") for error in app.error)
     assert len(app.session_state["rd_work_101"]["roads"]) == 8
     app.text_input(key="rd_name").set_value("parking_in")
     app.number_input(key="rd_lo").set_value(10.0)

@@ -139,7 +139,10 @@ def _known_annotators_ui(workspace: Workspace) -> None:
         return
     others = [name for name in names if name != st.session_state.get(state.ANNOTATOR)][:KNOWN_ANNOTATORS_SHOWN]
     if others:
-        st.pills("Known annotators", others, key="annotator_known", on_change=_pick_annotator, label_visibility="collapsed")
+        st.pills(
+            "Known annotators", others, key="annotator_known", on_change=_pick_annotator, label_visibility="collapsed",
+            format_func=state.escape_markdown,  # a name is text: ![](http://host/x.png) fetches nothing
+        )  # fmt: skip
 
 
 def sidebar() -> StudioContext:
@@ -162,7 +165,7 @@ def sidebar() -> StudioContext:
         try:
             recordings, problems = recording_list(str(data_dir), dataset)
         except (IntentError, ValueError) as error:
-            st.error(str(error))
+            st.error(state.escape_markdown(error))
         for problem in problems:
             st.warning(problem)
         if not recordings.empty:
@@ -200,7 +203,7 @@ def page_recording(missing_message: str) -> tuple[StudioContext, Recording]:
     try:
         recording = load_recording_cached(ctx.source, ctx.workspace)
     except IntentError as error:
-        st.error(str(error))
+        st.error(state.escape_markdown(error))
         st.stop()
     for warning in recording.warnings:
         st.warning(warning)
@@ -238,7 +241,7 @@ def reviewed_labels(workspace: Workspace, labels: LabelResult) -> pd.DataFrame:
         stored = LabelStore(workspace.store_path).labels(labels.recording.recording_id)
     except (IntentError, sqlite3.Error) as error:
         # A store that cannot be read costs the reviewed labels, not the page.
-        st.warning(f"The label store cannot be read ({error}); showing the automatic labels.")
+        st.warning(f"The label store cannot be read ({state.escape_markdown(error)}); showing the automatic labels.")
         return labels.labels
     return overlay_decisions(labels.labels, stored)[0] if len(stored) else labels.labels
 

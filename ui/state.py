@@ -7,6 +7,7 @@ page reads back later or another page writes, so they are spelled once.
 
 from __future__ import annotations
 
+import unicodedata
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, Final, TypeVar
@@ -87,8 +88,14 @@ MARKDOWN_SPECIALS: Final[str] = "\\`*_{}[]<>()#+-.!|~"
 
 def escape_markdown(text: object) -> str:
     """``text`` as literal Markdown: every character Markdown could read as markup backslashed,
-    so a name like ``![x](http://host/x.png)`` shows as typed and fetches nothing."""
-    return "".join(f"\\{character}" if character in MARKDOWN_SPECIALS else character for character in str(text))
+    so a name like ``![x](http://host/x.png)`` shows as typed and fetches nothing; control, bidi
+    and zero-width characters (which reorder or hide what is shown) as visible ``⟨U+202E⟩``."""
+    return "".join(
+        f"\\{character}" if character in MARKDOWN_SPECIALS
+        else f"⟨U+{ord(character):04X}⟩" if unicodedata.category(character) in ("Cc", "Cf") and character not in "\n\t"
+        else character
+        for character in str(text)
+    )  # fmt: skip
 
 
 def restore(key: str, default: object) -> None:
@@ -139,7 +146,7 @@ def open_in_playback(source: RecordingSource, frame: int, track: int | None = No
 
 def flash(page: str, kind: str, text: str) -> None:
     """A message (``kind`` success, info, warning or error) to show once on ``page``'s next run."""
-    st.session_state[f"{page}_message"] = (kind, text)
+    st.session_state[f"{page}_message"] = (kind, escape_markdown(text))  # names and errors in it are text
 
 
 TOAST_ICONS: Final[dict[str, str]] = {"success": "✅", "info": "ℹ️", "warning": "⚠️", "error": "⚠️"}
