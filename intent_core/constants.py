@@ -42,3 +42,8 @@ STRAIGHT_MAX_ABS_TURN_DEG: Final[float] = 45.0
 """Heading change up to this (inclusive) counts as straight."""
 U_TURN_MIN_ABS_TURN_DEG: Final[float] = 135.0
 """Heading change from this (inclusive) counts as a u-turn."""
+
+MIN_RECORDING_RATE_HZ: Final[float] = 1.0
+MAX_RECORDING_RATE_HZ: Final[float] = 100.0
+"""The frame rates a recording may have (drone and lidar datasets record at 10-30 Hz): a rate
+outside them comes from broken timestamps, not from a recorder."""

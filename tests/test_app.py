@@ -83,6 +83,22 @@ def test_a_missing_folder_is_one_clear_message(tmp_path: Path) -> None:
     assert any("No recording to play" in info.value for info in app.info)
 
 
+def test_a_data_folder_path_too_long_to_look_at_is_one_sentence(tmp_path: Path, capsys) -> None:
+    """#32: a 5,000-character data folder gave an OSError traceback in the sidebar."""
+    from intent_core.cli import main
+
+    folder = str(tmp_path / ("x" * 5000))
+    app = _app()
+    app.session_state["_kept_data_dir"] = folder
+    app.run()
+    assert not app.exception
+    assert any(
+        escape_markdown("cannot be read (File name too long): expected the path of a folder of recordings.") in e.value for e in app.error
+    )
+    assert main(["validate", folder]) == 1
+    assert "cannot be read (File name too long)" in capsys.readouterr().err
+
+
 def test_a_folder_without_roadmap_still_plays(small_dataset_dir: Path, tmp_path: Path) -> None:
     folder = tmp_path / "no_roadmap"
     folder.mkdir()

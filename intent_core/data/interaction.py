@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, ClassVar, Final
 import numpy as np
 import pandas as pd
 
+from intent_core.constants import MAX_RECORDING_RATE_HZ, MIN_RECORDING_RATE_HZ
 from intent_core.data.adapter import DatasetAdapter, RecordingSource
 from intent_core.data.agents import AgentType, agent_types, is_vulnerable
 from intent_core.data.ind import TRACKS_COLUMNS, TRACKS_META_COLUMNS, ColumnSpec, _first_index, _line_of, _parse_file, _refuse_first
@@ -197,6 +198,13 @@ class InteractionAdapter(DatasetAdapter):
         vehicles = _parse_file(vehicle_path, VEHICLE_COLUMNS, "INTERACTION")
         _check_rows(vehicle_path, vehicles, self.class_map)
         vehicles["trackId"] = vehicles["track_id"].to_numpy(dtype=np.int64)
+        clash = (vehicles["trackId"].to_numpy() >= PEDESTRIAN_TRACK_ID_OFFSET) | (vehicles["trackId"].to_numpy() < 0)
+        if clash.any():  # pedestrian P<n> becomes 100000 + n: a vehicle there would merge with one
+            index = _first_index(clash)
+            raise DataFormatError(
+                vehicle_path, f"track id {int(vehicles['trackId'].iloc[index])} is outside 0-{PEDESTRIAN_TRACK_ID_OFFSET - 1} "
+                f"(ids from {PEDESTRIAN_TRACK_ID_OFFSET} on are the pedestrians')", column="track_id", line=_line_of(index),
+            )  # fmt: skip
         vehicles["heading"] = np.degrees(vehicles["psi_rad"].to_numpy(dtype=float)) % 360.0
         parts = [vehicles]
         if "pedestrians" in source.files:
@@ -217,6 +225,11 @@ class InteractionAdapter(DatasetAdapter):
         rows = pd.concat(parts, ignore_index=True) if len(parts) > 1 else vehicles
         tracks, tracks_meta = _to_ind_tables(rows, meta.recording_id, vehicle_path)
         frame_rate = _frame_rate_hz(rows)
+        if not MIN_RECORDING_RATE_HZ <= frame_rate <= MAX_RECORDING_RATE_HZ:
+            raise DataFormatError(
+                vehicle_path, f"the timestamps imply {frame_rate:g} frames per second, outside {MIN_RECORDING_RATE_HZ:g}-{MAX_RECORDING_RATE_HZ:g} "
+                "(timestamp_ms should grow by the frame time, 100 ms at INTERACTION's 10 Hz)", column="timestamp_ms",
+            )  # fmt: skip
         num_vrus = int(is_vulnerable(agent_types(tracks_meta["class"], self.class_map)).sum())
         warnings: list[str] = []
         background = None

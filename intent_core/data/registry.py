@@ -48,6 +48,7 @@ def detect_dataset(folder: Path | str) -> str:
 
     Several adapters can read a levelX folder: the best fit wins, registration order breaking ties."""
     folder = Path(folder)
+    _check_readable(folder)
     readers = [name for name, adapter in ADAPTERS.items() if adapter.detect(folder)]
     if readers:
         return max(readers, key=lambda name: (_fit(ADAPTERS[name], folder), -readers.index(name)))
@@ -57,4 +58,18 @@ def detect_dataset(folder: Path | str) -> str:
 
 def adapter_for(folder: Path | str, dataset: str | None = None) -> DatasetAdapter:
     """The named adapter, or the one detected from ``folder``."""
+    _check_readable(folder)
     return get_adapter(dataset or detect_dataset(folder))
+
+
+def _check_readable(folder: Path | str) -> None:
+    """A path that cannot even be looked at (too long, no permission) is one sentence, not an OSError."""
+    try:
+        Path(folder).stat()
+    except FileNotFoundError:
+        pass  # the adapter says what it expected there
+    except OSError as error:
+        shown = str(folder) if len(str(folder)) <= 120 else f"{str(folder)[:60]}…{str(folder)[-40:]}"
+        raise DatasetFolderError(
+            f"Data folder {shown} cannot be read ({error.strerror or error}): expected the path of a folder of recordings."
+        ) from None

@@ -158,6 +158,11 @@ def check_map_xml(path: Path) -> None:
         root = ElementTree.parse(path).getroot()
     except ElementTree.ParseError as error:
         line, column = error.position
+        if "amplification" in str(error) or "entity" in str(error).lower():
+            raise MapError(
+                f"{path.name}: refused, its XML entities expand without bound (line {line}, column {column}; a lanelet2 map "
+                "declares no entities)."
+            ) from None
         raise MapError(f"{path.name}: not an XML file (line {line}, column {column}; expected a lanelet2 OSM map).") from None
     if root.tag != "osm":
         raise MapError(f"{path.name}: the XML's root element is <{root.tag}> (expected <osm>, a lanelet2 map).")

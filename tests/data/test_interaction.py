@@ -98,6 +98,17 @@ def test_the_map_is_drawn_as_the_background_under_the_tracks(crossing) -> None:
     assert on_road > 0.97 and on_ground < 0.005
 
 
+def _timestamps_scaled(lines: list[str], factor: float) -> list[str]:
+    """The vehicle CSV's lines with every timestamp_ms multiplied by ``factor``."""
+    column = lines[0].split(",").index("timestamp_ms")
+    scaled = [lines[0]]
+    for line in lines[1:]:
+        cells = line.split(",")
+        cells[column] = str(round(int(cells[column]) * factor))
+        scaled.append(",".join(cells))
+    return scaled
+
+
 def test_bad_files_get_one_sentence_naming_file_column_and_line(interaction_dir: Path, tmp_path: Path) -> None:
     folder = _copy(interaction_dir, tmp_path)
     vehicles = folder / "recorded_trackfiles" / SCENARIO / "vehicle_tracks_000.csv"
@@ -113,6 +124,14 @@ def test_bad_files_get_one_sentence_naming_file_column_and_line(interaction_dir:
         ),
         ([good[0].replace(",psi_rad", ",yaw"), *good[1:]], "missing column 'psi_rad' (expected the INTERACTION columns track_id"),
         ([*good[:3], good[2], *good[3:]], "track 1 has frame_id 2 twice"),
+        # #32: a vehicle id where the pedestrians' ids start would merge with pedestrian P9.
+        (
+            [good[0], "100009" + good[1][good[1].index(",") :], *good[2:]],
+            "column 'track_id', line 2: track id 100009 is outside 0-99999 (ids from 100000 on are the pedestrians')",
+        ),
+        # #32: timestamps 1 ms apart (1000 Hz) or 1000 s apart (0.001 Hz) are no recording's.
+        (_timestamps_scaled(good, 0.01), "column 'timestamp_ms': the timestamps imply 1000 frames per second, outside 1-100"),
+        (_timestamps_scaled(good, 10_000), "column 'timestamp_ms': the timestamps imply 0.001 frames per second, outside 1-100"),
     ]
     for lines, expected in cases:
         vehicles.write_text("\n".join(lines) + "\n")

@@ -191,6 +191,10 @@ def test_bad_maps_get_one_sentence(tmp_path: Path) -> None:
         '<tag k="type" v="lanelet"/></relation><way id="9"/></osm>',
         "dangling.osm": '<?xml version="1.0"?><osm version="0.6"><relation id="5"><member type="way" ref="8" role="left"/>'
         '<member type="way" ref="9" role="right"/><tag k="type" v="lanelet"/></relation><way id="9"/></osm>',
+        # Billion laughs: ten entities of ten of the one before (#32: it was "not an XML file").
+        "laughs.osm": '<?xml version="1.0"?><!DOCTYPE osm [<!ENTITY l0 "lol">'
+        + "".join(f'<!ENTITY l{i} "{f"&l{i - 1};" * 10}">' for i in range(1, 10))
+        + "]><osm>&l9;</osm>",
     }
     expected = {
         "missing.osm": "missing.osm does not exist (expected a lanelet2 OSM file).",
@@ -199,6 +203,7 @@ def test_bad_maps_get_one_sentence(tmp_path: Path) -> None:
         "empty.osm": "empty.osm: no lanelets (expected relations tagged type=lanelet).",
         "nobound.osm": "nobound.osm: lanelet 5 has 0 'left' bound(s) (expected exactly one way with role left).",
         "dangling.osm": "dangling.osm: lanelet 5's left bound, way 8, is not in the file.",
+        "laughs.osm": "laughs.osm: refused, its XML entities expand without bound (line 1, column 556; a lanelet2 map declares no entities).",
     }
     for name, text in cases.items():
         if text is not None:
