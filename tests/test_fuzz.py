@@ -167,3 +167,93 @@ def test_labels_import_with_random_bytes(content: bytes) -> None:
         path = Path(folder, "labels.csv")
         path.write_bytes(content)
         _one_sentence_or_valid(lambda: read_labels_csv(path))
+
+
+@functools.cache
+def _model_files() -> dict[str, bytes]:
+    """A tiny saved model's config and weights (a module cache, as the recording's)."""
+    import torch
+
+    from intent_core.model.checkpoint import IntentModel
+    from intent_core.model.network import IntentLSTM, ModelConfig
+    from intent_core.model.settings import TrainConfig, WindowConfig
+    from intent_core.model.windows import Standardiser
+
+    torch.manual_seed(0)
+    network = IntentLSTM(ModelConfig(input_size=5, layers=1, units=4))
+    model = IntentModel(
+        network=network, window=WindowConfig(feature_set="5"), standardiser=Standardiser((0.0,) * 5, (1.0,) * 5), training=TrainConfig()
+    )
+    with tempfile.TemporaryDirectory() as folder:
+        model.save(Path(folder) / "m")
+        return {path.name: path.read_bytes() for path in (Path(folder) / "m").iterdir() if path.is_file()}
+
+
+MODEL_NUMBERS = st.one_of(
+    st.sampled_from([0, 1, -1, 20, 251, 10**6, 10**12, 1e308, -1e308, 0.5, 2**63, 10**400]),
+    st.integers(min_value=-(2**40), max_value=2**40),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=4),
+    st.none(),
+)
+
+
+@FUZZ
+@given(
+    edits=st.lists(
+        st.tuples(
+            st.sampled_from(
+                [
+                    ("window", "window_frames"),
+                    ("window", "stride_frames"),
+                    ("window", "frame_rate_hz"),
+                    ("window", "horizon_s"),
+                    ("architecture", "num_classes"),
+                    ("architecture", "units"),
+                    ("architecture", "layers"),
+                    ("architecture", "input_size"),
+                    ("architecture", "dropout"),
+                    (None, "ensemble_members"),
+                ]
+            ),
+            st.one_of(MODEL_NUMBERS, st.lists(st.sampled_from(["members/1", "members/..", "../m", "members/../../x", 3]), max_size=3)),
+        ),
+        min_size=1,
+        max_size=3,
+    )
+)
+def test_model_loader_with_random_config_values(edits) -> None:
+    """#32: any value in a model's config loads the model or is one sentence, and quickly: a
+    million-frame window once allocated gigabytes before failing."""
+    import time
+
+    from intent_core.model.checkpoint import IntentModel
+
+    with tempfile.TemporaryDirectory() as folder:
+        model_dir = Path(folder, "m")
+        model_dir.mkdir()
+        for name, content in _model_files().items():
+            (model_dir / name).write_bytes(content)
+        config = json.loads((model_dir / "config.json").read_text())
+        for (part, key), value in edits:
+            (config if part is None else config[part])[key] = value
+        (model_dir / "config.json").write_text(json.dumps(config, default=str))
+        started = time.perf_counter()
+        _one_sentence_or_valid(lambda: IntentModel.load(model_dir))
+        assert time.perf_counter() - started < 5, f"{edits} took {time.perf_counter() - started:.1f} s"
+
+
+@FUZZ
+@given(content=st.binary(max_size=2048), keep_header=st.booleans())
+def test_label_store_with_random_bytes(content: bytes, keep_header: bool) -> None:
+    """#32: a truncated or random-bytes labels.sqlite is one sentence on open and on every read."""
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder, "labels.sqlite")
+        path.write_bytes((b"SQLite format 3\x00" if keep_header else b"") + content)
+
+        def open_and_read() -> None:
+            store = LabelStore(path)
+            store.table()
+            store.annotators()
+
+        _one_sentence_or_valid(open_and_read)
