@@ -11,7 +11,9 @@ pipeline's answer changes under a decided track, the track is flagged for re-rev
 from __future__ import annotations
 
 import contextlib
+import os
 import sqlite3
+import sys
 import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -267,9 +269,6 @@ class LabelStore:
     def _long_write(self, wait_s: float) -> Iterator[sqlite3.Connection]:
         """A write transaction that may take a while (an import): it waits ``wait_s`` for another
         one, and names this process beside the store while it holds the lock."""
-        import os
-        import sys
-
         holder = Path(str(self.path) + HOLDER_SUFFIX)
         with self._connect(wait_s=wait_s) as connection:
             connection.execute("BEGIN IMMEDIATE")
