@@ -15,6 +15,7 @@ import json
 import os
 import subprocess
 import sys
+import threading
 import time
 import traceback
 import uuid
@@ -42,6 +43,8 @@ JOB_KINDS: Final[tuple[str, ...]] = (JOB_TRAIN, JOB_ABLATE)
 
 START_LOCK_FILE: Final[str] = "start.lock"
 LOCK_WAIT_S: Final[float] = 10.0
+HEARTBEAT_S: Final[float] = 2.0
+"""How often an ablation job adds the epochs of the runs under way to its progress."""
 
 
 class JobBusyError(IntentError):
@@ -301,17 +304,47 @@ def _train(spec: TrainJobSpec, status: JobStatus, cancelled: Callable[[], bool])
 
 def _ablate(spec: AblationJobSpec, status: JobStatus, cancelled: Callable[[], bool]) -> dict[str, Any]:
     from intent_core.engine import Progress
-    from intent_core.experiments.ablation import run_ablation
 
     started = time.perf_counter()
-    failed = [0]
+    failed, finished_runs = [0], [0]
+    writing = threading.Lock()  # the runs' reports and the heartbeat write the one status file
 
     def done(row: dict[str, Any], finished: int, total: int) -> None:
-        failed[0] += bool(row.get("error"))
-        status.history.append(row)
-        status.progress = finished / total
-        status.message = f"runs: {Progress(finished, total, time.perf_counter() - started, failed[0]).describe()} ({spec.engine} engine)"
-        status.write()
+        with writing:
+            failed[0] += bool(row.get("error"))
+            finished_runs[0] = finished
+            status.history.append(row)
+            status.progress = max(status.progress, finished / total)
+            status.message = (
+                f"runs: {Progress(finished, total, time.perf_counter() - started, failed[0]).describe()} ({spec.engine} engine)"
+            )
+            status.write()
+
+    stopped = threading.Event()
+
+    def heartbeat() -> None:
+        """The epochs of the runs under way count too: the bar moves before the first run ends."""
+        from intent_core.experiments.ablation import sweep_progress
+
+        while not stopped.wait(HEARTBEAT_S):
+            share = sweep_progress(spec.out_dir, finished_runs[0])
+            with writing:
+                if share is not None and share > status.progress:
+                    status.progress = share
+                    status.write()
+
+    beat = threading.Thread(target=heartbeat, name="ablation-progress", daemon=True)
+    beat.start()
+    try:
+        return _run_sweep(spec, done)
+    finally:
+        stopped.set()
+        beat.join(timeout=5)
+
+
+def _run_sweep(spec: AblationJobSpec, done: Callable[[dict[str, Any], int, int], None]) -> dict[str, Any]:
+    """The sweep ``spec`` names (the paper's variants or leave one location out), each run to ``done``."""
+    from intent_core.experiments.ablation import run_ablation
 
     if spec.split == SPLIT_LOCATION:
         from intent_core.experiments.ablation import data_of

@@ -195,3 +195,22 @@ def test_a_cancel_after_the_last_epoch_keeps_the_model_and_says_so(workspace: Pa
     assert jobs.run_job(folder) == 0
     status = JobStatus.read(folder)
     assert status.state == STATE_DONE and "the cancel came after the last epoch, the model is kept" in status.message
+
+
+def test_an_ablations_progress_counts_the_epochs_of_the_runs_under_way(tmp_path: Path) -> None:
+    """#29: the bar stayed empty until the first run ended; the runs under way now count by epoch."""
+    import json
+
+    from intent_core.experiments.ablation import sweep_progress
+
+    notes = tmp_path / "runs" / ".progress"
+    assert sweep_progress(tmp_path, 0) is None, "no plan written: nothing to say"
+    notes.mkdir(parents=True)
+    (notes / "total").write_text("4")
+    assert sweep_progress(tmp_path, 0) == 0.0
+    (notes / "base_s0.json").write_text(json.dumps({"epoch": 2, "epochs": 4}))
+    (notes / "tanh_s0.json").write_text(json.dumps({"epoch": 1, "epochs": 10}))
+    (notes / "half_written.json").write_text('{"epoch": ')
+    assert sweep_progress(tmp_path, 1) == pytest.approx((1 + 2 / 4 + 1 / 10) / 4)
+    (notes / "total").write_text("zero")
+    assert sweep_progress(tmp_path, 1) is None

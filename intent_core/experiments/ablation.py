@@ -7,7 +7,9 @@ Each variant changes the base model in one setting. Runs go to ``RESULTS_DIR/run
 
 from __future__ import annotations
 
+import contextlib
 import json
+import shutil
 import tempfile
 import time
 from collections.abc import Callable
@@ -25,12 +27,15 @@ from intent_core.experiments.paper_tables import results_markdown
 from intent_core.experiments.runs import DataSpec, check_split, train_and_evaluate
 from intent_core.experiments.specs import AblationJobSpec
 from intent_core.experiments.variants import SAME_AS, VARIANT_NAMES, VARIANTS, Variant, select_variants
-from intent_core.fileio import require_empty_folder
+from intent_core.fileio import atomic_write_text, require_empty_folder
 from intent_core.model.metrics import baselines_of
 from intent_core.model.presets import PRESETS
 from intent_core.threads import configure_torch, usable_cores
 
 RUNS_DIR: Final[str] = "runs"
+PROGRESS_DIR: Final[str] = ".progress"
+"""Under ``runs/`` while a local sweep runs: ``total`` (the number of runs) and, per run under way,
+``<run>.json`` with its epochs so far, so that the job can show progress before a run ends."""
 RESULTS_CSV: Final[str] = "results.csv"
 RESULTS_MD: Final[str] = "results.md"
 ABLATION_JSON: Final[str] = "ablation.json"
@@ -84,8 +89,18 @@ def _run_one(run: _Run) -> dict[str, Any]:
     # The sweep's epochs, seed and patience first: a variant's own settings (best's patience) win.
     base = PRESETS["paper"].settings.with_values({"epochs": spec.epochs, "seed": run.seed, "patience": spec.patience})
     settings = run.variant.settings(base)
+    progress = Path(run.out_dir).parent / PROGRESS_DIR / f"{Path(run.out_dir).name}.json"
+
+    def on_epoch(record: Any, total: int) -> bool:
+        with contextlib.suppress(OSError):  # progress is a courtesy: a run never fails on it
+            atomic_write_text(progress, json.dumps({"epoch": record.epoch, "epochs": total}))
+        return True
+
     # The sweep's folder was checked once; a run folder left by an earlier, forced sweep is replaced.
-    result = train_and_evaluate(data, spec.train_ids, spec.test_ids, settings, out_dir=Path(run.out_dir), force=True)
+    try:
+        result = train_and_evaluate(data, spec.train_ids, spec.test_ids, settings, out_dir=Path(run.out_dir), force=True, on_epoch=on_epoch)
+    finally:
+        progress.unlink(missing_ok=True)
     metrics = result.metrics
     baselines = baselines_of(metrics)
     return {
@@ -261,6 +276,9 @@ def run_ablation(
     ]
     rows: list[dict[str, Any]] = []
     started = time.perf_counter()
+    progress_dir = out_dir / RUNS_DIR / PROGRESS_DIR
+    progress_dir.mkdir(exist_ok=True)
+    atomic_write_text(progress_dir / "total", str(len(runs)))
 
     def finished(row: dict[str, Any]) -> None:
         rows.append(row)
@@ -282,7 +300,28 @@ def run_ablation(
     except KeyboardInterrupt:
         _write_results(out_dir, spec, rows, variants, len(runs), started, interrupted=True)
         raise
+    finally:
+        shutil.rmtree(progress_dir, ignore_errors=True)
     return _write_results(out_dir, spec, rows, variants, len(runs), started)
+
+
+def sweep_progress(out_dir: Path | str, finished: int) -> float | None:
+    """The share of a local sweep done, counting the epochs of the runs under way: ``finished``
+    runs plus each running one's epochs so far over its epochs, over the runs planned. None when
+    the sweep left no note of its plan (not started, on Ray, or done)."""
+    progress_dir = Path(out_dir) / RUNS_DIR / PROGRESS_DIR
+    try:
+        total = int((progress_dir / "total").read_text(encoding="ascii"))
+    except (OSError, ValueError):
+        return None
+    running = 0.0
+    for path in progress_dir.glob("*.json"):
+        try:
+            record = json.loads(path.read_text(encoding="utf-8"))
+            running += min(1.0, max(0.0, record["epoch"] / record["epochs"]))
+        except (OSError, ValueError, KeyError, TypeError, ZeroDivisionError):
+            continue  # being written, or gone this instant
+    return min(1.0, (finished + running) / total) if total > 0 else None
 
 
 def _run_on_ray(spec: AblationJobSpec, runs: list[_Run], finished: Callable[[dict[str, Any]], None]) -> None:
