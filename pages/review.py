@@ -75,16 +75,19 @@ context.watch_models(ctx.workspace, models)
 review_tab, table_tab, export_tab, mistakes_tab = st.tabs(["Review", "Table", "Export", "Mispredictions"])
 
 
-def predictions_ui(model_choice: str | None) -> ReviewPredictions | None:
-    """The chosen model's predictions on this recording's current labels (computed again only
-    when the model or the labels change: every decision reruns the page)."""
+def predictions_ui(model_choice: str | None, *, reviewed: bool = True) -> ReviewPredictions | None:
+    """The chosen model's predictions on this recording's labels: the current (reviewed) ones,
+    computed again when a decision changes them, or with ``reviewed=False`` the automatic ones,
+    which no decision changes (the queue's guesses: a keypress never waits for the model)."""
     if not model_choice:
         return None
-    labels = store.labels(rid)
+    labels = store.labels(rid) if reviewed else result.labels
     key = (model_choice, str(ctx.source.folder), rid, labels_fingerprint(labels), roadmap_path.stat().st_mtime)
     model = context.load_model_cached(Path(model_choice))
     return state.session_object(
-        key, lambda: review_predictions(model, recording, labels, Roadmap.load(roadmap_path)), slot="rv_predictions"
+        key,
+        lambda: review_predictions(model, recording, labels, Roadmap.load(roadmap_path)),
+        slot="rv_predictions" if reviewed else "rv_predictions_auto",
     )
 
 
@@ -118,7 +121,7 @@ with review_tab:
     disagree_only, max_confidence = False, 1.0
     predictions = None
     if model_choice:
-        predicted = predictions_ui(model_choice)
+        predicted = predictions_ui(model_choice, reviewed=False)
         predictions = predicted.per_track if predicted is not None and len(predicted.windows) else None
         left, right = filters.columns(2)
         disagree_only = left.toggle("Only where the model disagrees", key="rv_disagree")
@@ -226,7 +229,10 @@ with review_tab:
         guess = ""
         if predictions is not None and track_id in set(predictions["trackId"]):
             prediction = predictions.set_index("trackId").loc[track_id]
-            guess = f" · Model: **{prediction['predicted']}** ({prediction['confidence']:.0%}) on the last window before the horizon"
+            guess = (
+                f" · Model: **{prediction['predicted']}** ({prediction['confidence']:.0%}) on the last window before the horizon "
+                "of the automatic event"
+            )
         # One line for both: at 1366x768 a second one pushed the loop's foot below the screen.
         st.caption(
             "Roads: " + " → ".join(f"{label} ({last - first + 1} frames)" for label, first, last in road_runs(roads, frames)) + guess
@@ -373,7 +379,6 @@ with mistakes_tab:
     chosen = st.selectbox(
         "Model",
         [None, *[str(m) for m in models]],
-        index=1 if models else 0,
         format_func=lambda p: "choose a model" if p is None else Path(p).name,
         key="rv_mis_model",
     )

@@ -63,11 +63,14 @@ def test_a_new_session_resumes_at_the_first_undecided_track(tmp_path: Path, monk
     assert " · 3 of " in header, header
 
 
-def test_both_model_pickers_open_on_the_shipped_model_and_show_its_guess(tmp_path: Path, monkeypatch) -> None:
-    """#29: with a model at hand, Review no longer opens on "no model"."""
+def test_the_queue_opens_with_the_shipped_models_guess_and_a_decision_does_not_recompute_it(tmp_path: Path, monkeypatch) -> None:
+    """#29: with a model at hand, Review no longer opens on "no model". The guess is the model's on
+    the automatic labels, so a keypress never waits for the model; Mispredictions, which scores
+    the current labels, waits for a model to be chosen."""
+    import intent_core.model.inference as inference
     from intent_core.data import load_recording
+    from intent_core.labelling import label_recording
     from intent_core.model.checkpoint import IntentModel
-    from intent_core.model.inference import review_predictions
     from intent_core.roadmap import Roadmap, roadmap_filename
     from intent_core.workspace import SAMPLE_DATA_DIR, SHIPPED_MODELS_DIR
 
@@ -75,15 +78,23 @@ def test_both_model_pickers_open_on_the_shipped_model_and_show_its_guess(tmp_pat
     app = _page("pages/review.py")
     app.sidebar.text_input(key="annotator").set_value("ana").run()
     shipped = str(SHIPPED_MODELS_DIR / "intent-base")
-    assert app.selectbox(key="rv_model").value == shipped and app.selectbox(key="rv_mis_model").value == shipped
+    assert app.selectbox(key="rv_model").value == shipped and app.selectbox(key="rv_mis_model").value is None
     track = _current_track(app)
     recording = load_recording(SAMPLE_DATA_DIR, 1, use_cache=False)
     roadmap = Roadmap.load(SAMPLE_DATA_DIR / roadmap_filename(recording.location_id))
-    store = LabelStore(tmp_path / "ws" / "labels.sqlite")
-    guess = review_predictions(IntentModel.load(Path(shipped)), recording, store.labels(1), roadmap).per_track.set_index("trackId")
+    automatic = label_recording(recording, roadmap).labels
+    guess = inference.review_predictions(IntentModel.load(Path(shipped)), recording, automatic, roadmap).per_track.set_index("trackId")
     assert track in guess.index, "the first track in the queue is one the model predicts"
     expected = f"Model: **{guess.loc[track, 'predicted']}** ({guess.loc[track, 'confidence']:.0%})"
     assert any(expected in caption.value for caption in app.caption), expected
+
+    calls = []
+    real = inference.review_predictions
+    monkeypatch.setattr(inference, "review_predictions", lambda *a, **k: calls.append(1) or real(*a, **k))
+    app.button(key="rv_left").click().run()
+    assert not app.exception and calls == [], "a decision reran the model"
+    app.selectbox(key="rv_mis_model").set_value(shipped).run()
+    assert not app.exception and calls == [1], "Mispredictions scores the current labels (the decision made above included)"
 
 
 def test_a_damaged_empty_or_busy_store_is_one_sentence_on_the_page(tmp_path: Path, monkeypatch) -> None:

@@ -6,6 +6,7 @@ import re
 
 import pandas as pd
 import pytest
+from playwright.sync_api import TimeoutError as PlaywrightTimeoutError
 from playwright.sync_api import expect
 
 from tests.browser.conftest import assert_no_exception, by_key, screenshot, script_runs, wait_for_app
@@ -189,8 +190,18 @@ def test_a_misprediction_opens_in_playback_at_its_frame_with_its_track(page, app
     page.goto(f"{app_url}/review")
     wait_for_app(page)
     page.get_by_role("tab", name="Mispredictions").click()
-    # The shipped model is chosen already (#29: the picker no longer opens on "choose a model"):
-    # its mispredictions are listed without a pick.
+    before = script_runs(page)
+    # A click that lands while the tab is still being drawn opens no list: open it until it shows.
+    option = page.get_by_role("option", name="intent-base")
+    for _ in range(3):
+        by_key(page, "rv_mis_model").click()
+        try:
+            option.wait_for(timeout=10_000)
+            break
+        except PlaywrightTimeoutError:
+            page.keyboard.press("Escape")
+    option.click(timeout=10_000)
+    wait_for_app(page, since=before)
     grid = by_key(page, "rv_mis_table").locator('[data-testid="stDataFrameResizable"]').first
     grid.wait_for(timeout=60_000)
     box = grid.bounding_box()
