@@ -90,6 +90,39 @@ def workspace(tmp_path: Path) -> Path:
     return folder
 
 
+# The suite runs on pytest-xdist (the README's test command: `-n auto`). Workers share the cores,
+# so each worker's torch gets its share of them: two 2-thread torches on two cores starve each other
+# (issue 31 measured relu training at 16 windows/s so), and one thread each runs both at full speed.
+XDIST_MAX_WORKERS: Final[int] = 4
+"""At most this many workers for `-n auto`: each runs its own app server and browser when its
+browser tests come, and the suite's long tests are few."""
+
+
+def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:
+    from intent_core.threads import usable_cores
+
+    return min(usable_cores(), XDIST_MAX_WORKERS)
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    # The long tests first (stable, so a module's tests stay together): the workers then share
+    # them out while there is still short work to steal, instead of one long test ending the run.
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None and item.get_closest_marker("browser") is None)
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _torch_threads_of_a_worker() -> None:
+    import os
+
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    if workers > 1:
+        import torch
+
+        from intent_core.threads import usable_cores
+
+        torch.set_num_threads(max(1, usable_cores() // workers))
+
+
 @pytest.fixture(autouse=True, scope="session")
 def _isolated_workspace(tmp_path_factory: pytest.TempPathFactory):
     """Tests never write into the developer's data/workspace."""
@@ -146,6 +179,8 @@ def pytest_runtest_logreport(report: pytest.TestReport) -> None:
 def pytest_runtestloop(session: pytest.Session):
     # Outside pytest-cov's own wrapper: when this resumes, its data (subprocesses too) is combined.
     result = yield
+    if hasattr(session.config, "workerinput"):
+        return result  # an xdist worker holds a part of the data: the controller judges the whole
     controller = getattr(session.config.pluginmanager.getplugin("_cov"), "cov_controller", None)
     if controller is None or controller.cov is None:
         return result

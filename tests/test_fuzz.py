@@ -14,6 +14,7 @@ import tempfile
 from pathlib import Path
 
 import pandas as pd
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -70,6 +71,7 @@ def _recording_files() -> dict[str, bytes]:
         return {path.name: path.read_bytes() for path in Path(folder).glob("07_*")}
 
 
+@pytest.mark.slow
 @FUZZ
 @given(
     kind=st.sampled_from(["recordingMeta", "tracksMeta", "tracks"]),

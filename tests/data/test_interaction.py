@@ -167,6 +167,7 @@ def test_a_file_number_past_99_is_refused(interaction_dir: Path, tmp_path: Path)
         find_recordings(folder, "interaction")
 
 
+@pytest.mark.slow
 def test_cli_validates_labels_and_starts_roadmaps_on_interaction(interaction_dir: Path, tmp_path: Path) -> None:
     def run(*args: str) -> subprocess.CompletedProcess:
         env_args = [sys.executable, "-m", "intent_core", *args]

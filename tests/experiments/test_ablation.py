@@ -7,12 +7,14 @@ import time
 from pathlib import Path
 
 import pandas as pd
+import pytest
 
 from intent_core.experiments.ablation import RESULT_COLUMNS, run_ablation
 from intent_core.experiments.specs import AblationJobSpec
 from intent_core.experiments.variants import VARIANTS
 
 
+@pytest.mark.slow
 def test_a_parallel_sweep_reports_progress_shares_the_base_run_and_writes_its_files(
     small_dataset_dir: Path, tmp_path: Path, clean_main: None
 ) -> None:

@@ -23,6 +23,7 @@ def tiny_model(small_dataset_dir: Path, tmp_path_factory: pytest.TempPathFactory
     return folder
 
 
+@pytest.mark.slow
 def test_evaluate_scores_the_model_by_hand_and_refits_the_baselines_training_wrote(
     tiny_model: Path, small_dataset_dir: Path, tmp_path: Path
 ) -> None:

@@ -63,6 +63,7 @@ def test_the_summary_is_the_mean_and_population_sd_over_seeds_and_leaves_failed_
     assert "| 101 | transfer | 2 | 0.700 ± 0.100 |" in locations_markdown(results)
 
 
+@pytest.mark.slow
 def test_a_tiny_sweep_through_the_cli_writes_a_row_per_run_with_the_baselines_on_the_same_windows(
     small_dataset_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

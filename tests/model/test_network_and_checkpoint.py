@@ -30,6 +30,7 @@ def test_keras_cell_with_tanh_matches_torch_lstm() -> None:
     torch.testing.assert_close(cell.reference_forward(inputs), reference(inputs)[0], atol=1e-6, rtol=1e-5)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("activation", ["relu", "tanh", "sigmoid"])
 def test_hand_written_backward_equals_autograd_of_the_reference_cell(activation: str) -> None:
     """The fast layer (its own backward through time) against autograd over the plain loop:
