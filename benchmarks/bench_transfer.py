@@ -22,7 +22,7 @@ from pathlib import Path
 
 from intent_core.experiments import DataSpec, train_and_evaluate
 from intent_core.experiments.locations import MODELS, NEAR_EVENT_S, display_table, run_location_split, summary_table
-from intent_core.experiments.runs import TREES_ON_INPUTS
+from intent_core.model.fitted_baselines import TREES_ON_INPUTS
 from intent_core.model.metrics import accuracy_within
 from intent_core.model.presets import PRESETS
 from intent_core.sample import generate_sample

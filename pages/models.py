@@ -185,7 +185,7 @@ def evaluate_ui(ctx: context.StudioContext, recording_ids: list[int]) -> None:
             with st.spinner("Labelling, cutting windows and predicting…"):
                 model = context.load_model_cached(Path(chosen))
                 spec = DataSpec(ctx.data_dir, workspace=ctx.workspace, dataset=ctx.dataset)
-                st.session_state[state.EVALUATION] = (chosen, tuple(eval_ids), evaluate_model(model, spec, eval_ids))
+                st.session_state[state.EVALUATION] = (chosen, tuple(eval_ids), evaluate_model(model, spec, eval_ids, folder=Path(chosen)))
         except IntentError as error:
             st.error(escape_markdown(error))
     result = st.session_state.get(state.EVALUATION)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import os
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,6 +17,11 @@ from intent_core.sample import generate_recording, write_recording
 from intent_core.sample.geometry import CROSSING_101, T_JUNCTION_102
 from intent_core.sample.render import write_background
 from intent_core.workspace import SAMPLE_DATA_DIR
+
+# The suite always shares its cores (workers, app servers, browsers, CLI subprocesses): OpenMP
+# threads that wait by spinning starve each other there, so they wait passively, in this process
+# and the processes it starts (read when torch or scikit-learn loads OpenMP, after this line).
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 SMALL_DURATION_S = 30.0
 
@@ -112,8 +118,6 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 
 @pytest.fixture(autouse=True, scope="session")
 def _torch_threads_of_a_worker() -> None:
-    import os
-
     workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
     if workers > 1:
         import torch
@@ -126,8 +130,6 @@ def _torch_threads_of_a_worker() -> None:
 @pytest.fixture(autouse=True, scope="session")
 def _isolated_workspace(tmp_path_factory: pytest.TempPathFactory):
     """Tests never write into the developer's data/workspace."""
-    import os
-
     previous = os.environ.get("INTENT_WORKSPACE")
     os.environ["INTENT_WORKSPACE"] = str(tmp_path_factory.mktemp("workspace"))
     yield

@@ -23,8 +23,9 @@ from typing import Any, Final
 import pandas as pd
 
 from intent_core.errors import IntentError
-from intent_core.experiments.runs import TREES_ON_INPUTS, DataSpec, train_and_evaluate
+from intent_core.experiments.runs import DataSpec, train_and_evaluate
 from intent_core.fileio import atomic_write_text, require_empty_folder
+from intent_core.model.fitted_baselines import TREES_ON_INPUTS
 from intent_core.model.metrics import accuracy_within, baselines_of
 from intent_core.model.presets import PRESETS, get_preset
 from intent_core.threads import configure_torch, usable_cores

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import re
 import time
 from collections.abc import Callable, Sequence
@@ -27,9 +28,9 @@ from intent_core.errors import IntentError
 from intent_core.fileio import atomic_write_text, check_output_name, require_empty_folder, staged_folder
 from intent_core.labelling import label_recording, read_labels_csv
 from intent_core.model.checkpoint import CURVES_FILE, METRICS_FILE, IntentModel
-from intent_core.model.features import MANEUVER_CLASSES
-from intent_core.model.junction import JUNCTION_COLUMNS, with_junction_columns
-from intent_core.model.metrics import KinematicBaseline, MajorityBaseline, TreesBaseline, classification_metrics, one_hot
+from intent_core.model.fitted_baselines import BaselinesFileError, FittedBaselines
+from intent_core.model.junction import with_junction_columns
+from intent_core.model.metrics import classification_metrics
 from intent_core.model.network import ModelConfig
 from intent_core.model.settings import ModelSettings, TrainConfig, WindowConfig
 from intent_core.model.training import BatchCallback, EpochCallback, train_model
@@ -227,42 +228,11 @@ def _evaluation(model: IntentModel, windows: WindowSet) -> dict[str, Any]:
     return classification_metrics(windows.label, model.predict_raw(windows.features), windows.time_to_event_s)
 
 
-TREES_ON_INPUTS: Final[str] = "trees_inputs"
-"""The baseline name of the trees fitted on a junction-relative model's own inputs."""
-
-
 def baseline_metrics(train: WindowSet, test: WindowSet, seed: int = 0, window: WindowConfig | None = None) -> dict[str, Any]:
-    """The three baselines fitted on the (balanced) training windows, scored on ``test``, on the
-    usual inD columns. Windows of junction-relative inputs (``window`` says so) add the trees on
-    the model's own inputs (:data:`TREES_ON_INPUTS`), so the table shows what the network adds."""
-    junction_inputs = window is not None and window.needs_roadmap
-    if junction_inputs:
-        assert window is not None
-        usual = [index for index, name in enumerate(train.columns) if name not in JUNCTION_COLUMNS]
-        encoded_train, encoded_test = train.encoded(window), test.encoded(window)
-        train, test = (
-            replace(part, features=part.features[:, :, usual], columns=tuple(part.columns[i] for i in usual)) for part in (train, test)
-        )
-    majority = MajorityBaseline.fit(train.label)
-    kinematic = KinematicBaseline.fit(train.features, train.label, train.columns)
-    trees = TreesBaseline.fit(train.features, train.label, train.columns, seed=seed)
-    result: dict[str, Any] = {
-        "trees": classification_metrics(test.label, trees.predict_proba(test.features, test.columns), test.time_to_event_s),
-        "majority": {
-            **classification_metrics(test.label, one_hot(majority.predict(len(test))), test.time_to_event_s),
-            "class": MANEUVER_CLASSES[majority.majority],
-        },
-        "kinematic": {
-            **classification_metrics(test.label, one_hot(kinematic.predict(test.features, test.columns)), test.time_to_event_s),
-            "threshold_deg": kinematic.threshold_deg,
-        },
-    }
-    if junction_inputs:
-        on_inputs = TreesBaseline.fit(encoded_train.features, encoded_train.label, encoded_train.columns, seed=seed)
-        result[TREES_ON_INPUTS] = classification_metrics(
-            encoded_test.label, on_inputs.predict_proba(encoded_test.features, encoded_test.columns), encoded_test.time_to_event_s
-        )
-    return result
+    """The baselines fitted on the (balanced) training windows, scored on ``test``, on the usual
+    inD columns. Windows of junction-relative inputs (``window`` says so) add the trees on the
+    model's own inputs (``trees_inputs``), so the table shows what the network adds."""
+    return FittedBaselines.fit(train, window, seed).metrics(test, window)
 
 
 def train_and_evaluate(
@@ -336,11 +306,12 @@ def train_and_evaluate(
         network=trained.model, window=window, standardiser=trained.standardiser, training=training, info=info, members=members[1:]
     )
     single = members[0] if model.members else model  # the first member alone, on its own split
+    baselines = FittedBaselines.fit(train, window, training.seed)  # kept with the model: evaluate scores them again
     metrics = {
         "test": _evaluation(model, test),
         "val": _evaluation(single, val),
         "train": {key: value for key, value in _evaluation(single, train).items() if key in ("n", "accuracy", "macro_f1", "loss")},
-        "baselines": baseline_metrics(train, test, seed=training.seed, window=window),
+        "baselines": baselines.metrics(test, window),
         "epochs_run": len(trained.history),
         "stopped_early": trained.stopped_early,
         "cancelled": cancelled,
@@ -350,6 +321,7 @@ def train_and_evaluate(
     if out_dir is not None:
         with staged_folder(out_dir) as staging:
             model.save(staging, metrics=metrics, history=history)
+            baselines.save(staging)
             plot_history(history, staging / CURVES_FILE)
     return RunResult(model=model, metrics=metrics, history=history, seconds=time.perf_counter() - started, cancelled=cancelled)
 
@@ -392,37 +364,76 @@ def check_split(train_ids: Sequence[int], test_ids: Sequence[int]) -> None:
 
 
 def evaluate_model(
-    model: IntentModel, spec: DataSpec, test_ids: Sequence[int], on_stage: Callable[[str], None] | None = None
+    model: IntentModel,
+    spec: DataSpec,
+    test_ids: Sequence[int],
+    on_stage: Callable[[str], None] | None = None,
+    folder: Path | None = None,
 ) -> dict[str, Any]:
-    """Test metrics of ``model`` on ``test_ids``, with the baselines fitted on the model's own
-    training recordings when they can still be found (they are named in its config).
-    ``on_stage`` hears each stage as it starts, in words (a long evaluation says what it does)."""
+    """Test metrics of ``model`` on ``test_ids``, with its baselines: the ones saved in its
+    ``folder`` at training (no training recording is read again), else fitted anew on the model's
+    own training recordings when they can still be found (they are named in its config), and
+    then saved there when the folder is the workspace's. ``on_stage`` hears each stage as it
+    starts, in words (a long evaluation says what it does)."""
     stage = on_stage or (lambda _: None)
     stage(f"labelling test recordings {', '.join(map(str, test_ids))}")
     test_labelled = spec.labelled(test_ids, model.window.frame_rate_hz, junction=model.window.needs_roadmap)
     test = windows_of(test_labelled, model.window)
-    stage(f"predicting {len(test):,} test windows")
     notes = model_data_notes(model, spec.data_dir, [recording for recording, _ in test_labelled])
+    del test_labelled  # the windows hold what is left to do: the recordings' rows go before the model runs
+    stage(f"predicting {len(test):,} test windows")
     result: dict[str, Any] = {"test": {**_evaluation(model, test), "recordings": list(map(int, test_ids)), "notes": notes}}
+    if not len(test):
+        return result
+    baselines = None
+    if folder is not None:
+        try:
+            baselines = FittedBaselines.load(folder)
+        except BaselinesFileError as error:
+            stage(f"{error} Fitting them again")
+    if baselines is None:
+        baselines = _refit_baselines(model, spec, stage)
+        if baselines is not None and folder is not None and _writable_model_folder(folder):
+            baselines.save(folder)
+    if baselines is not None:
+        stage("scoring the baselines (majority, kinematic, trees) fitted on the model's training windows")
+        try:
+            result["baselines"] = baselines.metrics(test, model.window)
+        except BaselinesFileError as error:
+            stage(str(error))  # the baselines are context; the model's own metrics stand without them
+    return result
+
+
+def _refit_baselines(model: IntentModel, spec: DataSpec, stage: Callable[[str], None]) -> FittedBaselines | None:
+    """The baselines fitted again on the model's training recordings, split and balanced as its
+    training did; None when they cannot be found or give no window."""
     data = model.info.get("data", {})
     train_ids, train_dir = data.get("train_recordings"), data.get("data_dir")
-    if train_ids and train_dir and Path(train_dir).is_dir():
-        try:
-            stage(f"labelling training recordings {', '.join(map(str, train_ids))} for the baselines")
-            train_spec = DataSpec(Path(train_dir), spec.roadmaps, spec.labels_csvs, spec.workspace, data.get("dataset"), spec.label_source)
-            train_labelled = train_spec.labelled(train_ids, model.window.frame_rate_hz, junction=model.window.needs_roadmap)
-            train = windows_of(train_labelled, model.window)
-            if len(train) and len(test):
-                # The training procedure's own split and balancing, so the baselines match train's.
-                procedure = model.training or TrainConfig()
-                train = train.subset(split_train_val(train, procedure.val_fraction, procedure.seed, procedure.split)[0])
-                if procedure.balance:
-                    train = train.subset(undersample_majority(train.label, procedure.seed))
-                stage(f"fitting the baselines (majority, kinematic, trees) on {len(train):,} training windows")
-                result["baselines"] = baseline_metrics(train, test, seed=procedure.seed, window=model.window)
-        except IntentError:
-            pass  # the baselines are context; the model's own metrics stand without them
-    return result
+    if not (train_ids and train_dir and Path(train_dir).is_dir()):
+        return None
+    try:
+        stage(f"labelling training recordings {', '.join(map(str, train_ids))} for the baselines")
+        train_spec = DataSpec(Path(train_dir), spec.roadmaps, spec.labels_csvs, spec.workspace, data.get("dataset"), spec.label_source)
+        train_labelled = train_spec.labelled(train_ids, model.window.frame_rate_hz, junction=model.window.needs_roadmap)
+        train = windows_of(train_labelled, model.window)
+        if not len(train):
+            return None
+        # The training procedure's own split and balancing, so the baselines match train's.
+        procedure = model.training or TrainConfig()
+        train = train.subset(split_train_val(train, procedure.val_fraction, procedure.seed, procedure.split)[0])
+        if procedure.balance:
+            train = train.subset(undersample_majority(train.label, procedure.seed))
+        stage(f"fitting the baselines (majority, kinematic, trees) on {len(train):,} training windows")
+        return FittedBaselines.fit(train, model.window, procedure.seed)
+    except IntentError:
+        return None  # the baselines are context; the model's own metrics stand without them
+
+
+def _writable_model_folder(folder: Path) -> bool:
+    """Whether a refit may be kept in the model folder: never the shipped model's (read-only)."""
+    from intent_core.workspace import is_shipped_model
+
+    return not is_shipped_model(folder) and os.access(folder, os.W_OK)
 
 
 def evaluate_saved(
@@ -438,7 +449,7 @@ def evaluate_saved(
 
     model = IntentModel.load(model_dir)  # quick; a broken folder is then one sentence, before any progress line
     metrics = read_metrics(model_dir) or {}
-    evaluated = evaluate_model(model, spec, test_ids, on_stage)
+    evaluated = evaluate_model(model, spec, test_ids, on_stage, folder=Path(model_dir))
     if "baselines" not in evaluated:
         metrics.pop("baselines", None)  # they were fitted for the old test: not to be shown beside the new one
     metrics.update(evaluated)

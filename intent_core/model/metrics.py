@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import Any, Final
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from intent_core.model.features import MANEUVER_CLASSES
 from intent_core.roadmap import wrap_deg_signed
@@ -168,6 +169,11 @@ class KinematicBaseline:
 
 TREES_MAX_ITER: Final[int] = 200
 TREES_LEARNING_RATE: Final[float] = 0.1
+TREES_THREADS: Final[int] = 1
+"""OpenMP threads of the trees' fit and prediction. On 2 cores, 500 windows fitted in 2.0-2.7 s on
+one thread against 5.9-7.3 s on two, idle, and 2.5-3.6 s against 15-35 s beside one busy process
+(OpenMP threads wait by spinning and starve each other); 22,000 windows of 51 inputs in 3.9 against
+4.2 s idle and 4.3 against 9.7 s beside a busy process. The machine is rarely idle."""
 
 
 def window_summary(features: np.ndarray, columns: tuple[str, ...]) -> np.ndarray:
@@ -199,7 +205,8 @@ class TreesBaseline:
             # probabilities have two columns: the baseline is sure of the one class.
             return cls(model=None, classes=(int(present[0]),))
         model = HistGradientBoostingClassifier(max_iter=TREES_MAX_ITER, learning_rate=TREES_LEARNING_RATE, random_state=seed)
-        model.fit(window_summary(features, columns), labels)
+        with threadpool_limits(limits=TREES_THREADS, user_api="openmp"):
+            model.fit(window_summary(features, columns), labels)
         return cls(model=model, classes=tuple(int(c) for c in model.classes_))
 
     def predict_proba(self, features: np.ndarray, columns: tuple[str, ...]) -> np.ndarray:
@@ -208,7 +215,8 @@ class TreesBaseline:
         if self.model is None:
             probabilities[:, self.classes[0]] = 1.0
         elif len(features):
-            probabilities[:, list(self.classes)] = self.model.predict_proba(window_summary(features, columns))
+            with threadpool_limits(limits=TREES_THREADS, user_api="openmp"):
+                probabilities[:, list(self.classes)] = self.model.predict_proba(window_summary(features, columns))
         return probabilities
 
 

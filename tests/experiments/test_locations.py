@@ -22,7 +22,8 @@ from intent_core.experiments.locations import (
     read_location_results,
     summary_table,
 )
-from intent_core.experiments.runs import TREES_ON_INPUTS, DataSpec
+from intent_core.experiments.runs import DataSpec
+from intent_core.model.fitted_baselines import TREES_ON_INPUTS
 
 
 def test_each_location_is_held_out_in_turn_with_every_other_location_for_training(small_dataset_dir: Path, tmp_path: Path) -> None:

@@ -112,9 +112,9 @@ def test_evaluate_rewrites_test_metrics(trained_model, small_dataset_dir: Path) 
     # Each stage is said as it starts, on stderr, with the time since the start.
     stages = [re.sub(r"^\[ *[\d.]+ s\] ", "", line) for line in result.stderr.splitlines() if re.match(r"^\[ *[\d.]+ s\] ", line)]
     assert stages[0] == "labelling test recordings 8", stages
-    assert re.fullmatch(r"predicting [\d,]+ test windows", stages[1]) and stages[2] == "labelling training recordings 7 for the baselines"
-    assert re.fullmatch(r"fitting the baselines \(majority, kinematic, trees\) on [\d,]+ training windows", stages[3])
-    assert stages[4:] == ["done"], stages
+    assert re.fullmatch(r"predicting [\d,]+ test windows", stages[1]), stages
+    # The baselines training fitted are in the model folder: no training recording is read again.
+    assert stages[2:] == ["scoring the baselines (majority, kinematic, trees) fitted on the model's training windows", "done"], stages
     assert lines[-1] == "labels: automatic (RLA, GTL, VFA)", "the label source closes the report"
 
     # On its own training recording the scores are flagged, and --test is what is evaluated.
@@ -255,7 +255,7 @@ def test_train_and_ablate_refuse_a_non_empty_out_folder_unless_forced(trained_mo
     (foreign / "thesis.tex").write_text("mine")
     forced = _cli("train", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(foreign), *tiny, "--force")
     assert forced.returncode == 0, forced.stderr
-    assert sorted(p.name for p in foreign.iterdir()) == ["config.json", "curves.png", "history.json", "metrics.json", "weights.safetensors"]
+    assert sorted(p.name for p in foreign.iterdir()) == ["baselines.safetensors", "config.json", "curves.png", "history.json", "metrics.json", "weights.safetensors"]
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")], "no staging folder left behind"
 
     refused = _cli("ablate", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(model_dir), "--only", "base")
