@@ -75,8 +75,9 @@ def _roadmap(recording: Recording) -> Roadmap:
 
 
 def dense_inference(model: IntentModel, peak_gflops: float) -> None:
-    """Per-frame inference with about 150 vehicles (goal: at most 10 ms at 2 threads), for the
-    model and for one of its networks, beside the floor the machine's matrix rate sets."""
+    """Per-frame inference with about 150 vehicles (issue 31's bars: at most 40 ms for the shipped
+    ensemble, 15 ms for one network), for the model and for one of its networks, beside the floor
+    the machine's matrix rate sets."""
     import dataclasses
 
     recording = tiled_recording(1_000_000)
@@ -98,10 +99,11 @@ def dense_inference(model: IntentModel, peak_gflops: float) -> None:
         vehicles = int(np.median(counts[(counts >= 140) & (counts <= 160)]))
         networks = 1 + len(candidate.members)
         flops = networks * vehicles * flops_per_window(candidate.network.config, candidate.window.window_frames) / 3  # forward only
+        goal_ms = 40 if networks > 1 else 15
         print(
             f"per-frame inference, {vehicles} vehicles, {name} ({networks} network{'s' if networks > 1 else ''}): "
-            f"{statistics.median(latencies) * 1000:6.1f} ms median  (goal <= 10 ms; {flops / 1e9:.1f} GFLOP, "
-            f"at least {flops / peak_gflops / 1e6:.0f} ms at the measured matmul rate)"
+            f"{statistics.median(latencies) * 1000:6.1f} ms median  (goal <= {goal_ms} ms; {flops / 1e9:.2f} GFLOP, "
+            f"at least {flops / peak_gflops / 1e6:.1f} ms at the measured matmul rate)"
         )
 
 

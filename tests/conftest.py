@@ -110,12 +110,6 @@ def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:
     return min(usable_cores(), XDIST_MAX_WORKERS)
 
 
-def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    # The long tests first (stable, so a module's tests stay together): the workers then share
-    # them out while there is still short work to steal, instead of one long test ending the run.
-    items.sort(key=lambda item: item.get_closest_marker("slow") is None and item.get_closest_marker("browser") is None)
-
-
 @pytest.fixture(autouse=True, scope="session")
 def _torch_threads_of_a_worker() -> None:
     workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))

@@ -27,9 +27,9 @@ if TYPE_CHECKING:
     from intent_core.roadmap import Roadmap
 
 PREDICT_BATCH: Final[int] = 1024
+"""Windows a network runs on at once (bounds the memory of a long prediction)."""
 KEPT_WINDOW_FRAMES: Final[int] = 3000
 """Per-frame predictions kept for the browser player (two minutes at 25 Hz)."""
-"""Playback predicts this many frames in one batch (one batch per second of playback at 25 Hz)."""
 
 
 @torch.no_grad()

@@ -1,21 +1,26 @@
 """Training of the intention LSTM (settings: :class:`~intent_core.model.settings.TrainConfig`).
 
 Adam, cross-entropy (softmax inside), batch 32 and 50 epochs by default, optional early stopping
-on the validation loss (best weights restored). Seeded and deterministic on the CPU; CUDA is used
-when present unless a device is given.
+on the validation loss (best weights restored). Seeded and deterministic on the CPU at a given
+thread count (each epoch measures which count trains faster: :class:`ThreadChooser`); CUDA is
+used when present unless a device is given.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import statistics
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Final
 
 import numpy as np
 import torch
 from torch import nn
 
+from intent_core.errors import IntentError
 from intent_core.model.inference import predict_proba
 from intent_core.model.network import IntentLSTM, ModelConfig
 from intent_core.model.settings import MONITOR_VAL_LOSS, SCHEDULE_COSINE, TrainConfig
@@ -33,6 +38,68 @@ class EpochRecord:
     val_accuracy: float | None
     seconds: float
     val_macro_f1: float | None = None
+    threads: int | None = None
+    """The intra-op threads the epoch trained on after its probe (see :class:`ThreadChooser`)."""
+
+
+TRAIN_THREADS_ENV: Final[str] = "INTENT_TRAIN_THREADS"
+"""Environment variable that pins training's thread count (a bit-repeatable seeded run)."""
+THREAD_PROBE_BATCHES: Final[int] = 3
+"""Batches timed at each thread count at the start of every epoch (interleaved; the median counts)."""
+
+
+@dataclass
+class ThreadChooser:
+    """Picks torch's intra-op thread count for training by measuring, not from the core count.
+
+    Beside one busy process two threads on two cores can train at a tenth of one thread's rate (a
+    thread that loses its core stalls the other at every synchronisation), idle they are faster.
+    Which holds changes while a run goes on, so every epoch starts with a probe: its first batches
+    run alternately at each candidate count (they are real training steps, nothing is wasted), and
+    the rest of the epoch runs at the count whose median batch took least.
+
+    The price: torch's CPU kernels round differently at different counts, so a seeded run is
+    repeatable to the last bit only at a pinned count. ``INTENT_TRAIN_THREADS=N`` pins it (no
+    probe); a sweep's runs on one thread each never probe either."""
+
+    candidates: tuple[int, ...]
+    probe_batches: int = THREAD_PROBE_BATCHES
+    chosen: int = 0
+    _times: dict[int, list[float]] = field(default_factory=dict)
+
+    @classmethod
+    def for_this_process(cls) -> ThreadChooser:
+        """One thread against what the process was given (the policy in :mod:`intent_core.threads`),
+        or the count ``INTENT_TRAIN_THREADS`` pins."""
+        pinned = os.environ.get(TRAIN_THREADS_ENV, "").strip()
+        if pinned:
+            if not pinned.isdigit() or int(pinned) < 1:
+                raise IntentError(f"{TRAIN_THREADS_ENV}={pinned!r}: expected a whole number of threads, 1 or more.")
+            torch.set_num_threads(int(pinned))
+            return cls(candidates=(int(pinned),), chosen=int(pinned))
+        given = torch.get_num_threads()
+        return cls(candidates=(given, 1) if given > 1 else (1,), chosen=given)
+
+    def probing(self, batch_index: int) -> int | None:
+        """The count batch ``batch_index`` of an epoch must run at while probing, else None."""
+        if len(self.candidates) == 1 or batch_index >= self.probe_batches * len(self.candidates):
+            return None
+        return self.candidates[batch_index % len(self.candidates)]
+
+    def start_epoch(self) -> None:
+        """Forget the last epoch's times: the machine's load may have changed."""
+        self._times = {count: [] for count in self.candidates}
+
+    def record(self, threads: int, seconds: float) -> None:
+        """One probe batch's time at ``threads``."""
+        self._times[threads].append(seconds)
+
+    def choose(self) -> int:
+        """The count of the fastest median probe batch (kept when a count has no time)."""
+        timed = {count: statistics.median(times) for count, times in self._times.items() if times}
+        if len(timed) == len(self.candidates) and timed:
+            self.chosen = min(timed, key=lambda count: (timed[count], -count))
+        return self.chosen
 
 
 EpochCallback = Callable[[EpochRecord, int], bool | None]
@@ -80,8 +147,11 @@ def train_model(
     train_config: TrainConfig,
     on_epoch: EpochCallback | None = None,
     on_batch: BatchCallback | None = None,
+    choose_threads: bool = True,
 ) -> TrainedModel:
-    """Fit the standardiser on ``train`` (already balanced), then train; ``val`` may be empty."""
+    """Fit the standardiser on ``train`` (already balanced), then train; ``val`` may be empty.
+    With ``choose_threads`` each epoch measures its thread count (:class:`ThreadChooser`); without,
+    it trains at the process's count (what a benchmark compares against)."""
     if len(train) == 0:
         raise ValueError("No training windows: the training recordings have no labelled straight/left/right tracks.")
     seed_everything(train_config.seed)
@@ -109,15 +179,28 @@ def train_model(
     history: list[EpochRecord] = []
     best_state, best_loss, stale = None, math.inf, 0
     stopped_early = cancelled = False
+    measure = choose_threads and device.type == "cpu"
+    chooser = (
+        ThreadChooser.for_this_process()
+        if measure
+        else ThreadChooser(candidates=(torch.get_num_threads(),), chosen=torch.get_num_threads())
+    )
     for epoch in range(1, train_config.epochs + 1):
         started = time.perf_counter()
         model.train()
         order = torch.randperm(len(train), generator=generator)
         total_loss, correct = 0.0, 0
+        chooser.start_epoch()
         for batch_index in range(batches):
             rows = order[batch_index * train_config.batch_size : (batch_index + 1) * train_config.batch_size]
             if len(rows) < 2 and len(train) > 1:
                 continue  # batch norm cannot train on a single window
+            probe = chooser.probing(batch_index)
+            if probe is not None:
+                torch.set_num_threads(probe)
+                batch_started = time.perf_counter()
+            elif batch_index == chooser.probe_batches * len(chooser.candidates):
+                torch.set_num_threads(chooser.choose())
             inputs, labels = inputs_tensor[rows].to(device), labels_tensor[rows].to(device)
             optimiser.zero_grad()
             logits = model(inputs)
@@ -128,15 +211,25 @@ def train_model(
             optimiser.step()
             total_loss += float(loss.detach()) * len(rows)
             correct += int((logits.argmax(dim=1) == labels).sum())
+            if probe is not None and not (epoch == 1 and batch_index == 0):  # the very first batch also warms up
+                chooser.record(probe, time.perf_counter() - batch_started)
             if on_batch is not None:
                 on_batch(epoch, batch_index + 1, batches)
+        torch.set_num_threads(chooser.choose())  # also an epoch too short to end its probe
         if scheduler is not None:
             scheduler.step()
         val_loss = val_accuracy = val_macro_f1 = None
         if len(val):
             val_loss, val_accuracy, val_macro_f1 = _evaluate(model, val_inputs, val.label, device)
         record = EpochRecord(
-            epoch, total_loss / len(train), correct / len(train), val_loss, val_accuracy, time.perf_counter() - started, val_macro_f1
+            epoch,
+            total_loss / len(train),
+            correct / len(train),
+            val_loss,
+            val_accuracy,
+            time.perf_counter() - started,
+            val_macro_f1,
+            threads=chooser.chosen,
         )
         history.append(record)
         if on_epoch is not None and on_epoch(record, train_config.epochs) is False:
@@ -155,6 +248,7 @@ def train_model(
                     break
     if best_state is not None:
         model.load_state_dict(best_state)
+    torch.set_num_threads(chooser.candidates[0])  # the process's own count again
     model.eval()
     return TrainedModel(model=model.cpu(), standardiser=standardiser, history=history, stopped_early=stopped_early, cancelled=cancelled)
 
@@ -163,6 +257,7 @@ __all__ = [
     "BatchCallback",
     "EpochCallback",
     "EpochRecord",
+    "ThreadChooser",
     "TrainedModel",
     "resolve_device",
     "seed_everything",

@@ -255,7 +255,14 @@ def test_train_and_ablate_refuse_a_non_empty_out_folder_unless_forced(trained_mo
     (foreign / "thesis.tex").write_text("mine")
     forced = _cli("train", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(foreign), *tiny, "--force")
     assert forced.returncode == 0, forced.stderr
-    assert sorted(p.name for p in foreign.iterdir()) == ["baselines.safetensors", "config.json", "curves.png", "history.json", "metrics.json", "weights.safetensors"]
+    assert sorted(p.name for p in foreign.iterdir()) == [
+        "baselines.safetensors",
+        "config.json",
+        "curves.png",
+        "history.json",
+        "metrics.json",
+        "weights.safetensors",
+    ]
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")], "no staging folder left behind"
 
     refused = _cli("ablate", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(model_dir), "--only", "base")
