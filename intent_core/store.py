@@ -25,7 +25,7 @@ from typing import Any, Final
 import numpy as np
 import pandas as pd
 
-from intent_core.constants import MANEUVER_UNKNOWN, MANEUVERS, STATUS_ACCEPTED, STATUS_AUTO, STATUS_CORRECTED, STATUSES
+from intent_core.constants import EXCLUDED_NONE, MANEUVER_UNKNOWN, MANEUVERS, STATUS_ACCEPTED, STATUS_AUTO, STATUS_CORRECTED, STATUSES
 from intent_core.errors import IntentError
 from intent_core.labelling.labels_csv import LABEL_COLUMNS
 
@@ -328,7 +328,7 @@ class LabelStore:
     def progress(self, recording_id: int | None = None) -> pd.DataFrame:
         """Per recording: tracks to review (not excluded), reviewed (status not auto), flagged."""
         frame = self.table(recording_id)
-        frame = frame[frame["excluded"] == ""]
+        frame = frame[frame["excluded"] == EXCLUDED_NONE]
         grouped = frame.groupby("recording_id")
         return pd.DataFrame(
             {

@@ -19,7 +19,6 @@ from intent_core.model.features import MANEUVER_CLASSES
 from ui.map_style import INTENTION_COLOURS
 
 BACKGROUND_MAX_WIDTH_PX: Final[int] = 1400
-MAP_HEIGHT_PX: Final[int] = 640
 
 
 def background_data_uri(recording: Recording) -> str | None:

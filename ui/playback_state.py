@@ -29,9 +29,3 @@ def clamp_frame(frame: int, num_frames: int) -> int:
 def jump_to_time(state: PlaybackState, time_s: float, frame_rate_hz: float, num_frames: int) -> PlaybackState:
     """Paused at ``time_s`` seconds into the recording."""
     return replace(state, frame=clamp_frame(int(round(time_s * frame_rate_hz)), num_frames), playing=False)
-
-
-def format_time(frame: int, frame_rate_hz: float) -> str:
-    """``m:ss.ss`` of a frame."""
-    seconds = frame / frame_rate_hz
-    return f"{int(seconds // 60):d}:{seconds % 60:05.2f}"

@@ -40,9 +40,9 @@ if TYPE_CHECKING:  # torch is imported only where a model runs
 
 PLAYER_DIR: Final[Path] = Path(__file__).with_name("player")
 WINDOW_AHEAD_S: Final[float] = 6.0
+"""Recording time one stretch holds ahead of the current frame, at x1 (scaled by the speed)."""
 PREDICTION_EVERY_FRAMES: Final[int] = 5
 """While playing, the model runs on every 5th frame (0.2 s at 25 Hz); paused, on the frame shown too."""
-"""Recording time one stretch holds ahead of the current frame, at x1 (scaled by the speed)."""
 MAX_TRAIL_S: Final[float] = 5.0
 NO_PREDICTION: Final[int] = -1
 PREDICTION_BUDGET_WINDOWS: Final[int] = 1500

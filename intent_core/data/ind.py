@@ -45,7 +45,6 @@ IND_CLASS_MAP: Final[dict[str, AgentType]] = {
     "pedestrian": AgentType.PEDESTRIAN,
     "bicycle": AgentType.BICYCLE,
 }
-IND_CLASSES: Final[tuple[str, ...]] = tuple(IND_CLASS_MAP)
 IND_LOCATION_NAMES: Final[dict[int, str]] = {1: "Bendplatz", 2: "Frankenburg", 3: "Heckstrasse", 4: "Aseag"}
 """inD's four intersections, by locationId."""
 

@@ -20,8 +20,6 @@ from intent_core.experiments.variants import (
     variants_of,
 )
 
-PAPER_METRICS: Final[tuple[str, ...]] = ("accuracy", "precision", "recall", "f1", "loss")
-
 PAPER_EXPERIMENT_1: Final[dict[str, dict[str, float]]] = {
     "features_5": {"accuracy": 0.8264, "precision": 0.8268, "recall": 0.8264, "f1": 0.8254, "loss": 0.5811},
     "features_7": {"accuracy": 0.87, "precision": 0.8705, "recall": 0.8700, "f1": 0.8698, "loss": 0.7418},

@@ -42,7 +42,6 @@ LABEL_COLUMNS: Final[tuple[str, ...]] = (
 EXCLUDED_REASONS: Final[tuple[str, ...]] = (EXCLUDED_NONE, EXCLUDED_PEDESTRIAN, EXCLUDED_BICYCLE, EXCLUDED_STATIONARY)
 MAX_LABELS_CSV_BYTES: Final[int] = 50 * 1024 * 1024
 """Largest labels CSV read (one row per track: all of inD is about 1 MB)."""
-FRAME_LABEL_COLUMNS: Final[tuple[str, ...]] = ("road", "maneuver", "eventFrame", "excluded")
 _TEXT_COLUMNS: Final[tuple[str, ...]] = (
     "class",
     "excluded",
@@ -123,7 +122,7 @@ def read_labels_csv(path: Path | str) -> pd.DataFrame:
     excluded = frame["excluded"].to_numpy()
     check("excluded", np.isin(excluded, EXCLUDED_REASONS), f"one of {', '.join(repr(r) for r in EXCLUDED_REASONS)}")
     for column in ("maneuver", "autoManeuver"):
-        allowed = np.isin(frame[column].to_numpy(), MANEUVERS) | ((frame[column] == "") & (frame["excluded"] != "")).to_numpy()
+        allowed = np.isin(frame[column].to_numpy(), MANEUVERS) | ((frame[column] == "") & (frame["excluded"] != EXCLUDED_NONE)).to_numpy()
         check(column, allowed, f"one of {', '.join(MANEUVERS)} (empty only for excluded tracks)")
     check("status", np.isin(frame["status"].to_numpy(), STATUSES), f"one of {', '.join(STATUSES)}")
     duplicated = frame.duplicated(["recordingId", "trackId"]).to_numpy()

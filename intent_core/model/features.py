@@ -10,9 +10,9 @@ from intent_core.constants import MANEUVER_LEFT, MANEUVER_RIGHT, MANEUVER_STRAIG
 from intent_core.model.junction import JUNCTION_COLUMNS
 
 MANEUVER_CLASSES: Final[tuple[str, ...]] = (MANEUVER_STRAIGHT, MANEUVER_LEFT, MANEUVER_RIGHT)
+"""The maneuvers the model predicts, in output order (not the agent's type: see data.agents)."""
 PROBABILITY_COLUMNS: Final[tuple[str, ...]] = tuple(f"p_{name}" for name in MANEUVER_CLASSES)
 """The columns of predicted probabilities, one per class (here, apart from torch, for the pages)."""
-"""The maneuvers the model predicts, in output order (not the agent's type: see data.agents)."""
 
 _BASE_5: Final[tuple[str, ...]] = ("xCenter", "yCenter", "heading", "xVelocity", "yVelocity")
 _ACCEL: Final[tuple[str, ...]] = ("xAcceleration", "yAcceleration")

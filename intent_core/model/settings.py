@@ -10,6 +10,7 @@ builds its choices from here without paying for torch on ``--help`` or ``label``
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import MISSING, asdict, dataclass, field, fields, replace
 from typing import Any, ClassVar, Final, TypeVar
 
@@ -138,6 +139,15 @@ def _from_known_keys(cls: type[ConfigT], data: dict[str, Any]) -> ConfigT:
     return cls(**{key: value for key, value in data.items() if key in known})
 
 
+def _frames(seconds: float, frame_rate_hz: float) -> int:
+    """A length in seconds as whole frames at ``frame_rate_hz`` (at least one)."""
+    return max(1, round(seconds * frame_rate_hz))
+
+
+_REQUIRED_WINDOW_KEYS: Final[tuple[str, ...]] = ("feature_set", "window_frames", "stride_frames", "horizon_s")
+_FIELD_TYPES: Final[dict[str, Callable[[Any], Any]]] = {"str": str, "int": int, "float": float, "bool": bool}
+
+
 @dataclass(frozen=True)
 class WindowConfig:
     """How windows are cut. Serialised into each model's config.json.
@@ -223,30 +233,36 @@ class WindowConfig:
         if not window_s > 0 or not stride_s > 0:
             raise ValueError(f"window_s and stride_s must be positive, got {window_s} and {stride_s}")
         return cls(
-            window_frames=max(1, round(window_s * frame_rate_hz)),
-            stride_frames=max(1, round(stride_s * frame_rate_hz)),
+            window_frames=_frames(window_s, frame_rate_hz),
+            stride_frames=_frames(stride_s, frame_rate_hz),
             horizon_s=horizon_s,
             frame_rate_hz=frame_rate_hz,
             **fields,
         )
 
     def with_values(self, **values: Any) -> WindowConfig:
-        """This window with settings changed by name; ``window_s``/``stride_s`` are seconds."""
+        """This window with settings changed by name; ``window_s``/``stride_s`` are seconds. Every
+        other field is kept as it is (``dataclasses.replace``: a new field can never be dropped)."""
         seconds = {name: values.pop(name) for name in ("window_s", "stride_s") if name in values}
         changed = replace(self, **values)
         if not seconds:
             return changed
-        return WindowConfig.from_seconds(
-            seconds.get("window_s", changed.window_s), seconds.get("stride_s", changed.stride_s), changed.horizon_s,
-            changed.frame_rate_hz, feature_set=changed.feature_set, encoding=changed.encoding,
-        )  # fmt: skip
+        window_s, stride_s = seconds.get("window_s", changed.window_s), seconds.get("stride_s", changed.stride_s)
+        if not window_s > 0 or not stride_s > 0:
+            raise ValueError(f"window_s and stride_s must be positive, got {window_s} and {stride_s}")
+        return replace(
+            changed, window_frames=_frames(window_s, changed.frame_rate_hz), stride_frames=_frames(stride_s, changed.frame_rate_hz)
+        )
 
     def at_frame_rate(self, frame_rate_hz: float) -> WindowConfig:
         """The same window, stride and horizon in seconds, counted in frames at ``frame_rate_hz``."""
         if frame_rate_hz == self.frame_rate_hz:
             return self
-        return WindowConfig.from_seconds(
-            self.window_s, self.stride_s, self.horizon_s, frame_rate_hz, feature_set=self.feature_set, encoding=self.encoding
+        return replace(
+            self,
+            window_frames=_frames(self.window_s, frame_rate_hz),
+            stride_frames=_frames(self.stride_s, frame_rate_hz),
+            frame_rate_hz=frame_rate_hz,
         )
 
     def horizon_frames(self, frame_rate_hz: float) -> int:
@@ -259,15 +275,14 @@ class WindowConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> WindowConfig:
-        """Inverse of :meth:`to_dict`; models saved before encodings and rates are raw and 25 Hz."""
-        return cls(
-            feature_set=str(data["feature_set"]),
-            window_frames=int(data["window_frames"]),
-            stride_frames=int(data["stride_frames"]),
-            horizon_s=float(data["horizon_s"]),
-            encoding=str(data.get("encoding", ENCODING_RAW)),
-            frame_rate_hz=float(data.get("frame_rate_hz", PAPER_FRAME_RATE_HZ)),
-        )
+        """Inverse of :meth:`to_dict`, field by field (a field a file lacks takes its default:
+        models saved before encodings and rates are raw and 25 Hz). The frames and the horizon
+        are required; seconds are derived, never read."""
+        missing = [name for name in _REQUIRED_WINDOW_KEYS if name not in data]
+        if missing:
+            raise KeyError(missing[0])
+        values = {item.name: _FIELD_TYPES[str(item.type)](data[item.name]) for item in fields(cls) if item.name in data}
+        return cls(**values)
 
 
 @dataclass(frozen=True)

@@ -133,7 +133,9 @@ def build_windows(recording: Recording, labels: pd.DataFrame, config: WindowConf
         why = "the junction-relative inputs come from the location's roadmap" if config.needs_roadmap else "the feature set reads them"
         raise IntentError(f"Recording {recording.recording_id:02d} has no column {', '.join(missing[:3])} ({why}).")
     usable = labels[
-        (labels["excluded"].fillna("") == EXCLUDED_NONE) & labels["maneuver"].isin(MANEUVER_CLASSES) & labels["eventFrame"].notna()
+        (labels["excluded"].fillna(EXCLUDED_NONE) == EXCLUDED_NONE)
+        & labels["maneuver"].isin(MANEUVER_CLASSES)
+        & labels["eventFrame"].notna()
     ]
     if usable.empty or tracks.empty:
         return WindowSet.empty(columns, config.window_frames)

@@ -25,7 +25,6 @@ _GENERATOR_NAMES: Final[frozenset[str]] = frozenset(
         "TRUTH_COLUMNS",
         "generate_recording",
         "generate_sample",
-        "grouped_gradient",
         "load_truth",
         "sample_roadmap",
         "truth_filename",

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import pytest
 
 from intent_core.cli import build_parser
@@ -15,6 +17,27 @@ from intent_core.model.settings import CONFIG_PARTS, ModelSettings, TrainConfig,
 def test_model_settings_round_trip_through_dicts() -> None:
     settings = PRESETS["best"].settings
     assert ModelSettings.from_dict(settings.to_dict()) == settings
+
+
+@dataclass(frozen=True)
+class _WindowWithANewSetting(WindowConfig):
+    """What a new window setting will look like: one more field."""
+
+    lead_s: float = 0.5
+
+
+def test_a_new_window_field_survives_every_rebuild_and_the_config_round_trip() -> None:
+    window = _WindowWithANewSetting(encoding="relative", lead_s=1.25)
+    changed = window.with_values(window_s=1.2, horizon_s=1.0)
+    assert (changed.lead_s, changed.encoding, changed.window_frames, changed.horizon_s) == (1.25, "relative", 30, 1.0)
+    resampled = window.at_frame_rate(10.0)
+    assert (resampled.lead_s, resampled.window_frames, resampled.stride_frames, resampled.frame_rate_hz) == (1.25, 8, 5, 10.0)
+    assert _WindowWithANewSetting.from_dict(window.to_dict()) == window
+    assert _WindowWithANewSetting.from_dict({k: v for k, v in window.to_dict().items() if k != "lead_s"}).lead_s == 0.5, (
+        "old files: the default"
+    )
+    with pytest.raises(KeyError):
+        WindowConfig.from_dict({"feature_set": "paper", "window_frames": 20, "horizon_s": 2.0})
 
 
 def test_seconds_set_frames_at_the_window_rate() -> None:

@@ -11,7 +11,8 @@ import pandas as pd
 import pytest
 
 from intent_core.data import load_recording
-from intent_core.sample import generate_recording, generate_sample, grouped_gradient, load_truth
+from intent_core.data.recording import grouped_gradient
+from intent_core.sample import generate_recording, generate_sample, load_truth
 from intent_core.sample.geometry import CROSSING_101, SAMPLE_LOCATIONS, T_JUNCTION_102
 
 FRAME_RATE_HZ = 25.0

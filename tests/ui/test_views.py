@@ -12,14 +12,13 @@ import shapely
 from intent_core.data import load_recording
 from intent_core.playback import PlaybackScene
 from ui.figures import heading_axis_range, probability_timeline_figure, track_series_figure
-from ui.playback_state import PlaybackState, format_time, jump_to_time
+from ui.playback_state import PlaybackState, jump_to_time
 
 
-def test_jump_and_time_format() -> None:
+def test_jump_to_a_time_pauses_on_a_frame_inside_the_recording() -> None:
     assert jump_to_time(PlaybackState(playing=True), 12.5, 25.0, 1000) == PlaybackState(frame=312, playing=False)
     assert jump_to_time(PlaybackState(), 99.0, 25.0, 1000).frame == 999
     assert jump_to_time(PlaybackState(), -3.0, 25.0, 1000).frame == 0
-    assert format_time(1537, 25.0) == "1:01.48"
 
 
 @pytest.fixture(scope="module")
