@@ -15,7 +15,6 @@ from its start, its peak resident memory read from the kernel when it ends. In t
 from __future__ import annotations
 
 import argparse
-import multiprocessing
 import os
 import shutil
 import subprocess
@@ -24,7 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from benchmarks.bench_playback_speeds import _spin
+from benchmarks.bench_playback_speeds import beside_busy
 from intent_core.experiments.runs import default_split
 from intent_core.model.fitted_baselines import BASELINES_FILE
 from intent_core.workspace import REPO_ROOT, SAMPLE_DATA_DIR, SHIPPED_MODELS_DIR
@@ -57,7 +56,6 @@ def main() -> None:
     args = parser.parse_args()
     recording_ids = sorted(int(path.name[:2]) for path in SAMPLE_DATA_DIR.glob("*_tracks.csv"))
     _, test_ids = default_split(SAMPLE_DATA_DIR, recording_ids)
-    context = multiprocessing.get_context("spawn")
     print(f"model {args.model}, test recordings {test_ids}, {os.cpu_count()} cores; target <= 20 s and <= 400 MB")
     with tempfile.TemporaryDirectory() as scratch:
         refit = Path(scratch) / "refit"
@@ -71,18 +69,12 @@ def main() -> None:
             "saved": _evaluate_code(args.model, test_ids, workspace),
         }
         for busy_count in args.busy:
-            busy = [context.Process(target=_spin, args=(time.monotonic() + 3600,), daemon=True) for _ in range(busy_count)]
-            for process in busy:
-                process.start()
-            try:
+            with beside_busy(busy_count):
                 print(f"-- {busy_count} busy process(es) beside")
                 for name, code in cases.items():
                     (refit / BASELINES_FILE).unlink(missing_ok=True)  # a refit keeps its fit in a workspace folder
                     seconds, peak_mb = _run(code)
                     print(f"{name:>12}: {seconds:6.1f} s  {peak_mb:6.0f} MB")
-            finally:
-                for process in busy:
-                    process.terminate()
 
 
 if __name__ == "__main__":

@@ -19,6 +19,8 @@ import multiprocessing
 import statistics
 import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 RECORDING_RATE_HZ = 25.0
@@ -55,6 +57,20 @@ SAMPLE_PLAYING = """async (seconds) => {
 def _spin(stop_at: float) -> None:
     while time.monotonic() < stop_at:
         pass
+
+
+@contextmanager
+def beside_busy(count: int) -> Iterator[None]:
+    """Run the block beside ``count`` processes spinning on a core each (a machine is never idle)."""
+    context = multiprocessing.get_context("spawn")
+    busy = [context.Process(target=_spin, args=(time.monotonic() + 3600,), daemon=True) for _ in range(count)]
+    for process in busy:
+        process.start()
+    try:
+        yield
+    finally:
+        for process in busy:
+            process.terminate()
 
 
 def main() -> None:

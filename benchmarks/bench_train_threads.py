@@ -11,36 +11,19 @@ that many processes spinning on a core each.
 from __future__ import annotations
 
 import argparse
-import multiprocessing
 import time
 
-import numpy as np
 import torch
 
-from benchmarks.bench_playback_speeds import _spin
+from benchmarks.bench_model import _random_windows
+from benchmarks.bench_playback_speeds import beside_busy
 from intent_core.model.network import ModelConfig
 from intent_core.model.settings import TrainConfig
 from intent_core.model.training import train_model
-from intent_core.model.windows import WindowSet
-
-
-def _windows(count: int, features: int = 11, window: int = 20) -> WindowSet:
-    rng = np.random.default_rng(0)
-    zeros = np.zeros(count, dtype=np.int64)
-    return WindowSet(
-        rng.normal(size=(count, window, features)).astype(np.float32),
-        rng.integers(0, 3, count),
-        zeros,
-        np.arange(count),
-        zeros,
-        np.full(count, 3.0),
-        zeros,
-        tuple(f"f{i}" for i in range(features)),
-    )
 
 
 def _rate(activation: str, threads: int, measured: bool, windows: int, epochs: int) -> tuple[float, list[int]]:
-    train, val = _windows(windows), _windows(windows // 8)
+    train, val = _random_windows(windows), _random_windows(windows // 8)
     torch.set_num_threads(threads)
     config = ModelConfig(input_size=11, activation=activation)  # the paper's base: 3 layers of 128
     started = time.perf_counter()
@@ -55,15 +38,11 @@ def main() -> None:
     parser.add_argument("--epochs", type=int, default=3)
     parser.add_argument("--busy", type=int, nargs="*", default=[0, 1], help="busy processes beside, one run each")
     args = parser.parse_args()
-    context = multiprocessing.get_context("spawn")
     modes = {"1 thread": (1, False), "2 threads": (2, False), "measured": (2, True)}
     best_one: dict[str, float] = {}
     print(f"{args.windows} windows x {args.epochs} epochs, the base 3x128 LSTM, 11 inputs; windows/s")
     for busy_count in args.busy:
-        busy = [context.Process(target=_spin, args=(time.monotonic() + 3600,), daemon=True) for _ in range(busy_count)]
-        for process in busy:
-            process.start()
-        try:
+        with beside_busy(busy_count):
             rates: dict[tuple[str, str], float] = {}
             print(f"-- {busy_count} busy process(es) beside")
             for activation in ("relu", "tanh"):
@@ -80,9 +59,6 @@ def main() -> None:
                     f"{activation}: measured / 1 thread = {measured / one:.2f}, / the best 1-thread rate so far = {measured / best_one[activation]:.2f}"
                 )
             print(f"measured relu / tanh = {rates['relu', 'measured'] / rates['tanh', 'measured']:.2f}")
-        finally:
-            for process in busy:
-                process.terminate()
 
 
 if __name__ == "__main__":

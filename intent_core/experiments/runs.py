@@ -228,13 +228,6 @@ def _evaluation(model: IntentModel, windows: WindowSet) -> dict[str, Any]:
     return classification_metrics(windows.label, model.predict_raw(windows.features), windows.time_to_event_s)
 
 
-def baseline_metrics(train: WindowSet, test: WindowSet, seed: int = 0, window: WindowConfig | None = None) -> dict[str, Any]:
-    """The baselines fitted on the (balanced) training windows, scored on ``test``, on the usual
-    inD columns. Windows of junction-relative inputs (``window`` says so) add the trees on the
-    model's own inputs (``trees_inputs``), so the table shows what the network adds."""
-    return FittedBaselines.fit(train, window, seed).metrics(test, window)
-
-
 def train_and_evaluate(
     spec: DataSpec,
     train_ids: Sequence[int],
@@ -390,7 +383,7 @@ def evaluate_model(
         try:
             baselines = FittedBaselines.load(folder)
         except BaselinesFileError as error:
-            stage(f"{error} Fitting them again")
+            stage(f"{error} Fitting them again.")
     if baselines is None:
         baselines = _refit_baselines(model, spec, stage)
         if baselines is not None and folder is not None and _writable_model_folder(folder):
