@@ -142,8 +142,7 @@ class TreeArrays:
 
     def tensors(self, prefix: str) -> dict[str, np.ndarray]:
         """The arrays under ``prefix.`` names (one safetensors file holds every baseline)."""
-        names = ("feature", "threshold", "missing_left", "left", "right", "leaf", "value", "root", "output", "start")
-        return {f"{prefix}.{name}": np.ascontiguousarray(getattr(self, name)).astype(_STORED[name]) for name in names}
+        return {f"{prefix}.{name}": np.ascontiguousarray(getattr(self, name)).astype(dtype) for name, dtype in _STORED.items()}
 
     @classmethod
     def from_tensors(
@@ -268,7 +267,7 @@ class FittedBaselines:
         result: dict[str, Any] = {
             "trees": classification_metrics(test.label, self.trees.predict_proba(test.features), test.time_to_event_s),
             "majority": {
-                **classification_metrics(test.label, one_hot(np.full(len(test), self.majority, dtype=np.int64)), test.time_to_event_s),
+                **classification_metrics(test.label, one_hot(MajorityBaseline(self.majority).predict(len(test))), test.time_to_event_s),
                 "class": MANEUVER_CLASSES[self.majority],
             },
             "kinematic": {

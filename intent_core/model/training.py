@@ -179,6 +179,7 @@ def train_model(
     history: list[EpochRecord] = []
     best_state, best_loss, stale = None, math.inf, 0
     stopped_early = cancelled = False
+    process_threads = torch.get_num_threads()
     measure = choose_threads and device.type == "cpu"
     chooser = (
         ThreadChooser.for_this_process()
@@ -248,7 +249,7 @@ def train_model(
                     break
     if best_state is not None:
         model.load_state_dict(best_state)
-    torch.set_num_threads(chooser.candidates[0])  # the process's own count again
+    torch.set_num_threads(process_threads)  # the process's own count again (a pin, too, holds only for training)
     model.eval()
     return TrainedModel(model=model.cpu(), standardiser=standardiser, history=history, stopped_early=stopped_early, cancelled=cancelled)
 
