@@ -30,7 +30,9 @@ def test_train_a_tiny_model_in_the_browser(page, app_url: str) -> None:
     _fill(page, "train_layers", "1")
     _fill(page, "train_units", "8")
     by_key(page, "train_submit", "button").click()
-    page.get_by_text("train finished", exact=False).wait_for(timeout=180_000)
+    # The job runs niced (a background job leaves the cores to the app); beside the suite's other
+    # worker at normal priority it took 85-91 s in three clean-clone runs and over 180 s in one.
+    page.get_by_text("train finished", exact=False).wait_for(timeout=420_000)
     # The finished job is a small table of the model against its baselines, never a raw dict.
     assert page.get_by_text("{'", exact=False).count() == 0
     page.locator('[data-testid="stDataFrame"]').first.wait_for(timeout=30_000)
