@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import os
 import shutil
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Final
@@ -22,6 +23,12 @@ from intent_core.workspace import SAMPLE_DATA_DIR
 # threads that wait by spinning starve each other there, so they wait passively, in this process
 # and the processes it starts (read when torch or scikit-learn loads OpenMP, after this line).
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+# The README installs with `pip install --no-compile`, so bytecode is written as modules are first
+# imported. Where the shell forbids writing it (PYTHONDONTWRITEBYTECODE, set on CI machines), every
+# process the suite starts (a CLI run, an app server, a sweep's worker) compiled torch, pandas and
+# Streamlit from source again: 14-19 s an import against 6 s, measured from a clean clone.
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+sys.dont_write_bytecode = False
 
 SMALL_DURATION_S = 30.0
 
