@@ -12,7 +12,10 @@ same things in terms every junction has, computed from the track and the locatio
 
 Measured and dropped (leave-one-location-out, README): where each exit road's inner end lies seen
 from the vehicle. It describes one junction's size and shape, and both the network and the trees
-on these inputs did better at new junctions without it.
+on these inputs did better at new junctions without it. For the same reason the ``entry`` feature
+set (the transfer preset's) leaves out the centre, the arm count and the exits' turns: with four
+training junctions they name the junction, and a network learnt per-junction rules from them (the
+exits' presence says what the turns' values said, in terms every junction shares).
 
 Every value is a distance or an angle between the vehicle and the roadmap, so moving or rotating
 a junction together with its tracks leaves them unchanged. Only differences of headings are used,
@@ -56,6 +59,8 @@ CENTRE_COLUMNS: Final[tuple[str, ...]] = ("jCentreFwd", "jCentreLat")
 ENTRY_COLUMNS: Final[tuple[str, ...]] = ("jEntryTurn", "jEntryAlong", "jEntryAcross")
 ARMS_COLUMNS: Final[tuple[str, ...]] = ("jArms",)
 EXIT_COLUMNS: Final[tuple[str, ...]] = tuple(f"jExit{infix}{part}" for _, infix, _ in SECTORS for part in ("", "Turn"))
+EXIT_PRESENCE_COLUMNS: Final[tuple[str, ...]] = tuple(f"jExit{infix}" for _, infix, _ in SECTORS)
+"""Per maneuver, 1 where an exit road lies that way from the entry road, else 0."""
 JUNCTION_COLUMNS: Final[tuple[str, ...]] = CENTRE_COLUMNS + ENTRY_COLUMNS + ARMS_COLUMNS + EXIT_COLUMNS
 """Every junction-relative column, in the order :func:`junction_columns` returns them."""
 AXIS_OUTLIER_M: Final[float] = 15.0

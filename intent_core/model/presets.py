@@ -52,12 +52,12 @@ PRESETS: Final[dict[str, Preset]] = {
     "transfer": Preset(
         name="transfer",
         summary=(
-            "for junctions it never saw: no absolute position or heading, only the vehicle-frame motion and where the vehicle "
-            "is on its way through the junction (from the location's roadmap); one tanh LSTM layer of 32 units, windows every "
+            "for junctions it never saw: no absolute position or heading, only the vehicle-frame motion, where the vehicle is "
+            "on its entry road and which ways lead out (from the location's roadmap); one tanh LSTM layer of 32 units, windows every "
             "0.32 s, Adam 0.002 with a cosine schedule, batch 64, early stopping on the validation macro-F1; the mean of 3 seeds"
         ),
         settings=ModelSettings(
-            window=WindowConfig(feature_set="junction", encoding=ENCODING_JUNCTION, stride_frames=8),
+            window=WindowConfig(feature_set="entry", encoding=ENCODING_JUNCTION, stride_frames=8),
             architecture=ArchitectureConfig(layers=1, units=32, activation="tanh", dropout=0.1),
             training=TrainConfig(
                 epochs=30,

@@ -157,7 +157,7 @@ class WindowConfig:
     """
 
     feature_set: str = setting(
-        DEFAULT_FEATURE_SET, label="Feature set", help="which inD columns the model reads (paper: 11; junction adds the junction-relative columns, which need the roadmap)",
+        DEFAULT_FEATURE_SET, label="Feature set", help="which inD columns the model reads (paper: 11; junction adds the junction-relative columns, entry the entry road and which exits exist; both need the roadmap)",
         flag="--features",
         choices=tuple(FEATURE_SETS),
     )  # fmt: skip

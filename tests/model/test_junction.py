@@ -124,14 +124,15 @@ def _rigid(recording_tracks: pd.DataFrame, roadmap: Roadmap, angle_deg: float, s
     return tracks, Roadmap(location_id=roadmap.location_id, roads=roads)
 
 
+@pytest.mark.parametrize("feature_set", ["junction", "entry"])
 @pytest.mark.parametrize(("angle_deg", "shift"), [(0.0, (250.0, -80.0)), (73.0, (-40.0, 15.0)), (200.0, (1000.0, 1000.0))])
 def test_the_encoded_windows_are_the_same_when_the_junction_and_its_tracks_are_moved_and_rotated(
-    small_dataset_dir, angle_deg: float, shift: tuple[float, float]
+    small_dataset_dir, angle_deg: float, shift: tuple[float, float], feature_set: str
 ) -> None:
     recording = load_recording(small_dataset_dir, 7)
     roadmap = CROSSING_101.roadmap()
     labels = label_recording(recording, roadmap).labels
-    config = WindowConfig(feature_set="junction", encoding=ENCODING_JUNCTION, stride_frames=4)
+    config = WindowConfig(feature_set=feature_set, encoding=ENCODING_JUNCTION, stride_frames=4)
     original = build_windows(with_junction_columns(recording, roadmap), labels, config)
     moved_tracks, moved_roadmap = _rigid(recording.tracks, roadmap, angle_deg, shift)
     moved_recording = with_junction_columns(type(recording)(recording.meta, recording.tracks_meta, moved_tracks), moved_roadmap)
@@ -143,6 +144,15 @@ def test_the_encoded_windows_are_the_same_when_the_junction_and_its_tracks_are_m
     np.testing.assert_allclose(config.encode(moved.features), config.encode(original.features), atol=1e-5, rtol=0)
     # The road labels of the moved tracks are the same too (RLA itself is invariant).
     np.testing.assert_array_equal(past_exit(moved_tracks, moved_roadmap), past_exit(recording.tracks, roadmap))
+
+
+def test_the_entry_set_reads_the_entry_road_and_which_exits_exist_and_nothing_that_names_a_junction() -> None:
+    config = WindowConfig(feature_set="entry", encoding=ENCODING_JUNCTION)
+    assert config.needs_roadmap
+    assert config.input_names == (
+        "lonVelocity", "latVelocity", "lonAcceleration", "latAcceleration",
+        "jEntryTurn", "jEntryAlong", "jEntryAcross", "jExitStraight", "jExitLeft", "jExitRight", "dHeadingToLast",
+    )  # fmt: skip
 
 
 def test_every_junction_column_is_finite_on_a_whole_recording(small_dataset_dir) -> None:
