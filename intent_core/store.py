@@ -427,80 +427,113 @@ class LabelStore:
             raise ValueError(f"maneuver must be one of {', '.join(MANEUVERS)}, got {maneuver!r}")
         if not annotator.strip():
             raise IntentError("Enter your annotator name in the sidebar first: every decision is stored with it.")
-        now = _now()
+        with self._transaction() as connection:
+            return self._decide_in(
+                connection, recording_id, track_id, expected_version, annotator.strip(), _now(),
+                status=status, maneuver=maneuver, event_frame=event_frame, note=note,
+            )  # fmt: skip
+
+    @contextmanager
+    def _transaction(self) -> Iterator[sqlite3.Connection]:
+        """One write transaction: committed when the block ends, rolled back when it raises."""
         with self._connect() as connection:
             connection.execute("BEGIN IMMEDIATE")
-            row = connection.execute("SELECT * FROM labels WHERE recording_id=? AND track_id=?", (recording_id, track_id)).fetchone()
-            if row is None:
+            try:
+                yield connection
+            except BaseException:
                 connection.execute("ROLLBACK")
-                raise IntentError(f"Track {track_id} of recording {recording_id:02d} is not in the label store {self.path}.")
-            current = dict(row)
-            if current["version"] != expected_version:
-                connection.execute("ROLLBACK")
-                raise StaleEditError(recording_id, track_id, current)
-            new = dict(current)
-            if maneuver is not None:
-                new["maneuver"] = maneuver
-            if event_frame is not _UNSET:
-                new["event_frame"] = _plain(event_frame)
-            if note is not None:
-                new["note"] = note
-            if status is not None:
-                new["status"] = status
-            elif maneuver is not None or event_frame is not _UNSET:
-                new["status"] = STATUS_CORRECTED
-            if new["status"] == STATUS_AUTO:
-                new["annotator"], new["updated_at"] = "", ""
-            else:
-                new["annotator"], new["updated_at"] = annotator.strip(), now
-            if all(current[name] == new[name] for name in DECISION_FIELDS) and not current["needs_review"]:
-                # Nothing decided changed (a second click, an unedited note): no version, no audit.
-                connection.execute("ROLLBACK")
-                return TrackLabel(recording_id, track_id, {**current, "decision": None})
-            new["needs_review"] = 0
-            new["version"] = current["version"] + 1
-            columns = (*DECISION_FIELDS, "annotator", "updated_at", "needs_review", "version")
-            connection.execute(
-                f"UPDATE labels SET {', '.join(f'{c}=?' for c in columns)} WHERE recording_id=? AND track_id=?",
-                (*(new[c] for c in columns), recording_id, track_id),
-            )
-            decision = uuid.uuid4().hex
-            for name in DECISION_FIELDS:
-                if current[name] != new[name]:
-                    _audit(connection, decision, (recording_id, track_id), now, annotator.strip(), name, current[name], new[name])
-            if all(current[name] == new[name] for name in DECISION_FIELDS):
-                _audit(connection, decision, (recording_id, track_id), now, annotator.strip(), "needs_review", 1, 0)
+                raise
             connection.execute("COMMIT")
+
+    def _decide_in(
+        self,
+        connection: sqlite3.Connection,
+        recording_id: int,
+        track_id: int,
+        expected_version: int,
+        annotator: str,
+        now: str,
+        *,
+        status: str | None,
+        maneuver: str | None,
+        event_frame: object,
+        note: str | None,
+    ) -> TrackLabel:
+        """:meth:`decide`'s writes, inside the caller's transaction."""
+        row = connection.execute("SELECT * FROM labels WHERE recording_id=? AND track_id=?", (recording_id, track_id)).fetchone()
+        if row is None:
+            raise IntentError(f"Track {track_id} of recording {recording_id:02d} is not in the label store {self.path}.")
+        current = dict(row)
+        if current["version"] != expected_version:
+            raise StaleEditError(recording_id, track_id, current)
+        new = dict(current)
+        if maneuver is not None:
+            new["maneuver"] = maneuver
+        if event_frame is not _UNSET:
+            new["event_frame"] = _plain(event_frame)
+        if note is not None:
+            new["note"] = note
+        if status is not None:
+            new["status"] = status
+        elif maneuver is not None or event_frame is not _UNSET:
+            new["status"] = STATUS_CORRECTED
+        if new["status"] == STATUS_AUTO:
+            new["annotator"], new["updated_at"] = "", ""
+        else:
+            new["annotator"], new["updated_at"] = annotator, now
+        if all(current[name] == new[name] for name in DECISION_FIELDS) and not current["needs_review"]:
+            # Nothing decided changed (a second click, an unedited note): no version, no audit.
+            return TrackLabel(recording_id, track_id, {**current, "decision": None})
+        new["needs_review"] = 0
+        new["version"] = current["version"] + 1
+        columns = (*DECISION_FIELDS, "annotator", "updated_at", "needs_review", "version")
+        connection.execute(
+            f"UPDATE labels SET {', '.join(f'{c}=?' for c in columns)} WHERE recording_id=? AND track_id=?",
+            (*(new[c] for c in columns), recording_id, track_id),
+        )
+        decision = uuid.uuid4().hex
+        for name in DECISION_FIELDS:
+            if current[name] != new[name]:
+                _audit(connection, decision, (recording_id, track_id), now, annotator, name, current[name], new[name])
+        if all(current[name] == new[name] for name in DECISION_FIELDS):
+            _audit(connection, decision, (recording_id, track_id), now, annotator, "needs_review", 1, 0)
         return TrackLabel(recording_id, track_id, {**new, "decision": decision})
 
     def undo_last(self, annotator: str) -> TrackLabel | None:
-        """Revert ``annotator``'s most recent decision (its audit rows), as a new decision."""
-        with self._connect() as connection:
+        """Revert ``annotator``'s most recent decision (its audit rows), as a new decision, in one
+        transaction with the undo row that marks it undone (a crash leaves neither)."""
+        annotator = annotator.strip()
+        now = _now()
+        with self._transaction() as connection:
             last = connection.execute(
                 "SELECT decision, recording_id, track_id FROM audit WHERE annotator=? AND field IN ('maneuver','event_frame','status','note')"
                 " AND decision NOT IN (SELECT new FROM audit WHERE field='undo') AND decision NOT IN (SELECT old FROM audit WHERE field='undo')"
                 " ORDER BY id DESC LIMIT 1",
-                (annotator.strip(),),
+                (annotator,),
             ).fetchone()
             if last is None:
                 return None
-            rows = connection.execute("SELECT field, old FROM audit WHERE decision=?", (last["decision"],)).fetchall()
-        current = self.get(last["recording_id"], last["track_id"])
-        old = {row["field"]: row["old"] for row in rows}
-        result = self.decide(
-            last["recording_id"], last["track_id"], expected_version=current.version, annotator=annotator,
-            status=old.get("status", current.values["status"]),
-            maneuver=old.get("maneuver"),
-            event_frame=(int(old["event_frame"]) if old["event_frame"] not in (None, "") else None) if "event_frame" in old else _UNSET,
-            note=old.get("note"),
-        )  # fmt: skip
-        # The undo row marks the decision as undone even when reverting it changed nothing (someone
-        # had already restored it), so the next undo goes one further back. Never NULL: the query
-        # above filters with NOT IN, which a NULL would turn false for every row.
-        reverting = result.values["decision"] or uuid.uuid4().hex
-        with self._connect() as connection:
+            if not annotator:
+                raise IntentError("Enter your annotator name in the sidebar first: every decision is stored with it.")
             key = (last["recording_id"], last["track_id"])
-            _audit(connection, uuid.uuid4().hex, key, _now(), annotator.strip(), "undo", reverting, last["decision"])
+            old = {
+                row["field"]: row["old"] for row in connection.execute("SELECT field, old FROM audit WHERE decision=?", (last["decision"],))
+            }
+            current = connection.execute("SELECT * FROM labels WHERE recording_id=? AND track_id=?", key).fetchone()
+            if current is None:
+                raise IntentError(f"Track {key[1]} of recording {key[0]:02d} is not in the label store {self.path}.")
+            result = self._decide_in(
+                connection, *key, current["version"], annotator, now,
+                status=old.get("status", current["status"]),
+                maneuver=old.get("maneuver"),
+                event_frame=(int(old["event_frame"]) if old["event_frame"] not in (None, "") else None) if "event_frame" in old else _UNSET,
+                note=old.get("note"),
+            )  # fmt: skip
+            # The undo row marks the decision as undone even when reverting it changed nothing (someone
+            # had already restored it), so the next undo goes one further back. Never NULL: the query
+            # above filters with NOT IN, which a NULL would turn false for every row.
+            reverting = result.values["decision"] or uuid.uuid4().hex
+            _audit(connection, uuid.uuid4().hex, key, now, annotator, "undo", reverting, last["decision"])
         return result
 
     def import_csv(

@@ -9,6 +9,7 @@ import pytest
 
 from intent_core.jobs import STATE_CANCELLED, STATE_DONE, STATE_FAILED, JobBusyError, JobManager, JobStatus
 from intent_core.model.settings import TrainConfig, WindowConfig
+from tests.fakes.waiting import wait_until
 
 
 def _train_spec(data_dir: Path, out_dir: Path, epochs: int) -> dict:
@@ -24,13 +25,8 @@ def _train_spec(data_dir: Path, out_dir: Path, epochs: int) -> dict:
 
 
 def _wait(manager: JobManager, job_id: str, timeout_s: float = 180.0) -> JobStatus:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        status = manager.get(job_id)
-        if status.finished:
-            return status
-        time.sleep(0.3)
-    raise AssertionError(f"job {job_id} did not finish in {timeout_s} s: {manager.get(job_id)}")
+    wait_until(lambda: manager.get(job_id).finished, timeout_s, f"job {job_id} to finish")
+    return manager.get(job_id)
 
 
 @pytest.mark.slow
@@ -53,9 +49,7 @@ def test_one_job_at_a_time_and_cancel(small_dataset_dir: Path, workspace: Path) 
     long_job = manager.start("train", _train_spec(small_dataset_dir, workspace / "models" / "long", epochs=400), name="long")
     with pytest.raises(JobBusyError, match="long \\(train\\) is still running"):
         manager.start("train", _train_spec(small_dataset_dir, workspace / "models" / "other", epochs=1))
-    deadline = time.monotonic() + 120
-    while not manager.get(long_job.job_id).history and time.monotonic() < deadline:
-        time.sleep(0.3)
+    wait_until(lambda: bool(manager.get(long_job.job_id).history), 120, "the long job's first epoch")
     manager.cancel(long_job.job_id)
     status = _wait(manager, long_job.job_id)
     assert status.state == STATE_CANCELLED

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sqlite3
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
@@ -103,6 +104,33 @@ def test_undo_reverts_the_last_decision(auto_labels: pd.DataFrame, tmp_path: Pat
     assert store.get(7, first).values["status"] == "auto"
     assert store.undo_last("ana") is None
     assert store.undo_last("nobody") is None
+
+
+def test_an_undo_that_fails_half_way_changes_nothing(auto_labels: pd.DataFrame, tmp_path: Path, monkeypatch) -> None:
+    """The revert and the row that marks the decision undone are one transaction: were the revert
+    kept alone, the next undo would take back the revert itself."""
+    import intent_core.store as store_module
+
+    store = LabelStore(tmp_path / "labels.sqlite")
+    store.import_auto(auto_labels)
+    track = _vehicle(auto_labels, 0)
+    store.decide(7, track, expected_version=store.get(7, track).version, annotator="ana", maneuver="u_turn")
+    decided, audit_rows = store.get(7, track), len(store.audit(7, track))
+    written = store_module._audit
+
+    def audit_but_not_the_undo(connection, decision, key, at, annotator, field, old, new) -> None:
+        if field == "undo":
+            raise sqlite3.OperationalError("disk I/O error")
+        written(connection, decision, key, at, annotator, field, old, new)
+
+    monkeypatch.setattr(store_module, "_audit", audit_but_not_the_undo)
+    with pytest.raises(IntentError):
+        store.undo_last("ana")
+    assert store.get(7, track).values == decided.values
+    assert len(store.audit(7, track)) == audit_rows
+    monkeypatch.setattr(store_module, "_audit", written)
+    assert store.undo_last("ana").values["status"] == "auto"
+    assert store.undo_last("ana") is None
 
 
 def test_export_import_round_trip(auto_labels: pd.DataFrame, tmp_path: Path) -> None:
