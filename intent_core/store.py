@@ -283,10 +283,14 @@ class LabelStore:
 
     def get(self, recording_id: int, track_id: int) -> TrackLabel:
         with self._connect() as connection:
-            row = connection.execute("SELECT * FROM labels WHERE recording_id=? AND track_id=?", (recording_id, track_id)).fetchone()
+            return TrackLabel(recording_id, track_id, self._row(connection, recording_id, track_id))
+
+    def _row(self, connection: sqlite3.Connection, recording_id: int, track_id: int) -> dict[str, Any]:
+        """The store's row of one track, or one sentence when the store does not hold it."""
+        row = connection.execute("SELECT * FROM labels WHERE recording_id=? AND track_id=?", (recording_id, track_id)).fetchone()
         if row is None:
             raise IntentError(f"Track {track_id} of recording {recording_id:02d} is not in the label store {self.path}.")
-        return TrackLabel(recording_id, track_id, dict(row))
+        return dict(row)
 
     def table(self, recording_id: int | None = None) -> pd.DataFrame:
         """All store columns (snake_case) plus version and needs_review, sorted."""
@@ -460,10 +464,7 @@ class LabelStore:
         note: str | None,
     ) -> TrackLabel:
         """:meth:`decide`'s writes, inside the caller's transaction."""
-        row = connection.execute("SELECT * FROM labels WHERE recording_id=? AND track_id=?", (recording_id, track_id)).fetchone()
-        if row is None:
-            raise IntentError(f"Track {track_id} of recording {recording_id:02d} is not in the label store {self.path}.")
-        current = dict(row)
+        current = self._row(connection, recording_id, track_id)
         if current["version"] != expected_version:
             raise StaleEditError(recording_id, track_id, current)
         new = dict(current)
@@ -519,9 +520,7 @@ class LabelStore:
             old = {
                 row["field"]: row["old"] for row in connection.execute("SELECT field, old FROM audit WHERE decision=?", (last["decision"],))
             }
-            current = connection.execute("SELECT * FROM labels WHERE recording_id=? AND track_id=?", key).fetchone()
-            if current is None:
-                raise IntentError(f"Track {key[1]} of recording {key[0]:02d} is not in the label store {self.path}.")
+            current = self._row(connection, *key)
             result = self._decide_in(
                 connection, *key, current["version"], annotator, now,
                 status=old.get("status", current["status"]),
