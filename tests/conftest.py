@@ -24,7 +24,7 @@ from intent_core.workspace import SAMPLE_DATA_DIR
 # and the processes it starts (read when torch or scikit-learn loads OpenMP, after this line).
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 # The README installs with `pip install --no-compile`, so bytecode is written as modules are first
-# imported. Where the shell forbids writing it (PYTHONDONTWRITEBYTECODE, set on CI machines), every
+# imported. Where the shell forbids writing it (PYTHONDONTWRITEBYTECODE, set in this workplace), every
 # process the suite starts (a CLI run, an app server, a sweep's worker) compiled torch, pandas and
 # Streamlit from source again: 14-19 s an import against 6 s, measured from a clean clone.
 os.environ.pop("PYTHONDONTWRITEBYTECODE", None)

@@ -139,9 +139,12 @@ def _from_known_keys(cls: type[ConfigT], data: dict[str, Any]) -> ConfigT:
     return cls(**{key: value for key, value in data.items() if key in known})
 
 
-def _frames(seconds: float, frame_rate_hz: float) -> int:
-    """A length in seconds as whole frames at ``frame_rate_hz`` (at least one)."""
-    return max(1, round(seconds * frame_rate_hz))
+def _window_frames(window_s: float, stride_s: float, frame_rate_hz: float) -> tuple[int, int]:
+    """Window and stride in seconds as whole frames at ``frame_rate_hz`` (at least one each);
+    ValueError unless both are positive."""
+    if not window_s > 0 or not stride_s > 0:
+        raise ValueError(f"window_s and stride_s must be positive, got {window_s} and {stride_s}")
+    return max(1, round(window_s * frame_rate_hz)), max(1, round(stride_s * frame_rate_hz))
 
 
 _REQUIRED_WINDOW_KEYS: Final[tuple[str, ...]] = ("feature_set", "window_frames", "stride_frames", "horizon_s")
@@ -230,15 +233,8 @@ class WindowConfig:
         cls, window_s: float, stride_s: float, horizon_s: float, frame_rate_hz: float = PAPER_FRAME_RATE_HZ, **fields: Any
     ) -> WindowConfig:
         """Window and stride in seconds (the paper's 0.8 s and 0.48 s), as frames at ``frame_rate_hz``."""
-        if not window_s > 0 or not stride_s > 0:
-            raise ValueError(f"window_s and stride_s must be positive, got {window_s} and {stride_s}")
-        return cls(
-            window_frames=_frames(window_s, frame_rate_hz),
-            stride_frames=_frames(stride_s, frame_rate_hz),
-            horizon_s=horizon_s,
-            frame_rate_hz=frame_rate_hz,
-            **fields,
-        )
+        window_frames, stride_frames = _window_frames(window_s, stride_s, frame_rate_hz)
+        return cls(window_frames=window_frames, stride_frames=stride_frames, horizon_s=horizon_s, frame_rate_hz=frame_rate_hz, **fields)
 
     def with_values(self, **values: Any) -> WindowConfig:
         """This window with settings changed by name; ``window_s``/``stride_s`` are seconds. Every
@@ -248,22 +244,15 @@ class WindowConfig:
         if not seconds:
             return changed
         window_s, stride_s = seconds.get("window_s", changed.window_s), seconds.get("stride_s", changed.stride_s)
-        if not window_s > 0 or not stride_s > 0:
-            raise ValueError(f"window_s and stride_s must be positive, got {window_s} and {stride_s}")
-        return replace(
-            changed, window_frames=_frames(window_s, changed.frame_rate_hz), stride_frames=_frames(stride_s, changed.frame_rate_hz)
-        )
+        window_frames, stride_frames = _window_frames(window_s, stride_s, changed.frame_rate_hz)
+        return replace(changed, window_frames=window_frames, stride_frames=stride_frames)
 
     def at_frame_rate(self, frame_rate_hz: float) -> WindowConfig:
         """The same window, stride and horizon in seconds, counted in frames at ``frame_rate_hz``."""
         if frame_rate_hz == self.frame_rate_hz:
             return self
-        return replace(
-            self,
-            window_frames=_frames(self.window_s, frame_rate_hz),
-            stride_frames=_frames(self.stride_s, frame_rate_hz),
-            frame_rate_hz=frame_rate_hz,
-        )
+        window_frames, stride_frames = _window_frames(self.window_s, self.stride_s, frame_rate_hz)
+        return replace(self, window_frames=window_frames, stride_frames=stride_frames, frame_rate_hz=frame_rate_hz)
 
     def horizon_frames(self, frame_rate_hz: float) -> int:
         """The horizon in frames at ``frame_rate_hz``."""

@@ -181,11 +181,7 @@ def train_model(
     stopped_early = cancelled = False
     process_threads = torch.get_num_threads()
     measure = choose_threads and device.type == "cpu"
-    chooser = (
-        ThreadChooser.for_this_process()
-        if measure
-        else ThreadChooser(candidates=(torch.get_num_threads(),), chosen=torch.get_num_threads())
-    )
+    chooser = ThreadChooser.for_this_process() if measure else ThreadChooser(candidates=(process_threads,), chosen=process_threads)
     for epoch in range(1, train_config.epochs + 1):
         started = time.perf_counter()
         model.train()
