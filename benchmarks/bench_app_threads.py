@@ -27,7 +27,7 @@ def _timed(threads: int, model_dir: Path, data_dir: Path, recording_id: int) -> 
     from intent_core.data import find_recording, load_source
     from intent_core.labelling import label_recording
     from intent_core.model.checkpoint import IntentModel
-    from intent_core.model.inference import FramePredictions
+    from intent_core.model.inference import FramePredictions, RecordingPredictor
     from intent_core.roadmap import Roadmap, roadmap_filename
     from intent_core.threads import configure_torch
 
@@ -36,7 +36,7 @@ def _timed(threads: int, model_dir: Path, data_dir: Path, recording_id: int) -> 
     roadmap = Roadmap.load(data_dir / roadmap_filename(recording.location_id))
     excluded = label_recording(recording, roadmap).labels.set_index("trackId")["excluded"]
     model = IntentModel.load(model_dir)
-    predictor = model.predictor(recording, excluded, roadmap)
+    predictor = RecordingPredictor(model, recording, excluded, roadmap)
     predictions = FramePredictions(predictor, recording.num_frames)
     started = time.perf_counter()
     for first in range(0, min(recording.num_frames, 1500), 150):  # ten stretches of 6 s ahead, 5 s back

@@ -17,6 +17,7 @@ import torch
 from benchmarks._tiled import tiled_recording
 from intent_core.data import Recording
 from intent_core.model.checkpoint import IntentModel
+from intent_core.model.inference import RecordingPredictor
 from intent_core.model.network import IntentLSTM, ModelConfig
 from intent_core.model.settings import TrainConfig, WindowConfig
 from intent_core.model.training import train_model
@@ -85,7 +86,7 @@ def dense_inference(model: IntentModel, peak_gflops: float) -> None:
     if model.members:
         counts_by_model["one network"] = dataclasses.replace(model, members=[])
     for name, candidate in counts_by_model.items():
-        predictor = candidate.predictor(recording, roadmap=_roadmap(recording))
+        predictor = RecordingPredictor(candidate, recording, roadmap=_roadmap(recording))
         sampled = np.arange(0, recording.num_frames, 5)
         counts = np.array([len(predictor.visible_at(f)) for f in sampled])
         dense = sampled[(counts >= 140) & (counts <= 160)][:60]
@@ -142,7 +143,7 @@ def main() -> None:
         print("model: untrained base architecture (no shipped model found)")
 
     recording = tiled_recording(300_000)
-    predictor = model.predictor(recording, roadmap=_roadmap(recording))
+    predictor = RecordingPredictor(model, recording, roadmap=_roadmap(recording))
     sampled = np.arange(0, recording.num_frames, 5)
     counts = np.array([len(predictor.visible_at(f)) for f in sampled])
     busy_frames = sampled[(counts >= 45) & (counts <= 55)][:200]

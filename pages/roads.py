@@ -10,11 +10,11 @@ import pandas as pd
 import streamlit as st
 
 from intent_core.constants import MANEUVERS
+from intent_core.data.map_roadmap import roadmap_for_location
 from intent_core.errors import IntentError, RoadmapError
 from intent_core.labelling import label_recording, suggest_for_polygon
 from intent_core.labelling.coverage import changed_tracks, coverage
 from intent_core.labelling.headings import DEFAULT_MARGIN_DEG, DEFAULT_MIN_WIDTH_DEG, moving_vehicle_headings
-from intent_core.maps import roadmap_for_location
 from intent_core.maps.from_map import describe_from_map
 from intent_core.roadmap import HeadingRange, Roadmap, roadmap_filename, workspace_roadmap_path
 from ui import context, state

@@ -284,8 +284,10 @@ def load_model_cached(folder: Path) -> IntentModel:
 def _predictor(
     _model_object: IntentModel, _recording: Recording, key: tuple, _excluded: pd.Series | None, roadmap_path: str | None
 ) -> RecordingPredictor:
+    from intent_core.model.inference import RecordingPredictor
+
     roadmap = Roadmap.load(roadmap_path) if roadmap_path else None
-    return _model_object.predictor(_recording, _excluded, roadmap)
+    return RecordingPredictor(_model_object, _recording, _excluded, roadmap)
 
 
 def predictor_cached(

@@ -1,7 +1,9 @@
-"""Plotly figures of the app, built as plain dicts (fast: no per-trace validation in Python).
+"""Plotly figures of the app, built as plain dicts (fast: no per-trace validation in Python),
+and what every map needs: its extent in dataset metres and its background as a data URI.
 
-The map uses dataset metres on both axes, with the background as a layout image placed by the
-metre-to-pixel mapping, so clicks and hovers report real positions.
+Playback's and Review's map is the browser player (:mod:`ui.player`); here are the charts under
+it (a track's speed and heading, its intention probabilities). The Roads page's region map is
+:mod:`ui.road_figures`.
 """
 
 from __future__ import annotations

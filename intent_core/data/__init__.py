@@ -8,9 +8,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from intent_core.background import background_px_to_meters, meters_to_background_px
 from intent_core.data.adapter import DatasetAdapter, RecordingSource
 from intent_core.data.agents import AGENT_TYPE_COLUMN, AgentType
-from intent_core.data.recording import Recording, RecordingMeta, background_px_to_meters, meters_to_background_px
+from intent_core.data.recording import Recording, RecordingMeta
 from intent_core.data.registry import ADAPTERS, DEFAULT_DATASET, adapter_for, detect_dataset, get_adapter, register_adapter
 from intent_core.errors import DatasetFolderError
 from intent_core.workspace import Workspace

@@ -1,7 +1,8 @@
 """The small interface every dataset adapter implements, with the facts each one owns.
 
-inD is the first adapter; rounD, exiD or SinD go beside it as further subclasses (one module and
-one line in :mod:`intent_core.data.registry`), and the rest of the package only talks to
+inD (``ind.py``), rounD and uniD (``levelx.py``) and INTERACTION (``interaction.py``) are its
+subclasses; a further dataset is one more (one module and one line in
+:mod:`intent_core.data.registry`), and the rest of the package only talks to
 :class:`DatasetAdapter`.
 """
 

@@ -1,49 +1,5 @@
-"""Lanelet2 maps: read and placed in dataset metres, drawn as backgrounds, turned into roadmaps."""
+"""Lanelet2 maps: read and placed in dataset metres, drawn as backgrounds, turned into roadmaps.
 
-from __future__ import annotations
-
-from pathlib import Path
-from typing import TYPE_CHECKING, Final
-
-import numpy as np
-
-from intent_core.maps.from_map import HEADING_MARGIN_DEG
-from intent_core.roadmap import Roadmap
-
-if TYPE_CHECKING:
-    from intent_core.data.recording import Recording
-
-TRAFFIC_ROW_STEP: Final[int] = 5
-"""Every 5th row of a track is enough to tell which junction the traffic crosses (0.2 s at 25 Hz)."""
-
-
-def traffic_positions(recording: Recording) -> np.ndarray:
-    """Where the recording's vehicles (not pedestrians or bicycles) were, every ``TRAFFIC_ROW_STEP``th row, (N, 2)."""
-    from intent_core.data.agents import AGENT_TYPE_COLUMN, is_vulnerable
-
-    meta = recording.tracks_meta
-    vehicles = meta["trackId"].to_numpy()[~is_vulnerable(meta[AGENT_TYPE_COLUMN].to_numpy())]
-    rows = recording.tracks[recording.tracks["trackId"].isin(vehicles)].iloc[::TRAFFIC_ROW_STEP]
-    return rows[["xCenter", "yCenter"]].to_numpy(dtype=float)
-
-
-def roadmap_for_location(
-    data_dir: Path | str,
-    location_id: int,
-    *,
-    dataset: str | None = None,
-    map_file: Path | None = None,
-    heading_margin_deg: float = HEADING_MARGIN_DEG,
-    traffic: Recording | None = None,
-) -> tuple[Roadmap, Path]:
-    """A starting roadmap of a location from its lanelet2 map (found by the folder's adapter unless
-    ``map_file`` is given), and the map file it came from; MapError with one sentence otherwise.
-
-    ``traffic``: a recording of the location, whose vehicles choose the junction where the map has
-    several (the one most of them cross)."""
-    from intent_core.data import adapter_for
-    from intent_core.maps.from_map import roadmap_from_map
-
-    lanelet_map = adapter_for(data_dir, dataset).load_map(Path(data_dir), location_id, map_file)
-    traffic_xy = traffic_positions(traffic) if traffic is not None else None
-    return roadmap_from_map(lanelet_map, location_id, heading_margin_deg=heading_margin_deg, traffic_xy=traffic_xy), lanelet_map.path
+The maps know nothing of the datasets: a dataset's adapter finds and loads its maps, and
+:func:`intent_core.data.map_roadmap.roadmap_for_location` starts a location's roadmap from one.
+"""

@@ -14,7 +14,7 @@ from typing import Final
 import numpy as np
 from PIL import Image, ImageDraw
 
-from intent_core.data.recording import meters_to_background_px
+from intent_core.background import meters_to_background_px
 from intent_core.maps.lanelet_map import LaneletMap
 
 MAP_M_PER_PX: Final[float] = 0.1

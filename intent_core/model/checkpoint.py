@@ -11,24 +11,17 @@ import json
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Final
+from typing import Any, Final
 
 import numpy as np
-import pandas as pd
 import torch
 
 from intent_core.errors import IntentError
 from intent_core.model.features import MANEUVER_CLASSES
-from intent_core.model.inference import predict_proba
-from intent_core.model.network import IntentLSTM, ModelConfig
+from intent_core.model.network import IntentLSTM, ModelConfig, predict_proba
 from intent_core.model.settings import MAX_ENSEMBLE, TrainConfig, WindowConfig
 from intent_core.model.windows import Standardiser
 from intent_core.workspace import MODEL_CONFIG_FILE, MODEL_WEIGHTS_FILE
-
-if TYPE_CHECKING:
-    from intent_core.data.recording import Recording
-    from intent_core.model.inference import RecordingPredictor
-    from intent_core.roadmap import Roadmap
 
 MODEL_FORMAT: Final[str] = "intent-model/1"
 WEIGHTS_FILE: Final[str] = MODEL_WEIGHTS_FILE
@@ -235,12 +228,6 @@ class IntentModel:
             info={k: v for k, v in config.items() if k not in known},
             members=members,
         )
-
-    def predictor(self, recording: Recording, excluded: pd.Series | None = None, roadmap: Roadmap | None = None) -> RecordingPredictor:
-        """Batched predictions over ``recording`` (see :class:`~intent_core.model.inference.RecordingPredictor`)."""
-        from intent_core.model.inference import RecordingPredictor
-
-        return RecordingPredictor(self, recording, excluded, roadmap)
 
 
 def _member_folder(folder: Path, relative: object) -> Path:

@@ -19,31 +19,14 @@ from intent_core.errors import IntentError
 from intent_core.labelling.vfa import exclusion_reasons
 from intent_core.model.features import MANEUVER_CLASSES, PROBABILITY_COLUMNS
 from intent_core.model.junction import past_exit, with_junction_columns
-from intent_core.model.network import IntentLSTM
 from intent_core.model.windows import WindowSet, build_windows, window_row_index
 
 if TYPE_CHECKING:
     from intent_core.model.checkpoint import IntentModel
     from intent_core.roadmap import Roadmap
 
-PREDICT_BATCH: Final[int] = 1024
-"""Windows a network runs on at once (bounds the memory of a long prediction)."""
 KEPT_WINDOW_FRAMES: Final[int] = 3000
 """Per-frame predictions kept for the browser player (two minutes at 25 Hz)."""
-
-
-@torch.no_grad()
-def predict_proba(model: IntentLSTM, standardised: np.ndarray, device: torch.device | None = None) -> np.ndarray:
-    """Class probabilities (N, classes) of standardised windows (N, W, F), in eval mode."""
-    device = device or next(model.parameters()).device
-    model.eval()
-    outputs = []
-    for start in range(0, len(standardised), PREDICT_BATCH):
-        batch = torch.from_numpy(standardised[start : start + PREDICT_BATCH]).to(device)
-        outputs.append(torch.softmax(model(batch), dim=1).cpu().numpy())
-    if not outputs:
-        return np.zeros((0, model.config.num_classes), dtype=np.float32)
-    return np.concatenate(outputs)
 
 
 class RecordingPredictor:

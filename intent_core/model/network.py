@@ -1,4 +1,5 @@
-"""The intention LSTM (paper II-D and III): the network alone (files are :mod:`checkpoint`'s).
+"""The intention LSTM (paper II-D and III): the network and its forward pass over windows
+(:func:`predict_proba`, which training, evaluation and playback share); files are :mod:`checkpoint`'s.
 
 Stacked LSTM layers with batch normalisation between them and a softmax head over straight, left,
 right. ``activation`` follows Keras: it replaces tanh on the cell candidate and on the cell output,
@@ -10,8 +11,9 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, Final
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -303,3 +305,21 @@ class IntentLSTM(nn.Module):
             if "weight" in name and "norms" not in name:
                 total = total + parameter.pow(2).sum()
         return self.config.l2 * total
+
+
+PREDICT_BATCH: Final[int] = 1024
+"""Windows a network runs on at once (bounds the memory of a long prediction)."""
+
+
+@torch.no_grad()
+def predict_proba(model: IntentLSTM, standardised: np.ndarray, device: torch.device | None = None) -> np.ndarray:
+    """Class probabilities (N, classes) of standardised windows (N, W, F), in eval mode."""
+    device = device or next(model.parameters()).device
+    model.eval()
+    outputs = []
+    for start in range(0, len(standardised), PREDICT_BATCH):
+        batch = torch.from_numpy(standardised[start : start + PREDICT_BATCH]).to(device)
+        outputs.append(torch.softmax(model(batch), dim=1).cpu().numpy())
+    if not outputs:
+        return np.zeros((0, model.config.num_classes), dtype=np.float32)
+    return np.concatenate(outputs)

@@ -1,7 +1,8 @@
 """Training of the intention LSTM (settings: :class:`~intent_core.model.settings.TrainConfig`).
 
 Adam, cross-entropy (softmax inside), batch 32 and 50 epochs by default, optional early stopping
-on the validation loss (best weights restored). Seeded and deterministic on the CPU at a given
+on the validation loss or macro F1 (best weights restored) and an optional cosine learning-rate
+schedule. Seeded and deterministic on the CPU at a given
 thread count (each epoch measures which count trains faster: :class:`ThreadChooser`); CUDA is
 used when present unless a device is given.
 """
@@ -21,8 +22,7 @@ import torch
 from torch import nn
 
 from intent_core.errors import IntentError
-from intent_core.model.inference import predict_proba
-from intent_core.model.network import IntentLSTM, ModelConfig
+from intent_core.model.network import IntentLSTM, ModelConfig, predict_proba
 from intent_core.model.settings import MONITOR_VAL_LOSS, SCHEDULE_COSINE, TrainConfig
 from intent_core.model.windows import Standardiser, WindowSet
 

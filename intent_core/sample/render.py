@@ -9,7 +9,7 @@ from typing import Final
 import numpy as np
 from PIL import Image, ImageDraw
 
-from intent_core.data.recording import meters_to_background_px
+from intent_core.background import meters_to_background_px
 from intent_core.sample.geometry import Location, _arc_bezier, left_normal, unit
 from intent_core.sample.traffic import parking_lateral_m, parking_spots
 

@@ -161,7 +161,7 @@ def test_start_from_the_map_gives_the_region_form_the_maps_values(browser, tmp_p
     empty again."""
     import json
 
-    from intent_core.maps import roadmap_for_location
+    from intent_core.data.map_roadmap import roadmap_for_location
     from intent_core.roadmap import roadmap_filename
     from intent_core.workspace import SAMPLE_DATA_DIR
 

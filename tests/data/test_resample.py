@@ -11,6 +11,7 @@ import pytest
 
 from intent_core.data import load_recording
 from intent_core.data.resample import resample_labels, resample_recording
+from intent_core.model.inference import RecordingPredictor
 
 
 def test_resampling_keeps_values_where_the_clocks_agree(small_dataset_dir: Path) -> None:
@@ -65,9 +66,9 @@ def test_a_model_reads_a_recording_at_another_rate(small_dataset_dir: Path) -> N
     model = IntentModel.load(SHIPPED_MODELS_DIR / "intent-base")
     recording = load_recording(small_dataset_dir, 7, use_cache=False)
     roadmap = Roadmap.load(small_dataset_dir / "location_101.roadmap.json")
-    predictor = model.predictor(recording, roadmap=roadmap)
+    predictor = RecordingPredictor(model, recording, roadmap=roadmap)
     slow_recording = resample_recording(recording, 10.0)
-    slow = model.predictor(slow_recording, roadmap=roadmap)
+    slow = RecordingPredictor(model, slow_recording, roadmap=roadmap)
     assert slow.notes == ["Recorded at 10 Hz, resampled to the model's 25 Hz."] and predictor.notes == []
     # Frames in and out are the recording's own (10 Hz); the vehicles are the same ones.
     frame_25 = 250

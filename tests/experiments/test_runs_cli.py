@@ -326,7 +326,7 @@ def test_an_ensemble_averages_its_members(small_dataset_dir: Path, tmp_path: Pat
     import numpy as np
 
     from intent_core.model.checkpoint import IntentModel
-    from intent_core.model.inference import predict_proba
+    from intent_core.model.network import predict_proba
 
     out = tmp_path / "ensemble"
     result = _cli(

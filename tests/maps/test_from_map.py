@@ -13,8 +13,8 @@ import pandas as pd
 import pytest
 
 from intent_core.data import find_recordings, get_adapter, load_recording, load_source
+from intent_core.data.map_roadmap import roadmap_for_location
 from intent_core.labelling import label_recording
-from intent_core.maps import roadmap_for_location
 from intent_core.maps.from_map import compass_name, junction_lanelets, roadmap_from_map, successor_graph
 from intent_core.maps.lanelet_map import MapError, MapLanelet, MapProjection, load_lanelet_map
 from intent_core.maps.lanelet_writer import LaneletDraft, LineDraft, write_lanelet_map

@@ -11,7 +11,7 @@ import torch
 from intent_core.data import load_recording
 from intent_core.labelling.vfa import exclusion_reasons
 from intent_core.model.checkpoint import IntentModel
-from intent_core.model.inference import PROBABILITY_COLUMNS
+from intent_core.model.inference import PROBABILITY_COLUMNS, RecordingPredictor
 from intent_core.model.network import IntentLSTM, ModelConfig
 from intent_core.model.settings import WindowConfig
 from intent_core.model.windows import Standardiser, window_row_index
@@ -29,7 +29,7 @@ def model() -> IntentModel:
 
 def test_frame_probabilities_cover_eligible_visible_vehicles(model: IntentModel, small_dataset_dir: Path) -> None:
     recording = load_recording(small_dataset_dir, 7, use_cache=False)
-    predictor = model.predictor(recording)
+    predictor = RecordingPredictor(model, recording)
     frame = 400
     result = predictor.frame_probabilities(frame)
     visible = recording.tracks.loc[recording.tracks["frame"] == frame, "trackId"]
@@ -48,7 +48,7 @@ def test_frame_probabilities_cover_eligible_visible_vehicles(model: IntentModel,
 
 def test_track_timeline(model: IntentModel, small_dataset_dir: Path) -> None:
     recording = load_recording(small_dataset_dir, 7, use_cache=False)
-    predictor = model.predictor(recording)
+    predictor = RecordingPredictor(model, recording)
     track_id = int(predictor.track_ids[0])
     frames = recording.tracks.loc[recording.tracks["trackId"] == track_id, "frame"]
     timeline = predictor.track_timeline(track_id, stride_frames=10)
@@ -60,7 +60,7 @@ def test_track_timeline(model: IntentModel, small_dataset_dir: Path) -> None:
 
 def test_block_of_frames_equals_frame_by_frame(model: IntentModel, small_dataset_dir: Path) -> None:
     recording = load_recording(small_dataset_dir, 7, use_cache=False)
-    predictor = model.predictor(recording)
+    predictor = RecordingPredictor(model, recording)
     block = predictor.frames_probabilities(np.arange(400, 410))
     for frame in (400, 405, 409):
         single = predictor.frame_probabilities(frame)
@@ -72,7 +72,7 @@ def test_frame_predictions_answer_like_the_predictor_and_compute_each_frame_once
     from intent_core.model.inference import FramePredictions
 
     recording = load_recording(small_dataset_dir, 7, use_cache=False)
-    predictor = model.predictor(recording)
+    predictor = RecordingPredictor(model, recording)
     calls = count_batches(predictor)
     cache = FramePredictions(predictor, recording.num_frames)
     frames, tracks, probabilities = cache.window(np.array([400, 401, 424]))
@@ -97,7 +97,7 @@ def test_frame_predictions_shared_by_two_sessions_compute_each_frame_once(model:
     from intent_core.model.inference import FramePredictions
 
     recording = load_recording(small_dataset_dir, 7, use_cache=False)
-    predictor = model.predictor(recording)
+    predictor = RecordingPredictor(model, recording)
     second_asks = threading.Event()
     # The other session asks while this one computes.
     calls = count_batches(predictor, while_computing=lambda: second_asks.wait(timeout=5))
@@ -143,8 +143,8 @@ def test_with_the_roadmap_a_vehicle_past_its_exit_gets_no_prediction(model: Inte
     recording = load_recording(small_dataset_dir, 7, use_cache=False)
     roadmap = Roadmap.load(small_dataset_dir / "location_101.roadmap.json")
     labels = label_recording(recording, roadmap).labels.set_index("trackId")
-    predictor = model.predictor(recording, roadmap=roadmap)
-    blind = model.predictor(recording)
+    predictor = RecordingPredictor(model, recording, roadmap=roadmap)
+    blind = RecordingPredictor(model, recording)
     # A track with an event: shown before its exit road, not from the frame after it occupies it alone.
     track = next(t for t in predictor.track_ids if labels.loc[t, "maneuver"] in ("left", "right") and labels.loc[t, "eventFrame"] > 0)
     event = int(labels.loc[track, "eventFrame"])
@@ -168,4 +168,4 @@ def test_a_junction_model_without_a_roadmap_is_one_sentence(small_dataset_dir: P
     junction_model = IntentModel(network=network, window=window, standardiser=Standardiser((0.0,) * size, (1.0,) * size))
     recording = load_recording(small_dataset_dir, 7, use_cache=False)
     with pytest.raises(IntentError, match="reads the junction from the location's roadmap, and location 101 has none"):
-        junction_model.predictor(recording)
+        RecordingPredictor(junction_model, recording)

@@ -121,7 +121,7 @@ def test_early_stopping_restores_the_best_epoch() -> None:
     best = min(losses)
     assert losses[-1] > best + 1e-4, "the last epoch is worse than the best (else nothing is restored)"
     # The returned weights are the best epoch's: their validation loss, computed here by hand.
-    from intent_core.model.inference import predict_proba
+    from intent_core.model.network import predict_proba
 
     probabilities = predict_proba(trained.model, trained.standardiser.transform(val.features))
     loss = float(-np.mean(np.log(probabilities[np.arange(len(val)), val.label])))
@@ -277,7 +277,7 @@ def test_validation_scores_are_the_metrics_of_the_models_own_predictions_even_wh
     predictions; a set the network gets wholly wrong scores a macro-F1 of 0, not a missing one."""
     from sklearn.metrics import f1_score
 
-    from intent_core.model.inference import predict_proba
+    from intent_core.model.network import predict_proba
     from intent_core.model.training import _evaluate
 
     torch.manual_seed(3)
@@ -297,7 +297,7 @@ def test_validation_scores_are_the_metrics_of_the_models_own_predictions_even_wh
 def test_an_epochs_training_loss_and_accuracy_are_over_every_batch() -> None:
     """One layer (no batch norm) and a learning rate too small to move the weights: every batch
     sees the initial network, so the epoch's figures are its loss and accuracy on all windows."""
-    from intent_core.model.inference import predict_proba
+    from intent_core.model.network import predict_proba
 
     train = _toy(300, 7)  # 10 batches of 32 (the last one 12)
     trained = train_model(train, train.subset(np.arange(0)), ModelConfig(input_size=2, layers=1, units=8), TrainConfig(

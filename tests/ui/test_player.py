@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from intent_core.data import load_recording
+from intent_core.model.inference import RecordingPredictor
 from intent_core.playback import PlaybackScene
 from tests.fakes.counting import count_batches
 from ui.player import MAX_TRAIL_S, WINDOW_AHEAD_S, pack_timeline, pack_window, read_event, review_loop_speed, window_frames, window_stride
@@ -92,7 +93,7 @@ def test_hidden_excluded_agents_are_left_out(recording) -> None:
 def test_predictions_are_matched_to_their_rows(model, small_dataset_dir: Path, recording) -> None:
     from intent_core.model.inference import FramePredictions
 
-    predictor = model.predictor(recording)
+    predictor = RecordingPredictor(model, recording)
     scene = PlaybackScene(recording)
     packed = pack_window(scene, np.array([400, 410]), predictions=FramePredictions(predictor, recording.num_frames))
     for index, frame in enumerate((400, 410)):
@@ -131,7 +132,7 @@ def test_timeline_packing_and_events() -> None:
 
 def _counting_predictor(model, recording):
     """A predictor and the frames each of its batches asks the model for."""
-    predictor = model.predictor(recording)
+    predictor = RecordingPredictor(model, recording)
     return predictor, count_batches(predictor)
 
 
