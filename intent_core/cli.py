@@ -35,6 +35,20 @@ def _parse_ids(text: str) -> list[int]:
     return ids
 
 
+def _parse_refs(text: str) -> list[int | str]:
+    refs = [_recording_ref(part) for part in text.split(",") if part.strip()]
+    if not refs:
+        raise argparse.ArgumentTypeError("expected at least one recording id, e.g. 1,2")
+    return refs
+
+
+def _parse_names(text: str) -> list[str]:
+    names = [part.strip() for part in text.split(",") if part.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError("expected comma-separated names, e.g. ana,bo")
+    return names
+
+
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
@@ -224,6 +238,8 @@ def _check_output_files(args: argparse.Namespace, what: str) -> None:
     check_output_file(args.out, what)
     if getattr(args, "frames_out", None) is not None:
         check_output_file(args.frames_out, "per-frame CSV")
+    if getattr(args, "decisions_out", None) is not None:
+        check_output_file(args.decisions_out, "per-decision CSV")
 
 
 def _cmd_label(args: argparse.Namespace) -> int:
@@ -258,7 +274,7 @@ def _cmd_label(args: argparse.Namespace) -> int:
 
 def _cmd_roadmap_from_map(args: argparse.Namespace) -> int:
     from intent_core.data import adapter_for, load_source
-    from intent_core.maps import roadmap_for_location
+    from intent_core.data.map_roadmap import roadmap_for_location
     from intent_core.maps.from_map import LEFT_OUT_REASONS
 
     _check_output_files(args, "roadmap JSON")
@@ -298,10 +314,9 @@ def _store(args: argparse.Namespace):
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    from intent_core.data import find_recording, find_recordings, load_recording
-    from intent_core.labelling import label_recording, write_frames_csv, write_labels_csv
+    from intent_core.data import find_recording, find_recordings
+    from intent_core.labelling import write_frames_csv, write_labels_csv
     from intent_core.labelling.pipeline import frames_table
-    from intent_core.roadmap import Roadmap
 
     _check_output_files(args, "labels CSV")
     store = _store(args)
@@ -310,12 +325,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
     ids = [source.recording_id for source in find_recordings(args.data, args.dataset)] if args.all else [args.recording]
     if args.frames_out is not None and len(ids) != 1:
         raise IntentError("--frames-out writes one recording's frames: use it with --recording, not --all.")
-    results = {}
-    for recording_id in ids:
-        recording = load_recording(args.data, recording_id, workspace=args.workspace, dataset=args.dataset)
-        result = label_recording(recording, Roadmap.load(_resolve_roadmap(args, recording.location_id, recording.dataset)))
-        store.import_auto(result.labels)  # keeps every human decision
-        results[recording_id] = result
+    results = _labelled_into_store(args, store, ids)
     labels = store.labels() if args.all else store.labels(args.recording)
     labels = labels[labels["recordingId"].isin(ids)]
     write_labels_csv(labels, args.out)
@@ -324,6 +334,91 @@ def _cmd_export(args: argparse.Namespace) -> int:
         write_frames_csv(frames_table(result.recording, result.roads, labels), args.frames_out)
     decided = int((labels["status"] != "auto").sum())
     print(f"exported {len(labels)} tracks of {len(ids)} recording(s), {decided} with a human decision, to {args.out}")
+    if args.decisions_out is not None:
+        from intent_core.fileio import atomic_write_text
+        from intent_core.rounds import ReviewRounds, decisions_csv_text
+
+        decisions = ReviewRounds(store).decisions_csv_table(recording_ids=ids)
+        atomic_write_text(args.decisions_out, decisions_csv_text(decisions))
+        print(f"wrote {len(decisions)} review-round decision(s) to {args.decisions_out}")
+    return 0
+
+
+def _labelled_into_store(args: argparse.Namespace, store, ids: list[int]) -> dict:
+    """Label recordings ``ids`` of ``args.data`` and take the automatic labels into ``store``
+    (every human decision kept); the label results by recording id."""
+    from intent_core.data import load_recording
+    from intent_core.labelling import label_recording
+    from intent_core.roadmap import Roadmap
+
+    results = {}
+    for recording_id in ids:
+        recording = load_recording(args.data, recording_id, workspace=args.workspace, dataset=args.dataset)
+        result = label_recording(recording, Roadmap.load(_resolve_roadmap(args, recording.location_id, recording.dataset)))
+        store.import_auto(result.labels)  # keeps every human decision
+        results[recording_id] = result
+    return results
+
+
+def _cmd_round_create(args: argparse.Namespace) -> int:
+    from intent_core.data import find_recording
+    from intent_core.rounds import ReviewRounds, round_candidates
+
+    store = _store(args)
+    ids = [find_recording(args.data, ref, args.dataset).recording_id for ref in args.recordings]
+    results = _labelled_into_store(args, store, ids)
+    rounds = ReviewRounds(store)
+    created = rounds.create(
+        args.name,
+        round_candidates(store, {rid: result.recording.meta.frame_rate_hz for rid, result in results.items()}),
+        annotators=args.annotators, double_share=args.double_share, created_by=args.created_by or "command line",
+        max_tracks=args.tracks, seed=args.seed, tolerance_s=args.tolerance_s, adjudicator=args.adjudicator,
+    )  # fmt: skip
+    tracks = rounds.tracks(created.name)
+    print(
+        f"created round {created.name!r}: {len(tracks)} tracks of {len(ids)} recording(s), {int(tracks['double'].sum())} reviewed twice, "
+        f"annotators {', '.join(created.annotators)}{', adjudicator ' + created.adjudicator if created.adjudicator else ''}"
+    )
+    for person in created.annotators:
+        print(f"  {person}: {len(rounds.waiting_for(created.name, person))} track(s) to review")
+    return 0
+
+
+def _cmd_round_list(args: argparse.Namespace) -> int:
+    from intent_core.rounds import ReviewRounds
+
+    rounds = ReviewRounds(_store(args))
+    names = rounds.names()
+    if not names:
+        print(f"no review rounds in {rounds.store.path}")
+    for name in names:
+        report = rounds.agreement(name)
+        print(
+            f"{name}: {report.tracks} tracks, {report.double_tracks} double ({report.double_decided} decided by both), "
+            f"{report.disagreements} disagreement(s), {report.adjudicated} adjudicated, {report.decisions_waiting} decision(s) waiting"
+        )
+    return 0
+
+
+def _cmd_agreement(args: argparse.Namespace) -> int:
+    import json
+
+    from intent_core.rounds import ReviewRounds
+
+    report = ReviewRounds(_store(args)).agreement(args.round)
+    if args.json:
+        print(json.dumps(report.as_dict(), indent=2))
+        return 0
+    print(
+        f"round {report.round}: {report.tracks} tracks, {report.double_tracks} reviewed twice ({report.double_decided} by both so far), "
+        f"{report.disagreements} disagreement(s), {report.adjudicated} adjudicated, {report.decisions_waiting} decision(s) waiting"
+    )
+    table = report.summary_table()
+    print(table.to_string(index=False, na_rep="–") if not table.empty else "no decisions to compare yet")
+    for pair in report.pairs:
+        print(f"\nconfusion, {pair.raters[0]} (rows) against {pair.raters[1]} (columns):")
+        used = pair.confusion.loc[pair.confusion.sum(axis=1) > 0, pair.confusion.sum(axis=0) > 0]
+        print(used.to_string())
     return 0
 
 
@@ -490,7 +585,13 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def _describe_label_source(source: object) -> str:
     """A model's label source in words: the store's decision count, the CSV files, or automatic."""
     if isinstance(source, dict):
-        return f"{source['decisions']} reviewed decisions from the label store {source['store']}, automatic labels for the rest"
+        checked = source.get("double_checked") or {}
+        rounds = ", ".join(
+            f"{name} kappa {kappa:.2f}" if kappa is not None else f"{name} kappa undefined"
+            for name, kappa in (checked.get("rounds") or {}).items()
+        )
+        double = f" ({checked['tracks']} of them decided by two annotators: {rounds})" if checked.get("tracks") else ""
+        return f"{source['decisions']} reviewed decisions from the label store {source['store']}{double}, automatic labels for the rest"
     if isinstance(source, list):
         return "labels CSV " + ", ".join(str(item["path"]) for item in source)
     return str(source)
@@ -789,8 +890,39 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--out", type=Path, required=True, help="labels CSV to write")
     export.add_argument("--frames-out", type=Path, default=None, help="also the per-frame CSV with the corrected labels (one recording)")
     export.add_argument("--roadmap", type=Path, default=None, help="roadmap JSON (default: the location's)")
+    export.add_argument(
+        "--decisions-out", type=Path, default=None,
+        help="also the per-decision CSV: every review-round decision on these recordings, with annotator, time and round",
+    )  # fmt: skip
     _add_store_arguments(export)
     export.set_defaults(handler=_cmd_export)
+
+    review_round = commands.add_parser("round", help="review rounds: a share of the tracks reviewed twice, blind, by two annotators")
+    round_commands = review_round.add_subparsers(dest="round_command", required=True, metavar="ROUND_COMMAND")
+    create = round_commands.add_parser("create", help="draw a new round's tracks and reviewers")
+    create.add_argument("name", help="the round's name")
+    create.add_argument("--data", type=Path, required=True, help="folder of recordings")
+    _add_dataset_argument(create)
+    create.add_argument("--recordings", type=_parse_refs, required=True, help="the round's recordings, e.g. 1,2")
+    create.add_argument("--annotators", type=_parse_names, required=True, help="comma-separated annotator names, e.g. ana,bo")
+    create.add_argument("--double-share", type=float, default=0.2, help="share of the tracks reviewed twice, 0 to 1 (default 0.2)")
+    create.add_argument("--tracks", type=_positive_int, default=None, help="draw this many tracks (default: every reviewable track)")
+    create.add_argument("--adjudicator", default="", help="who decides where two disagree (default: anyone but the two)")
+    create.add_argument("--tolerance-s", type=float, default=0.5, help="event frames further apart than this are a disagreement")
+    create.add_argument("--seed", type=int, default=0, help="seed of the draw (the same seed draws the same tracks)")
+    create.add_argument("--created-by", default=None, help="name recorded as the round's creator")
+    create.add_argument("--roadmap", type=Path, default=None, help="roadmap JSON (default: the location's)")
+    _add_store_arguments(create)
+    create.set_defaults(handler=_cmd_round_create)
+    listing = round_commands.add_parser("list", help="every round with its progress")
+    _add_store_arguments(listing)
+    listing.set_defaults(handler=_cmd_round_list)
+
+    agreement = commands.add_parser("agreement", help="agreement of a review round: Cohen's kappa, confusion, event frames")
+    agreement.add_argument("--round", required=True, help="the round's name")
+    agreement.add_argument("--json", action="store_true", help="print the whole report as JSON")
+    _add_store_arguments(agreement)
+    agreement.set_defaults(handler=_cmd_agreement)
 
     import_ = commands.add_parser("import", help="load a labels CSV into the label store (the inverse of export)")
     import_.add_argument("--labels", type=Path, required=True, help="labels CSV")
@@ -870,7 +1002,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         # Every file or folder a command writes is named before it works (#32: a 250-byte model
         # name failed after the whole training).
-        for name in ("out", "frames_out"):
+        for name in ("out", "frames_out", "decisions_out"):
             if getattr(args, name, None) is not None:
                 check_output_name(getattr(args, name), f"--{name.replace('_', '-')}")
         return handler(args)

@@ -44,6 +44,30 @@ CREATE TABLE IF NOT EXISTS audit (
 );
 CREATE INDEX IF NOT EXISTS audit_track ON audit (recording_id, track_id);
 """
+# Each step takes a store of the version before it (PRAGMA user_version) to the next one. Only
+# additions: a store of any earlier version keeps every row. Version 0 is a store from before
+# versions were kept (its tables are _SCHEMA's).
+_MIGRATIONS: Final[tuple[str, ...]] = (
+    # 1: review rounds (intent_core.rounds): double review, agreement and adjudication.
+    """
+    CREATE TABLE IF NOT EXISTS rounds (
+        name TEXT PRIMARY KEY, created_at TEXT NOT NULL, created_by TEXT NOT NULL, double_share REAL NOT NULL,
+        seed INTEGER NOT NULL, tolerance_s REAL NOT NULL, annotators TEXT NOT NULL, adjudicator TEXT NOT NULL DEFAULT ''
+    );
+    CREATE TABLE IF NOT EXISTS round_tracks (
+        round TEXT NOT NULL, recording_id INTEGER NOT NULL, track_id INTEGER NOT NULL, reviewers TEXT NOT NULL,
+        frame_rate_hz REAL NOT NULL, PRIMARY KEY (round, recording_id, track_id)
+    );
+    CREATE TABLE IF NOT EXISTS round_decisions (
+        id INTEGER PRIMARY KEY AUTOINCREMENT, round TEXT NOT NULL, recording_id INTEGER NOT NULL, track_id INTEGER NOT NULL,
+        annotator TEXT NOT NULL, role TEXT NOT NULL, status TEXT NOT NULL, maneuver TEXT NOT NULL, event_frame INTEGER,
+        note TEXT NOT NULL DEFAULT '', at TEXT NOT NULL, undoes INTEGER
+    );
+    CREATE INDEX IF NOT EXISTS round_decisions_track ON round_decisions (round, recording_id, track_id);
+    """,
+)
+SCHEMA_VERSION: Final[int] = len(_MIGRATIONS)
+"""The store version this code writes (PRAGMA user_version)."""
 # Store columns in the order of the labels CSV contract.
 _CSV_TO_DB: Final[dict[str, str]] = {
     "recordingId": "recording_id", "trackId": "track_id", "class": "class", "excluded": "excluded",
@@ -51,7 +75,8 @@ _CSV_TO_DB: Final[dict[str, str]] = {
     "autoManeuver": "auto_maneuver", "autoEventFrame": "auto_event_frame", "status": "status",
     "annotator": "annotator", "updatedAt": "updated_at", "note": "note",
 }  # fmt: skip
-_UNSET: Final[object] = object()
+UNSET: Final[object] = object()
+"""An ``event_frame`` argument left out (None is a value: no event frame)."""
 
 
 REVIEWED_COLUMNS: Final[tuple[str, ...]] = ("maneuver", "eventFrame", "status", "annotator", "updatedAt", "note")
@@ -95,10 +120,30 @@ def maneuver_decision(auto_maneuver: str, auto_event_frame: object, maneuver: st
     back too); ``unknown`` has no event frame (GTL gives none); any other maneuver is a correction
     that keeps the event frame."""
     if maneuver == auto_maneuver:
-        return {"status": STATUS_ACCEPTED, "maneuver": maneuver, "event_frame": _plain(auto_event_frame)}
+        return {"status": STATUS_ACCEPTED, "maneuver": maneuver, "event_frame": sqlite_value(auto_event_frame)}
     if maneuver == MANEUVER_UNKNOWN:
         return {"status": STATUS_CORRECTED, "maneuver": maneuver, "event_frame": None}
     return {"status": STATUS_CORRECTED, "maneuver": maneuver}
+
+
+def with_change(
+    values: dict[str, Any], *, status: str | None, maneuver: str | None, event_frame: object, note: str | None
+) -> dict[str, Any]:
+    """``values`` (status, maneuver, event_frame, note and any others) with a decision's change:
+    what is given replaces what is there; a maneuver or event frame without a status is a
+    correction (``event_frame`` left as :data:`UNSET` keeps the frame)."""
+    new = dict(values)
+    if maneuver is not None:
+        new["maneuver"] = maneuver
+    if event_frame is not UNSET:
+        new["event_frame"] = sqlite_value(event_frame)
+    if note is not None:
+        new["note"] = note
+    if status is not None:
+        new["status"] = status
+    elif maneuver is not None or event_frame is not UNSET:
+        new["status"] = STATUS_CORRECTED
+    return new
 
 
 class StaleEditError(IntentError):
@@ -126,7 +171,8 @@ class TrackLabel:
         return int(self.values["version"])
 
 
-def _now() -> str:
+def now_text() -> str:
+    """This moment as the store writes it (UTC, ISO 8601, whole seconds)."""
     return datetime.now(UTC).isoformat(timespec="seconds")
 
 
@@ -134,7 +180,7 @@ def _text(value: Any) -> str | None:
     return None if value is None else str(value)
 
 
-def _audit(
+def write_audit(
     connection: sqlite3.Connection, decision: str, key: tuple[int, int], at: str, annotator: str, field: str, old: Any, new: Any
 ) -> None:
     """The one way an audit row is written."""
@@ -191,7 +237,11 @@ class ImportReport:
         return text
 
 
-def _plain(value: Any) -> Any:
+def _schema_version(connection: sqlite3.Connection) -> int:
+    return int(connection.execute("PRAGMA user_version").fetchone()[0])
+
+
+def sqlite_value(value: Any) -> Any:
     """Python scalars for SQLite: NaN/NA become NULL, numpy ints become int."""
     if value is None or value is pd.NA or (isinstance(value, float) and np.isnan(value)):
         return None
@@ -250,6 +300,27 @@ class LabelStore:
         with self._connect() as connection:
             connection.execute("PRAGMA journal_mode=WAL")
             connection.executescript(_SCHEMA)
+            version = _schema_version(connection)
+        self._migrate(version)
+
+    def _migrate(self, version: int) -> None:
+        """Take the store from ``version`` to :data:`SCHEMA_VERSION`, one step a transaction; refuse a newer one."""
+        if version > SCHEMA_VERSION:
+            raise LabelStoreError(
+                f"Label store {self.path} is of version {version}, made by a newer INTENT Studio (this one reads up to "
+                f"version {SCHEMA_VERSION}): nothing was read or written; update INTENT Studio to open it."
+            )
+        for step in range(version, SCHEMA_VERSION):
+            with self.transaction() as connection:
+                # Read again under the write lock: another process may have taken this step meanwhile.
+                if _schema_version(connection) == step:
+                    for statement in filter(str.strip, _MIGRATIONS[step].split(";")):
+                        connection.execute(statement)
+                    connection.execute(f"PRAGMA user_version = {step + 1}")
+
+    def reading(self) -> contextlib.AbstractContextManager[sqlite3.Connection]:
+        """A connection for reads (its failures are one LabelStoreError sentence)."""
+        return self._connect()
 
     @contextmanager
     def _connect(self, wait_s: float | None = None) -> Iterator[sqlite3.Connection]:
@@ -283,9 +354,9 @@ class LabelStore:
 
     def get(self, recording_id: int, track_id: int) -> TrackLabel:
         with self._connect() as connection:
-            return TrackLabel(recording_id, track_id, self._row(connection, recording_id, track_id))
+            return TrackLabel(recording_id, track_id, self.row_in(connection, recording_id, track_id))
 
-    def _row(self, connection: sqlite3.Connection, recording_id: int, track_id: int) -> dict[str, Any]:
+    def row_in(self, connection: sqlite3.Connection, recording_id: int, track_id: int) -> dict[str, Any]:
         """The store's row of one track, or one sentence when the store does not hold it."""
         row = connection.execute("SELECT * FROM labels WHERE recording_id=? AND track_id=?", (recording_id, track_id)).fetchone()
         if row is None:
@@ -325,7 +396,9 @@ class LabelStore:
         """Everyone who has made a decision in this store, most recent first."""
         with self._connect() as connection:
             rows = connection.execute(
-                "SELECT annotator, MAX(id) AS last FROM audit WHERE annotator != '' GROUP BY annotator ORDER BY last DESC"
+                # " & " joins the two names of a round's agreed label: a pair, not a person.
+                "SELECT annotator, MAX(id) AS last FROM audit WHERE annotator != '' AND annotator NOT LIKE '% & %'"
+                " GROUP BY annotator ORDER BY last DESC"
             ).fetchall()
         return [str(row["annotator"]) for row in rows]
 
@@ -348,7 +421,7 @@ class LabelStore:
         """Take the pipeline's labels (LABEL_COLUMNS, status auto) without overwriting human
         decisions. Returns counts of inserted, updated and flagged tracks."""
         counts = {"inserted": 0, "updated": 0, "flagged": 0}
-        now = _now()
+        now = now_text()
         with self._long_write(WAIT_S) as connection:  # a page opening waits no longer than a decision
             existing = (
                 {
@@ -363,7 +436,7 @@ class LabelStore:
             )
             for record in labels.to_dict("records"):
                 key = (int(record["recordingId"]), int(record["trackId"]))
-                auto_maneuver, auto_event = record["autoManeuver"], _plain(record["autoEventFrame"])
+                auto_maneuver, auto_event = record["autoManeuver"], sqlite_value(record["autoEventFrame"])
                 structural = {
                     "class": record["class"],
                     "excluded": record["excluded"],
@@ -403,7 +476,7 @@ class LabelStore:
                         ("auto_event_frame", old["auto_event_frame"], auto_event),
                     ):
                         if before != after:
-                            _audit(connection, decision, key, now, "pipeline", name, before, after)
+                            write_audit(connection, decision, key, now, "pipeline", name, before, after)
                 counts["updated"] += 1
             connection.execute("COMMIT")
         return counts
@@ -417,7 +490,7 @@ class LabelStore:
         annotator: str,
         status: str | None = None,
         maneuver: str | None = None,
-        event_frame: object = _UNSET,
+        event_frame: object = UNSET,
         note: str | None = None,
     ) -> TrackLabel:
         """Save a decision on one track, based on ``expected_version`` (optimistic locking).
@@ -431,14 +504,14 @@ class LabelStore:
             raise ValueError(f"maneuver must be one of {', '.join(MANEUVERS)}, got {maneuver!r}")
         if not annotator.strip():
             raise IntentError("Enter your annotator name in the sidebar first: every decision is stored with it.")
-        with self._transaction() as connection:
-            return self._decide_in(
-                connection, recording_id, track_id, expected_version, annotator.strip(), _now(),
+        with self.transaction() as connection:
+            return self.decide_in(
+                connection, recording_id, track_id, expected_version, annotator.strip(), now_text(),
                 status=status, maneuver=maneuver, event_frame=event_frame, note=note,
             )  # fmt: skip
 
     @contextmanager
-    def _transaction(self) -> Iterator[sqlite3.Connection]:
+    def transaction(self) -> Iterator[sqlite3.Connection]:
         """One write transaction: committed when the block ends, rolled back when it raises."""
         with self._connect() as connection:
             connection.execute("BEGIN IMMEDIATE")
@@ -449,7 +522,7 @@ class LabelStore:
                 raise
             connection.execute("COMMIT")
 
-    def _decide_in(
+    def decide_in(
         self,
         connection: sqlite3.Connection,
         recording_id: int,
@@ -464,20 +537,10 @@ class LabelStore:
         note: str | None,
     ) -> TrackLabel:
         """:meth:`decide`'s writes, inside the caller's transaction."""
-        current = self._row(connection, recording_id, track_id)
+        current = self.row_in(connection, recording_id, track_id)
         if current["version"] != expected_version:
             raise StaleEditError(recording_id, track_id, current)
-        new = dict(current)
-        if maneuver is not None:
-            new["maneuver"] = maneuver
-        if event_frame is not _UNSET:
-            new["event_frame"] = _plain(event_frame)
-        if note is not None:
-            new["note"] = note
-        if status is not None:
-            new["status"] = status
-        elif maneuver is not None or event_frame is not _UNSET:
-            new["status"] = STATUS_CORRECTED
+        new = with_change(current, status=status, maneuver=maneuver, event_frame=event_frame, note=note)
         if new["status"] == STATUS_AUTO:
             new["annotator"], new["updated_at"] = "", ""
         else:
@@ -495,17 +558,17 @@ class LabelStore:
         decision = uuid.uuid4().hex
         for name in DECISION_FIELDS:
             if current[name] != new[name]:
-                _audit(connection, decision, (recording_id, track_id), now, annotator, name, current[name], new[name])
+                write_audit(connection, decision, (recording_id, track_id), now, annotator, name, current[name], new[name])
         if all(current[name] == new[name] for name in DECISION_FIELDS):
-            _audit(connection, decision, (recording_id, track_id), now, annotator, "needs_review", 1, 0)
+            write_audit(connection, decision, (recording_id, track_id), now, annotator, "needs_review", 1, 0)
         return TrackLabel(recording_id, track_id, {**new, "decision": decision})
 
     def undo_last(self, annotator: str) -> TrackLabel | None:
         """Revert ``annotator``'s most recent decision (its audit rows), as a new decision, in one
         transaction with the undo row that marks it undone (a crash leaves neither)."""
         annotator = annotator.strip()
-        now = _now()
-        with self._transaction() as connection:
+        now = now_text()
+        with self.transaction() as connection:
             last = connection.execute(
                 "SELECT decision, recording_id, track_id FROM audit WHERE annotator=? AND field IN ('maneuver','event_frame','status','note')"
                 " AND decision NOT IN (SELECT new FROM audit WHERE field='undo') AND decision NOT IN (SELECT old FROM audit WHERE field='undo')"
@@ -520,19 +583,19 @@ class LabelStore:
             old = {
                 row["field"]: row["old"] for row in connection.execute("SELECT field, old FROM audit WHERE decision=?", (last["decision"],))
             }
-            current = self._row(connection, *key)
-            result = self._decide_in(
+            current = self.row_in(connection, *key)
+            result = self.decide_in(
                 connection, *key, current["version"], annotator, now,
                 status=old.get("status", current["status"]),
                 maneuver=old.get("maneuver"),
-                event_frame=(int(old["event_frame"]) if old["event_frame"] not in (None, "") else None) if "event_frame" in old else _UNSET,
+                event_frame=(int(old["event_frame"]) if old["event_frame"] not in (None, "") else None) if "event_frame" in old else UNSET,
                 note=old.get("note"),
             )  # fmt: skip
             # The undo row marks the decision as undone even when reverting it changed nothing (someone
             # had already restored it), so the next undo goes one further back. Never NULL: the query
             # above filters with NOT IN, which a NULL would turn false for every row.
             reverting = result.values["decision"] or uuid.uuid4().hex
-            _audit(connection, uuid.uuid4().hex, key, now, annotator, "undo", reverting, last["decision"])
+            write_audit(connection, uuid.uuid4().hex, key, now, annotator, "undo", reverting, last["decision"])
         return result
 
     def import_csv(
@@ -545,11 +608,11 @@ class LabelStore:
         else the row's own annotator. ``dry_run`` reports the changes and writes nothing.
         """
         report = ImportReport(dry_run=dry_run)
-        now = _now()
+        now = now_text()
         latest = datetime.fromisoformat(now) + timedelta(seconds=FUTURE_TOLERANCE_S)
         with self._long_write(IMPORT_WAIT_S) as connection:  # a second import queues behind the first
             for line, record in enumerate(labels.to_dict("records"), start=2):  # line 1 is the header
-                values = {db: _plain(record[csv]) for csv, db in _CSV_TO_DB.items()}
+                values = {db: sqlite_value(record[csv]) for csv, db in _CSV_TO_DB.items()}
                 key = (int(values["recording_id"]), int(values["track_id"]))
                 # A time ahead of the clock (a laptop set wrong) would win every later comparison:
                 # it is refused, or with ``overwrite`` taken at the import's own time.
@@ -577,7 +640,7 @@ class LabelStore:
                     before = None if current is None else current[name]
                     report.changes.append({"recordingId": key[0], "trackId": key[1], "field": name, "old": before, "new": values[name]})
                     if name in DECISION_FIELDS and not (current is None and values["status"] == STATUS_AUTO):
-                        _audit(connection, decision, key, now, who, name, before, values[name])
+                        write_audit(connection, decision, key, now, who, name, before, values[name])
                 columns = list(values)
                 connection.execute(
                     f"INSERT INTO labels ({', '.join(columns)}) VALUES ({', '.join('?' * len(columns))})"

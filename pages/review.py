@@ -17,6 +17,7 @@ from intent_core.labelling.pipeline import frames_table
 from intent_core.model.inference import ReviewPredictions, labels_fingerprint, mispredicted_windows, review_predictions
 from intent_core.model.metrics import classification_metrics
 from intent_core.roadmap import Roadmap, roadmap_filename
+from intent_core.rounds import ROLE_ADJUDICATION, ROLE_REVIEW, ReviewRounds, decisions_csv_text
 from intent_core.store import LabelStore, StaleEditError, maneuver_decision
 from ui import context, state
 from ui.figures import background_data_uri, map_extent_m
@@ -25,6 +26,7 @@ from ui.model_views import confusion_figure
 from ui.navigation import ensure_app_navigation
 from ui.player import REVIEW_SPEEDS, pack_window, player, read_event, review_loop_speed, style, window_frames
 from ui.review import filter_queue, first_undecided, road_runs, table_edits
+from ui.review_rounds import ROLE_KEY, agreement_ui, chosen_round, create_round_ui, decision_text, notes_text, round_choice_ui, round_work
 from ui.state import escape_markdown
 
 ensure_app_navigation()
@@ -59,6 +61,8 @@ try:
             )
     table = store.table(rid)
     progress = store.progress(rid)
+    rounds = ReviewRounds(store)
+    round_names = rounds.names()
 except IntentError as error:  # the store is locked, read-only or damaged: one sentence, and a way on
     st.error(escape_markdown(error))
     st.button("Try again", key="rv_store_retry")
@@ -69,10 +73,20 @@ if not annotator:
 
 reviewed, total = (int(progress.loc[rid, "reviewed"]), int(progress.loc[rid, "total"])) if rid in progress.index else (0, 0)
 progress_text = f"recording {rid:02d}: {reviewed} / {total} tracks reviewed"
+# A review round chosen on the Rounds tab: the queue is this annotator's work in it.
+work = None
+if (round_name := chosen_round(round_names)) is not None and annotator:
+    work = round_work(rounds, round_name, st.session_state.get(ROLE_KEY) or ROLE_REVIEW, annotator, rid)
+    reviewed, total = len(work.queue) - len(work.waiting), len(work.queue)
+    progress_text = (
+        f"round {work.name}, recording {rid:02d}: {len(work.queue)} to adjudicate"
+        if work.role == ROLE_ADJUDICATION
+        else f"round {work.name}, recording {rid:02d}: {reviewed} / {total} of your tracks decided"
+    )
 
 models = ctx.workspace.model_dirs()
 context.watch_models(ctx.workspace, models)
-review_tab, table_tab, export_tab, mistakes_tab = st.tabs(["Review", "Table", "Export", "Mispredictions"])
+review_tab, table_tab, export_tab, mistakes_tab, rounds_tab = st.tabs(["Review", "Table", "Export", "Mispredictions", "Rounds"])
 
 
 def predictions_ui(model_choice: str | None, *, reviewed: bool = True) -> ReviewPredictions | None:
@@ -126,54 +140,79 @@ with review_tab:
         left, right = filters.columns(2)
         disagree_only = left.toggle("Only where the model disagrees", key="rv_disagree")
         max_confidence = right.slider("Model confidence at most", 0.34, 1.0, 1.0, 0.01, key="rv_confidence")
-    queue = filter_queue(
-        table, statuses=statuses, maneuvers=maneuvers, classes=classes, flagged_only=flagged_only,
-        predictions=predictions, disagree_only=disagree_only, max_confidence=max_confidence,
-    )  # fmt: skip
+    if work is not None:
+        filters.caption(f"Round {escape_markdown(work.name)}: the queue is your work in it, and these filters are off.")
+        queue = work.queue
+    else:
+        queue = filter_queue(
+            table, statuses=statuses, maneuvers=maneuvers, classes=classes, flagged_only=flagged_only,
+            predictions=predictions, disagree_only=disagree_only, max_confidence=max_confidence,
+        )  # fmt: skip
+    # Each queue keeps its own place (the ordinary one, and each round's review and adjudication).
+    position_key = state.REVIEW_POSITION if work is None else f"{state.REVIEW_POSITION}:{work.name}:{work.role}"
+    state.show_flash("rv", toast=True)  # also when the last decision emptied the queue
     if not queue:
-        st.info("No track matches these filters.")
+        if work is None:
+            st.info("No track matches these filters.")
+        else:
+            elsewhere = ", ".join(f"recording {r:02d} ({n})" for r, n in sorted(work.elsewhere.items()))
+            st.info(
+                f"Round {escape_markdown(work.name)}: nothing {'to adjudicate' if work.role == ROLE_ADJUDICATION else 'of yours to review'} "
+                f"in recording {rid:02d}."
+                + (f" Waiting for you: {elsewhere} (choose it in the sidebar)." if elsewhere else " Nothing waits for you.")
+            )
     else:
         focus = st.session_state.pop(REVIEW_FOCUS_TRACK, None)
         if focus in queue:  # undo: back to the track undone
-            st.session_state[state.REVIEW_POSITION] = queue.index(focus)
-        if state.REVIEW_POSITION not in st.session_state:  # a new session resumes where the work is
-            st.session_state[state.REVIEW_POSITION] = first_undecided(queue, table)
-        position = int(st.session_state[state.REVIEW_POSITION]) % len(queue)
+            st.session_state[position_key] = queue.index(focus)
+        if position_key not in st.session_state:  # a new session resumes where the work is
+            st.session_state[position_key] = first_undecided(queue, table) if work is None else queue.index((work.waiting or queue)[0])
+        position = int(st.session_state[position_key]) % len(queue)
         track_id = queue[position]
         row = table.set_index("track_id").loc[track_id]
+        # The annotator's own decision in the round (a reviewer's; an adjudicator has none to show).
+        mine = rounds.own_decision(work.name, rid, track_id, annotator) if work is not None and work.role == ROLE_REVIEW else None
 
         def decide(advance: bool = True, **change) -> None:
             try:
-                saved = store.decide(rid, track_id, expected_version=int(row["version"]), annotator=annotator, **change)
+                if work is None:
+                    saved = store.decide(rid, track_id, expected_version=int(row["version"]), annotator=annotator, **change)
+                    unchanged = saved.values["decision"] is None
+                else:  # a round: the reviewer's decision, or the adjudicator's
+                    rounds.decide(work.name, rid, track_id, annotator, role=work.role, **change)
+                    unchanged = False
                 what = change.get("status") or "saved"
                 if change.get("maneuver"):
                     what += f" as {change['maneuver']}"
-                if saved.values["decision"] is None:
+                if unchanged:
                     what = "nothing changed"
-                state.flash("rv", "success", f"Track {track_id}: {what}")
+                state.flash(
+                    "rv", "success", f"Track {track_id}: {what}{' (adjudicated)' if work and work.role == ROLE_ADJUDICATION else ''}"
+                )
                 if advance:  # a verdict moves on; a note or an event frame stays on the track
-                    st.session_state[state.REVIEW_POSITION] = position + 1
+                    st.session_state[position_key] = position + 1
             except StaleEditError as error:
                 state.flash("rv", "error", str(error))
             except IntentError as error:
                 state.flash("rv", "error", str(error))
 
         def move(step: int) -> None:
-            st.session_state[state.REVIEW_POSITION] = position + step
+            st.session_state[position_key] = position + step
 
         def undo() -> None:
             try:
-                undone = store.undo_last(annotator) if annotator else None
+                if work is None:
+                    undone = store.undo_last(annotator) if annotator else None
+                    where = None if undone is None else (undone.recording_id, undone.track_id)
+                else:
+                    taken = rounds.undo_last(work.name, annotator)
+                    where = None if taken is None else (taken.recording_id, taken.track_id)
             except IntentError as error:
                 state.flash("rv", "error", str(error))
                 return
-            if undone is not None and undone.recording_id == rid:
-                st.session_state[REVIEW_FOCUS_TRACK] = undone.track_id
-            state.flash(
-                "rv", *(("success", f"Undid the last decision on track {undone.track_id}.") if undone else ("info", "Nothing to undo."))
-            )
-
-        state.show_flash("rv", toast=True)
+            if where is not None and where[0] == rid:
+                st.session_state[REVIEW_FOCUS_TRACK] = where[1]
+            state.flash("rv", *(("success", f"Undid the last decision on track {where[1]}.") if where else ("info", "Nothing to undo.")))
 
         # One row of buttons as wide as their labels (ten equal columns cut "Unknown" and
         # "Previous" at 1366 px), wrapping where the window is narrower still.
@@ -216,13 +255,31 @@ with review_tab:
             }
         )
         # The track's header comes after the buttons, so they stay in place from track to track.
-        st.markdown(
-            f"### Track {track_id} · {row['class']} · {position + 1} of {len(queue)}\n"
-            f"status **{row['status']}**{' · ⚑ flagged: the automatic label changed' if row['needs_review'] else ''} · "
-            f"automatic: **{row['auto_maneuver'] or '–'}** (event {row['auto_event_frame'] if pd.notna(row['auto_event_frame']) else '–'}) · "
-            f"current: **{row['maneuver'] or '–'}** (event {row['event_frame'] if pd.notna(row['event_frame']) else '–'})"
-            f"{' · by ' + escape_markdown(row['annotator']) if row['annotator'] else ''}{' · excluded: ' + row['excluded'] if row['excluded'] else ''}"
+        automatic = (
+            f"automatic: **{row['auto_maneuver'] or '–'}** (event {row['auto_event_frame'] if pd.notna(row['auto_event_frame']) else '–'})"
         )
+        if work is None:
+            st.markdown(
+                f"### Track {track_id} · {row['class']} · {position + 1} of {len(queue)}\n"
+                f"status **{row['status']}**{' · ⚑ flagged: the automatic label changed' if row['needs_review'] else ''} · {automatic} · "
+                f"current: **{row['maneuver'] or '–'}** (event {row['event_frame'] if pd.notna(row['event_frame']) else '–'})"
+                f"{' · by ' + escape_markdown(row['annotator']) if row['annotator'] else ''}{' · excluded: ' + row['excluded'] if row['excluded'] else ''}"
+            )
+        elif work.role == ROLE_ADJUDICATION:
+            pair = rounds.adjudication_queue(work.name, annotator, rid).set_index("track_id").loc[track_id]
+            st.markdown(
+                f"### Track {track_id} · {row['class']} · {position + 1} of {len(queue)}\n"
+                f"round **{escape_markdown(work.name)}**, adjudicate · {automatic} · "
+                f"{escape_markdown(pair['first'])}: {decision_text(pair['first_decision'])} · "
+                f"{escape_markdown(pair['second'])}: {decision_text(pair['second_decision'])}"
+            )
+        else:
+            # Blind: a double track's other decision stays hidden, and so does the labels row.
+            st.markdown(
+                f"### Track {track_id} · {row['class']} · {position + 1} of {len(queue)}\n"
+                f"round **{escape_markdown(work.name)}**, {'double review (blind)' if track_id in work.double else 'single review'} · {automatic} · "
+                f"yours: {decision_text(mine)}"
+            )
         rows = recording.tracks.index[recording.tracks["trackId"] == track_id].to_numpy()
         frames = recording.tracks["frame"].to_numpy()[rows]
         roads = result.roads.road.astype(str).to_numpy()[rows]
@@ -286,6 +343,8 @@ with review_tab:
                 on_click=lambda: None,
             )
         with right:
+            if work is not None and work.role == ROLE_ADJUDICATION:  # both reviewers' notes, beside the loop
+                st.caption(notes_text({pair["first"]: pair["first_decision"], pair["second"]: pair["second_decision"]}))
             st.caption("Space plays or pauses the loop; pause where the event is, then set it.")
             chosen_frame = int(st.session_state.get("rv_frame", first))
             st.button(
@@ -295,8 +354,10 @@ with review_tab:
                 kwargs={"event_frame": chosen_frame, "advance": False},
                 disabled=not annotator,
             )
-            note_key = f"rv_note_{track_id}"
-            st.text_area("Note", value=row["note"], key=note_key)
+            note_key = f"rv_note_{track_id}" if work is None else f"rv_note_{work.name}:{work.role}:{track_id}"
+            # In a round the box holds your own round note (blind: never the labels row's, which
+            # an agreed double track's two notes fill).
+            st.text_area("Note", value=row["note"] if work is None else (mine.note if mine is not None else ""), key=note_key)
             # The callback reads the box when the button is pressed: kwargs built here would hold
             # the value of the previous run, before the text typed just now.
             st.button(
@@ -311,13 +372,16 @@ with review_tab:
 TABLE_HEIGHT_PX: Final[int] = 640
 
 with table_tab:
-    st.caption("Edit maneuver, status or note in place: each change is saved through the label store, with the audit, at once.")
+    if work is None:
+        st.caption("Edit maneuver, status or note in place: each change is saved through the label store, with the audit, at once.")
+    else:  # an edit here would bypass the round (no round decision, no agreement, no adjudication)
+        st.caption(f"Working on round {escape_markdown(work.name)}: the table is read-only; decide on the Review tab.")
     editor_key = f"rv_editor_{rid}_{st.session_state.get('rv_editor_round', 0)}"
     shown = table[["track_id", "class", "excluded", "auto_maneuver", "maneuver", "status", "note", "annotator", "updated_at", "version"]]
     # Tall enough for most of a recording's tracks at once (it showed 10 rows in half a screen).
     edited = st.data_editor(
         shown, key=editor_key, hide_index=True, width="stretch", height=TABLE_HEIGHT_PX,
-        disabled=["track_id", "class", "excluded", "auto_maneuver", "annotator", "updated_at", "version"],
+        disabled=True if work is not None else ["track_id", "class", "excluded", "auto_maneuver", "annotator", "updated_at", "version"],
         column_config={
             "maneuver": st.column_config.SelectboxColumn("maneuver", options=list(MANEUVERS)),
             "status": st.column_config.SelectboxColumn("status", options=list(STATUSES)),
@@ -350,13 +414,22 @@ with export_tab:
         st.dataframe(overall.rename_axis("recording").reset_index(), hide_index=True)
     this_csv = labels_csv_text(store.labels(rid)).encode()
     all_labels = store.labels()
-    st.download_button(f"Labels CSV of recording {rid:02d}", this_csv, file_name=f"{rid:02d}_labels.csv", mime="text/csv", key="rv_dl_one")
+    # A download reruns nothing (on_click="ignore"): the page stays as it is.
+    st.download_button(
+        f"Labels CSV of recording {rid:02d}",
+        this_csv,
+        file_name=f"{rid:02d}_labels.csv",
+        mime="text/csv",
+        key="rv_dl_one",
+        on_click="ignore",
+    )
     st.download_button(
         f"Labels CSV of all {all_labels['recordingId'].nunique()} recordings in the store",
         labels_csv_text(all_labels).encode(),
         file_name="labels.csv",
         mime="text/csv",
         key="rv_dl_all",
+        on_click="ignore",
     )
     if st.button("Prepare the per-frame CSV of this recording", key="rv_frames"):
         path = ctx.workspace.exports_dir / f"{rid:02d}_frames.csv"
@@ -370,9 +443,21 @@ with export_tab:
             file_name=Path(frames_path).name,
             mime="text/csv",
             key="rv_dl_frames",
+            on_click="ignore",
+        )
+    round_decisions = rounds.decisions_csv_table(recording_ids=[rid])
+    if len(round_decisions):
+        st.download_button(
+            f"Per-decision CSV of recording {rid:02d} ({len(round_decisions)} review-round decisions)",
+            decisions_csv_text(round_decisions).encode(),
+            file_name=f"{rid:02d}_decisions.csv",
+            mime="text/csv",
+            key="rv_dl_decisions",
+            on_click="ignore",
         )
     st.caption(
-        "The same from the command line: `python -m intent_core export --data DIR --recording ID --out labels.csv --frames-out frames.csv`."
+        "The same from the command line: `python -m intent_core export --data DIR --recording ID --out labels.csv --frames-out frames.csv"
+        " --decisions-out decisions.csv`."
     )
 
 with mistakes_tab:
@@ -404,3 +489,16 @@ with mistakes_tab:
                 pick = wrong.iloc[picked[0]]
                 if right.button(f"Open track {int(pick['trackId'])} at frame {int(pick['endFrame'])} in Playback", key="rv_open"):
                     state.open_in_playback(ctx.source, int(pick["endFrame"]), int(pick["trackId"]), model=chosen)
+
+with rounds_tab:
+    st.caption(
+        "A review round gives part of the tracks to two annotators, blind: each sees only their own decision until both "
+        "have decided. Where they disagree, an adjudicator decides. The labels hold the final decision."
+    )
+    chosen_round = round_choice_ui(rounds, annotator)
+    if chosen_round is not None:
+        agreement_ui(rounds, chosen_round)
+    create_round_ui(ctx, store)
+    st.caption(
+        "From the command line: `python -m intent_core round create NAME --data DIR --recordings 1,2 --annotators ana,bo` and `agreement --round NAME`."
+    )

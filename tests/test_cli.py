@@ -65,6 +65,51 @@ def test_export_all_writes_every_recording_of_the_folder(small_dataset_dir: Path
     assert f"exported {len(labels)} tracks of 2 recording(s), 0 with a human decision" in stdout
 
 
+def test_a_review_round_from_the_command_line_create_agreement_and_the_per_decision_export(
+    small_dataset_dir: Path, tmp_path: Path, capsys
+) -> None:
+    from sklearn.metrics import cohen_kappa_score
+
+    from intent_core.rounds import ReviewRounds
+    from intent_core.store import LabelStore
+
+    store_path = tmp_path / "labels.sqlite"
+    args = ("--data", str(small_dataset_dir), "--store", str(store_path))
+    status, stdout, stderr = _run(
+        capsys, "round", "create", "r1", *args, "--recordings", "7,8", "--annotators", "ana,bo", "--tracks", "8", "--double-share", "0.5"
+    )
+    assert status == 0, stderr
+    assert "created round 'r1': 8 tracks of 2 recording(s), 4 reviewed twice, annotators ana, bo" in stdout
+    status, _, stderr = _run(capsys, "round", "create", "r1", *args, "--recordings", "7", "--annotators", "ana,bo")
+    assert (
+        status == 1
+        and stderr.strip() == f"error: A review round named 'r1' is already in the label store {store_path}: choose another name."
+    )
+    rounds = ReviewRounds(LabelStore(store_path))
+    tracks = rounds.tracks("r1")
+    ana, bo = [], []
+    for index, row in enumerate(tracks[tracks["double"]].itertuples(index=False)):
+        for person, maneuver in (("ana", ["left", "right"][index % 2]), ("bo", "left")):
+            rounds.decide("r1", int(row.recording_id), int(row.track_id), person, maneuver=maneuver)
+        ana.append(["left", "right"][index % 2])
+        bo.append("left")
+    status, stdout, _ = _run(capsys, "agreement", "--round", "r1", "--store", str(store_path), "--json")
+    report = json.loads(stdout)
+    assert status == 0 and report["double_decided"] == 4 and report["disagreements"] == 2
+    assert report["pairs"][0]["kappa"] == pytest.approx(cohen_kappa_score(ana, bo))
+    assert report["pairs"][0]["percent_agreement"] == pytest.approx(50.0)
+    status, stdout, _ = _run(capsys, "agreement", "--round", "r1", "--store", str(store_path))
+    assert status == 0 and "ana vs bo" in stdout and "2 disagreement(s)" in stdout
+    out, decisions = tmp_path / "labels.csv", tmp_path / "decisions.csv"
+    status, stdout, stderr = _run(capsys, "export", *args, "--all", "--out", str(out), "--decisions-out", str(decisions))
+    assert status == 0, stderr
+    table = pd.read_csv(decisions, keep_default_na=False)
+    assert len(table) == 8 and set(table["annotator"]) == {"ana", "bo"} and set(table["round"]) == {"r1"}
+    assert "wrote 8 review-round decision(s)" in stdout
+    status, _, stderr = _run(capsys, "agreement", "--round", "nope", "--store", str(store_path))
+    assert status == 1 and stderr.strip() == f"error: There is no review round named 'nope' in the label store {store_path}."
+
+
 def test_an_unknown_recording_is_one_sentence_naming_the_ones_there(small_dataset_dir: Path, tmp_path: Path, capsys) -> None:
     status, stdout, stderr = _run(capsys, "label", "--data", str(small_dataset_dir), "--recording", "99", "--out", str(tmp_path / "l.csv"))
     assert status == 1 and stdout == ""

@@ -126,3 +126,46 @@ def test_a_damaged_empty_or_busy_store_is_one_sentence_on_the_page(tmp_path: Pat
         holder.close()
     app.button(key="rv_store_retry").click().run()
     assert not app.exception and not app.error, "once the lock is gone the page opens"
+
+
+def test_in_a_round_the_queue_is_the_annotators_and_a_double_track_is_blind(tmp_path: Path, monkeypatch) -> None:
+    """#33: the Review tab in a round holds the annotator's own tracks; on a double track the other
+    reviewer's decision and the labels row stay hidden until both decided; a reload resumes at the
+    first track still waiting."""
+    from intent_core.rounds import ReviewRounds, round_candidates
+
+    monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
+    app = _page("pages/review.py")
+    app.sidebar.text_input(key="annotator").set_value("bo").run()  # opens the store with recording 01
+    store = LabelStore(tmp_path / "ws" / "labels.sqlite")
+    rounds = ReviewRounds(store)
+    rounds.create("r", round_candidates(store, {1: 25.0}), annotators=["ana", "bo"], double_share=0.5, created_by="t", max_tracks=8)
+    tracks = rounds.tracks("r")
+    double = tracks[tracks["double"]]
+    first_double = int(double["track_id"].iloc[0])
+    rounds.decide("r", 1, first_double, "ana", maneuver="u_turn", note="ana's secret")
+    app.run()  # the round picker lists the new round
+    app.selectbox(key="rv_round").set_value("r").run()
+    assert not app.exception
+    mine = [int(t) for t, who in zip(tracks["track_id"], tracks["reviewers"], strict=True) if "bo" in who]
+    assert f"round r, recording 01: 0 / {len(mine)} of your tracks decided" in str(app.get("progress")[0].proto)
+    seen = []
+    for _ in range(len(mine)):
+        track = _current_track(app)
+        seen.append(track)
+        page_text = " ".join(m.value for m in app.markdown)
+        assert "ana's secret" not in page_text and "u_turn" not in page_text.split("automatic:")[-1].split("yours:")[0]
+        if track == first_double:
+            assert "double review (blind)" in page_text and "yours: not decided" in page_text
+            assert "ana" not in page_text.split(f"### Track {track}")[1]
+        app.button(key="rv_next").click().run()
+    assert sorted(seen) == sorted(mine), "the queue is bo's round tracks, all of them"
+    assert any("the table is read-only" in c.value for c in app.caption), "the Table tab would bypass the round"
+    app.button(key="rv_accept").click().run()  # bo decides the track shown
+    decided = seen[0]
+    again = _page("pages/review.py")
+    again.sidebar.text_input(key="annotator").set_value("bo").run()
+    again.selectbox(key="rv_round").set_value("r").run()
+    assert not again.exception
+    assert _current_track(again) != decided and _current_track(again) in mine, "a new session resumes at a track still waiting"
+    assert rounds.own_decision("r", 1, decided, "bo").status == "accepted"

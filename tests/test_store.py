@@ -116,19 +116,19 @@ def test_an_undo_that_fails_half_way_changes_nothing(auto_labels: pd.DataFrame, 
     track = _vehicle(auto_labels, 0)
     store.decide(7, track, expected_version=store.get(7, track).version, annotator="ana", maneuver="u_turn")
     decided, audit_rows = store.get(7, track), len(store.audit(7, track))
-    written = store_module._audit
+    written = store_module.write_audit
 
     def audit_but_not_the_undo(connection, decision, key, at, annotator, field, old, new) -> None:
         if field == "undo":
             raise sqlite3.OperationalError("disk I/O error")
         written(connection, decision, key, at, annotator, field, old, new)
 
-    monkeypatch.setattr(store_module, "_audit", audit_but_not_the_undo)
+    monkeypatch.setattr(store_module, "write_audit", audit_but_not_the_undo)
     with pytest.raises(IntentError):
         store.undo_last("ana")
     assert store.get(7, track).values == decided.values
     assert len(store.audit(7, track)) == audit_rows
-    monkeypatch.setattr(store_module, "_audit", written)
+    monkeypatch.setattr(store_module, "write_audit", written)
     assert store.undo_last("ana").values["status"] == "auto"
     assert store.undo_last("ana") is None
 

@@ -193,10 +193,15 @@ class DataSpec:
         if self.labels_csvs:
             return [{"path": str(p), "sha256": _sha256(Path(p))} for p in self.labels_csvs]
         if any(self.store_decisions.values()):
+            from intent_core.rounds import ReviewRounds
+            from intent_core.store import LabelStore
+
             return {
                 "store": str(self.space.store_path),
                 "decisions": sum(self.store_decisions.values()),
                 "by_recording": {str(rid): n for rid, n in sorted(self.store_decisions.items())},
+                # Of those, the tracks two annotators decided in a review round, and each round's kappa.
+                "double_checked": ReviewRounds(LabelStore(self.space.store_path)).double_checked(sorted(self.store_decisions)),
                 "rest": AUTOMATIC_LABELS,
             }
         return AUTOMATIC_LABELS

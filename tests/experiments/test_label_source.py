@@ -39,7 +39,10 @@ def test_the_store_s_decisions_come_first_and_the_provenance_counts_them(small_d
     assert (labels.drop(index=labels.index[labels["trackId"] == track])["status"] == "auto").all()
     assert (other["status"] == "auto").all(), "recording 8 has no decision: its automatic labels"
     record = spec.label_source_record()
-    assert record == {"store": str(workspace.store_path), "decisions": 1, "by_recording": {"7": 1}, "rest": AUTOMATIC_LABELS}
+    assert record == {
+        "store": str(workspace.store_path), "decisions": 1, "by_recording": {"7": 1},
+        "double_checked": {"tracks": 0, "rounds": {}}, "rest": AUTOMATIC_LABELS,
+    }  # fmt: skip
 
     automatic_only = DataSpec(small_dataset_dir, workspace=workspace, label_source=LABELS_AUTO)
     assert automatic_only.labelled([7])[0][1].set_index("trackId").loc[track, "maneuver"] == automatic
@@ -65,3 +68,28 @@ def test_labels_store_or_auto_stands_alone_on_the_command_line(small_dataset_dir
     assert capsys.readouterr().err.strip() == (
         "error: --labels auto stands alone: give it once, or give labels CSV files instead (got auto x.csv)."
     )
+
+
+def test_the_provenance_counts_the_tracks_two_annotators_decided_and_the_round_s_kappa(small_dataset_dir: Path, tmp_path: Path) -> None:
+    from sklearn.metrics import cohen_kappa_score
+
+    from intent_core.rounds import ReviewRounds, round_candidates
+
+    workspace = Workspace(tmp_path / "ws")
+    _corrected_store(workspace, small_dataset_dir)
+    store = LabelStore(workspace.store_path)
+    rounds = ReviewRounds(store)
+    rounds.create("twice", round_candidates(store, {7: 25.0}), annotators=["ana", "bo"], double_share=1.0, created_by="ana", max_tracks=6)
+    tracks = rounds.tracks("twice")
+    ana, bo = [], []
+    for index, (recording_id, track_id) in enumerate(zip(tracks["recording_id"], tracks["track_id"], strict=True)):
+        for person, maneuver in (("ana", "left"), ("bo", "left" if index < 4 else "right")):
+            rounds.decide("twice", int(recording_id), int(track_id), person, maneuver=maneuver)
+        ana.append("left")
+        bo.append("left" if index < 4 else "right")
+    spec = DataSpec(small_dataset_dir, workspace=workspace)
+    spec.labelled([7])
+    checked = spec.label_source_record()["double_checked"]
+    assert checked["tracks"] == 6
+    # ana said left throughout: kappa is 0 however often bo agrees (scikit-learn says the same).
+    assert checked["rounds"]["twice"] == pytest.approx(cohen_kappa_score(ana, bo)) == pytest.approx(0.0)
