@@ -427,13 +427,15 @@ def _cmd_import(args: argparse.Namespace) -> int:
 
     from intent_core.data import find_recordings, load_recording
     from intent_core.labelling import read_labels_csv
-    from intent_core.labelling.labels_csv import check_labels_against_tracks
+    from intent_core.labelling.labels_csv import check_labels_against_tracks, check_labels_identity
 
     store = _store(args)
     labels = read_labels_csv(args.labels)
     if args.data is not None:
         # Against the recordings themselves: every recording named must be there, every track in it.
-        available = {source.recording_id for source in find_recordings(args.data, args.dataset)}
+        sources = find_recordings(args.data, args.dataset)
+        available = {source.recording_id for source in sources}
+        check_labels_identity(labels, args.labels, {s.recording_id: (s.dataset, s.key) for s in sources}, str(args.data))
         unknown = sorted(set(labels["recordingId"]) - available)
         if unknown:
             line = int(labels.index[labels["recordingId"] == unknown[0]][0]) + 2

@@ -27,7 +27,7 @@ import pandas as pd
 
 from intent_core.constants import EXCLUDED_NONE, MANEUVER_UNKNOWN, MANEUVERS, STATUS_ACCEPTED, STATUS_AUTO, STATUS_CORRECTED, STATUSES
 from intent_core.errors import IntentError
-from intent_core.labelling.labels_csv import LABEL_COLUMNS
+from intent_core.labelling.labels_csv import IDENTITY_COLUMNS, LABEL_COLUMNS
 
 _SCHEMA: Final[str] = """
 CREATE TABLE IF NOT EXISTS labels (
@@ -65,6 +65,12 @@ _MIGRATIONS: Final[tuple[str, ...]] = (
     );
     CREATE INDEX IF NOT EXISTS round_decisions_track ON round_decisions (round, recording_id, track_id);
     """,
+    # 2: what each recording is known by, its dataset and own name (labels_csv.IDENTITY_COLUMNS):
+    # a number that meant another recording (another dataset in the workspace) is refused, not merged.
+    """
+    ALTER TABLE labels ADD COLUMN dataset TEXT NOT NULL DEFAULT '';
+    ALTER TABLE labels ADD COLUMN recording_name TEXT NOT NULL DEFAULT '';
+    """,
 )
 SCHEMA_VERSION: Final[int] = len(_MIGRATIONS)
 """The store version this code writes (PRAGMA user_version)."""
@@ -75,6 +81,7 @@ _CSV_TO_DB: Final[dict[str, str]] = {
     "autoManeuver": "auto_maneuver", "autoEventFrame": "auto_event_frame", "status": "status",
     "annotator": "annotator", "updatedAt": "updated_at", "note": "note",
 }  # fmt: skip
+_IDENTITY_TO_DB: Final[dict[str, str]] = {"dataset": "dataset", "recordingName": "recording_name"}
 UNSET: Final[object] = object()
 """An ``event_frame`` argument left out (None is a value: no event frame)."""
 
@@ -83,12 +90,35 @@ REVIEWED_COLUMNS: Final[tuple[str, ...]] = ("maneuver", "eventFrame", "status", 
 """What a human decision sets on a track's labels row."""
 
 
+def _identities(labels: pd.DataFrame) -> dict[int, tuple[str, str]]:
+    """Each recording's (dataset, recording name) in ``labels``, where its IDENTITY_COLUMNS name one."""
+    if not set(IDENTITY_COLUMNS) <= set(labels.columns) or labels.empty:
+        return {}
+    named = labels.drop_duplicates("recordingId")
+    return {
+        int(rid): (str(dataset), str(name))
+        for rid, dataset, name in zip(named["recordingId"], named["dataset"], named["recordingName"], strict=True)
+        if dataset or name
+    }
+
+
+def _named(identity: tuple[str, str]) -> str:
+    dataset, name = identity
+    return f"{name!r} of {dataset or 'an unnamed dataset'}"
+
+
 def overlay_decisions(automatic: pd.DataFrame, stored: pd.DataFrame) -> tuple[pd.DataFrame, int]:
     """Labels with the reviewed decisions first: ``automatic`` (a labels table, as the pipeline
     makes it now) with every track the store holds a human decision for (status not auto) taking
     that decision's maneuver, event frame, status, annotator, time and note. Returns the table and
-    how many decisions it took."""
-    decided = stored[stored["status"] != STATUS_AUTO].set_index("trackId")
+    how many decisions it took. A stored row named for another recording (IDENTITY_COLUMNS: the
+    same number in another dataset) is not this recording's decision and is left out."""
+    decided = stored[stored["status"] != STATUS_AUTO]
+    if set(IDENTITY_COLUMNS) <= set(decided.columns) & set(automatic.columns) and len(automatic):
+        named = (decided["dataset"] != "") | (decided["recordingName"] != "")
+        own = (decided["dataset"] == automatic["dataset"].iloc[0]) & (decided["recordingName"] == automatic["recordingName"].iloc[0])
+        decided = decided[~named | own]
+    decided = decided.set_index("trackId")
     result = automatic.copy()
     taken = result["trackId"].isin(decided.index).to_numpy()
     if taken.any():
@@ -373,9 +403,10 @@ class LabelStore:
         return frame
 
     def labels(self, recording_id: int | None = None) -> pd.DataFrame:
-        """The labels CSV table (contract columns) of one recording or of all."""
+        """The labels CSV table (contract columns, then IDENTITY_COLUMNS) of one recording or of all."""
         frame = self.table(recording_id)
-        labels = frame.rename(columns={db: csv for csv, db in _CSV_TO_DB.items()})[list(LABEL_COLUMNS)]
+        names = {db: csv for csv, db in (*_CSV_TO_DB.items(), *_IDENTITY_TO_DB.items())}
+        labels = frame.rename(columns=names)[[*LABEL_COLUMNS, *IDENTITY_COLUMNS]]
         for column in ("eventFrame", "autoEventFrame"):
             labels[column] = labels[column].astype("Int64")
         return labels
@@ -417,12 +448,34 @@ class LabelStore:
 
     # Writing ---------------------------------------------------------------------------------
 
+    def _claim(self, connection: sqlite3.Connection, recording_id: int, identity: tuple[str, str], where: str = "") -> None:
+        """Refuse labels of ``identity`` (dataset, recording name) for a recording number the store
+        holds for another recording; rows from before the store knew names take this one."""
+        held = connection.execute(
+            "SELECT DISTINCT dataset, recording_name FROM labels WHERE recording_id=? AND (dataset != '' OR recording_name != '')",
+            (recording_id,),
+        ).fetchall()
+        other = next((tuple(row) for row in held if tuple(row) != identity), None)
+        if other is not None:
+            raise LabelStoreError(
+                f"{where}recording {recording_id:02d} is {_named(identity)}, but the label store {self.path} holds recording "
+                f"{recording_id:02d} as {_named(other)}: nothing was changed; a second dataset needs a workspace of its own "
+                "(--workspace, or INTENT_WORKSPACE for the app)."
+            )
+        connection.execute(
+            "UPDATE labels SET dataset=?, recording_name=? WHERE recording_id=? AND dataset='' AND recording_name=''",
+            (*identity, recording_id),
+        )
+
     def import_auto(self, labels: pd.DataFrame) -> dict[str, int]:
         """Take the pipeline's labels (LABEL_COLUMNS, status auto) without overwriting human
         decisions. Returns counts of inserted, updated and flagged tracks."""
         counts = {"inserted": 0, "updated": 0, "flagged": 0}
         now = now_text()
+        identities = _identities(labels)
         with self._long_write(WAIT_S) as connection:  # a page opening waits no longer than a decision
+            for recording_id, identity in identities.items():
+                self._claim(connection, recording_id, identity)
             existing = (
                 {
                     (row["recording_id"], row["track_id"]): dict(row)
@@ -447,9 +500,10 @@ class LabelStore:
                 if old is None:
                     connection.execute(
                         "INSERT INTO labels (recording_id, track_id, class, excluded, entry_road, exit_road, maneuver, event_frame,"
-                        " auto_maneuver, auto_event_frame, status) VALUES (?,?,?,?,?,?,?,?,?,?,?)",
-                        (*key, *structural.values(), auto_maneuver, auto_event, auto_maneuver, auto_event, STATUS_AUTO),
-                    )
+                        " auto_maneuver, auto_event_frame, status, dataset, recording_name) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?)",
+                        (*key, *structural.values(), auto_maneuver, auto_event, auto_maneuver, auto_event, STATUS_AUTO,
+                         *identities.get(key[0], ("", ""))),
+                    )  # fmt: skip
                     counts["inserted"] += 1
                     continue
                 changed_auto = old["auto_maneuver"] != auto_maneuver or old["auto_event_frame"] != auto_event
@@ -610,7 +664,11 @@ class LabelStore:
         report = ImportReport(dry_run=dry_run)
         now = now_text()
         latest = datetime.fromisoformat(now) + timedelta(seconds=FUTURE_TOLERANCE_S)
+        identities = _identities(labels)
         with self._long_write(IMPORT_WAIT_S) as connection:  # a second import queues behind the first
+            for recording_id, identity in identities.items():
+                line = int(np.flatnonzero(labels["recordingId"].to_numpy() == recording_id)[0]) + 2
+                self._claim(connection, recording_id, identity, f"Line {line} of the labels CSV: ")
             for line, record in enumerate(labels.to_dict("records"), start=2):  # line 1 is the header
                 values = {db: sqlite_value(record[csv]) for csv, db in _CSV_TO_DB.items()}
                 key = (int(values["recording_id"]), int(values["track_id"]))
@@ -641,6 +699,8 @@ class LabelStore:
                     report.changes.append({"recordingId": key[0], "trackId": key[1], "field": name, "old": before, "new": values[name]})
                     if name in DECISION_FIELDS and not (current is None and values["status"] == STATUS_AUTO):
                         write_audit(connection, decision, key, now, who, name, before, values[name])
+                if key[0] in identities and current is None:
+                    values.update(zip(_IDENTITY_TO_DB.values(), identities[key[0]], strict=True))
                 columns = list(values)
                 connection.execute(
                     f"INSERT INTO labels ({', '.join(columns)}) VALUES ({', '.join('?' * len(columns))})"

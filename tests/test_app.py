@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 from streamlit.testing.v1 import AppTest
 
+from intent_core.data.interaction import location_number
 from intent_core.workspace import REPO_ROOT
 from tests.fakes.waiting import wait_until
 from ui.roads import region_form_key
@@ -292,18 +293,19 @@ def test_roads_page_starts_from_the_map_and_keeps_unsaved_edits(interaction_dir:
     app.session_state["_kept_data_dir"] = str(interaction_dir)
     app.run()
     app.switch_page("pages/roads.py").run()
-    assert app.caption[0].value.startswith("Location 1 · 8 regions · saved in"), "the folder's hand-drawn roadmap"
+    crossing = location_number("DR_SMP_Crossing")
+    assert app.caption[0].value.startswith(f"Location {crossing} · 8 regions · saved in"), "the folder's hand-drawn roadmap"
     app.selectbox(key="rd_region").set_value("N_in").run()
     app.button(key="rd_delete").click().run()
     app.button(key="rd_from_map").click().run()
     assert any("You have unsaved changes: save or revert them first" in e.value for e in app.error)
-    assert app.caption[0].value.startswith("Location 1 · 7 regions"), "the edit is still there"
+    assert app.caption[0].value.startswith(f"Location {crossing} · 7 regions"), "the edit is still there"
     app.button(key="rd_revert").click().run()
     app.button(key="rd_from_map").click().run()
     assert not app.exception
     started = escape_markdown("Started from DR_SMP_Crossing.osm: 8 regions, one per arm and direction (not saved yet).")
     assert any(s.value == started for s in app.success), "the message, as text"
-    work = app.session_state["rd_work_1"]
+    work = app.session_state[f"rd_work_{crossing}"]
     assert [road["id"] for road in work["roads"]] == ["E_in", "E_out", "N_in", "N_out", "W_in", "W_out", "SE_in", "SE_out"]
     assert work["fromMap"]["file"] == "DR_SMP_Crossing.osm" and "unsaved changes" in app.caption[0].value
     # The method says what it guessed: the junction taken and why, what was left out, rows on no road.
@@ -312,7 +314,7 @@ def test_roads_page_starts_from_the_map_and_keeps_unsaved_edits(interaction_dir:
     assert any(f.startswith("Lanelets in no region: ") and "the location's junction box" in f for f in facts), facts
     assert any(f.startswith("Moving-vehicle rows on no road (this recording): ") and f.endswith("%.") for f in facts), facts
     app.button(key="rd_save").click().run()
-    saved = tmp_path / "ws" / "roadmaps" / "interaction" / "location_1.roadmap.json"
+    saved = tmp_path / "ws" / "roadmaps" / "interaction" / f"location_{crossing}.roadmap.json"
     assert json.loads(saved.read_text())["roads"][0]["lanelets"][0]["tags"]["intent:arm"] == "E"
 
 

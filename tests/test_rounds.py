@@ -233,8 +233,10 @@ def test_a_store_from_before_rounds_opens_and_migrates_with_nothing_lost(tmp_pat
         before_audit = connection.execute("SELECT * FROM audit").fetchall()
     store = LabelStore(path)
     with sqlite3.connect(path) as connection:
-        assert connection.execute("PRAGMA user_version").fetchone()[0] == 1
-        assert connection.execute("SELECT * FROM labels ORDER BY track_id").fetchall() == before_labels
+        assert connection.execute("PRAGMA user_version").fetchone()[0] == 2
+        # Version 2 adds what a recording is known by, empty until the recording is next opened.
+        after = connection.execute("SELECT * FROM labels ORDER BY track_id").fetchall()
+        assert after == [(*row, "", "") for row in before_labels]
         assert connection.execute("SELECT * FROM audit").fetchall() == before_audit
     assert store.get(7, 3).values["note"] == "a note"
     rounds = ReviewRounds(store)

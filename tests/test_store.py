@@ -487,3 +487,52 @@ def test_overlay_takes_each_human_decision_and_leaves_the_rest_automatic(auto_la
     expected = auto_labels[~auto_labels["trackId"].isin([first, second])].reset_index(drop=True)
     pd.testing.assert_frame_equal(rest, expected, check_dtype=False)
     assert overlay_decisions(auto_labels, store.labels(7).assign(status="auto"))[1] == 0
+
+
+def test_a_recording_number_the_store_holds_for_another_recording_is_refused(auto_labels: pd.DataFrame, tmp_path: Path) -> None:
+    from intent_core.store import LabelStoreError
+
+    store = LabelStore(tmp_path / "labels.sqlite")
+    store.import_auto(auto_labels)
+    assert set(store.labels()["recordingName"]) == {"07"} and set(store.labels()["dataset"]) == {"ind"}
+    track = _vehicle(auto_labels)
+    store.decide(7, track, expected_version=store.get(7, track).version, annotator="ana", maneuver="left")
+    before = store.labels()
+    # rounD's recording 07 in the same workspace: the same number, another recording.
+    other = auto_labels.assign(dataset="round", autoManeuver="straight", maneuver="straight")
+    with pytest.raises(LabelStoreError) as refused:
+        store.import_auto(other)
+    assert str(refused.value) == (
+        f"recording 07 is '07' of round, but the label store {store.path} holds recording 07 as '07' of ind: nothing was changed; "
+        "a second dataset needs a workspace of its own (--workspace, or INTENT_WORKSPACE for the app)."
+    )
+    csv_path = tmp_path / "other.csv"
+    write_labels_csv(other.assign(status="accepted", annotator="bo", updatedAt="2026-01-01T00:00:00+00:00"), csv_path)
+    with pytest.raises(LabelStoreError, match=r"^Line 2 of the labels CSV: recording 07 is '07' of round, but the label store "):
+        store.import_csv(read_labels_csv(csv_path), overwrite=True)
+    pd.testing.assert_frame_equal(store.labels(), before)
+    # A CSV from before recordings had names (no identity columns) still imports by number.
+    old_csv = tmp_path / "old.csv"
+    store.labels().drop(columns=["dataset", "recordingName"]).to_csv(old_csv, index=False)
+    assert store.import_csv(read_labels_csv(old_csv)).written == 0
+
+
+def test_rows_from_before_names_take_the_name_of_the_recording_next_opened(auto_labels: pd.DataFrame, tmp_path: Path) -> None:
+    store = LabelStore(tmp_path / "labels.sqlite")
+    store.import_auto(auto_labels.drop(columns=["dataset", "recordingName"]))
+    assert set(store.labels()["recordingName"]) == {""}, "nothing named them"
+    store.import_auto(auto_labels)
+    assert set(zip(store.labels()["dataset"], store.labels()["recordingName"], strict=True)) == {("ind", "07")}
+
+
+def test_the_overlay_leaves_out_decisions_named_for_another_recording(auto_labels: pd.DataFrame, tmp_path: Path) -> None:
+    from intent_core.store import overlay_decisions
+
+    store = LabelStore(tmp_path / "labels.sqlite")
+    store.import_auto(auto_labels)
+    track = _vehicle(auto_labels)
+    store.decide(7, track, expected_version=store.get(7, track).version, annotator="ana", maneuver="left")
+    assert overlay_decisions(auto_labels, store.labels(7))[1] == 1
+    assert overlay_decisions(auto_labels.assign(dataset="round"), store.labels(7))[1] == 0, "rounD's 07 is another recording"
+    unnamed = store.labels(7).assign(dataset="", recordingName="")
+    assert overlay_decisions(auto_labels.assign(dataset="round"), unnamed)[1] == 1, "a row from before names is taken by number"

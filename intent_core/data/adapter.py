@@ -103,6 +103,7 @@ class DatasetAdapter(ABC):
             source_dir=source.folder,
             warnings=warnings,
             dataset=self.name,
+            key=source.key,
         )
 
     def load_map(self, folder: Path, location_id: int, map_file: Path | None = None) -> LaneletMap:

@@ -5,8 +5,10 @@
     DIR/recorded_trackfiles/<scenario>/vehicle_tracks_NNN.csv      (and pedestrian_tracks_NNN.csv)
     DIR/maps/<scenario>.osm                                        (lanelet2, lat/lon near 0)
 
-- Scenarios sorted by name are locations 1, 2, ...; ``vehicle_tracks_NNN.csv`` of location L is
-  recording ``L*100 + NNN``, its key ``<scenario>/NNN``.
+- A scenario's location number comes from its name alone (:func:`location_number`, 1 to 9999), so
+  adding, removing or renaming another scenario folder never moves it, nor the labels, roadmaps and
+  caches keyed on it; ``vehicle_tracks_NNN.csv`` of location L is recording ``L*100 + NNN``, its
+  key ``<scenario>/NNN``. Two scenarios of one folder whose names give one number are refused.
 - 10 Hz; ``frame_id`` starts at 1 and becomes frame ``frame_id - 1``.
 - x, y are the map's frame (UTM projector at origin (0, 0), offset by the origin), as the
   dataset's own tools project the map; ``psi_rad`` (counter-clockwise from +x) becomes heading in
@@ -54,6 +56,10 @@ INTERACTION_CLASS_MAP: Final[dict[str, AgentType]] = {
 they are vulnerable road users either way, excluded from training."""
 RECORDINGS_PER_LOCATION: Final[int] = 100
 """Recording ids are ``location * 100 + NNN``, so a scenario holds files 000 to 099."""
+LOCATION_NUMBERS: Final[int] = 9999
+"""Location numbers run from 1 to this: wide enough that two of a folder's dozen or so scenarios
+rarely share one (17 new names clash about once in 75; the 20 names of INTERACTION's releases do
+not), small enough that recording ids stay six digits."""
 PEDESTRIAN_TRACK_ID_OFFSET: Final[int] = 100_000
 """Pedestrian ``P<n>`` is track ``100000 + n``, clear of every vehicle id."""
 STILL_SPEED_MPS: Final[float] = 0.2
@@ -89,6 +95,29 @@ PEDESTRIAN_COLUMNS: Final[tuple[ColumnSpec, ...]] = (
 )
 
 
+def location_number(scenario: str) -> int:
+    """The location number of a scenario, from its name alone: 1 + (the first 8 bytes of the
+    name's SHA-256, big-endian) modulo :data:`LOCATION_NUMBERS`."""
+    digest = hashlib.sha256(scenario.encode("utf-8")).digest()
+    return 1 + int.from_bytes(digest[:8], "big") % LOCATION_NUMBERS
+
+
+def _numbered(scenarios: list[str], folder: Path) -> dict[str, int]:
+    """Each scenario's location number, in name order; DatasetFolderError where two share one
+    (numbering either by the other would move it whenever a folder came or went)."""
+    numbers: dict[str, int] = {}
+    for scenario in scenarios:
+        number = location_number(scenario)
+        other = next((name for name, taken in numbers.items() if taken == number), None)
+        if other is not None:
+            raise DatasetFolderError(
+                f"Scenario folders {other!r} and {scenario!r} in {Path(folder) / TRACKS_FOLDER} both give location number {number} "
+                "(a location's number comes from its folder's name): rename one of them."
+            )
+        numbers[scenario] = number
+    return numbers
+
+
 def pedestrian_file(vehicle_file: Path) -> Path:
     """The pedestrian file beside a vehicle file (same NNN)."""
     return vehicle_file.with_name(vehicle_file.name.replace("vehicle_tracks_", "pedestrian_tracks_"))
@@ -104,7 +133,7 @@ class InteractionAdapter(DatasetAdapter):
     class_map: ClassVar[dict[str, AgentType]] = INTERACTION_CLASS_MAP
 
     def scenarios(self, folder: Path) -> list[str]:
-        """The scenario names, sorted: location L is the L-th of them (1-based)."""
+        """The scenario names (folders holding a vehicle tracks file), sorted."""
         tracks = Path(folder) / TRACKS_FOLDER
         if not tracks.is_dir():
             return []
@@ -114,6 +143,14 @@ class InteractionAdapter(DatasetAdapter):
 
     def __init__(self) -> None:
         self._names: dict[int, str] = {}
+
+    def detect(self, folder: Path) -> bool:
+        """Whether ``folder`` has INTERACTION's layout: then a folder that fails to read (two
+        scenarios on one number, say) says why as INTERACTION, not as "no known dataset"."""
+        try:
+            return bool(self.scenarios(folder))
+        except OSError:
+            return False
 
     def location_name(self, location_id: int) -> str:
         """The scenario's name is the location's (known once a folder is read)."""
@@ -132,7 +169,7 @@ class InteractionAdapter(DatasetAdapter):
                 f"No INTERACTION recording in {folder} (expected {TRACKS_FOLDER}/<scenario>/vehicle_tracks_000.csv and {MAPS_FOLDER}/<scenario>.osm)."
             )
         sources = []
-        for location, scenario in enumerate(scenarios, start=1):
+        for scenario, location in _numbered(scenarios, folder).items():
             self._names[location] = scenario
             for vehicle in sorted((folder / TRACKS_FOLDER / scenario).iterdir()):
                 match = VEHICLE_FILE.match(vehicle.name)
@@ -177,12 +214,14 @@ class InteractionAdapter(DatasetAdapter):
         """The location's map file, ``maps/<scenario>.osm``; MapError naming it when it is missing."""
         from intent_core.maps.lanelet_map import MapError
 
-        scenarios = self.scenarios(folder)
-        if not 1 <= location_id <= len(scenarios):
-            raise MapError(f"No INTERACTION location {location_id} in {folder} (its scenarios are locations 1 to {len(scenarios)}).")
-        path = Path(folder) / MAPS_FOLDER / f"{scenarios[location_id - 1]}.osm"
+        numbers = _numbered(self.scenarios(folder), folder)
+        scenario = next((name for name, number in numbers.items() if number == location_id), None)
+        if scenario is None:
+            known = ", ".join(f"{number} ({name})" for name, number in numbers.items()) or "none"
+            raise MapError(f"No INTERACTION location {location_id} in {folder} (its locations: {known}).")
+        path = Path(folder) / MAPS_FOLDER / f"{scenario}.osm"
         if not path.is_file():
-            raise MapError(f"No map for location {location_id} ({scenarios[location_id - 1]}): expected {path}.")
+            raise MapError(f"No map for location {location_id} ({scenario}): expected {path}.")
         return path
 
     def load_map(self, folder: Path, location_id: int, map_file: Path | None = None) -> LaneletMap:

@@ -67,6 +67,9 @@ class Recording:
     """Problems the recording loads despite (a broken background image, no tracks): shown to the user."""
     dataset: str = ""
     """The registry name of the adapter that loaded it."""
+    key: str = ""
+    """Its own name in the dataset (inD: ``"07"``; INTERACTION: ``"<scenario>/NNN"``): with
+    ``dataset``, what the recording is known by; empty for one made in memory."""
 
     def __post_init__(self) -> None:
         if AGENT_TYPE_COLUMN not in self.tracks_meta.columns:

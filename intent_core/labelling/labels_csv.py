@@ -39,6 +39,11 @@ LABEL_COLUMNS: Final[tuple[str, ...]] = (
     "updatedAt",
     "note",
 )
+IDENTITY_COLUMNS: Final[tuple[str, ...]] = ("dataset", "recordingName")
+"""What a recording is known by, after the contract's columns (added in the third round, so a CSV
+without them still reads): the dataset's registry name and the recording's own name in it (inD:
+``07``; INTERACTION: ``<scenario>/NNN``). ``recordingId`` is the number derived from them."""
+MAX_IDENTITY_CHARS: Final[int] = 255
 EXCLUDED_REASONS: Final[tuple[str, ...]] = (EXCLUDED_NONE, EXCLUDED_PEDESTRIAN, EXCLUDED_BICYCLE, EXCLUDED_STATIONARY)
 MAX_LABELS_CSV_BYTES: Final[int] = 50 * 1024 * 1024
 """Largest labels CSV read (one row per track: all of inD is about 1 MB)."""
@@ -78,8 +83,8 @@ def unescape_spreadsheet_cells(values: pd.Series) -> pd.Series:
 
 def labels_csv_text(labels: pd.DataFrame) -> str:
     """The labels CSV (contract column order, spreadsheet-safe text cells, empty missing frames)."""
-    frame = labels[list(LABEL_COLUMNS)].copy()
-    for column in _TEXT_COLUMNS:
+    frame = labels[[*LABEL_COLUMNS, *(column for column in IDENTITY_COLUMNS if column in labels.columns)]].copy()
+    for column in [*_TEXT_COLUMNS, *(column for column in IDENTITY_COLUMNS if column in frame.columns)]:
         frame[column] = escape_spreadsheet_cells(frame[column])
     # CRLF (RFC 4180): the csv writer then quotes a cell holding a lone CR, which readers would
     # otherwise take for the end of the row.
@@ -93,7 +98,8 @@ def write_labels_csv(labels: pd.DataFrame, path: Path | str) -> None:
 
 
 def read_labels_csv(path: Path | str) -> pd.DataFrame:
-    """Read and check a labels CSV; every problem is one DataFormatError naming column and line."""
+    """Read and check a labels CSV; every problem is one DataFormatError naming column and line.
+    The frame has LABEL_COLUMNS, then IDENTITY_COLUMNS where the file has them."""
     path = Path(path)
     if not path.is_file():
         raise DataFormatError(path, "file not found (expected a labels CSV)")
@@ -108,6 +114,10 @@ def read_labels_csv(path: Path | str) -> pd.DataFrame:
     missing = [column for column in LABEL_COLUMNS if column not in frame.columns]
     if missing:
         raise DataFormatError(path, f"missing column {', '.join(repr(m) for m in missing)} (expected {','.join(LABEL_COLUMNS)})")
+
+    identity = [column for column in IDENTITY_COLUMNS if column in frame.columns]
+    if len(identity) == 1:
+        raise DataFormatError(path, f"column {identity[0]!r} without its pair (expected both of {', '.join(IDENTITY_COLUMNS)}, or neither)")
 
     def check(column: str, valid: np.ndarray, expected: str) -> None:
         if not valid.all():
@@ -127,7 +137,9 @@ def read_labels_csv(path: Path | str) -> pd.DataFrame:
     check("status", np.isin(frame["status"].to_numpy(), STATUSES), f"one of {', '.join(STATUSES)}")
     duplicated = frame.duplicated(["recordingId", "trackId"]).to_numpy()
     check("trackId", ~duplicated, "one row per (recordingId, trackId)")
-    for column in _TEXT_COLUMNS:
+    for column in identity:
+        check(column, (frame[column].str.len() <= MAX_IDENTITY_CHARS).to_numpy(), f"at most {MAX_IDENTITY_CHARS} characters")
+    for column in [*_TEXT_COLUMNS, *identity]:
         frame[column] = unescape_spreadsheet_cells(frame[column])
     decided = (frame["status"] != STATUS_AUTO).to_numpy()
     check("annotator", ~decided | (frame["annotator"].str.strip() != "").to_numpy(), "an annotator for a human decision (status not auto)")
@@ -146,12 +158,12 @@ def read_labels_csv(path: Path | str) -> pd.DataFrame:
             f"{reason!r} for a {agent_type.value} track",
         )
 
-    typed = frame[list(LABEL_COLUMNS)].copy()
+    typed = frame[[*LABEL_COLUMNS, *identity]].copy()
     typed["recordingId"] = typed["recordingId"].astype(np.int64)
     typed["trackId"] = typed["trackId"].astype(np.int64)
     for column in ("eventFrame", "autoEventFrame"):
         typed[column] = pd.to_numeric(typed[column].replace("", None)).astype("Int64")
-    for column in _TEXT_COLUMNS:
+    for column in [*_TEXT_COLUMNS, *identity]:
         typed[column] = typed[column].astype(object)
     return typed
 
@@ -226,3 +238,26 @@ def check_labels_against_tracks(labels: pd.DataFrame, path: Path | str, tracks: 
                 f"(frames {int(low.iloc[index])}–{int(high.iloc[index])} in {source})",
                 column=column, line=index + 2,
             )  # fmt: skip
+
+
+def check_labels_identity(labels: pd.DataFrame, path: Path | str, known: dict[int, tuple[str, str]], source: str) -> None:
+    """Refuse the first row whose IDENTITY_COLUMNS name another recording than the one ``source``
+    holds under its ``recordingId`` (``known``: number -> (dataset, recording name)). Rows without
+    names (a CSV from before the third round) are not checked."""
+    if not set(IDENTITY_COLUMNS) <= set(labels.columns):
+        return
+    for recording_id, rows in labels.groupby("recordingId", sort=False):
+        named = rows[(rows["dataset"] != "") | (rows["recordingName"] != "")]
+        expected = known.get(int(recording_id))
+        if expected is None or named.empty:
+            continue
+        wrong = named[(named["dataset"] != expected[0]) | (named["recordingName"] != expected[1])]
+        if len(wrong):
+            row = wrong.iloc[0]
+            raise DataFormatError(
+                Path(path),
+                f"recording {int(recording_id):02d} is {row['recordingName']!r} of {row['dataset'] or 'no dataset'} here, "
+                f"but {expected[1]!r} of {expected[0]} in {source} (a number that meant another recording: nothing was imported)",
+                column="recordingName",
+                line=int(wrong.index[0]) + 2,
+            )

@@ -12,7 +12,7 @@ from intent_core.constants import EXCLUDED_NONE, STATUS_AUTO
 from intent_core.data.recording import Recording
 from intent_core.errors import IntentError
 from intent_core.labelling.gtl import NO_EVENT_FRAME, ground_truth
-from intent_core.labelling.labels_csv import LABEL_COLUMNS
+from intent_core.labelling.labels_csv import IDENTITY_COLUMNS, LABEL_COLUMNS
 from intent_core.labelling.rla import RoadLabels, label_roads
 from intent_core.labelling.vfa import exclusion_reasons
 from intent_core.roadmap import Roadmap
@@ -24,7 +24,8 @@ class RoadmapMismatchError(IntentError, ValueError):
 
 @dataclass
 class LabelResult:
-    """Labels of one recording. ``labels``: one row per track (LABEL_COLUMNS, status auto)."""
+    """Labels of one recording. ``labels``: one row per track (LABEL_COLUMNS, status auto, then
+    IDENTITY_COLUMNS: what the recording is known by)."""
 
     recording: Recording
     roads: RoadLabels
@@ -99,6 +100,8 @@ def label_recording(recording: Recording, roadmap: Roadmap, *, check_location: b
             "annotator": "",
             "updatedAt": "",
             "note": "",
+            "dataset": recording.dataset,
+            "recordingName": recording.key,
         }
     )
-    return LabelResult(recording=recording, roads=roads, labels=labels[list(LABEL_COLUMNS)])
+    return LabelResult(recording=recording, roads=roads, labels=labels[[*LABEL_COLUMNS, *IDENTITY_COLUMNS]])

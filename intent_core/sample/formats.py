@@ -29,6 +29,7 @@ from intent_core.data.interaction import (
     TRACKS_FOLDER,
     VEHICLE_COLUMNS,
 )
+from intent_core.data.interaction import location_number as interaction_location_number
 from intent_core.maps.lanelet_map import MapProjection
 from intent_core.maps.lanelet_writer import LaneletDraft, LineDraft, write_lanelet_map
 from intent_core.roadmap import HeadingRange, Road, Roadmap, roadmap_filename
@@ -41,7 +42,7 @@ from intent_core.sample.traffic import TrafficSettings
 INTERACTION_OFFSET_M: Final[tuple[float, float]] = (1000.0, 1000.0)
 """Added to the sample's positions: INTERACTION's map frames put their junctions near (1000, 1000)."""
 INTERACTION_SCENARIOS: Final[dict[int, str]] = {101: "DR_SMP_Crossing", 102: "DR_SMP_TJunction"}
-"""Sample location -> scenario name (sorted, they are INTERACTION locations 1 and 2)."""
+"""Sample location -> scenario name (their INTERACTION location numbers come from these names)."""
 INTERACTION_DURATION_S: Final[float] = 60.0
 TRUTH_FOLDER: Final[str] = "truth"
 LEVELX_CLASS_NAMES: Final[dict[str, dict[str, str]]] = {
@@ -115,8 +116,9 @@ def generate_interaction_sample(
     written = []
     ordered = sorted(locations, key=lambda loc: INTERACTION_SCENARIOS[loc.location_id])
     projection = MapProjection(0.0, 0.0, offset_origin=True)
-    for location_number, location in enumerate(ordered, start=1):
+    for location in ordered:
         scenario = INTERACTION_SCENARIOS[location.location_id]
+        location_number = interaction_location_number(scenario)
         lines, lanelets = location_lanelets(location)
         moved = [LineDraft(line.key, _shifted(line.points_m, INTERACTION_OFFSET_M), line.tags) for line in lines]
         write_lanelet_map(out_dir / MAPS_FOLDER / f"{scenario}.osm", moved, [LaneletDraft(**vars(d)) for d in lanelets], projection)

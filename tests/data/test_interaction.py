@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 import sys
@@ -18,6 +19,10 @@ from intent_core.maps.render import ASPHALT_RGB, CROSSWALK_RGB, GROUND_RGB, MARK
 from intent_core.workspace import REPO_ROOT, Workspace
 
 SCENARIO = "DR_SMP_Crossing"
+# Location numbers from the scenario names alone: 1 + (the first 8 bytes of SHA-256(name),
+# big-endian) mod 9999, worked out once by hand with hashlib.
+CROSSING = 3657
+T_JUNCTION = 3086
 
 
 @pytest.fixture(scope="module")
@@ -36,18 +41,19 @@ def test_the_folder_is_detected_and_ids_follow_the_scenarios(interaction_dir: Pa
     assert detect_dataset(interaction_dir) == "interaction"
     sources = find_recordings(interaction_dir)
     assert [(s.key, s.recording_id) for s in sources] == [
-        ("DR_SMP_Crossing/000", 100), ("DR_SMP_Crossing/001", 101), ("DR_SMP_TJunction/000", 200), ("DR_SMP_TJunction/001", 201),
+        ("DR_SMP_Crossing/000", CROSSING * 100), ("DR_SMP_Crossing/001", CROSSING * 100 + 1),
+        ("DR_SMP_TJunction/000", T_JUNCTION * 100), ("DR_SMP_TJunction/001", T_JUNCTION * 100 + 1),
     ]  # fmt: skip
-    assert find_recording(interaction_dir, 201).key == "DR_SMP_TJunction/001"
-    assert find_recording(interaction_dir, "DR_SMP_TJunction/001").recording_id == 201
-    with pytest.raises(DatasetFolderError, match=r"No recording DR_SMP_X/000 in .* \(found: DR_SMP_Crossing/000 \(100\), "):
+    assert find_recording(interaction_dir, T_JUNCTION * 100 + 1).key == "DR_SMP_TJunction/001"
+    assert find_recording(interaction_dir, "DR_SMP_TJunction/001").recording_id == T_JUNCTION * 100 + 1
+    with pytest.raises(DatasetFolderError, match=rf"No recording DR_SMP_X/000 in .* \(found: DR_SMP_Crossing/000 \({CROSSING * 100}\), "):
         find_recording(interaction_dir, "DR_SMP_X/000")
 
 
 def test_rows_map_to_the_ind_columns(interaction_dir: Path, crossing) -> None:
     _source, recording = crossing
     raw = pd.read_csv(interaction_dir / "recorded_trackfiles" / SCENARIO / "vehicle_tracks_000.csv")
-    assert recording.meta.frame_rate_hz == 10.0 and recording.location_id == 1 and recording.recording_id == 100
+    assert recording.meta.frame_rate_hz == 10.0 and recording.location_id == CROSSING and recording.recording_id == CROSSING * 100
     tracks = recording.tracks.set_index(["trackId", "frame"])
     for _, row in raw.sample(50, random_state=1).iterrows():
         mapped = tracks.loc[(row["track_id"], row["frame_id"] - 1)]
@@ -176,19 +182,21 @@ def test_cli_validates_labels_and_starts_roadmaps_on_interaction(interaction_dir
     validate = run("validate", str(interaction_dir), "--workspace", str(tmp_path / "ws"))
     assert validate.returncode == 0, validate.stderr
     lines = validate.stdout.splitlines()
-    assert lines[0].startswith("DR_SMP_Crossing/000 = recording 100  location 1 (DR_SMP_Crossing)  tracks ")
+    assert lines[0].startswith(f"DR_SMP_Crossing/000 = recording {CROSSING * 100}  location {CROSSING} (DR_SMP_Crossing)  tracks ")
     assert lines[-1] == f"all 4 recordings in {interaction_dir} are valid (INTERACTION format, detected)"
     out = tmp_path / "labels.csv"
     label = run(
         "label", "--data", str(interaction_dir), "--recording", "DR_SMP_TJunction/1", "--out", str(out), "--workspace", str(tmp_path / "ws")
     )
     assert label.returncode == 0, label.stderr
-    assert label.stdout.startswith("recording 201 (location 2, roadmap location_2.roadmap.json): ")
-    assert set(pd.read_csv(out)["recordingId"]) == {201}
+    assert label.stdout.startswith(
+        f"recording {T_JUNCTION * 100 + 1} (location {T_JUNCTION}, roadmap location_{T_JUNCTION}.roadmap.json): "
+    )
+    assert set(pd.read_csv(out)["recordingId"]) == {T_JUNCTION * 100 + 1}
     roadmap = tmp_path / "r.json"
-    started = run("roadmap-from-map", "--data", str(interaction_dir), "--location", "2", "--out", str(roadmap))
+    started = run("roadmap-from-map", "--data", str(interaction_dir), "--location", str(T_JUNCTION), "--out", str(roadmap))
     assert started.returncode == 0, started.stderr
-    assert started.stdout.startswith("location 2 (DR_SMP_TJunction): 6 regions from DR_SMP_TJunction.osm")
+    assert started.stdout.startswith(f"location {T_JUNCTION} (DR_SMP_TJunction): 6 regions from DR_SMP_TJunction.osm")
     assert "placed with UTM projector at origin (0, 0), offset by the origin" in started.stdout
     wrong = run("label", "--data", str(interaction_dir), "--recording", "nothing/here/7", "--out", str(out))
     assert (
@@ -198,7 +206,8 @@ def test_cli_validates_labels_and_starts_roadmaps_on_interaction(interaction_dir
     no_map = run("roadmap-from-map", "--data", str(interaction_dir), "--location", "3", "--out", str(tmp_path / "x.json"))
     assert (
         no_map.returncode == 1
-        and no_map.stderr.strip() == f"error: No INTERACTION location 3 in {interaction_dir} (its scenarios are locations 1 to 2)."
+        and no_map.stderr.strip()
+        == f"error: No INTERACTION location 3 in {interaction_dir} (its locations: {CROSSING} (DR_SMP_Crossing), {T_JUNCTION} (DR_SMP_TJunction))."
     )
 
 
@@ -212,3 +221,86 @@ def test_a_recording_without_rows_loads_empty_with_a_warning(interaction_dir: Pa
     assert recording.tracks.empty and recording.tracks_meta.empty
     assert "agentType" in recording.tracks_meta.columns, "the contract's column is there even with no tracks"
     assert "vehicle_tracks_000.csv: no tracks (the recording is empty)." in recording.warnings
+
+
+def _ids(folder: Path) -> dict[str, int]:
+    return {source.key: source.recording_id for source in find_recordings(folder, "interaction")}
+
+
+def test_a_scenario_folder_added_renamed_or_removed_moves_no_other_recording(interaction_dir: Path, tmp_path: Path) -> None:
+    folder = _copy(interaction_dir, tmp_path)
+    tracks, maps = folder / "recorded_trackfiles", folder / "maps"
+    before = _ids(folder)
+    # Sorting first, AAA_New took location 1 and moved every other scenario's numbers before.
+    shutil.copytree(tracks / "DR_SMP_TJunction", tracks / "AAA_New")
+    shutil.copy(maps / "DR_SMP_TJunction.osm", maps / "AAA_New.osm")
+    added = _ids(folder)
+    assert {key: number for key, number in added.items() if not key.startswith("AAA_New/")} == before
+    assert added["AAA_New/000"] == 4933 * 100 and added["AAA_New/001"] == 4933 * 100 + 1  # SHA-256 of "AAA_New", by hand
+    assert detect_dataset(folder) == "interaction" and find_recording(folder, CROSSING * 100).key == "DR_SMP_Crossing/000"
+    (tracks / "DR_SMP_TJunction").rename(tracks / "ZZZ_Renamed")
+    renamed = _ids(folder)
+    assert renamed["DR_SMP_Crossing/000"] == CROSSING * 100 and renamed["AAA_New/000"] == 4933 * 100
+    assert renamed["ZZZ_Renamed/000"] == 340 * 100, "a renamed scenario is a new location"
+    shutil.rmtree(tracks / "ZZZ_Renamed")
+    shutil.rmtree(tracks / "AAA_New")
+    assert _ids(folder) == {key: number for key, number in before.items() if key.startswith("DR_SMP_Crossing/")}
+
+
+def test_a_decision_stays_on_its_recording_when_a_scenario_folder_is_added(interaction_dir: Path, tmp_path: Path, capsys) -> None:
+    from intent_core.cli import main
+    from intent_core.store import LabelStore
+
+    folder = _copy(interaction_dir, tmp_path)
+    store_path, workspace = tmp_path / "labels.sqlite", str(tmp_path / "ws")
+    export = ("export", "--data", str(folder), "--store", str(store_path), "--workspace", workspace)
+    assert main([*export, "--recording", f"{SCENARIO}/000", "--out", str(tmp_path / "first.csv")]) == 0
+    first = pd.read_csv(tmp_path / "first.csv", keep_default_na=False)
+    track = first[(first["excluded"] == "") & (first["maneuver"] != "")].iloc[0]
+    other = next(m for m in ("straight", "left", "right") if m != track["maneuver"])
+    store = LabelStore(store_path)
+    row = store.get(CROSSING * 100, int(track["trackId"]))
+    store.decide(CROSSING * 100, int(track["trackId"]), expected_version=row.version, annotator="ana", status="corrected", maneuver=other)
+    tracks = folder / "recorded_trackfiles"
+    shutil.copytree(tracks / "DR_SMP_TJunction", tracks / "AAA_New")
+    shutil.copy(folder / "maps" / "DR_SMP_TJunction.osm", folder / "maps" / "AAA_New.osm")
+    roadmap = json.loads((folder / f"location_{T_JUNCTION}.roadmap.json").read_text())
+    (folder / "location_4933.roadmap.json").write_text(json.dumps({**roadmap, "locationId": 4933}))
+    assert main([*export, "--all", "--out", str(tmp_path / "all.csv")]) == 0
+    capsys.readouterr()
+    labels = pd.read_csv(tmp_path / "all.csv", keep_default_na=False)
+    crossing = labels[labels["recordingId"] == CROSSING * 100]
+    raw = pd.read_csv(tracks / SCENARIO / "vehicle_tracks_000.csv")
+    walkers = tracks / SCENARIO / "pedestrian_tracks_000.csv"
+    expected = raw["track_id"].nunique() + (pd.read_csv(walkers)["track_id"].nunique() if walkers.is_file() else 0)
+    assert len(crossing) == expected, "the recording keeps its own tracks, nobody else's"
+    decided = crossing[crossing["trackId"] == int(track["trackId"])].iloc[0]
+    assert (decided["maneuver"], decided["status"], decided["annotator"]) == (other, "corrected", "ana")
+    assert (labels["annotator"] == "ana").sum() == 1, "the decision is on no other recording"
+    assert set(labels["recordingId"]) == {CROSSING * 100, CROSSING * 100 + 1, T_JUNCTION * 100, T_JUNCTION * 100 + 1, 493300, 493301}
+
+
+def test_two_scenarios_that_give_one_location_number_are_refused_naming_both(interaction_dir: Path, tmp_path: Path) -> None:
+    folder = _copy(interaction_dir, tmp_path)
+    # "DR_X7429" was found by a search over names for one whose SHA-256 gives Crossing's number.
+    shutil.copytree(folder / "recorded_trackfiles" / SCENARIO, folder / "recorded_trackfiles" / "DR_X7429")
+    with pytest.raises(DatasetFolderError) as refused:
+        find_recordings(folder)  # detected as INTERACTION all the same
+    assert str(refused.value) == (
+        f"Scenario folders 'DR_SMP_Crossing' and 'DR_X7429' in {folder / 'recorded_trackfiles'} both give location number "
+        f"{CROSSING} (a location's number comes from its folder's name): rename one of them."
+    )
+
+
+def test_the_scenario_names_of_interactions_releases_give_one_number_each() -> None:
+    from intent_core.data.interaction import location_number
+
+    released = (
+        "DR_CHN_Merging_ZS", "DR_CHN_Merging_ZS0", "DR_CHN_Merging_ZS2", "DR_CHN_Roundabout_LN", "DR_DEU_Merging_MT",
+        "DR_DEU_Roundabout_OF", "DR_Intersection_CM", "DR_LaneChange_ET0", "DR_LaneChange_ET1", "DR_Merging_TR0",
+        "DR_Merging_TR1", "DR_Roundabout_RW", "DR_USA_Intersection_EP0", "DR_USA_Intersection_EP1", "DR_USA_Intersection_GL",
+        "DR_USA_Intersection_MA", "DR_USA_Roundabout_EP", "DR_USA_Roundabout_FT", "DR_USA_Roundabout_SR", "TC_BGR_Intersection_VA",
+    )  # fmt: skip
+    numbers = [location_number(name) for name in released]
+    assert len(set(numbers)) == len(released) and all(1 <= n <= 9999 for n in numbers)
+    assert location_number("DR_USA_Roundabout_FT") == 505 and location_number("DR_USA_Intersection_EP0") == 5415, "as the README says"

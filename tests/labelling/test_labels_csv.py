@@ -84,3 +84,26 @@ def test_writing_the_per_frame_csv_leaves_the_callers_frame_as_it_was(tmp_path: 
     before = frames.copy()
     write_frames_csv(frames, tmp_path / "frames.csv")
     pd.testing.assert_frame_equal(frames, before)
+
+
+def test_names_read_back_and_a_row_naming_another_recording_is_refused_with_its_line(tmp_path: Path) -> None:
+    from intent_core.errors import DataFormatError
+    from intent_core.labelling.labels_csv import check_labels_identity
+
+    labels = _labels(["a", "b", "c"]).assign(dataset="ind", recordingName=["07", "07", "=07"])
+    path = tmp_path / "labels.csv"
+    write_labels_csv(labels, path)
+    assert path.read_text().splitlines()[0].endswith(",note,dataset,recordingName"), "the names after the contract's columns"
+    again = read_labels_csv(path)
+    assert again["recordingName"].tolist() == ["07", "07", "=07"], "escaped for spreadsheets and back, like every text cell"
+    check_labels_identity(again.iloc[:2], path, {7: ("ind", "07")}, "data/sample")
+    with pytest.raises(DataFormatError) as refused:
+        check_labels_identity(again, path, {7: ("ind", "07")}, "data/sample")
+    assert str(refused.value) == (
+        "labels.csv, column 'recordingName', line 4: recording 07 is '=07' of ind here, but '07' of ind in data/sample "
+        "(a number that meant another recording: nothing was imported)"
+    )
+    check_labels_identity(again, path, {8: ("ind", "08")}, "data/sample")  # a recording the folder lacks is another check's
+    labels.drop(columns=["dataset"]).to_csv(path, index=False)
+    with pytest.raises(DataFormatError, match=r"column 'recordingName' without its pair \(expected both of dataset, recordingName"):
+        read_labels_csv(path)

@@ -79,7 +79,8 @@ def test_event_frame_is_the_road_transition(labelled_sample) -> None:
 def test_labels_follow_the_contract(labelled_sample) -> None:
     result, _ = labelled_sample[0]
     labels = result.labels
-    assert tuple(labels.columns) == LABEL_COLUMNS
+    assert tuple(labels.columns) == (*LABEL_COLUMNS, "dataset", "recordingName")
+    assert (labels["dataset"] == "ind").all() and (labels["recordingName"] == f"{result.recording.recording_id:02d}").all()
     assert (labels["status"] == "auto").all()
     assert (labels[["annotator", "updatedAt", "note"]] == "").all().all()
     kept = labels[labels["excluded"] == ""]
@@ -195,5 +196,5 @@ def test_recording_without_vehicles_gives_an_empty_valid_labels_csv(recording_co
     (recording_copy / "07_tracks.csv").write_text(",".join(tracks.columns) + "\n")
     result = _cli("label", "--data", str(recording_copy), "--recording", "7", "--roadmap", roadmap, "--out", str(out))
     assert result.returncode == 0, result.stderr
-    assert out.read_text().strip() == ",".join(LABEL_COLUMNS)
+    assert out.read_text().strip() == ",".join((*LABEL_COLUMNS, "dataset", "recordingName"))
     assert read_labels_csv(out).empty
