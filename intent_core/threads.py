@@ -58,9 +58,10 @@ _warm_up: threading.Thread | None = None
 
 def warm_torch_in_background() -> None:
     """Import torch and set the app's threads (APP_TORCH_THREADS) on a thread of its own, once per
-    process: the app's first page then loads the recording and its labels while torch (two
-    seconds of imports) comes in beside it, instead of before it. A page that needs a model
-    imports torch itself and simply waits for the import to finish."""
+    process. The app calls it when a page has been sent, so the next page that needs a model finds
+    torch (two seconds of imports) in; run beside the first page, the imports held the interpreter
+    and made the first map later. A page that needs a model imports torch itself and simply waits
+    for the import to finish."""
     global _warm_up
     if _warm_up is None and "torch" not in sys.modules:
         _warm_up = threading.Thread(target=configure_torch, kwargs={"threads": APP_TORCH_THREADS}, name="torch-warm-up", daemon=True)

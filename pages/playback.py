@@ -66,7 +66,7 @@ def road_labels_ui(ctx: context.StudioContext, recording: Recording) -> tuple[La
         )
         return None, None
     try:
-        return context.labels_cached(ctx.source, recording, roadmap_path), roadmap_path
+        return context.labels_cached(ctx.source, recording, roadmap_path, ctx.workspace), roadmap_path
     except IntentError as error:
         st.error(f"Road labels are off: {escape_markdown(error)}")
         return None, roadmap_path
@@ -111,29 +111,35 @@ def options_ui(recording: Recording, models: list[Path], has_labels: bool, on_ju
 
 def predictions_ui(
     ctx: context.StudioContext, recording: Recording, labels: LabelResult | None, roadmap_path: Path | None, models: list[Path], choice: str
-) -> FramePredictions | None:
-    """The chosen model's per-frame predictions, with its notes; None without a usable one."""
+) -> tuple[FramePredictions | None, Path | None]:
+    """The chosen model's per-frame predictions, with its notes; None without a usable one. The
+    second value is a model still to load: the page starts its load once the map is drawn."""
     if choice == "none":
         if not models:
             st.caption(
                 "No model found in data/models or the workspace: train one on the Models page or with `python -m intent_core train`."
             )
-        return None
+        return None, None
     if labels is None:
         st.info("Predictions need the location's roadmap (which vehicles are eligible, where each one is in the junction): no arrows.")
-        return None
+        return None, None
     try:
         model_dir = next(path for path in models if str(path) == choice)
-        model = context.load_model_cached(model_dir)
+        loading = context.model_loading(model_dir, start=False)
+        if loading is None or not loading.done():
+            # The map and its agents first; the arrows follow when the model is in (#31).
+            st.caption(f"⏳ Loading the model {escape_markdown(model_dir.name)}: the arrows follow.")
+            return None, model_dir
+        model = loading.result()
         predictor = context.predictor_cached(model, model_dir, recording, labels, roadmap_path)
     except (IntentError, StopIteration) as error:
         st.error(f"The model cannot be used: {escape_markdown(error or 'it is gone from its folder')}")
-        return None
+        return None, None
     from intent_core.experiments import model_data_notes
 
     for note in model_data_notes(model, ctx.data_dir, [recording]) + predictor.notes:
         st.caption(f"⚠ {escape_markdown(note)}")
-    return context.frame_predictions(predictor, model_dir, recording)
+    return context.frame_predictions(predictor, model_dir, recording), None
 
 
 def track_details_ui(
@@ -308,7 +314,7 @@ def _jump() -> None:
 # stale in that sense (the player keeps playing what it has), so nothing fades.
 st.html(f"<style>{NO_FADE_CSS}</style>")
 options = options_ui(recording, models, labels is not None, on_jump=_jump)
-predictions_cache = predictions_ui(ctx, recording, labels, roadmap_path, models, options.model_choice)
+predictions_cache, model_to_load = predictions_ui(ctx, recording, labels, roadmap_path, models, options.model_choice)
 background = background_data_uri(recording) if recording.background_path else None
 
 
@@ -383,6 +389,12 @@ def _write_url(current: PlaybackState, selected: int | None) -> None:
 
 
 player_ui()
+if model_to_load is not None:
+    # Started after the player went out: torch's imports would hold the interpreter while the
+    # first map is made.
+    loading = context.model_loading(model_to_load)
+    assert loading is not None
+    context.rerun_when_loaded(loading)
 if predictions_cache is not None:
     st.html(arrow_legend_html())
 st.caption("Keys: space play/pause · ← → one frame · shift+← → 25 frames · click a vehicle to follow it, also while it plays")

@@ -39,7 +39,7 @@ if roadmap_path is None:
     )
     st.stop()
 try:
-    result = context.labels_cached(ctx.source, recording, roadmap_path)
+    result = context.labels_cached(ctx.source, recording, roadmap_path, ctx.workspace)
 except IntentError as error:
     st.error(escape_markdown(error))
     st.stop()

@@ -334,11 +334,45 @@ def test_fake_levelx_recordings_open_in_the_app(fixture: str, request: pytest.Fi
     assert any(m.value.startswith("### Track") for m in app.markdown)
 
 
+def _model_loaded(app: AppTest) -> AppTest:
+    """Wait for the load Playback started, then run the page again, as its poll would."""
+    from ui import context, state
+
+    loading = context.model_loading(Path(app.session_state[state.PLAYBACK_MODEL]))
+    assert loading is not None, "the page started the load"
+    loading.result(timeout=300)
+    return app.run()
+
+
+def test_playback_draws_the_map_first_and_the_arrows_once_the_model_is_in(tmp_path: Path, monkeypatch) -> None:
+    """#31: a model not yet loaded does not hold up the map: the player gets the agents without
+    arrows and a note says the model is loading; once it is in, the arrows come."""
+    import shutil
+
+    from intent_core.workspace import SHIPPED_MODELS_DIR
+    from ui import state
+    from ui.player import NO_PREDICTION
+
+    monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
+    copy = tmp_path / "ws" / "models" / "fresh"  # a folder of its own: never loaded in this process
+    shutil.copytree(SHIPPED_MODELS_DIR / "intent-base", copy)
+    app = _app()
+    app.session_state[state.PLAYBACK_MODEL] = str(copy)
+    app.run()
+    assert not app.exception
+    assert any(caption.value == "⏳ Loading the model fresh: the arrows follow." for caption in app.caption)
+    first = _player_data(app)["window"]
+    assert first["track"] and set(first["turn"]) == {NO_PREDICTION}, "agents, no arrows yet"
+    _model_loaded(app)
+    assert not any(caption.value.startswith("⏳ Loading the model") for caption in app.caption)
+    assert set(_player_data(app)["window"]["turn"]) - {NO_PREDICTION}, "the arrows, once the model is in"
+
+
 def test_playback_explains_the_arrow_colours_under_the_map() -> None:
     """The shipped model is chosen: a line under the map names each arrow colour (#29)."""
     from ui.map_style import INTENTION_COLOURS
 
-    app = _app().run()
+    app = _model_loaded(_app().run())
     assert not app.exception
     legends = [element.proto.body for element in app.get("html") if "intent-arrow-legend" in element.proto.body]
     assert len(legends) == 1

@@ -5,9 +5,11 @@ from __future__ import annotations
 import argparse
 import sqlite3
 import sys
+import threading
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Final
+from typing import TYPE_CHECKING, Any, Final
 
 import pandas as pd
 import streamlit as st
@@ -15,7 +17,8 @@ import streamlit as st
 from intent_core.data import Recording, RecordingSource, detect_dataset, find_recordings, get_adapter, load_source
 from intent_core.data.registry import dataset_names
 from intent_core.errors import IntentError
-from intent_core.labelling import LabelResult, label_recording
+from intent_core.labelling import LabelResult
+from intent_core.labelling.cache import label_recording_cached
 from intent_core.playback import PlaybackScene
 from intent_core.roadmap import Roadmap, find_roadmap_path
 from intent_core.store import LabelStore
@@ -29,6 +32,10 @@ if TYPE_CHECKING:  # torch is imported once a model is needed, not with every pa
 KNOWN_ANNOTATORS_SHOWN: Final[int] = 6
 MODEL_WATCH_S: Final[float] = 3.0
 """How often a page with a model list looks for models a job has just written."""
+MODEL_POLL_S: Final[float] = 0.25
+"""How often a page that drew without its model looks whether the model has loaded."""
+MODELS_KEPT: Final[int] = 4
+"""Loaded models the server keeps (as the other caches: a few models, each a few MB)."""
 
 AUTO_DATASET = "detect"
 
@@ -225,8 +232,10 @@ def load_recording_cached(source: RecordingSource, workspace: Workspace) -> Reco
 
 
 @st.cache_resource(show_spinner="Labelling…", max_entries=8)
-def _labels(_recording: Recording, recording_key: tuple, roadmap_path: str, roadmap_mtime: float) -> LabelResult:
-    return label_recording(_recording, Roadmap.load(roadmap_path))
+def _labels(
+    _recording: Recording, _source: RecordingSource, recording_key: tuple, roadmap_path: str, roadmap_mtime: float, cache_dir: str
+) -> LabelResult:
+    return label_recording_cached(_recording, _source, Path(roadmap_path), Path(cache_dir))
 
 
 def reviewed_labels(workspace: Workspace, labels: LabelResult) -> pd.DataFrame:
@@ -246,10 +255,11 @@ def reviewed_labels(workspace: Workspace, labels: LabelResult) -> pd.DataFrame:
     return overlay_decisions(labels.labels, stored)[0] if len(stored) else labels.labels
 
 
-def labels_cached(source: RecordingSource, recording: Recording, roadmap_path: Path) -> LabelResult:
-    """The automatic labels of a recording with a roadmap, cached while both stay unchanged."""
+def labels_cached(source: RecordingSource, recording: Recording, roadmap_path: Path, workspace: Workspace) -> LabelResult:
+    """The automatic labels of a recording with a roadmap, cached while both stay unchanged: in
+    the server's memory, and in the workspace's cache for the next server (#31)."""
     key = (source.dataset, str(source.folder), source.key, _fingerprint(source))
-    return _labels(recording, key, str(roadmap_path), _mtime(roadmap_path))
+    return _labels(recording, source, key, str(roadmap_path), _mtime(roadmap_path), str(workspace.cache_dir))
 
 
 @st.cache_resource(show_spinner=False, max_entries=8)
@@ -266,8 +276,7 @@ def scene_cached(recording: Recording, labels: LabelResult | None, roadmap_path:
     return _scene(recording, key, labels)
 
 
-@st.cache_resource(show_spinner="Loading model…", max_entries=4)
-def _model(folder: str, mtime: float) -> IntentModel:
+def _load_model(folder: str) -> IntentModel:
     from intent_core.model.checkpoint import IntentModel
     from intent_core.threads import APP_TORCH_THREADS, configure_torch
 
@@ -275,9 +284,48 @@ def _model(folder: str, mtime: float) -> IntentModel:
     return IntentModel.load(folder)
 
 
+# One loader thread for the whole server: a model (torch's imports, then the weights) loads beside
+# the page that asked for it, so Playback draws the map and its agents first (#31), and every
+# session asking for the same weights shares the one load.
+_MODEL_LOADER: Final[ThreadPoolExecutor] = ThreadPoolExecutor(max_workers=1, thread_name_prefix="model-load")
+_model_loads: dict[tuple[str, float], Future[IntentModel]] = {}
+_model_loads_lock = threading.Lock()
+
+
+def model_loading(folder: Path, *, start: bool = True) -> Future[IntentModel] | None:
+    """The load of a saved model, started the first time it is asked for (per weights version) and
+    kept for the server's life; ``result()`` gives the model or raises its one-sentence error.
+    ``start`` False: None where no load has started (a page can draw first, then start it)."""
+    key = (str(folder), _mtime(Path(folder) / MODEL_WEIGHTS_FILE))
+    with _model_loads_lock:
+        if key not in _model_loads:
+            if not start:
+                return None
+            while len(_model_loads) >= MODELS_KEPT:
+                del _model_loads[next(iter(_model_loads))]  # the oldest: a page asking again loads it again
+            _model_loads[key] = _MODEL_LOADER.submit(_load_model, key[0])
+        return _model_loads[key]
+
+
 def load_model_cached(folder: Path) -> IntentModel:
-    """A saved model, cached while its weights stay unchanged."""
-    return _model(str(folder), _mtime(Path(folder) / MODEL_WEIGHTS_FILE))
+    """A saved model, cached while its weights stay unchanged; waits for its load."""
+    loading = model_loading(folder)
+    assert loading is not None  # started
+    if loading.done():
+        return loading.result()
+    with st.spinner("Loading model…"):
+        return loading.result()
+
+
+def rerun_when_loaded(loading: Future[Any]) -> None:
+    """Rerun the page once ``loading`` is done (a small fragment looks every MODEL_POLL_S)."""
+
+    @st.fragment(run_every=MODEL_POLL_S)
+    def model_wait() -> None:
+        if loading.done():
+            st.rerun()
+
+    model_wait()
 
 
 @st.cache_resource(show_spinner=False, max_entries=4)

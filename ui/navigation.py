@@ -18,7 +18,6 @@ SCRIPT_RUNS_KEY: Final[str] = "_intent_script_runs"
 
 def run_navigation() -> None:
     """Page settings, the navigation, then the page the URL asks for."""
-    warm_torch_in_background()
     pages_dir = PAGES_DIR
     navigation = st.navigation(
         [
@@ -48,6 +47,9 @@ def _mark_script_run_finished() -> None:
     runs = int(st.session_state.get(SCRIPT_RUNS_KEY, 0)) + 1
     st.session_state[SCRIPT_RUNS_KEY] = runs
     st.sidebar.html(f'<div data-intent-runs="{runs}" hidden></div>')
+    # torch comes in once the first page is out, not beside it: its imports hold the interpreter
+    # (a first map 0.7 s later on 2 cores).
+    warm_torch_in_background()
 
 
 def ensure_app_navigation() -> None:

@@ -231,6 +231,11 @@ def test_review_fits_a_laptop_screen(browser, app_url: str, width: int, height: 
     page.goto(f"{app_url}/review?annotator=layout-annotator")
     wait_for_app(page)
     page.wait_for_function("() => Number(document.querySelector('[data-player=\"root\"]')?.dataset.draws) > 0", timeout=60_000)
+    # All ten decision buttons drawn (a run still under way on a busy machine may have drawn some).
+    page.wait_for_function(
+        "() => Array.from(document.querySelectorAll('.st-key-rv_actions button')).filter((b) => b.offsetParent !== null).length === 10",
+        timeout=60_000,
+    )
     boxes = page.evaluate(
         """() => {
             const rect = (element) => element.getBoundingClientRect();
