@@ -8,10 +8,10 @@ location 101), serves the app on it with an empty workspace and opens Playback i
 headless Chromium:
 
 - **cold open**: from asking for the page until the player has drawn the map with its agents
-  (goal at 4M rows: at most 4 s), on a new server with an empty workspace (parse, check, cache,
-  label, scene);
+  (goal, #31: at most 3 s on the sample, 6 s at 4M rows), on a new server with an empty
+  workspace (parse, check, cache, label, scene), and until the model's arrows follow;
 - **open from the disk cache**: the same on a second new server that finds the workspace's
-  cache (goal: at most 1.5 s);
+  caches, the recording's and its labels' (goal: at most 1.5 s on the sample, 3 s at 4M rows);
 - **open from the server's memory**: a second tab on the same server;
 - **server memory**: the server process's resident memory and its peak after visiting every page
   with the recording open (goal at 4M rows: at most 1.2 GB).
@@ -42,9 +42,11 @@ def _memory_mb(pid: int) -> tuple[float, float]:
     return int(fields["VmRSS"].split()[0]) / 1024, int(fields["VmHWM"].split()[0]) / 1024
 
 
-def _open_playback(browser, url: str) -> tuple[float, float]:
+def _open_playback(browser, url: str) -> tuple[float, float, float]:
     """Seconds from asking for Playback until Streamlit's page shell is up (the baseline: what any
-    Streamlit app costs), and until the player has drawn the map and its agents."""
+    Streamlit app costs), until the player has drawn the map and its agents, and until the model's
+    arrows are on them (the map comes first, #31). The next case starts after the arrows, so it
+    never shares the machine with this one's model work."""
     from tests.browser.conftest import wait_for_app
 
     page = browser.new_page(viewport={"width": 1600, "height": 1000})
@@ -57,9 +59,14 @@ def _open_playback(browser, url: str) -> tuple[float, float]:
         timeout=300_000,
     )
     seconds = time.perf_counter() - started
+    page.wait_for_function(
+        f"() => {{ const p = document.querySelector('{PLAYER}')?.__player; return !!p?.data?.window?.turn?.some((t) => t >= 0); }}",
+        timeout=300_000,
+    )
+    arrows_s = time.perf_counter() - started
     wait_for_app(page, timeout_ms=300_000)
     page.close()
-    return shell_s, seconds
+    return shell_s, seconds, arrows_s
 
 
 def _visit_pages(browser, url: str, pid: int) -> list[tuple[str, float, float]]:
@@ -125,12 +132,15 @@ def main() -> None:
     size_mb = (data / "01_tracks.csv").stat().st_size / 1e6 if args.data else float("nan")
     print(f"{rows:,} rows{f', tracks.csv {size_mb:.0f} MB' if args.data else ''}; baseline pandas.read_csv of the tracks: {pandas_s:.2f} s")
     print("  Playback, to the first map (of which Streamlit's own page shell, the baseline):")
-    for name, (shell_s, total_s), goal in (
-        ("cold: new server, empty workspace", cold_s, "goal <= 4 s at 4M rows"),
-        ("new server, the workspace's cache", cached_s, "goal <= 1.5 s"),
+    small = rows < 1_000_000
+    for name, (shell_s, total_s, arrows_s), goal in (
+        ("cold: new server, empty workspace", cold_s, f"goal <= {3 if small else 6} s"),
+        ("new server, the workspace's cache", cached_s, f"goal <= {1.5 if small else 3} s"),
         ("second tab, same server (in memory)", memory_s, ""),
     ):
-        print(f"    {name:38s} {total_s:6.2f} s  (shell {shell_s:5.2f} s, the app {total_s - shell_s:5.2f} s)  {goal}")
+        print(
+            f"    {name:38s} {total_s:6.2f} s  (shell {shell_s:5.2f} s, the app {total_s - shell_s:5.2f} s; arrows at {arrows_s:5.2f} s)  {goal}"
+        )
     print("  server memory after each page (resident / peak):")
     for name, rss_mb, peak_mb in memory:
         print(f"    {name:12s} {rss_mb:6.0f} MB / {peak_mb:6.0f} MB")

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import threading
 from collections import OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Final
 
 import numpy as np
@@ -45,8 +45,15 @@ class RecordingPredictor:
         self.source_hz = recording.meta.frame_rate_hz
         self.model_hz = model.window.frame_rate_hz
         reasons = exclusion_reasons(recording.tracks, recording.tracks_meta) if excluded is None else excluded
-        self.recording = resample_recording(recording, self.model_hz)
+        resampled = resample_recording(recording, self.model_hz)
         self.notes = [resampled_note(self.source_hz, self.model_hz)] if self.source_hz != self.model_hz else []
+        # Only the eligible vehicles' rows: no window ever reads the others, and the junction
+        # inputs of every row cost seconds at 4M rows (parked cars and pedestrians are most of them).
+        all_ids = resampled.tracks["trackId"].to_numpy()
+        starts, _ = track_runs(all_ids)
+        kept_ids = all_ids[starts][reasons.reindex(all_ids[starts]).fillna(EXCLUDED_NONE).to_numpy() == EXCLUDED_NONE]
+        keep = np.isin(all_ids, kept_ids)
+        self.recording = resampled if keep.all() else replace(resampled, tracks=resampled.tracks[keep].reset_index(drop=True))
         if model.window.needs_roadmap:
             if roadmap is None:
                 raise IntentError(
@@ -62,12 +69,11 @@ class RecordingPredictor:
         track_ids = tracks["trackId"].to_numpy()
         frames = tracks["frame"].to_numpy()
         starts, ends = track_runs(track_ids)
-        eligible = reasons.reindex(track_ids[starts]).fillna(EXCLUDED_NONE).to_numpy() == EXCLUDED_NONE
-        self.track_ids = track_ids[starts][eligible]
-        self.start_rows = starts[eligible]
-        self.first_frames = frames[starts][eligible]  # at the model's rate
-        self.last_frames = frames[ends][eligible]
-        if self.recording is recording:
+        self.track_ids = track_ids[starts]
+        self.start_rows = starts
+        self.first_frames = frames[starts]  # at the model's rate
+        self.last_frames = frames[ends]
+        if resampled is recording:
             self.source_first, self.source_last = self.first_frames, self.last_frames
         else:  # each track's span in the recording's own frames, from its rows
             spans = recording.tracks.groupby("trackId")["frame"].agg(["min", "max"]).reindex(self.track_ids)

@@ -75,8 +75,12 @@ def test_a_damaged_or_mismatched_entry_is_labelled_again_and_an_unwritable_cache
     entry.write_bytes(entry.read_bytes()[:200])
     _same(label_recording_cached(recording, source, roadmap_path, cache), fresh)
     assert entry.stat().st_size > 200, "rewritten"
-    shorter = type(recording)(recording.meta, recording.tracks_meta, recording.tracks.iloc[:-5], dataset=recording.dataset, key=recording.key)
-    assert len(label_recording_cached(shorter, source, roadmap_path, cache).roads.road) == len(shorter.tracks), "an entry of other rows is not taken"
+    shorter = type(recording)(
+        recording.meta, recording.tracks_meta, recording.tracks.iloc[:-5], dataset=recording.dataset, key=recording.key
+    )
+    assert len(label_recording_cached(shorter, source, roadmap_path, cache).roads.road) == len(shorter.tracks), (
+        "an entry of other rows is not taken"
+    )
     blocked = tmp_path / "blocked"
     blocked.write_text("a file where the cache folder would be")
     _same(label_recording_cached(recording, source, roadmap_path, blocked), fresh)

@@ -14,7 +14,7 @@ from intent_core.model.checkpoint import IntentModel
 from intent_core.model.inference import PROBABILITY_COLUMNS, RecordingPredictor
 from intent_core.model.network import IntentLSTM, ModelConfig
 from intent_core.model.settings import WindowConfig
-from intent_core.model.windows import Standardiser, window_row_index
+from intent_core.model.windows import Standardiser
 from tests.fakes.counting import count_batches
 
 
@@ -39,11 +39,44 @@ def test_frame_probabilities_cover_eligible_visible_vehicles(model: IntentModel,
     np.testing.assert_allclose(result[list(PROBABILITY_COLUMNS)].sum(axis=1), 1.0, atol=1e-5)
 
     # The same probabilities as predicting the raw windows directly.
-    first = predictor.first_frames[predictor.visible_at(frame)]
-    rows, _ = window_row_index(predictor.start_rows[predictor.visible_at(frame)], first, np.full(len(first), frame), 20)
-    raw = recording.tracks[list(model.window.columns)].to_numpy(dtype=np.float32)[rows]
+    raw = _last_windows(recording.tracks, result["trackId"], frame, list(model.window.columns), 20)
     np.testing.assert_allclose(result[list(PROBABILITY_COLUMNS)].to_numpy(), model.predict_raw(raw), atol=1e-5)
     assert predictor.frame_probabilities(10**6).empty
+
+
+def _last_windows(tracks, track_ids, frame: int, columns: list[str], length: int) -> np.ndarray:
+    """Each track's last ``length`` rows up to ``frame``, its first row repeated before a shorter
+    history: built track by track from the whole table, apart from the predictor's row index."""
+    windows = []
+    for track_id in track_ids:
+        rows = tracks[(tracks["trackId"] == track_id) & (tracks["frame"] <= frame)].tail(length)[columns].to_numpy(dtype=np.float32)
+        windows.append(np.concatenate([np.repeat(rows[:1], length - len(rows), axis=0), rows]))
+    return np.stack(windows)
+
+
+def test_a_junction_model_reads_each_vehicles_inputs_as_from_the_whole_recording() -> None:
+    """#31: the predictor builds the junction inputs of the eligible vehicles' rows only; their
+    windows hold what the whole recording's junction columns give (parked cars and pedestrians,
+    left out, never change another track's inputs)."""
+    from intent_core.labelling import label_recording
+    from intent_core.model.junction import with_junction_columns
+    from intent_core.roadmap import Roadmap
+    from intent_core.workspace import SAMPLE_DATA_DIR, SHIPPED_MODELS_DIR
+
+    model = IntentModel.load(SHIPPED_MODELS_DIR / "intent-base")
+    assert model.window.needs_roadmap
+    recording = load_recording(SAMPLE_DATA_DIR, 1, use_cache=False)
+    roadmap = Roadmap.load(SAMPLE_DATA_DIR / "location_101.roadmap.json")
+    excluded = label_recording(recording, roadmap).labels.set_index("trackId")["excluded"]
+    assert (excluded != "").sum() >= 5, "parked cars or pedestrians to leave out"
+    predictor = RecordingPredictor(model, recording, excluded, roadmap)
+    assert len(predictor.recording.tracks) < len(recording.tracks)
+    whole = with_junction_columns(recording, roadmap).tracks
+    for frame in (600, 1800):
+        result = predictor.frame_probabilities(frame)
+        assert len(result) >= 3
+        raw = _last_windows(whole, result["trackId"], frame, list(model.window.columns), model.window.window_frames)
+        np.testing.assert_allclose(result[list(PROBABILITY_COLUMNS)].to_numpy(), model.predict_raw(raw), atol=1e-5)
 
 
 def test_track_timeline(model: IntentModel, small_dataset_dir: Path) -> None:
