@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 from intent_core.data import load_recording
 from intent_core.errors import IntentError
 from intent_core.labelling import label_recording, read_labels_csv, write_labels_csv
-from intent_core.labelling.labels_csv import check_labels_against_tracks
+from intent_core.labelling.labels_csv import check_labels_against_tracks, check_labels_identity
 from intent_core.roadmap import Roadmap
 from intent_core.sample import generate_recording, write_recording
 from intent_core.sample.geometry import CROSSING_101
@@ -145,8 +145,9 @@ def _exported_labels() -> tuple[str, pd.DataFrame]:
 
 
 @FUZZ
-@given(edits=st.lists(st.tuples(st.integers(0, 500), st.integers(0, 13), TRICKY_CELLS), min_size=1, max_size=4))
+@given(edits=st.lists(st.tuples(st.integers(0, 500), st.integers(0, 15), TRICKY_CELLS), min_size=1, max_size=4))
 def test_labels_import_with_random_cell_edits(edits) -> None:
+    """Every cell, the recording's names (dataset, recordingName) included: one sentence or taken."""
     text, tracks = _exported_labels()
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder, "labels.csv")
@@ -156,6 +157,7 @@ def test_labels_import_with_random_cell_edits(edits) -> None:
         def import_() -> None:
             labels = read_labels_csv(path)
             check_labels_against_tracks(labels, path, tracks, "the recording")
+            check_labels_identity(labels, path, {7: ("ind", "07")}, "the recording")
             store.import_csv(labels)
 
         _one_sentence_or_valid(import_)
