@@ -36,9 +36,9 @@ class FixedMutant:
 FIXED_MUTANTS = (
     FixedMutant(
         "the recording cache is never read",
-        "intent_core/data/ind.py",
-        "if cache_files is not None and cache_files[2].is_file():",
-        "if False:",
+        "intent_core/data/cache.py",
+        "    cached = _read(paths, expected)",
+        "    cached = None",
         "tests/data/test_ind.py::test_cache_is_used_and_invalidated_when_source_changes",
     ),
     FixedMutant(

@@ -1,17 +1,14 @@
 """The inD adapter: find, parse, validate and cache inD-format recordings.
 
 Parsing uses pyarrow's multi-threaded CSV reader. Every check is vectorised over the rows; a row
-number is only searched for once a check has failed. A validated recording is cached
-in the workspace (Arrow IPC files, lz4-compressed: written and read back several times faster than
-Parquet), keyed by the source files' size and modification time, so a reload skips both parsing
-and validation.
+number is only searched for once a check has failed. A validated recording is cached in the
+workspace by the shared parse cache (:mod:`intent_core.data.cache`, keyed by the source files'
+size and modification time), so a reload skips both parsing and validation.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -22,13 +19,13 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.csv as pa_csv
-import pyarrow.feather as feather
 
 from intent_core.data.adapter import DatasetAdapter, RecordingSource
 from intent_core.data.agents import AgentType, agent_types, is_vulnerable
+from intent_core.data.cache import ParsedTables, cached_parse
 from intent_core.data.recording import Recording, RecordingMeta, track_runs
 from intent_core.errors import DataFormatError, DatasetFolderError
-from intent_core.fileio import atomic_write, atomic_write_text, first_non_utf8_line
+from intent_core.fileio import first_non_utf8_line
 
 if TYPE_CHECKING:
     from intent_core.maps.lanelet_map import LaneletMap
@@ -123,8 +120,8 @@ RECORDING_META_COLUMNS: Final[tuple[ColumnSpec, ...]] = (
 FILE_KINDS: Final[tuple[str, ...]] = ("recordingMeta", "tracksMeta", "tracks")
 BACKGROUND_KIND: Final[str] = "background"
 _FILE_PATTERN: Final[re.Pattern[str]] = re.compile(r"^(\d{2})_(recordingMeta|tracksMeta|tracks)\.csv$")
-_CACHE_FORMAT_VERSION: Final[int] = 3
-_CACHE_COMPRESSION: Final[str] = "lz4"
+_CACHE_FORMAT_VERSION: Final[int] = 4
+"""inD's entries in the shared parse cache (:mod:`intent_core.data.cache`; 4: that cache's layout)."""
 # Plausible bounds: inD records at 25 Hz with orthoPxToMeter about 0.01; INTERACTION is 10 Hz.
 MIN_FRAME_RATE_HZ: Final[float] = 1.0
 MAX_FRAME_RATE_HZ: Final[float] = 120.0
@@ -529,14 +526,6 @@ def _check_against_tracks_meta(
         )  # fmt: skip
 
 
-def _fingerprint(files: dict[str, Path]) -> dict[str, list[int]]:
-    fingerprint = {}
-    for kind in FILE_KINDS:
-        stat = files[kind].stat()
-        fingerprint[kind] = [stat.st_size, stat.st_mtime_ns]
-    return fingerprint
-
-
 class IndAdapter(DatasetAdapter):
     """Reads the inD format (and levelXdata files with extra columns)."""
 
@@ -625,11 +614,6 @@ class IndAdapter(DatasetAdapter):
         )
         return load_lanelet_map(map_file or self.map_path(folder, location_id), projection)
 
-    def _cache_paths(self, source: RecordingSource, cache_dir: Path) -> tuple[Path, Path, Path]:
-        folder_hash = hashlib.sha1(str(source.folder.resolve()).encode()).hexdigest()[:16]
-        base = cache_dir / self.name / folder_hash
-        return base / f"{source.key}_tracks.arrow", base / f"{source.key}_tracksMeta.arrow", base / f"{source.key}.json"
-
     def load(self, source: RecordingSource, cache_dir: Path | None = None) -> Recording:
         """The whole recording, from the parse cache in ``cache_dir`` when it is fresh."""
         files = source.files
@@ -639,51 +623,18 @@ class IndAdapter(DatasetAdapter):
             if not files[kind].is_file():
                 raise DataFormatError(files[kind], f"file not found in {source.folder} (expected it beside {meta_path.name})")
 
-        tracks_meta = tracks = None
-        cache_files = self._cache_paths(source, cache_dir) if cache_dir is not None else None
-        fingerprint = {"version": _CACHE_FORMAT_VERSION, "files": _fingerprint(files)}
-        if cache_files is not None and cache_files[2].is_file():
-            try:
-                if json.loads(cache_files[2].read_text()) == fingerprint:
-                    tracks = _read_cached(cache_files[0])
-                    tracks_meta = _read_cached(cache_files[1])
-            except (OSError, ValueError, pa.ArrowException):
-                tracks_meta = tracks = None  # a damaged cache is rebuilt from the source
-
-        if tracks is None or tracks_meta is None:
+        def parse() -> ParsedTables:
             tracks_meta = _parse_tracks_meta(tracks_meta_path, meta, meta_path, self.class_map, self.title)
-            tracks = _parse_tracks(tracks_path, meta, meta_path, tracks_meta, tracks_meta_path, self.class_map)
-            if cache_files is not None:
-                self._write_cache(cache_files, tracks, tracks_meta, fingerprint)
+            return ParsedTables(_parse_tracks(tracks_path, meta, meta_path, tracks_meta, tracks_meta_path, self.class_map), tracks_meta)
 
+        parsed = cached_parse(source, cache_dir, _CACHE_FORMAT_VERSION, parse)
         background, warnings = files.get(BACKGROUND_KIND), []
         if background is not None:
             problem = check_background(background)
             if problem is not None:
                 background = None
                 warnings.append(f"{files[BACKGROUND_KIND].name}: {problem}; the map is drawn without it.")
-        return self.assemble(source, meta, tracks_meta, tracks, tracks_path, background, warnings)
-
-    @staticmethod
-    def _write_cache(cache_files: tuple[Path, Path, Path], tracks: pd.DataFrame, tracks_meta: pd.DataFrame, fingerprint: dict) -> None:
-        tracks_file, tracks_meta_file, fingerprint_file = cache_files
-        try:
-            for frame, file in ((tracks, tracks_file), (tracks_meta, tracks_meta_file)):
-                table = pa.Table.from_pandas(frame, preserve_index=False)
-
-                def write(name: str, table: pa.Table = table) -> None:
-                    feather.write_feather(table, name, compression=_CACHE_COMPRESSION)
-
-                atomic_write(file, write)
-            # The fingerprint goes last: a crash before this line leaves no valid-looking cache.
-            atomic_write_text(fingerprint_file, json.dumps(fingerprint))
-        except OSError:
-            pass  # a read-only workspace only costs speed, never correctness
-
-
-def _read_cached(path: Path) -> pd.DataFrame:
-    """A cached table as a DataFrame; the Arrow buffers are freed column by column as they convert."""
-    return feather.read_table(path, memory_map=False).to_pandas(split_blocks=True, self_destruct=True)
+        return self.assemble(source, meta, parsed.tracks_meta, parsed.tracks, tracks_path, background, warnings)
 
 
 def check_background(path: Path) -> str | None:

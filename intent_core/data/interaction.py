@@ -34,6 +34,7 @@ import pandas as pd
 from intent_core.constants import MAX_RECORDING_RATE_HZ, MIN_RECORDING_RATE_HZ
 from intent_core.data.adapter import DatasetAdapter, RecordingSource
 from intent_core.data.agents import AgentType, agent_types, is_vulnerable
+from intent_core.data.cache import ParsedTables, cached_parse
 from intent_core.data.ind import TRACKS_COLUMNS, TRACKS_META_COLUMNS, ColumnSpec, _first_index, _line_of, _parse_file, _refuse_first
 from intent_core.data.recording import Recording, RecordingMeta, grouped_gradient, tracks_meta_from_tracks
 from intent_core.errors import DataFormatError, DatasetFolderError, IntentError
@@ -69,6 +70,8 @@ MAPS_FOLDER: Final[str] = "maps"
 VEHICLE_FILE: Final[re.Pattern[str]] = re.compile(r"^vehicle_tracks_(\d{3})\.csv$")
 _PEDESTRIAN_ID: Final[re.Pattern[str]] = re.compile(r"^P?(\d+)$")
 _MAP_CACHE_VERSION: Final[int] = 1
+_TRACKS_CACHE_VERSION: Final[int] = 1
+"""INTERACTION's entries in the shared parse cache (:mod:`intent_core.data.cache`)."""
 
 VEHICLE_COLUMNS: Final[tuple[ColumnSpec, ...]] = (
     ColumnSpec("track_id", "int"),
@@ -231,44 +234,51 @@ class InteractionAdapter(DatasetAdapter):
         return load_lanelet_map(map_file or self.map_path(folder, location_id), MapProjection(0.0, 0.0, offset_origin=True))
 
     def load(self, source: RecordingSource, cache_dir: Path | None = None) -> Recording:
-        """The whole recording in canonical columns, with the map drawn into ``cache_dir``."""
+        """The whole recording in canonical columns, from the parse cache in ``cache_dir`` when it is
+        fresh, with the map drawn into ``cache_dir``."""
         meta = self.read_meta(source)
         vehicle_path = source.files["vehicles"]
-        vehicles = _parse_file(vehicle_path, VEHICLE_COLUMNS, "INTERACTION")
-        _check_rows(vehicle_path, vehicles, self.class_map)
-        vehicles["trackId"] = vehicles["track_id"].to_numpy(dtype=np.int64)
-        clash = (vehicles["trackId"].to_numpy() >= PEDESTRIAN_TRACK_ID_OFFSET) | (vehicles["trackId"].to_numpy() < 0)
-        if clash.any():  # pedestrian P<n> becomes 100000 + n: a vehicle there would merge with one
-            index = _first_index(clash)
-            raise DataFormatError(
-                vehicle_path, f"track id {int(vehicles['trackId'].iloc[index])} is outside 0-{PEDESTRIAN_TRACK_ID_OFFSET - 1} "
-                f"(ids from {PEDESTRIAN_TRACK_ID_OFFSET} on are the pedestrians')", column="track_id", line=_line_of(index),
-            )  # fmt: skip
-        vehicles["heading"] = np.degrees(vehicles["psi_rad"].to_numpy(dtype=float)) % 360.0
-        parts = [vehicles]
-        if "pedestrians" in source.files:
-            path = source.files["pedestrians"]
-            walkers = _parse_file(path, PEDESTRIAN_COLUMNS, "INTERACTION pedestrian")
-            _check_rows(path, walkers, self.class_map)
-            ids = walkers["track_id"].astype(str).str.strip()
-            numbers = ids.str.extract(_PEDESTRIAN_ID, expand=False)
-            bad = numbers.isna().to_numpy()
-            if bad.any():
-                index = _first_index(bad)
-                raise DataFormatError(path, f"track id {ids.iloc[index]!r} is not P<number>", column="track_id", line=_line_of(index))
-            walkers["trackId"] = PEDESTRIAN_TRACK_ID_OFFSET + numbers.astype(np.int64).to_numpy()
-            walkers["length"] = 0.0
-            walkers["width"] = 0.0
-            walkers["heading"] = np.nan
-            parts.append(walkers)
-        rows = pd.concat(parts, ignore_index=True) if len(parts) > 1 else vehicles
-        tracks, tracks_meta = _to_ind_tables(rows, meta.recording_id, vehicle_path)
-        frame_rate = _frame_rate_hz(rows)
-        if not MIN_RECORDING_RATE_HZ <= frame_rate <= MAX_RECORDING_RATE_HZ:
-            raise DataFormatError(
-                vehicle_path, f"the timestamps imply {frame_rate:g} frames per second, outside {MIN_RECORDING_RATE_HZ:g}-{MAX_RECORDING_RATE_HZ:g} "
-                "(timestamp_ms should grow by the frame time, 100 ms at INTERACTION's 10 Hz)", column="timestamp_ms",
-            )  # fmt: skip
+
+        def parse() -> ParsedTables:
+            vehicles = _parse_file(vehicle_path, VEHICLE_COLUMNS, "INTERACTION")
+            _check_rows(vehicle_path, vehicles, self.class_map)
+            vehicles["trackId"] = vehicles["track_id"].to_numpy(dtype=np.int64)
+            clash = (vehicles["trackId"].to_numpy() >= PEDESTRIAN_TRACK_ID_OFFSET) | (vehicles["trackId"].to_numpy() < 0)
+            if clash.any():  # pedestrian P<n> becomes 100000 + n: a vehicle there would merge with one
+                index = _first_index(clash)
+                raise DataFormatError(
+                    vehicle_path, f"track id {int(vehicles['trackId'].iloc[index])} is outside 0-{PEDESTRIAN_TRACK_ID_OFFSET - 1} "
+                    f"(ids from {PEDESTRIAN_TRACK_ID_OFFSET} on are the pedestrians')", column="track_id", line=_line_of(index),
+                )  # fmt: skip
+            vehicles["heading"] = np.degrees(vehicles["psi_rad"].to_numpy(dtype=float)) % 360.0
+            parts = [vehicles]
+            if "pedestrians" in source.files:
+                path = source.files["pedestrians"]
+                walkers = _parse_file(path, PEDESTRIAN_COLUMNS, "INTERACTION pedestrian")
+                _check_rows(path, walkers, self.class_map)
+                ids = walkers["track_id"].astype(str).str.strip()
+                numbers = ids.str.extract(_PEDESTRIAN_ID, expand=False)
+                bad = numbers.isna().to_numpy()
+                if bad.any():
+                    index = _first_index(bad)
+                    raise DataFormatError(path, f"track id {ids.iloc[index]!r} is not P<number>", column="track_id", line=_line_of(index))
+                walkers["trackId"] = PEDESTRIAN_TRACK_ID_OFFSET + numbers.astype(np.int64).to_numpy()
+                walkers["length"] = 0.0
+                walkers["width"] = 0.0
+                walkers["heading"] = np.nan
+                parts.append(walkers)
+            rows = pd.concat(parts, ignore_index=True) if len(parts) > 1 else vehicles
+            tracks, tracks_meta = _to_ind_tables(rows, meta.recording_id, vehicle_path)
+            frame_rate = _frame_rate_hz(rows)
+            if not MIN_RECORDING_RATE_HZ <= frame_rate <= MAX_RECORDING_RATE_HZ:
+                raise DataFormatError(
+                    vehicle_path, f"the timestamps imply {frame_rate:g} frames per second, outside {MIN_RECORDING_RATE_HZ:g}-{MAX_RECORDING_RATE_HZ:g} "
+                    "(timestamp_ms should grow by the frame time, 100 ms at INTERACTION's 10 Hz)", column="timestamp_ms",
+                )  # fmt: skip
+            return ParsedTables(tracks, tracks_meta, {"frame_rate_hz": frame_rate})
+
+        parsed = cached_parse(source, cache_dir, _TRACKS_CACHE_VERSION, parse)
+        tracks, tracks_meta, frame_rate = parsed.tracks, parsed.tracks_meta, float(parsed.facts["frame_rate_hz"])
         num_vrus = int(is_vulnerable(agent_types(tracks_meta["class"], self.class_map)).sum())
         warnings: list[str] = []
         background = None

@@ -1,0 +1,106 @@
+"""The parse cache every adapter's ``load`` goes through (#30: not only inD's).
+
+A recording whose files passed every check is kept as lz4 Arrow IPC (written in a quarter, read
+in half the time of Parquet): its tracks and tracksMeta tables, and a few facts the adapter
+computed from the rows (INTERACTION's frame rate, which the cached rows no longer show). An entry
+is used only while its fingerprint, the files' sizes and modification times with the adapter's
+cache version, matches; a damaged or stale entry is parsed again and rewritten, and a workspace
+that cannot be written costs speed, never correctness.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Final
+
+import pyarrow as pa
+import pyarrow.feather as feather
+
+from intent_core.fileio import atomic_write, atomic_write_text
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from intent_core.data.adapter import RecordingSource
+
+CACHE_COMPRESSION: Final[str] = "lz4"
+
+
+@dataclass
+class ParsedTables:
+    """A checked recording's tables in the canonical columns, and facts computed from its rows."""
+
+    tracks: pd.DataFrame
+    tracks_meta: pd.DataFrame
+    facts: dict[str, float | int | str] = field(default_factory=dict)
+
+
+def cache_paths(source: RecordingSource, cache_dir: Path) -> tuple[Path, Path, Path]:
+    """The entry's tracks, tracksMeta and fingerprint files: one folder per dataset and data folder,
+    the file names from the recording's key (a key with a ``/``, INTERACTION's, is flattened)."""
+    folder_hash = hashlib.sha1(str(source.folder.resolve()).encode()).hexdigest()[:16]
+    base = cache_dir / source.dataset / folder_hash
+    stem = source.key.replace("/", "__")
+    return base / f"{stem}_tracks.arrow", base / f"{stem}_tracksMeta.arrow", base / f"{stem}.json"
+
+
+def fingerprint(source: RecordingSource, version: int) -> dict[str, object]:
+    """What an entry must match: the adapter's cache version, the recording's number (its rows
+    hold it) and every source file's size and time."""
+    files = {}
+    for kind, path in sorted(source.files.items()):
+        stat = path.stat()
+        files[kind] = [stat.st_size, stat.st_mtime_ns]
+    return {"version": version, "recording": source.recording_id, "files": files}
+
+
+def cached_parse(source: RecordingSource, cache_dir: Path | None, version: int, parse: Callable[[], ParsedTables]) -> ParsedTables:
+    """The recording's tables from the cache in ``cache_dir`` when its entry is fresh, else from
+    ``parse`` (which raises the file's one-sentence error), written to the cache for next time."""
+    if cache_dir is None:
+        return parse()
+    paths = cache_paths(source, cache_dir)
+    expected = fingerprint(source, version)
+    cached = _read(paths, expected)
+    if cached is not None:
+        return cached
+    parsed = parse()
+    _write(paths, parsed, expected)
+    return parsed
+
+
+def _read(paths: tuple[Path, Path, Path], expected: dict[str, object]) -> ParsedTables | None:
+    tracks_file, tracks_meta_file, fingerprint_file = paths
+    if not fingerprint_file.is_file():
+        return None
+    try:
+        stored = json.loads(fingerprint_file.read_text())
+        if {key: stored.get(key) for key in expected} != expected:
+            return None
+        return ParsedTables(_read_table(tracks_file), _read_table(tracks_meta_file), dict(stored.get("facts", {})))
+    except (OSError, ValueError, TypeError, AttributeError, pa.ArrowException):
+        return None  # a damaged entry is rebuilt from the source
+
+
+def _write(paths: tuple[Path, Path, Path], parsed: ParsedTables, expected: dict[str, object]) -> None:
+    tracks_file, tracks_meta_file, fingerprint_file = paths
+    with contextlib.suppress(OSError):  # a read-only workspace only costs speed
+        for frame, file in ((parsed.tracks, tracks_file), (parsed.tracks_meta, tracks_meta_file)):
+            table = pa.Table.from_pandas(frame, preserve_index=False)
+
+            def write(name: str, table: pa.Table = table) -> None:
+                feather.write_feather(table, name, compression=CACHE_COMPRESSION)
+
+            atomic_write(file, write)
+        # The fingerprint goes last: a crash before this line leaves no valid-looking entry.
+        atomic_write_text(fingerprint_file, json.dumps({**expected, "facts": parsed.facts}))
+
+
+def _read_table(path: Path) -> pd.DataFrame:
+    """A cached table as a DataFrame; the Arrow buffers are freed column by column as they convert."""
+    return feather.read_table(path, memory_map=False).to_pandas(split_blocks=True, self_destruct=True)

@@ -1,0 +1,60 @@
+"""The shared parse cache (#30): INTERACTION's recordings are cached as inD's are."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import pandas as pd
+
+from intent_core.data import find_recording, interaction
+from intent_core.data.cache import cache_paths
+from intent_core.workspace import Workspace
+
+SCENARIO_FILE = "DR_SMP_Crossing/000"
+
+
+def test_an_interaction_recording_is_read_back_from_the_cache_unparsed(interaction_dir: Path, tmp_path: Path, monkeypatch) -> None:
+    from intent_core.data import load_source
+
+    folder = tmp_path / "copy"
+    shutil.copytree(interaction_dir, folder)
+    workspace = Workspace(tmp_path / "ws")
+    source = find_recording(folder, SCENARIO_FILE)
+    first = load_source(source, workspace)
+    tracks_file, meta_file, fingerprint_file = cache_paths(source, workspace.cache_dir)
+    assert tracks_file.is_file() and meta_file.is_file() and fingerprint_file.is_file()
+    assert "/" not in tracks_file.name, "the key's folder is flattened into the file name"
+
+    def no_parse(*_args, **_kwargs):
+        raise AssertionError("parsed again")
+
+    monkeypatch.setattr(interaction, "_parse_file", no_parse)
+    again = load_source(source, workspace)
+    pd.testing.assert_frame_equal(again.tracks, first.tracks)
+    pd.testing.assert_frame_equal(again.tracks_meta, first.tracks_meta)
+    assert again.meta.frame_rate_hz == first.meta.frame_rate_hz == 10.0 and again.meta.duration_s == first.meta.duration_s
+    monkeypatch.undo()
+
+    vehicles = source.files["vehicles"]
+    os.utime(vehicles, ns=(vehicles.stat().st_atime_ns, vehicles.stat().st_mtime_ns + 1_000_000_000))
+    monkeypatch.setattr(interaction, "_parse_file", no_parse)
+    try:
+        load_source(source, workspace)
+    except AssertionError as error:
+        assert "parsed again" in str(error), "an edited file is parsed again"
+    else:
+        raise AssertionError("an edited file was read from the cache")
+
+
+def test_a_damaged_entry_is_parsed_again_and_rewritten(interaction_dir: Path, tmp_path: Path) -> None:
+    from intent_core.data import load_source
+
+    workspace = Workspace(tmp_path / "ws")
+    source = find_recording(interaction_dir, SCENARIO_FILE)
+    first = load_source(source, workspace)
+    tracks_file, _, _ = cache_paths(source, workspace.cache_dir)
+    tracks_file.write_bytes(b"not arrow")
+    pd.testing.assert_frame_equal(load_source(source, workspace).tracks, first.tracks)
+    assert tracks_file.stat().st_size > 100, "rewritten"
