@@ -12,15 +12,23 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from intent_core.errors import IntentError
 from intent_core.sample import DEFAULT_DURATION_S, DEFAULT_SEED, RECORDINGS_PER_LOCATION
 
 ABLATE_DEFAULT_EPOCHS = 50
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # for the annotations only: each command imports what it needs when it runs
+    import pandas as pd
+
     from intent_core.data.adapter import DatasetAdapter
+    from intent_core.engine import EngineConfig, Progress
+    from intent_core.experiments import DataSpec
+    from intent_core.labelling import LabelResult
+    from intent_core.model.training import EpochRecord
+    from intent_core.store import LabelStore
+    from intent_core.workspace import Workspace
 
 DEBUG_ENV_VAR = "INTENT_DEBUG"
 
@@ -175,7 +183,7 @@ def _resolve_roadmap(args: argparse.Namespace, location_id: int, dataset: str | 
     from intent_core.roadmap import find_roadmap_path, roadmap_filename
 
     if args.roadmap is not None:
-        return args.roadmap
+        return Path(args.roadmap)
     found = find_roadmap_path(location_id, args.data, _workspace(args), dataset)
     if found is None:
         raise IntentError(
@@ -185,7 +193,7 @@ def _resolve_roadmap(args: argparse.Namespace, location_id: int, dataset: str | 
     return found
 
 
-def _engine(args: argparse.Namespace):
+def _engine(args: argparse.Namespace) -> EngineConfig:
     from intent_core.engine import EngineConfig
 
     try:
@@ -205,13 +213,13 @@ def _cmd_label_all(args: argparse.Namespace) -> int:
     store = _store(args) if args.import_to_store else None
     tasks = plan_label_tasks(args.data, dataset=args.dataset, workspace=args.workspace, roadmap=args.roadmap, ship_data=engine.ship_data)
 
-    def done(row: dict, progress) -> None:
+    def done(row: dict[str, Any], progress: Progress) -> None:
         what = row["error"] or f"{row['tracks']} tracks, {row['kept']} kept"
         print(f"[{progress.describe()}] recording {row['recordingId']:02d}: {what}", flush=True)
 
     imported = []
 
-    def keep(labels) -> None:
+    def keep(labels: pd.DataFrame) -> None:
         if store is not None:
             imported.append(store.import_auto(labels))  # on the driver: the store's one writer
 
@@ -301,13 +309,13 @@ def _cmd_roadmap_from_map(args: argparse.Namespace) -> int:
     return 0
 
 
-def _workspace(args: argparse.Namespace):
+def _workspace(args: argparse.Namespace) -> Workspace:
     from intent_core.workspace import Workspace
 
     return Workspace.resolve(args.workspace)
 
 
-def _store(args: argparse.Namespace):
+def _store(args: argparse.Namespace) -> LabelStore:
     from intent_core.store import LabelStore
 
     return LabelStore(args.store if args.store is not None else _workspace(args).store_path)
@@ -344,7 +352,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
-def _labelled_into_store(args: argparse.Namespace, store, ids: list[int]) -> dict:
+def _labelled_into_store(args: argparse.Namespace, store: LabelStore, ids: list[int]) -> dict[int, LabelResult]:
     """Label recordings ``ids`` of ``args.data`` and take the automatic labels into ``store``
     (every human decision kept); the label results by recording id."""
     from intent_core.data import load_recording
@@ -464,7 +472,7 @@ def _cmd_import(args: argparse.Namespace) -> int:
     return 0
 
 
-def _data_spec(args: argparse.Namespace):
+def _data_spec(args: argparse.Namespace) -> DataSpec:
     from intent_core.experiments import DataSpec
 
     files, source = _labels_of(args)
@@ -499,7 +507,7 @@ class _TrainingProgress:
         if self.live and (batch % 5 == 0 or batch == batches):
             print(f"\r{self.prefix}epoch {epoch} [{_progress_bar(batch, batches)}] {batch}/{batches}", end="", file=sys.stderr, flush=True)
 
-    def on_epoch(self, record, total: int) -> None:
+    def on_epoch(self, record: EpochRecord, total: int) -> None:
         val = f" | val loss {record.val_loss:.4f} acc {record.val_accuracy:.4f}" if record.val_loss is not None else ""
         end = "\r" if self.live else ""
         self.seconds.append(record.seconds)
@@ -519,14 +527,14 @@ def _duration(seconds: float) -> str:
     return f"{hours}h{minutes:02d}m" if hours else f"{minutes}m{rest:02d}s"
 
 
-def _print_metrics(title: str, metrics: dict) -> None:
+def _print_metrics(title: str, metrics: dict[str, Any]) -> None:
     print(
         f"{title}: {metrics['n']} windows, accuracy {metrics['accuracy']:.4f}, macro-F1 {metrics['macro_f1']:.4f}, "
         f"precision {metrics['precision']:.4f}, recall {metrics['recall']:.4f}, loss {metrics['loss']:.4f}"
     )
 
 
-def _print_baselines(metrics: dict) -> None:
+def _print_baselines(metrics: dict[str, Any]) -> None:
     from intent_core.model.metrics import baselines_of
 
     for name, baseline in baselines_of(metrics).items():
@@ -637,13 +645,15 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _sweep_printer(name_of: Callable[[dict], str], scores_of: Callable[[dict], str]) -> Callable[[dict, int, int], None]:
+def _sweep_printer(
+    name_of: Callable[[dict[str, Any]], str], scores_of: Callable[[dict[str, Any]], str]
+) -> Callable[[dict[str, Any], int, int], None]:
     """A sweep's ``on_done``: a line per finished run, with the progress so far and the time left."""
     from intent_core.engine import Progress
 
     started = time.perf_counter()
 
-    def done(row: dict, finished: int, total: int) -> None:
+    def done(row: dict[str, Any], finished: int, total: int) -> None:
         progress = Progress(finished, total, time.perf_counter() - started)
         result = f"failed: {row['error']}" if row.get("error") else scores_of(row)
         print(f"[{progress.describe()}] {name_of(row)}: {result}", flush=True)

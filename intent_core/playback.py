@@ -119,7 +119,7 @@ class PlaybackScene:
 
     def road_of_rows(self, rows: np.ndarray) -> np.ndarray:
         """Road labels of tracks rows by their position in ``recording.tracks``."""
-        return self._road_names[self._road_codes_by_row[rows]]
+        return np.asarray(self._road_names[self._road_codes_by_row[rows]])
 
     def agents_at(self, frame: int) -> FrameAgents:
         frame = int(np.clip(frame, 0, max(self.num_frames - 1, 0)))

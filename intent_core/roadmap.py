@@ -115,8 +115,8 @@ class HeadingRange:
             return np.ones(heading.shape, dtype=bool)
         lo, hi = self.lo_deg % FULL_CIRCLE_DEG, self.hi_deg % FULL_CIRCLE_DEG
         if lo <= hi:
-            return (heading >= lo) & (heading <= hi)
-        return (heading >= lo) | (heading <= hi)
+            return np.asarray((heading >= lo) & (heading <= hi))
+        return np.asarray((heading >= lo) | (heading <= hi))
 
     def to_list(self) -> list[float]:
         return [self.lo_deg, self.hi_deg]

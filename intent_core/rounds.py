@@ -59,7 +59,7 @@ def decisions_csv_text(decisions: pd.DataFrame) -> str:
     frame = decisions[list(DECISION_CSV_COLUMNS)].copy()
     for column in ("round", "annotator", "note"):
         frame[column] = escape_spreadsheet_cells(frame[column])
-    return frame.to_csv(index=False, lineterminator="\r\n")
+    return str(frame.to_csv(index=False, lineterminator="\r\n"))
 
 
 def round_candidates(store: LabelStore, frame_rates_hz: dict[int, float]) -> pd.DataFrame:

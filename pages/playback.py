@@ -31,11 +31,12 @@ from ui.player import (
     PAUSED_PREDICTION_BUDGET_WINDOWS,
     PREDICTION_BUDGET_WINDOWS,
     PREDICTION_EVERY_FRAMES,
+    PlayerSpec,
+    PlayerStart,
     pack_timeline,
     pack_window,
     player,
     read_event,
-    style,
     window_frames,
     window_stride,
 )
@@ -127,11 +128,9 @@ def predictions_ui(
         model_dir = next(path for path in models if str(path) == choice)
         loading = context.model_loading(model_dir, start=False)
         if loading is None or not loading.done():
-            # The map and its agents first; the arrows follow when the model is in (#31).
-            st.caption(f"⏳ Loading the model {escape_markdown(model_dir.name)}: the arrows follow.")
-            return None, model_dir
+            return None, model_dir  # the map and its agents first; the arrows follow when the model is in (#31)
         model = loading.result()
-        predictor = context.predictor_cached(model, model_dir, recording, labels, roadmap_path)
+        predictor = context.predictor_cached(model, model_dir, ctx.source, recording, labels, roadmap_path)
     except (IntentError, StopIteration) as error:
         st.error(f"The model cannot be used: {escape_markdown(error or 'it is gone from its folder')}")
         return None, None
@@ -139,7 +138,7 @@ def predictions_ui(
 
     for note in model_data_notes(model, ctx.data_dir, [recording]) + predictor.notes:
         st.caption(f"⚠ {escape_markdown(note)}")
-    return context.frame_predictions(predictor, model_dir, recording), None
+    return context.frame_predictions(predictor, model_dir, ctx.source, labels, roadmap_path), None
 
 
 def track_details_ui(
@@ -249,7 +248,7 @@ st.title("Playback")
 ctx, recording = context.page_recording("No recording to play in `{data_dir}`. Choose a folder of recordings in the sidebar.")
 labels, roadmap_path = road_labels_ui(ctx, recording)
 reviewed = context.reviewed_labels(ctx.workspace, labels) if labels is not None else None
-scene = context.scene_cached(recording, labels, roadmap_path)
+scene = context.scene_cached(ctx.source, recording, labels, roadmap_path)
 models = ctx.workspace.model_dirs()
 context.watch_models(ctx.workspace, models)
 source = ctx.source
@@ -346,30 +345,25 @@ def player_ui() -> None:
         )
     player(
         "pb_player",
-        {
-            "id": f"{source.key}|{recording.recording_id}",
-            "extent": list(map_extent_m(recording)),
-            "background": background,
-            "backgroundKey": f"{source.key}|{recording.recording_id}|{background is not None}",
-            "frameRate": frame_rate,
-            "numFrames": num_frames,
-            "window": window,
-            "style": style(),
-            "trailFrames": int(options.trail_s * frame_rate),
-            "showIds": options.show_ids,
-            "selected": selected,
-            "timeline": timeline,
-            "start": {
-                "token": st.session_state.setdefault(START_TOKEN_KEY, 0),
-                "frame": current.frame,
-                "playing": current.playing,
-                "speed": current.speed,
-            },
-            "loop": None,
-            "keys": "playback",
-            "speeds": list(SPEEDS),
-            "maxHeightShare": 0.56,
-        },
+        PlayerSpec(
+            player_id=f"{source.key}|{recording.recording_id}",
+            extent_m=map_extent_m(recording),
+            background=background,
+            background_key=f"{source.key}|{recording.recording_id}|{background is not None}",
+            frame_rate_hz=frame_rate,
+            num_frames=num_frames,
+            window=window,
+            trail_frames=int(options.trail_s * frame_rate),
+            show_ids=options.show_ids,
+            selected=selected,
+            timeline=timeline,
+            start=PlayerStart(
+                token=st.session_state.setdefault(START_TOKEN_KEY, 0), frame=current.frame, playing=current.playing, speed=current.speed
+            ),
+            keys="playback",
+            speeds=SPEEDS,
+            max_height_share=0.56,
+        ),
         on_position=_on_position,
         on_click=_on_click,
     )
@@ -390,6 +384,9 @@ def _write_url(current: PlaybackState, selected: int | None) -> None:
 
 player_ui()
 if model_to_load is not None:
+    # Under the map, where the arrows' legend goes once they come: a note above it would move the
+    # map when it goes.
+    st.caption(f"⏳ Loading the model {escape_markdown(model_to_load.name)}: the arrows follow.")
     # Started after the player went out: torch's imports would hold the interpreter while the
     # first map is made.
     loading = context.model_loading(model_to_load)

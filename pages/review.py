@@ -24,7 +24,7 @@ from ui.figures import background_data_uri, map_extent_m
 from ui.keyboard import keyboard_shortcuts
 from ui.model_views import confusion_figure
 from ui.navigation import ensure_app_navigation
-from ui.player import REVIEW_SPEEDS, pack_window, player, read_event, review_loop_speed, style, window_frames
+from ui.player import REVIEW_SPEEDS, PlayerSpec, PlayerStart, pack_window, player, read_event, review_loop_speed, window_frames
 from ui.review import filter_queue, first_undecided, road_runs, table_edits
 from ui.review_rounds import ROLE_KEY, agreement_ui, chosen_round, create_round_ui, decision_text, notes_text, round_choice_ui, round_work
 from ui.state import escape_markdown
@@ -295,7 +295,7 @@ with review_tab:
             "Roads: " + " → ".join(f"{label} ({last - first + 1} frames)" for label, first, last in road_runs(roads, frames)) + guess
         )
 
-        scene = context.scene_cached(recording, result, roadmap_path)
+        scene = context.scene_cached(ctx.source, recording, result, roadmap_path)
         first, last = int(frames.min()), int(frames.max())
         loop_frame = int(st.session_state.get("rv_frame", first))
         if not first <= loop_frame <= last:
@@ -312,33 +312,28 @@ with review_tab:
             # it, so no rerun can swallow a click on the buttons beside it.
             player(
                 "rv_player",
-                {
-                    "id": f"{ctx.source.key}|{rid}|{track_id}",
-                    "extent": list(map_extent_m(recording)),
-                    "background": background_data_uri(recording) if recording.background_path else None,
-                    "backgroundKey": f"{ctx.source.key}|{rid}",
-                    "frameRate": recording.meta.frame_rate_hz,
-                    "numFrames": recording.num_frames,
-                    "window": pack_window(
+                PlayerSpec(
+                    player_id=f"{ctx.source.key}|{rid}|{track_id}",
+                    extent_m=map_extent_m(recording),
+                    background=background_data_uri(recording) if recording.background_path else None,
+                    background_key=f"{ctx.source.key}|{rid}",
+                    frame_rate_hz=recording.meta.frame_rate_hz,
+                    num_frames=recording.num_frames,
+                    window=pack_window(
                         scene, window_frames(loop_frame, 1.0, recording.meta.frame_rate_hz, recording.num_frames, loop=(first, last))
                     ),
-                    "style": style(),
-                    "trailFrames": int(2 * recording.meta.frame_rate_hz),
-                    "showIds": True,
-                    "selected": int(track_id),
-                    "timeline": None,
-                    "showStrip": False,
-                    "start": {
-                        "token": 0,
-                        "frame": loop_frame,
-                        "playing": False,
-                        "speed": review_loop_speed(first, last, recording.meta.frame_rate_hz),
-                    },
-                    "loop": [first, last],
-                    "keys": "review",
-                    "speeds": list(REVIEW_SPEEDS),
-                    "maxHeightShare": 0.42,  # the loop, its controls and the buttons above fit 768 px
-                },
+                    trail_frames=int(2 * recording.meta.frame_rate_hz),
+                    show_ids=True,
+                    selected=int(track_id),
+                    show_strip=False,
+                    start=PlayerStart(
+                        token=0, frame=loop_frame, playing=False, speed=review_loop_speed(first, last, recording.meta.frame_rate_hz)
+                    ),
+                    loop=(first, last),
+                    keys="review",
+                    speeds=REVIEW_SPEEDS,
+                    max_height_share=0.42,  # the loop, its controls and the buttons above fit 768 px
+                ),
                 on_position=_on_loop_position,
                 on_click=lambda: None,
             )

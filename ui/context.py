@@ -270,10 +270,23 @@ def _scene(_recording: Recording, scene_key: tuple, _labels_result: LabelResult 
     return PlaybackScene(_recording, roads=_labels_result.roads.road, excluded=excluded)
 
 
-def scene_cached(recording: Recording, labels: LabelResult | None, roadmap_path: Path | None) -> PlaybackScene:
-    """The playback arrays of a recording (with its road labels when given), cached."""
-    key = (str(recording.source_dir), recording.recording_id, str(roadmap_path), _mtime(roadmap_path), id(labels))
-    return _scene(recording, key, labels)
+def _labels_key(source: RecordingSource, labels: LabelResult | None, roadmap_path: Path | None) -> tuple[object, ...]:
+    """What a recording's labels are made of, for the caches built on them: the recording's files
+    and the roadmap's (an object's ``id`` would outlive it: a new object may take it)."""
+    return (
+        source.dataset,
+        str(source.folder),
+        source.key,
+        _fingerprint(source),
+        labels is not None,
+        str(roadmap_path),
+        _mtime(roadmap_path),
+    )
+
+
+def scene_cached(source: RecordingSource, recording: Recording, labels: LabelResult | None, roadmap_path: Path | None) -> PlaybackScene:
+    """The playback arrays of ``source``'s recording (with its road labels when given), cached."""
+    return _scene(recording, _labels_key(source, labels, roadmap_path), labels)
 
 
 def _load_model(folder: str) -> IntentModel:
@@ -338,16 +351,23 @@ def _predictor(
     return RecordingPredictor(_model_object, _recording, _excluded, roadmap)
 
 
+def _predictions_key(model_dir: Path, source: RecordingSource, labels: LabelResult | None, roadmap_path: Path | None) -> tuple[object, ...]:
+    return (str(model_dir), _mtime(Path(model_dir) / MODEL_WEIGHTS_FILE), *_labels_key(source, labels, roadmap_path))
+
+
 def predictor_cached(
-    model: IntentModel, model_dir: Path, recording: Recording, labels: LabelResult | None, roadmap_path: Path | None = None
+    model: IntentModel,
+    model_dir: Path,
+    source: RecordingSource,
+    recording: Recording,
+    labels: LabelResult | None,
+    roadmap_path: Path | None = None,
 ) -> RecordingPredictor:
-    """A model's batched predictor over a recording, cached per model version, recording and
-    roadmap (which hides the vehicles past their exit, and feeds junction-relative models)."""
+    """A model's batched predictor over ``source``'s recording, cached per model version,
+    recording and roadmap (which hides the vehicles past their exit, and feeds junction-relative
+    models)."""
     excluded = labels.labels.set_index("trackId")["excluded"] if labels is not None else None
-    key = (
-        str(model_dir), _mtime(Path(model_dir) / MODEL_WEIGHTS_FILE), str(recording.source_dir), recording.recording_id, id(labels),
-        _mtime(roadmap_path) if roadmap_path is not None else None,
-    )  # fmt: skip
+    key = _predictions_key(model_dir, source, labels, roadmap_path)
     return _predictor(model, recording, key, excluded, str(roadmap_path) if roadmap_path is not None else None)
 
 
@@ -358,11 +378,14 @@ def _frame_predictions(_predictor: RecordingPredictor, key: tuple, num_frames: i
     return FramePredictions(_predictor, num_frames)
 
 
-def frame_predictions(predictor: RecordingPredictor, model_dir: Path, recording: Recording) -> FramePredictions:
-    """The per-frame predictions of one model on one recording, shared by every session (a
-    refreshed tab, a second tab) and computed as the player asks for them."""
-    key = (str(model_dir), _mtime(Path(model_dir) / MODEL_WEIGHTS_FILE), str(recording.source_dir), recording.recording_id, id(predictor))
-    return _frame_predictions(predictor, key, recording.num_frames)
+def frame_predictions(
+    predictor: RecordingPredictor, model_dir: Path, source: RecordingSource, labels: LabelResult | None, roadmap_path: Path | None
+) -> FramePredictions:
+    """The per-frame predictions of one model on one recording (the predictor
+    :func:`predictor_cached` gave for the same arguments), shared by every session (a refreshed
+    tab, a second tab) and computed as the player asks for them."""
+    key = _predictions_key(model_dir, source, labels, roadmap_path)
+    return _frame_predictions(predictor, key, predictor.source_recording.num_frames)
 
 
 def watch_models(workspace: Workspace, shown: list[Path]) -> None:

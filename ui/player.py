@@ -277,7 +277,63 @@ def read_event(value: Any) -> PlayerEvent:
     )
 
 
-def player(key: str, data: dict[str, Any], *, on_position: Callable[[], None], on_click: Callable[[], None]) -> None:
-    """Mount the player with ``data`` (the fields ``player.js`` reads). Its reports arrive through
-    the callbacks, before the run they cause, with :func:`read_event` of ``st.session_state[key]``."""
-    _component()(key=key, data=data, on_position_change=on_position, on_click_change=on_click, height="content")
+@dataclass(frozen=True)
+class PlayerStart:
+    """Where the browser starts: a new ``token`` makes it take this frame, play state and speed
+    even while it plays (a jump); the same token leaves it where it is."""
+
+    token: int
+    frame: int
+    playing: bool
+    speed: float
+
+
+@dataclass(frozen=True)
+class PlayerSpec:
+    """Everything ``player.js`` reads, typed: Playback and Review each fill one in
+    (:meth:`data` turns it into the component's JSON)."""
+
+    player_id: str
+    """Which recording (and track) is shown: a new id is a new scene for the browser."""
+    extent_m: tuple[float, float, float, float]
+    """x0, x1, y0, y1 of the map in metres."""
+    background: str | None
+    """The background image as a data URI, or None (a plain canvas)."""
+    background_key: str
+    """The image is sent again only when this changes."""
+    frame_rate_hz: float
+    num_frames: int
+    window: dict[str, Any]
+    """The stretch of frames (:func:`pack_window`)."""
+    trail_frames: int
+    show_ids: bool
+    selected: int | None
+    start: PlayerStart
+    keys: str
+    """Which keyboard map: ``"playback"`` (arrows step) or ``"review"`` (the decision keys)."""
+    speeds: tuple[float, ...]
+    max_height_share: float
+    """The map is at most this share of the window's height."""
+    timeline: dict[str, Any] | None = None
+    """The selected track's intention strip (:func:`pack_timeline`)."""
+    loop: tuple[int, int] | None = None
+    """First and last frame played over and over (Review's track loop)."""
+    show_strip: bool = True
+
+    def data(self) -> dict[str, Any]:
+        """The component's JSON, in ``player.js``'s names."""
+        return {
+            "id": self.player_id, "extent": list(self.extent_m), "background": self.background,
+            "backgroundKey": self.background_key, "frameRate": self.frame_rate_hz, "numFrames": self.num_frames,
+            "window": self.window, "style": style(), "trailFrames": self.trail_frames, "showIds": self.show_ids,
+            "selected": self.selected, "timeline": self.timeline, "showStrip": self.show_strip,
+            "start": {"token": self.start.token, "frame": self.start.frame, "playing": self.start.playing, "speed": self.start.speed},
+            "loop": list(self.loop) if self.loop is not None else None, "keys": self.keys, "speeds": list(self.speeds),
+            "maxHeightShare": self.max_height_share,
+        }  # fmt: skip
+
+
+def player(key: str, spec: PlayerSpec, *, on_position: Callable[[], None], on_click: Callable[[], None]) -> None:
+    """Mount the player with ``spec``. Its reports arrive through the callbacks, before the run
+    they cause, with :func:`read_event` of ``st.session_state[key]``."""
+    _component()(key=key, data=spec.data(), on_position_change=on_position, on_click_change=on_click, height="content")

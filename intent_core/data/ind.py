@@ -258,7 +258,9 @@ def _coerce_column(path: Path, column: pa.ChunkedArray, spec: ColumnSpec) -> np.
         values = column.to_numpy()
         if pa.types.is_integer(column.type):
             # Integers are finite and integral by construction: nothing left to check.
-            return values.astype(np.int64, copy=False) if spec.kind == "int" else values.astype(spec.arrow_type.to_pandas_dtype())
+            return np.asarray(
+                values.astype(np.int64, copy=False) if spec.kind == "int" else values.astype(spec.arrow_type.to_pandas_dtype())
+            )
         values = values.astype(np.float64, copy=False)
     elif pa.types.is_string(column.type) or pa.types.is_large_string(column.type):
         text = pd.Series(column.to_numpy(zero_copy_only=False), dtype=object)
@@ -293,8 +295,8 @@ def _coerce_column(path: Path, column: pa.ChunkedArray, spec: ColumnSpec) -> np.
                 path, f"integer {values[index]:.0f} is too large (at most {MAX_EXACT_INTEGER})", column=spec.name, line=_line_of(index)
             )
         if spec.required_finite:
-            return values.astype(np.int64)
-    return values.astype(spec.arrow_type.to_pandas_dtype()) if spec.kind == "float" else values
+            return np.asarray(values.astype(np.int64))
+    return np.asarray(values.astype(spec.arrow_type.to_pandas_dtype()) if spec.kind == "float" else values)
 
 
 def _parse_file(path: Path, specs: tuple[ColumnSpec, ...], format_name: str = "inD") -> pd.DataFrame:

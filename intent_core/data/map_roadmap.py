@@ -24,7 +24,7 @@ def traffic_positions(recording: Recording) -> np.ndarray:
     meta = recording.tracks_meta
     vehicles = meta["trackId"].to_numpy()[~is_vulnerable(meta[AGENT_TYPE_COLUMN].to_numpy())]
     rows = recording.tracks[recording.tracks["trackId"].isin(vehicles)].iloc[::TRAFFIC_ROW_STEP]
-    return rows[["xCenter", "yCenter"]].to_numpy(dtype=float)
+    return np.asarray(rows[["xCenter", "yCenter"]].to_numpy(dtype=float))
 
 
 def roadmap_for_location(

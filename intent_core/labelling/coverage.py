@@ -29,8 +29,8 @@ def is_unknown_road(road: pd.Series) -> np.ndarray:
         categories = road.cat.categories
         if ROAD_UNKNOWN not in categories:
             return np.zeros(len(road), dtype=bool)
-        return road.cat.codes.to_numpy() == categories.get_loc(ROAD_UNKNOWN)
-    return road.astype(str).to_numpy() == ROAD_UNKNOWN
+        return np.asarray(road.cat.codes.to_numpy() == categories.get_loc(ROAD_UNKNOWN))
+    return np.asarray(road.astype(str).to_numpy() == ROAD_UNKNOWN)
 
 
 def coverage(result: LabelResult) -> Coverage:

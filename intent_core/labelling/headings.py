@@ -68,7 +68,7 @@ def moving_vehicle_headings(
     rows = np.flatnonzero(keep)
     shapely.prepare(shape)
     inside = rows[shapely.contains_xy(shape, x[rows], y[rows])]
-    return np.mod(tracks["heading"].to_numpy()[inside], 360.0)
+    return np.asarray(np.mod(tracks["heading"].to_numpy()[inside], 360.0))
 
 
 def _shortest_cover(unwrapped_deg: np.ndarray, coverage: float) -> tuple[float, float]:

@@ -88,7 +88,7 @@ def labels_csv_text(labels: pd.DataFrame) -> str:
         frame[column] = escape_spreadsheet_cells(frame[column])
     # CRLF (RFC 4180): the csv writer then quotes a cell holding a lone CR, which readers would
     # otherwise take for the end of the row.
-    return frame.to_csv(index=False, lineterminator="\r\n")
+    return str(frame.to_csv(index=False, lineterminator="\r\n"))
 
 
 def write_labels_csv(labels: pd.DataFrame, path: Path | str) -> None:
@@ -169,7 +169,7 @@ def read_labels_csv(path: Path | str) -> pd.DataFrame:
 
 
 def _is_iso_time(values: pd.Series) -> np.ndarray:
-    return pd.to_datetime(values, errors="coerce", format="ISO8601", utc=True).notna().to_numpy()
+    return np.asarray(pd.to_datetime(values, errors="coerce", format="ISO8601", utc=True).notna().to_numpy())
 
 
 def write_frames_csv(frames: pd.DataFrame, path: Path | str) -> None:

@@ -169,7 +169,7 @@ class CompiledRoadmap:
                     continue
                 hit = road.heading.contains(heading[candidates]) & shapely.contains_xy(polygon, x_m[candidates], y_m[candidates])
                 sure[candidates[hit]] |= bit
-        return sure
+        return np.asarray(sure)
 
 
 def _heading_bin_classes(lo: float, hi: float, width: float, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

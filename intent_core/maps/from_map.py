@@ -523,7 +523,7 @@ def _near_junction(vectors: np.ndarray, middles: np.ndarray, junction_area: Any)
     window = (distance >= near) & (distance <= far)
     if not window.any() and len(distance):
         window = distance <= float(distance.min()) + (far - near)
-    return window
+    return np.asarray(window)
 
 
 def _region_polygon(lanelets: list[MapLanelet], cut: Any) -> shapely.Polygon:

@@ -184,7 +184,7 @@ def check_map_xml(path: Path) -> None:
 
 
 def _points(linestring: Any, shift: np.ndarray) -> np.ndarray:
-    return np.array([(point.x, point.y) for point in linestring], dtype=float).reshape(-1, 2) - shift
+    return np.asarray(np.array([(point.x, point.y) for point in linestring], dtype=float).reshape(-1, 2) - shift)
 
 
 def routed_successors(loaded: Any) -> dict[int, tuple[int, ...]] | None:

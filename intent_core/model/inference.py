@@ -92,7 +92,7 @@ class RecordingPredictor:
         if not self.past_exit.any() or not len(positions):
             return np.ones(len(positions), dtype=bool)
         rows = self.start_rows[positions] + (self._model_frames(positions, source_frames) - self.first_frames[positions])
-        return ~self.past_exit[rows]
+        return np.asarray(~self.past_exit[rows])
 
     def _probabilities(self, positions: np.ndarray, source_frames: np.ndarray) -> np.ndarray:
         end_frames = self._model_frames(positions, source_frames)
@@ -111,7 +111,7 @@ class RecordingPredictor:
         """Positions (into the eligible tracks) of the vehicles present at recording ``frame`` that
         have not yet reached their exit road."""
         positions = np.flatnonzero((self.source_first <= frame) & (self.source_last >= frame))
-        return positions[self._pending(positions, np.full(len(positions), frame))]
+        return np.asarray(positions[self._pending(positions, np.full(len(positions), frame))])
 
     def frame_probabilities(self, frame: int) -> pd.DataFrame:
         """trackId and p_straight/p_left/p_right of every eligible vehicle visible at ``frame``,

@@ -113,7 +113,7 @@ def _closest_point(origin: np.ndarray, direction: np.ndarray, kept: np.ndarray) 
     normal = np.stack([-direction[kept, 1], direction[kept, 0]], axis=1)
     matrix = normal.T @ normal
     if len(normal) < 2 or np.linalg.cond(matrix) > 1e6:
-        return origin[kept].mean(axis=0)
+        return np.asarray(origin[kept].mean(axis=0))
     target = (normal * np.einsum("ij,ij->i", normal, origin[kept])[:, None]).sum(axis=0)
     return np.linalg.solve(matrix, target)
 

@@ -127,7 +127,7 @@ def turn_signal_deg(features: np.ndarray, columns: tuple[str, ...]) -> np.ndarra
     heading = features[:, :, columns.index("heading")]
     change = wrap_deg_signed(heading[:, -1] - heading[:, 0])
     if "latVelocity" in columns:
-        lateral = features[:, :, columns.index("latVelocity")].mean(axis=1)
+        lateral: np.ndarray = features[:, :, columns.index("latVelocity")].mean(axis=1)
     else:
         radians = np.radians(heading)
         vx, vy = features[:, :, columns.index("xVelocity")], features[:, :, columns.index("yVelocity")]

@@ -98,7 +98,9 @@ class _KerasLSTMFunction(torch.autograd.Function):
     """
 
     @staticmethod
-    def forward(ctx, inputs, weight_ih, weight_hh, bias, activation: str):
+    def forward(
+        ctx: Any, inputs: torch.Tensor, weight_ih: torch.Tensor, weight_hh: torch.Tensor, bias: torch.Tensor, activation: str
+    ) -> torch.Tensor:
         steps, batch, _ = inputs.shape
         size = weight_hh.shape[1]
         time_major = inputs.reshape(steps * batch, -1)
@@ -127,7 +129,7 @@ class _KerasLSTMFunction(torch.autograd.Function):
         return hiddens[1:]
 
     @staticmethod
-    def backward(ctx, grad_output):
+    def backward(ctx: Any, grad_output: torch.Tensor) -> tuple[torch.Tensor | None, ...]:
         time_major, weight_ih, weight_hh, gates, cells, cell_acts, hiddens = ctx.saved_tensors
         activation = ctx.activation
         steps, batch, four_size = gates.shape
@@ -180,7 +182,10 @@ class KerasLSTMLayer(nn.Module):
         if not torch.is_grad_enabled():
             # Inference keeps nothing for a backward pass: the plain loop is the lighter one.
             return self.reference_forward(inputs)
-        return _KerasLSTMFunction.apply(inputs.contiguous(), self.weight_ih, self.weight_hh, self.bias, self.activation)
+        output: torch.Tensor = _KerasLSTMFunction.apply(  # type: ignore[no-untyped-call]
+            inputs.contiguous(), self.weight_ih, self.weight_hh, self.bias, self.activation
+        )
+        return output
 
     def reference_forward(self, inputs: torch.Tensor) -> torch.Tensor:
         """(T, N, I) -> (T, N, H), step by step through autograd: the definition of the layer."""
@@ -211,7 +216,8 @@ class FusedLSTMLayer(nn.Module):
 
     def forward(self, inputs: torch.Tensor) -> torch.Tensor:
         """(T, N, I) -> (T, N, H), time-major."""
-        return self.lstm(inputs)[0]
+        output: torch.Tensor = self.lstm(inputs)[0]
+        return output
 
 
 def _make_layer(input_size: int, hidden_size: int, activation: str) -> nn.Module:
@@ -296,7 +302,8 @@ class IntentLSTM(nn.Module):
                 steps, batch, size = hidden.shape
                 hidden = self.norms[index](hidden.reshape(steps * batch, size)).view(steps, batch, size)
             hidden = self.dropout(hidden)
-        return self.head(hidden[-1])
+        logits: torch.Tensor = self.head(hidden[-1])
+        return logits
 
     def l2_penalty(self) -> torch.Tensor:
         """Keras-style L2 on the kernels: l2 * sum of squared weights (biases and norms excluded)."""

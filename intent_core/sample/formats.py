@@ -55,7 +55,8 @@ LEVELX_VANS_EVERY: Final[int] = 5
 
 
 def _shifted(points: np.ndarray, offset: tuple[float, float]) -> np.ndarray:
-    return np.asarray(points, dtype=float) + np.asarray(offset)
+    shifted: np.ndarray = np.asarray(points, dtype=float) + np.asarray(offset)
+    return shifted
 
 
 def shifted_roadmap(roadmap: Roadmap, offset: tuple[float, float], location_id: int) -> Roadmap:

@@ -114,7 +114,7 @@ class Location:
         direction = unit(arm.angle_deg)
         side = left_normal(direction) * (1.0 if inbound else -1.0)
         distance = np.asarray(distance_m, dtype=float)[..., None]
-        return self.center + distance * direction + (self.lane_width_m / 2 + lateral_m) * side
+        return np.asarray(self.center + distance * direction + (self.lane_width_m / 2 + lateral_m) * side)
 
     def inbound_heading_deg(self, arm: Arm) -> float:
         return (arm.angle_deg + 180.0) % 360.0
@@ -186,7 +186,7 @@ class Path:
 
     @cached_property
     def curvature_per_m(self) -> np.ndarray:
-        return np.gradient(self.heading_rad, self.arc_m)
+        return np.asarray(np.gradient(self.heading_rad, self.arc_m))
 
     def at(self, arc_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position (N, 2), heading (N,) and right normal (N, 2) at arc lengths ``arc_m`` (N,)."""
@@ -199,7 +199,7 @@ class Path:
 
 def _segment(start: np.ndarray, end: np.ndarray) -> np.ndarray:
     count = max(2, int(math.ceil(np.linalg.norm(end - start) / PATH_SAMPLE_SPACING_M)) + 1)
-    return start + np.linspace(0.0, 1.0, count)[:, None] * (end - start)
+    return np.asarray(start + np.linspace(0.0, 1.0, count)[:, None] * (end - start))
 
 
 def _arc_bezier(start: np.ndarray, start_dir: np.ndarray, end: np.ndarray, end_dir: np.ndarray) -> np.ndarray:
@@ -210,7 +210,7 @@ def _arc_bezier(start: np.ndarray, start_dir: np.ndarray, end: np.ndarray, end_d
     control = chord * ratio
     p1, p2 = start + control * start_dir, end - control * end_dir
     t = np.linspace(0.0, 1.0, max(8, int(chord / PATH_SAMPLE_SPACING_M * 1.6)))[:, None]
-    return (1 - t) ** 3 * start + 3 * (1 - t) ** 2 * t * p1 + 3 * (1 - t) * t**2 * p2 + t**3 * end
+    return np.asarray((1 - t) ** 3 * start + 3 * (1 - t) ** 2 * t * p1 + 3 * (1 - t) * t**2 * p2 + t**3 * end)
 
 
 def vehicle_path(location: Location, entry: Arm, exit_: Arm, lateral_m: float = 0.0, extra_length_m: float = 0.0) -> Path:

@@ -68,14 +68,14 @@ def _bezier(p0: np.ndarray, d0: np.ndarray, p3: np.ndarray, d3: np.ndarray, coun
     reach = float(np.linalg.norm(p3 - p0)) * 0.4
     t = np.linspace(0.0, 1.0, count)[:, None]
     p1, p2 = p0 + reach * d0, p3 - reach * d3
-    return (1 - t) ** 3 * p0 + 3 * (1 - t) ** 2 * t * p1 + 3 * (1 - t) * t**2 * p2 + t**3 * p3
+    return np.asarray((1 - t) ** 3 * p0 + 3 * (1 - t) ** 2 * t * p1 + 3 * (1 - t) * t**2 * p2 + t**3 * p3)
 
 
 def _offset(axis: np.ndarray, lateral_m: float | np.ndarray) -> np.ndarray:
     """``axis`` (N, 2) moved ``lateral_m`` (scalar or (N,)) to its left."""
     tangent = np.gradient(axis, axis=0)
     tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
-    return axis + np.asarray(lateral_m, dtype=float).reshape(-1, 1) * np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+    return np.asarray(axis + np.asarray(lateral_m, dtype=float).reshape(-1, 1) * np.stack([-tangent[:, 1], tangent[:, 0]], axis=1))
 
 
 @dataclass(frozen=True)
@@ -161,7 +161,7 @@ def true_maneuver(entry_arm_deg: float, exit_arm_deg: float) -> str:
 
 def _straight_axis(start: np.ndarray, angle_deg: float, length_m: float) -> np.ndarray:
     count = int(round(length_m / SAMPLE_SPACING_M)) + 1
-    return start + np.linspace(0.0, length_m, count)[:, None] * _unit(angle_deg)
+    return np.asarray(start + np.linspace(0.0, length_m, count)[:, None] * _unit(angle_deg))
 
 
 def _curved_axis(start: np.ndarray, angle_deg: float, length_m: float, curve_deg: float) -> np.ndarray:
@@ -169,7 +169,7 @@ def _curved_axis(start: np.ndarray, angle_deg: float, length_m: float, curve_deg
     count = int(round(length_m / SAMPLE_SPACING_M)) + 1
     directions = np.radians(angle_deg + np.linspace(0.0, curve_deg, count))
     steps = np.stack([np.cos(directions), np.sin(directions)], axis=1) * (length_m / (count - 1))
-    return start + np.concatenate([[np.zeros(2)], np.cumsum(steps[:-1], axis=0)])
+    return np.asarray(start + np.concatenate([[np.zeros(2)], np.cumsum(steps[:-1], axis=0)]))
 
 
 @dataclass
@@ -210,7 +210,7 @@ def _second_lanes(scenario: ScenarioMap, arm: Arm) -> tuple[str, str]:
 
 def _direction(points: np.ndarray, at_end: bool) -> np.ndarray:
     step = points[-1] - points[-2] if at_end else points[1] - points[0]
-    return step / np.linalg.norm(step)
+    return np.asarray(step / np.linalg.norm(step))
 
 
 def _link(scenario: ScenarioMap, key: str, from_key: str, to_key: str) -> str:

@@ -28,7 +28,7 @@ def _along(location: Location, arm_angle_deg: float, distances_m: np.ndarray, la
     """Points at ``distances_m`` (N,) from the centre along an arm, ``lateral_m`` to its left -> (N, 2)."""
     direction = unit(arm_angle_deg)
     normal = np.array([-direction[1], direction[0]])
-    return location.center + distances_m[:, None] * direction + lateral_m * normal
+    return np.asarray(location.center + distances_m[:, None] * direction + lateral_m * normal)
 
 
 def location_lanelets(location: Location) -> tuple[list[LineDraft], list[LaneletDraft]]:

@@ -332,7 +332,7 @@ def _junction_permissions(
     front = (lane_leader < 0) | committed[np.maximum(lane_leader, 0)]
     deciding = ~permitted & released[idx] & front
     if not deciding.any():
-        return permitted
+        return np.asarray(permitted)
     occupying = committed[idx] & (arc[idx] - length[idx] / 2 < exit_start[idx] + JUNCTION_CLEAR_M)
     time_to_line = np.maximum(line_gap, 0.0) / np.maximum(speed, 2.0)
     # Only who could go next counts: the front of each queue, done with its stop at the line.
@@ -353,7 +353,7 @@ def _junction_permissions(
             committed[idx[local]] = True
             occupying[local] = True
             approaching[local] = False
-    return permitted
+    return np.asarray(permitted)
 
 
 @dataclass(frozen=True)

@@ -183,3 +183,23 @@ def test_a_prediction_budget_runs_the_shown_frame_then_ahead_and_holds_the_last(
                 track = packed["track"][row]
                 if track in at_415.index:
                     assert packed["turn"][row] == int(np.argmax(at_415.loc[track].to_numpy())), "held from frame 415"
+
+
+def test_the_player_spec_gives_every_field_player_js_reads_and_no_other() -> None:
+    """#30: the player's data contract is a dataclass; its JSON names are exactly the ``data.X``
+    that player.js reads (read from the script itself)."""
+    import re
+
+    from ui.player import PLAYER_DIR, PlayerSpec, PlayerStart
+
+    spec = PlayerSpec(
+        player_id="01|1", extent_m=(0.0, 10.0, 0.0, 5.0), background=None, background_key="01|1|False", frame_rate_hz=25.0,
+        num_frames=100, window={"frames": []}, trail_frames=50, show_ids=True, selected=3,
+        start=PlayerStart(token=2, frame=40, playing=True, speed=4.0), keys="playback", speeds=(1.0, 2.0), max_height_share=0.5,
+        loop=(10, 20),
+    )  # fmt: skip
+    data = spec.data()
+    read = set(re.findall(r"\bdata\.([A-Za-z]+)", (PLAYER_DIR / "player.js").read_text()))
+    assert set(data) == read
+    assert data["start"] == {"token": 2, "frame": 40, "playing": True, "speed": 4.0} and data["loop"] == [10, 20]
+    assert data["extent"] == [0.0, 10.0, 0.0, 5.0] and data["showStrip"] is True and data["timeline"] is None
