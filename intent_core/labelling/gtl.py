@@ -15,17 +15,12 @@ import numpy as np
 import pandas as pd
 
 from intent_core.constants import MANEUVER_UNKNOWN
+from intent_core.data.recording import track_runs
 from intent_core.labelling.rla import NO_UNIQUE_ROAD, RoadLabels
 from intent_core.roadmap import Roadmap
 
 NO_EVENT_FRAME: Final[int] = -1
 GTL_COLUMNS: Final[tuple[str, ...]] = ("trackId", "entryRoad", "exitRoad", "maneuver", "eventFrame")
-
-
-def _segment_starts(sorted_keys: np.ndarray) -> np.ndarray:
-    if len(sorted_keys) == 0:
-        return np.zeros(0, dtype=np.int64)
-    return np.flatnonzero(np.concatenate([[True], sorted_keys[1:] != sorted_keys[:-1]]))
 
 
 def ground_truth(tracks: pd.DataFrame, roads: RoadLabels, roadmap: Roadmap, track_ids: np.ndarray | None = None) -> pd.DataFrame:
@@ -42,11 +37,10 @@ def ground_truth(tracks: pd.DataFrame, roads: RoadLabels, roadmap: Roadmap, trac
     if len(track) == 0:
         return _complete(pd.DataFrame(columns=list(GTL_COLUMNS)), all_ids)
 
-    starts = _segment_starts(track)
-    ends = np.concatenate([starts[1:], [len(track)]]) - 1
+    starts, ends = track_runs(track)
     entry, exit_ = road[starts], road[ends]
     # Index of the last row whose road differs from the track's exit road; the exit stretch begins after it.
-    exit_per_row = np.repeat(exit_, np.diff(np.concatenate([starts, [len(track)]])))
+    exit_per_row = np.repeat(exit_, ends - starts + 1)
     position = np.arange(len(track))
     differs = np.where(road != exit_per_row, position, -1)
     last_different = np.maximum.reduceat(differs, starts)

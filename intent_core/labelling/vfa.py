@@ -16,6 +16,7 @@ import pandas as pd
 
 from intent_core.constants import EXCLUDED_BICYCLE, EXCLUDED_NONE, EXCLUDED_PEDESTRIAN, EXCLUDED_STATIONARY
 from intent_core.data.agents import AgentType, agent_type_of_tracks
+from intent_core.data.recording import track_runs
 
 STATIONARY_MAX_EXTENT_M: Final[float] = 2.0
 STATIONARY_MAX_SPEED_MPS: Final[float] = 1.0
@@ -36,8 +37,8 @@ def exclusion_reasons(tracks: pd.DataFrame, tracks_meta: pd.DataFrame) -> pd.Ser
     track = tracks["trackId"].to_numpy()
     x, y = tracks["xCenter"].to_numpy(), tracks["yCenter"].to_numpy()
     # Rows are sorted by track: each track is one run, so per-track values come from reduceat.
-    starts = np.flatnonzero(np.concatenate([[True], track[1:] != track[:-1]]))
-    lengths = np.diff(np.concatenate([starts, [len(track)]]))
+    starts, ends = track_runs(track)
+    lengths = ends - starts + 1
     first_x, first_y = np.repeat(x[starts], lengths), np.repeat(y[starts], lengths)
     extent = np.maximum.reduceat(np.hypot(x - first_x, y - first_y), starts)
     mean_speed = np.add.reduceat(np.hypot(tracks["xVelocity"].to_numpy(), tracks["yVelocity"].to_numpy()), starts) / lengths
