@@ -21,6 +21,7 @@ import pyarrow as pa
 import pyarrow.feather as feather
 
 from intent_core.data import Recording, RecordingSource
+from intent_core.data.cache import fingerprint
 from intent_core.fileio import atomic_write
 from intent_core.labelling.pipeline import LabelResult, label_recording
 from intent_core.labelling.rla import RoadLabels
@@ -33,8 +34,15 @@ _METADATA_KEY: Final[bytes] = b"intent.labels"
 
 def labels_cache_path(cache_dir: Path, source: RecordingSource, roadmap_path: Path) -> Path:
     """The entry of one recording (its files' sizes and times) with one roadmap (its bytes)."""
-    files = [(kind, str(path), *_stat(path)) for kind, path in sorted(source.files.items())]
-    identity = json.dumps([LABELS_CACHE_VERSION, source.dataset, source.key, files, hashlib.sha256(roadmap_path.read_bytes()).hexdigest()])
+    identity = json.dumps(
+        [
+            fingerprint(source, LABELS_CACHE_VERSION),
+            source.dataset,
+            str(source.folder),
+            source.key,
+            hashlib.sha256(roadmap_path.read_bytes()).hexdigest(),
+        ]
+    )
     digest = hashlib.sha256(identity.encode("utf-8")).hexdigest()[:24]
     return cache_dir / source.dataset / "labels" / f"{digest}.arrow"
 
@@ -53,14 +61,6 @@ def label_recording_cached(recording: Recording, source: RecordingSource, roadma
     with contextlib.suppress(OSError):
         atomic_write(path, lambda name: feather.write_feather(_table(result), name, compression="lz4"))
     return result
-
-
-def _stat(path: Path) -> tuple[int, int]:
-    try:
-        stat = path.stat()
-    except OSError:
-        return -1, -1
-    return stat.st_size, stat.st_mtime_ns
 
 
 def _table(result: LabelResult) -> pa.Table:

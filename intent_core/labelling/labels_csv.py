@@ -83,8 +83,9 @@ def unescape_spreadsheet_cells(values: pd.Series) -> pd.Series:
 
 def labels_csv_text(labels: pd.DataFrame) -> str:
     """The labels CSV (contract column order, spreadsheet-safe text cells, empty missing frames)."""
-    frame = labels[[*LABEL_COLUMNS, *(column for column in IDENTITY_COLUMNS if column in labels.columns)]].copy()
-    for column in [*_TEXT_COLUMNS, *(column for column in IDENTITY_COLUMNS if column in frame.columns)]:
+    identity = [column for column in IDENTITY_COLUMNS if column in labels.columns]
+    frame = labels[[*LABEL_COLUMNS, *identity]].copy()
+    for column in [*_TEXT_COLUMNS, *identity]:
         frame[column] = escape_spreadsheet_cells(frame[column])
     # CRLF (RFC 4180): the csv writer then quotes a cell holding a lone CR, which readers would
     # otherwise take for the end of the row.
