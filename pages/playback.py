@@ -126,7 +126,7 @@ def predictions_ui(
         return None, None
     try:
         model_dir = next(path for path in models if str(path) == choice)
-        loading = context.model_loading(model_dir, start=False)
+        loading = context.model_load_begun(model_dir)
         if loading is None or not loading.done():
             return None, model_dir  # the map and its agents first; the arrows follow when the model is in (#31)
         model = loading.result()
@@ -389,9 +389,7 @@ if model_to_load is not None:
     st.caption(f"⏳ Loading the model {escape_markdown(model_to_load.name)}: the arrows follow.")
     # Started after the player went out: torch's imports would hold the interpreter while the
     # first map is made.
-    loading = context.model_loading(model_to_load)
-    assert loading is not None
-    context.rerun_when_loaded(loading)
+    context.rerun_when_loaded(context.model_loading(model_to_load))
 if predictions_cache is not None:
     st.html(arrow_legend_html())
 st.caption("Keys: space play/pause · ← → one frame · shift+← → 25 frames · click a vehicle to follow it, also while it plays")

@@ -338,7 +338,7 @@ def _model_loaded(app: AppTest) -> AppTest:
     """Wait for the load Playback started, then run the page again, as its poll would."""
     from ui import context, state
 
-    loading = context.model_loading(Path(app.session_state[state.PLAYBACK_MODEL]))
+    loading = context.model_load_begun(Path(app.session_state[state.PLAYBACK_MODEL]))
     assert loading is not None, "the page started the load"
     loading.result(timeout=300)
     return app.run()

@@ -305,15 +305,23 @@ _model_loads: dict[tuple[str, float], Future[IntentModel]] = {}
 _model_loads_lock = threading.Lock()
 
 
-def model_loading(folder: Path, *, start: bool = True) -> Future[IntentModel] | None:
+def _model_key(folder: Path) -> tuple[str, float]:
+    return str(folder), _mtime(Path(folder) / MODEL_WEIGHTS_FILE)
+
+
+def model_load_begun(folder: Path) -> Future[IntentModel] | None:
+    """The load of ``folder``'s model (this weights version) if one has started, else None: a page
+    can draw first and start it after."""
+    with _model_loads_lock:
+        return _model_loads.get(_model_key(folder))
+
+
+def model_loading(folder: Path) -> Future[IntentModel]:
     """The load of a saved model, started the first time it is asked for (per weights version) and
-    kept for the server's life; ``result()`` gives the model or raises its one-sentence error.
-    ``start`` False: None where no load has started (a page can draw first, then start it)."""
-    key = (str(folder), _mtime(Path(folder) / MODEL_WEIGHTS_FILE))
+    kept for the server's life; ``result()`` gives the model or raises its one-sentence error."""
+    key = _model_key(folder)
     with _model_loads_lock:
         if key not in _model_loads:
-            if not start:
-                return None
             while len(_model_loads) >= MODELS_KEPT:
                 del _model_loads[next(iter(_model_loads))]  # the oldest: a page asking again loads it again
             _model_loads[key] = _MODEL_LOADER.submit(_load_model, key[0])
@@ -323,7 +331,6 @@ def model_loading(folder: Path, *, start: bool = True) -> Future[IntentModel] | 
 def load_model_cached(folder: Path) -> IntentModel:
     """A saved model, cached while its weights stay unchanged; waits for its load."""
     loading = model_loading(folder)
-    assert loading is not None  # started
     if loading.done():
         return loading.result()
     with st.spinner("Loading model…"):
