@@ -8,7 +8,7 @@ seeks and clicks; the fragment around it reruns only then, or to send the next s
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Final
 
@@ -110,35 +110,46 @@ def options_ui(recording: Recording, models: list[Path], has_labels: bool, on_ju
     )
 
 
+@dataclass
+class ModelOutcome:
+    """What the chosen model gives the page: its per-frame predictions, or a model still to load
+    (the page starts its load once the map is drawn), and what to say about it under the map
+    (said there, what comes with the model never moves the map down)."""
+
+    predictions: FramePredictions | None = None
+    to_load: Path | None = None
+    notes: list[str] = field(default_factory=list)
+    error: str | None = None
+
+
 def predictions_ui(
     ctx: context.StudioContext, recording: Recording, labels: LabelResult | None, roadmap_path: Path | None, models: list[Path], choice: str
-) -> tuple[FramePredictions | None, Path | None]:
-    """The chosen model's per-frame predictions, with its notes; None without a usable one. The
-    second value is a model still to load: the page starts its load once the map is drawn."""
+) -> ModelOutcome:
+    """The chosen model's per-frame predictions and notes; no predictions without a usable one."""
     if choice == "none":
         if not models:
             st.caption(
                 "No model found in data/models or the workspace: train one on the Models page or with `python -m intent_core train`."
             )
-        return None, None
+        return ModelOutcome()
     if labels is None:
         st.info("Predictions need the location's roadmap (which vehicles are eligible, where each one is in the junction): no arrows.")
-        return None, None
+        return ModelOutcome()
     try:
         model_dir = next(path for path in models if str(path) == choice)
         loading = context.model_load_begun(model_dir)
         if loading is None or not loading.done():
-            return None, model_dir  # the map and its agents first; the arrows follow when the model is in (#31)
+            return ModelOutcome(to_load=model_dir)  # the map and its agents first; the arrows follow (#31)
         model = loading.result()
         predictor = context.predictor_cached(model, model_dir, ctx.source, recording, labels, roadmap_path)
     except (IntentError, StopIteration) as error:
-        st.error(f"The model cannot be used: {escape_markdown(error or 'it is gone from its folder')}")
-        return None, None
+        return ModelOutcome(error=f"The model cannot be used: {escape_markdown(error or 'it is gone from its folder')}")
     from intent_core.experiments import model_data_notes
 
-    for note in model_data_notes(model, ctx.data_dir, [recording]) + predictor.notes:
-        st.caption(f"⚠ {escape_markdown(note)}")
-    return context.frame_predictions(predictor, model_dir, ctx.source, labels, roadmap_path), None
+    return ModelOutcome(
+        predictions=context.frame_predictions(predictor, model_dir, ctx.source, labels, roadmap_path),
+        notes=[f"⚠ {escape_markdown(note)}" for note in model_data_notes(model, ctx.data_dir, [recording]) + predictor.notes],
+    )
 
 
 def track_details_ui(
@@ -313,7 +324,8 @@ def _jump() -> None:
 # stale in that sense (the player keeps playing what it has), so nothing fades.
 st.html(f"<style>{NO_FADE_CSS}</style>")
 options = options_ui(recording, models, labels is not None, on_jump=_jump)
-predictions_cache, model_to_load = predictions_ui(ctx, recording, labels, roadmap_path, models, options.model_choice)
+model_outcome = predictions_ui(ctx, recording, labels, roadmap_path, models, options.model_choice)
+predictions_cache = model_outcome.predictions
 background = background_data_uri(recording) if recording.background_path else None
 
 
@@ -383,13 +395,17 @@ def _write_url(current: PlaybackState, selected: int | None) -> None:
 
 
 player_ui()
-if model_to_load is not None:
-    # Under the map, where the arrows' legend goes once they come: a note above it would move the
-    # map when it goes.
-    st.caption(f"⏳ Loading the model {escape_markdown(model_to_load.name)}: the arrows follow.")
+# Under the map, where the arrows' legend goes once they come: what the model brings would move
+# the map if it were said above it.
+if model_outcome.error is not None:
+    st.error(model_outcome.error)
+if model_outcome.to_load is not None:
+    st.caption(f"⏳ Loading the model {escape_markdown(model_outcome.to_load.name)}: the arrows follow.")
     # Started after the player went out: torch's imports would hold the interpreter while the
     # first map is made.
-    context.rerun_when_loaded(context.model_loading(model_to_load))
+    context.rerun_when_loaded(context.model_loading(model_outcome.to_load))
 if predictions_cache is not None:
     st.html(arrow_legend_html())
+for note in model_outcome.notes:
+    st.caption(note)
 st.caption("Keys: space play/pause · ← → one frame · shift+← → 25 frames · click a vehicle to follow it, also while it plays")

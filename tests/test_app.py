@@ -287,6 +287,28 @@ def test_an_interaction_folder_plays_over_its_drawn_map(interaction_dir: Path, t
     assert app.dataframe[0].value["recording"].tolist()[:2] == ["DR_SMP_Crossing/000", "DR_SMP_Crossing/001"]
 
 
+def test_what_the_model_brings_is_said_under_the_map_so_the_map_never_moves(interaction_dir: Path, tmp_path: Path, monkeypatch) -> None:
+    """#31: the shipped model on an INTERACTION folder (10 Hz, a location it never saw): once it
+    is in, its notes come below the player, as its error would, and nothing above the map changed."""
+    monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
+    app = _app()
+    app.session_state["_kept_data_dir"] = str(interaction_dir)
+    app.run()
+
+    def main_types(app: AppTest) -> list[str]:
+        return [element.type for element in app.main]
+
+    before = main_types(app)
+    _model_loaded(app)
+    assert not app.exception
+    after = main_types(app)
+    player_at = after.index("bidi_component")
+    assert after[:player_at] == before[: before.index("bidi_component")], "the same elements above the map"
+    notes = [caption.value for caption in app.caption if caption.value.startswith("⚠")]
+    assert any("resampled" in note for note in notes), notes
+    assert len([t for t in after[player_at:] if t == "caption"]) >= len(notes), "the notes come after the player"
+
+
 def test_roads_page_starts_from_the_map_and_keeps_unsaved_edits(interaction_dir: Path, tmp_path: Path, monkeypatch) -> None:
     monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
     app = _app()
