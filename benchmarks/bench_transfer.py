@@ -3,7 +3,8 @@ the generated layouts (a skewed crossing, a Y-junction, a narrow T-junction), an
 preset against the best one at locations seen in training.
 
 Run: ``.venv/bin/python -m benchmarks.bench_transfer [--presets transfer] [--seeds 3] [--out DIR]``
-(about 15 minutes on 2 cores for the transfer preset's 15 runs, one network each; ``--seen
+(about 15 minutes on 2 cores for the transfer preset's 15 runs, one network each; ``--as-shipped``
+trains the preset's own 3 networks per run instead, about 35 minutes; ``--seen
 best,transfer`` adds the sample's own split, about 20 and 3 minutes: both presets as they ship,
 3 networks each). The junction folder is generated once into
 ``DIR/junctions`` (the sample's recordings 1-6 exactly, then 3 recordings per layout).
@@ -48,6 +49,7 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--presets", default="transfer")
     parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--as-shipped", action="store_true", help="each run trains the preset's own ensemble (3 networks), not one network")
     parser.add_argument("--out", type=Path, default=Path("data/workspace/bench_transfer"))
     parser.add_argument(
         "--seen",
@@ -65,7 +67,15 @@ def main() -> None:
               f"seed {row['seed']}: {row.get('lstm_accuracy', float('nan')):.3f} {row.get('error') or ''}", flush=True)  # fmt: skip
 
     results = run_location_split(
-        data, ids, args.out / "locations", presets=args.presets.split(","), seeds=args.seeds, jobs=1, force=True, on_done=done
+        data,
+        ids,
+        args.out / "locations",
+        presets=args.presets.split(","),
+        seeds=args.seeds,
+        jobs=1,
+        force=True,
+        on_done=done,
+        as_shipped=args.as_shipped,
     )
     for score in ("accuracy", "near_accuracy"):
         print(f"\n{score} (mean ± sd over {args.seeds} seeds)")

@@ -680,7 +680,7 @@ def _cmd_ablate_locations(args: argparse.Namespace) -> int:
     try:
         results = run_location_split(
             data, [*args.train, *args.test], args.out, presets=presets, seeds=args.seeds, epochs=epochs, jobs=args.jobs,
-            force=args.force, on_done=done,
+            force=args.force, on_done=done, as_shipped=args.as_shipped,
         )  # fmt: skip
     except ValueError as error:
         raise IntentError(str(error)) from None
@@ -995,6 +995,10 @@ def build_parser() -> argparse.ArgumentParser:
     ablate.add_argument(
         "--presets", default=None, help="with --split location: comma-separated presets to compare (default: best,transfer)"
     )
+    ablate.add_argument(
+        "--as-shipped", action="store_true",
+        help="with --split location: each run trains the preset's own ensemble (3 networks for best and transfer), not one network",
+    )  # fmt: skip
     ablate.set_defaults(handler=_cmd_ablate)
 
     cluster = commands.add_parser("cluster", help="the Ray cluster's nodes, CPUs, GPUs and memory (what --engine ray would use)")

@@ -15,6 +15,7 @@ import pandas as pd
 import streamlit as st
 
 from intent_core.data import Recording, RecordingSource, detect_dataset, find_recordings, get_adapter, load_source
+from intent_core.data.cache import file_stats
 from intent_core.data.registry import dataset_names
 from intent_core.errors import IntentError
 from intent_core.labelling import LabelResult
@@ -217,8 +218,9 @@ def page_recording(missing_message: str) -> tuple[StudioContext, Recording]:
     return ctx, recording
 
 
-def _fingerprint(source: RecordingSource) -> tuple[tuple[str, float, int], ...]:
-    return tuple((kind, _mtime(path), path.stat().st_size if path.exists() else -1) for kind, path in sorted(source.files.items()))
+def _fingerprint(source: RecordingSource) -> tuple[tuple[str, int, int], ...]:
+    """The data cache's file stats as a hashable cache key."""
+    return tuple((kind, size, mtime_ns) for kind, (size, mtime_ns) in file_stats(source).items())
 
 
 @st.cache_resource(show_spinner="Loading recording…", max_entries=4)

@@ -49,14 +49,24 @@ def cache_paths(source: RecordingSource, cache_dir: Path) -> tuple[Path, Path, P
     return base / f"{stem}_tracks.arrow", base / f"{stem}_tracksMeta.arrow", base / f"{stem}.json"
 
 
+def file_stats(source: RecordingSource) -> dict[str, list[int]]:
+    """Each source file's [size, modification time in ns] by kind, sorted; [-1, -1] for a file
+    that is gone (no entry matches it, so the parse that follows names the missing file)."""
+    stats = {}
+    for kind, path in sorted(source.files.items()):
+        try:
+            stat = path.stat()
+        except OSError:
+            stats[kind] = [-1, -1]
+        else:
+            stats[kind] = [stat.st_size, stat.st_mtime_ns]
+    return stats
+
+
 def fingerprint(source: RecordingSource, version: int) -> dict[str, object]:
     """What an entry must match: the adapter's cache version, the recording's number (its rows
     hold it) and every source file's size and time."""
-    files = {}
-    for kind, path in sorted(source.files.items()):
-        stat = path.stat()
-        files[kind] = [stat.st_size, stat.st_mtime_ns]
-    return {"version": version, "recording": source.recording_id, "files": files}
+    return {"version": version, "recording": source.recording_id, "files": file_stats(source)}
 
 
 def cached_parse(source: RecordingSource, cache_dir: Path | None, version: int, parse: Callable[[], ParsedTables]) -> ParsedTables:

@@ -47,7 +47,7 @@ MODEL_TITLES: Final[dict[str, str]] = {
     "majority": "majority",
 }
 LOCATION_COLUMNS: Final[tuple[str, ...]] = (
-    "held_out", "preset", "seed", "train_recordings", "test_recordings", "test_windows", "epochs", "seconds",
+    "held_out", "preset", "seed", "train_recordings", "test_recordings", "test_windows", "networks", "epochs", "seconds",
     *(f"{model}_{score}" for model in MODELS for score in ("accuracy", "near_accuracy", "macro_f1")),
     "error",
 )  # fmt: skip
@@ -66,6 +66,8 @@ class LocationRun:
     seed: int
     epochs: int | None
     threads: int
+    as_shipped: bool = False
+    """Train the preset's own ensemble (3 networks for best and transfer) instead of one network."""
 
 
 def location_groups(data: DataSpec, recording_ids: Sequence[int]) -> dict[int, list[int]]:
@@ -80,7 +82,13 @@ def location_groups(data: DataSpec, recording_ids: Sequence[int]) -> dict[int, l
 
 
 def plan_runs(
-    data: DataSpec, recording_ids: Sequence[int], presets: Sequence[str], seeds: int, epochs: int | None = None, threads: int = 1
+    data: DataSpec,
+    recording_ids: Sequence[int],
+    presets: Sequence[str],
+    seeds: int,
+    epochs: int | None = None,
+    threads: int = 1,
+    as_shipped: bool = False,
 ) -> list[LocationRun]:
     """Every held-out location x preset x seed (presets checked by name first)."""
     for name in presets:
@@ -96,6 +104,7 @@ def plan_runs(
             seed=seed,
             epochs=epochs,
             threads=threads,
+            as_shipped=as_shipped,
         )
         for location, test_ids in groups.items()
         for preset in presets
@@ -113,8 +122,10 @@ def run_one(run: LocationRun) -> dict[str, Any]:
     """Train and test one run; its row of :data:`LOCATION_COLUMNS`."""
     configure_torch(threads=run.threads)
     settings = PRESETS[run.preset].settings
-    # One network per seed: the seeds are the repeats whose spread the table reports.
-    values: dict[str, Any] = {"seed": run.seed, "ensemble": 1}
+    # One network per seed by default: the seeds are the repeats whose spread the table reports.
+    # As shipped, seed s trains the preset's members s*E .. s*E+E-1, so no two runs share a member.
+    ensemble = settings.training.ensemble if run.as_shipped else 1
+    values: dict[str, Any] = {"seed": run.seed * ensemble, "ensemble": ensemble}
     if run.epochs is not None:
         values["epochs"] = run.epochs
     result = train_and_evaluate(run.data, run.train_ids, run.test_ids, settings.with_values(values), preset=run.preset)
@@ -122,7 +133,8 @@ def run_one(run: LocationRun) -> dict[str, Any]:
     row: dict[str, Any] = {
         "held_out": run.held_out, "preset": run.preset, "seed": run.seed,
         "train_recordings": ",".join(map(str, run.train_ids)), "test_recordings": ",".join(map(str, run.test_ids)),
-        "test_windows": metrics["test"]["n"], "epochs": metrics["epochs_run"], "seconds": round(result.seconds, 1), "error": "",
+        "test_windows": metrics["test"]["n"], "networks": metrics["ensemble"], "epochs": metrics["epochs_run"],
+        "seconds": round(result.seconds, 1), "error": "",
     }  # fmt: skip
     for model in MODELS:
         block = metrics["test"] if model == "lstm" else baselines.get(model)
@@ -210,6 +222,7 @@ def run_location_split(
     jobs: int | None = None,
     force: bool = False,
     on_done: Callable[[dict[str, Any], int, int], None] | None = None,
+    as_shipped: bool = False,
 ) -> pd.DataFrame:
     """Every held-out location x preset x seed, in parallel processes; the results files are
     rewritten as runs finish (a stopped sweep leaves a readable partial table)."""
@@ -217,7 +230,7 @@ def run_location_split(
     require_empty_folder(out_dir, force, "leave-one-location-out results")
     cores = usable_cores()
     workers = max(1, min(jobs or cores, cores))
-    runs = plan_runs(data, recording_ids, presets, seeds, epochs, threads=max(1, cores // workers))
+    runs = plan_runs(data, recording_ids, presets, seeds, epochs, threads=max(1, cores // workers), as_shipped=as_shipped)
     out_dir.mkdir(parents=True, exist_ok=True)
     rows: list[dict[str, Any]] = []
     started = time.perf_counter()

@@ -14,6 +14,7 @@ from intent_core.model.features import ENCODING_JUNCTION, ENCODING_RELATIVE_FOUR
 from intent_core.model.settings import (
     DEFAULT_PRESET_NAME,
     MONITOR_VAL_MACRO_F1,
+    NORMALISATION_QUANTILE,
     SCHEDULE_COSINE,
     ArchitectureConfig,
     ModelSettings,
@@ -53,11 +54,12 @@ PRESETS: Final[dict[str, Preset]] = {
         name="transfer",
         summary=(
             "for junctions it never saw: no absolute position or heading, only the vehicle-frame motion, where the vehicle is "
-            "on its entry road and which ways lead out (from the location's roadmap); one tanh LSTM layer of 32 units, windows every "
-            "0.32 s, Adam 0.002 with a cosine schedule, batch 64, early stopping on the validation macro-F1; the mean of 3 seeds"
+            "on its entry road and which ways lead out (from the location's roadmap), through the training quantiles (values beyond "
+            "them saturate); 1.6 s windows every 0.32 s; one tanh LSTM layer of 32 units, Adam 0.002 with a cosine schedule, "
+            "batch 64, early stopping on the validation macro-F1; the mean of 3 seeds"
         ),
         settings=ModelSettings(
-            window=WindowConfig(feature_set="entry", encoding=ENCODING_JUNCTION, stride_frames=8),
+            window=WindowConfig(feature_set="entry", encoding=ENCODING_JUNCTION, window_frames=40, stride_frames=8),
             architecture=ArchitectureConfig(layers=1, units=32, activation="tanh", dropout=0.1),
             training=TrainConfig(
                 epochs=30,
@@ -67,6 +69,7 @@ PRESETS: Final[dict[str, Preset]] = {
                 patience=8,
                 monitor=MONITOR_VAL_MACRO_F1,
                 ensemble=3,
+                normalisation=NORMALISATION_QUANTILE,
             ),
         ),
     ),

@@ -37,6 +37,14 @@ SCHEDULES: Final[tuple[str, ...]] = (SCHEDULE_NONE, SCHEDULE_COSINE)
 SPLIT_BY_TRACK: Final[str] = "track"
 SPLIT_RANDOM_WINDOW: Final[str] = "random-window"
 SPLITS: Final[tuple[str, ...]] = (SPLIT_BY_TRACK, SPLIT_RANDOM_WINDOW)
+NORMALISATION_STANDARD: Final[str] = "standard"
+"""Per-feature mean and standard deviation (the paper)."""
+NORMALISATION_QUANTILE: Final[str] = "quantile"
+"""Each feature first mapped through its training quantiles onto [0, 1], then standardised: a
+value beyond the training range saturates at the range's end instead of growing without bound.
+At a junction a model never saw, distances and offsets fall outside what it trained on, and a
+network extrapolates them linearly where trees (which split on thresholds) stay put."""
+NORMALISATIONS: Final[tuple[str, ...]] = (NORMALISATION_STANDARD, NORMALISATION_QUANTILE)
 DEFAULT_PRESET_NAME: Final[str] = "paper"
 PAPER_FRAME_RATE_HZ: Final[float] = 25.0
 """The rate the paper's window counts refer to (inD's); a model's own rate is its training data's."""
@@ -347,8 +355,14 @@ class TrainConfig:
         1, label="Ensemble (models)", minimum=1, maximum=MAX_ENSEMBLE,
         help="train N models (seeds seed..seed+N-1, each its own train/val split) and average them (paper: 1)",
     )  # fmt: skip
+    normalisation: str = setting(
+        NORMALISATION_STANDARD, label="Input normalisation", choices=NORMALISATIONS,
+        help="standard: mean and deviation (paper); quantile: through the training quantiles first, so values beyond them saturate",
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
+        if self.normalisation not in NORMALISATIONS:
+            raise ValueError(f"normalisation must be one of {', '.join(NORMALISATIONS)}, got {self.normalisation!r}")
         if not 1 <= self.ensemble <= MAX_ENSEMBLE:
             raise ValueError(f"ensemble must be 1 to {MAX_ENSEMBLE} models, got {self.ensemble}")
         if self.monitor not in MONITORS:

@@ -13,7 +13,7 @@ and it stays a plausible input after standardisation. The inference API pads the
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
 import pandas as pd
@@ -22,7 +22,14 @@ from intent_core.constants import EXCLUDED_NONE
 from intent_core.data.recording import Recording, track_runs
 from intent_core.errors import IntentError
 from intent_core.model.features import ENCODING_RAW, MANEUVER_CLASSES
-from intent_core.model.settings import SPLIT_BY_TRACK, SPLIT_RANDOM_WINDOW, SPLITS
+from intent_core.model.settings import (
+    NORMALISATION_QUANTILE,
+    NORMALISATION_STANDARD,
+    NORMALISATIONS,
+    SPLIT_BY_TRACK,
+    SPLIT_RANDOM_WINDOW,
+    SPLITS,
+)
 
 if TYPE_CHECKING:
     from intent_core.model.settings import WindowConfig
@@ -217,36 +224,96 @@ def undersample_majority(labels: np.ndarray, seed: int) -> np.ndarray:
     return np.sort(np.concatenate([np.flatnonzero(labels != majority), kept_majority]))
 
 
+QUANTILE_POINTS: Final[int] = 201
+"""Quantiles kept per feature (every 0.5 percentile)."""
+MAX_QUANTILE_POINTS: Final[int] = 1001
+_QUANTILE_FIT_ROWS: Final[int] = 1_000_000
+"""Frames the quantiles are fitted on at most (an even subsample beyond): a bound on the sort."""
+
+
 @dataclass(frozen=True)
 class Standardiser:
-    """Per-feature mean and standard deviation, fitted on training windows only."""
+    """Per-feature mean and standard deviation, fitted on training windows only; with
+    ``quantiles`` (F rows of Q ascending values) each feature is first mapped onto [0, 1] through
+    them (:data:`NORMALISATION_QUANTILE`) and the mean and deviation are those of the mapped values."""
 
     mean: tuple[float, ...]
     std: tuple[float, ...]
+    quantiles: tuple[tuple[float, ...], ...] = ()
 
     @classmethod
-    def fit(cls, features: np.ndarray) -> Standardiser:
+    def fit(cls, features: np.ndarray, normalisation: str = NORMALISATION_STANDARD) -> Standardiser:
         """Fit on (N, W, F) windows; a constant feature gets std 1 so it maps to 0."""
+        if normalisation not in NORMALISATIONS:
+            raise ValueError(f"Unknown normalisation {normalisation!r} (expected one of {', '.join(NORMALISATIONS)}).")
         flat = features.reshape(-1, features.shape[-1]).astype(np.float64)
+        quantiles: tuple[tuple[float, ...], ...] = ()
+        if normalisation == NORMALISATION_QUANTILE and len(flat):
+            sample = flat[:: max(1, len(flat) // _QUANTILE_FIT_ROWS)]
+            table = np.quantile(sample, np.linspace(0.0, 1.0, QUANTILE_POINTS), axis=0).T
+            quantiles = tuple(tuple(float(v) for v in row) for row in table)
+            flat = _through_quantiles(flat, table)
         mean = flat.mean(axis=0) if len(flat) else np.zeros(features.shape[-1])
         std = flat.std(axis=0) if len(flat) else np.ones(features.shape[-1])
         std = np.where(std > 1e-9, std, 1.0)
-        return cls(mean=tuple(float(m) for m in mean), std=tuple(float(s) for s in std))
+        return cls(mean=tuple(float(m) for m in mean), std=tuple(float(s) for s in std), quantiles=quantiles)
+
+    @property
+    def normalisation(self) -> str:
+        """:data:`NORMALISATION_QUANTILE` with quantiles, else :data:`NORMALISATION_STANDARD`."""
+        return NORMALISATION_QUANTILE if self.quantiles else NORMALISATION_STANDARD
 
     def transform(self, features: np.ndarray) -> np.ndarray:
         """Standardised copies (float32) of features (..., F)."""
+        if self.quantiles:
+            features = _through_quantiles(features, np.asarray(self.quantiles, dtype=np.float64))
         mean = np.asarray(self.mean, dtype=np.float32)
         std = np.asarray(self.std, dtype=np.float32)
         return ((features - mean) / std).astype(np.float32)
 
-    def to_dict(self) -> dict[str, list[float]]:
-        """config.json's ``normalisation``."""
-        return {"mean": list(self.mean), "std": list(self.std)}
+    def to_dict(self) -> dict[str, Any]:
+        """config.json's ``normalisation`` (``quantiles`` only when it has them)."""
+        data: dict[str, Any] = {"mean": list(self.mean), "std": list(self.std)}
+        if self.quantiles:
+            data["quantiles"] = [list(row) for row in self.quantiles]
+        return data
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Standardiser:
-        """Inverse of :meth:`to_dict`; ValueError for non-finite or non-positive values."""
+        """Inverse of :meth:`to_dict`; ValueError for non-finite or non-positive values, or
+        quantiles that are not one ascending, finite row per feature."""
         mean, std = tuple(float(v) for v in data["mean"]), tuple(float(v) for v in data["std"])
         if len(mean) != len(std) or not all(np.isfinite(mean)) or not all(np.isfinite(s) and s > 0 for s in std):
             raise ValueError(f"normalisation needs as many finite means as positive, finite deviations, got {list(mean)} and {list(std)}")
-        return cls(mean=mean, std=std)
+        raw = data.get("quantiles") or []
+        if not isinstance(raw, list) or not all(isinstance(row, list) for row in raw):
+            raise ValueError("normalisation's quantiles must be a list of lists of numbers, one per feature")
+        quantiles = tuple(tuple(float(v) for v in row) for row in raw)
+        if quantiles:
+            widths = {len(row) for row in quantiles}
+            table = np.asarray(quantiles, dtype=np.float64) if len(widths) == 1 else np.zeros((0, 0))
+            if (
+                len(quantiles) != len(mean)
+                or len(widths) != 1
+                or not 2 <= table.shape[1] <= MAX_QUANTILE_POINTS
+                or not np.isfinite(table).all()
+                or (np.diff(table, axis=1) < 0).any()
+            ):
+                raise ValueError(
+                    f"normalisation's quantiles must be {len(mean)} rows (one per feature) of 2 to {MAX_QUANTILE_POINTS} "
+                    "finite, ascending values"
+                )
+        return cls(mean=mean, std=std, quantiles=quantiles)
+
+
+def _through_quantiles(features: np.ndarray, table: np.ndarray) -> np.ndarray:
+    """Features (..., F) mapped onto [0, 1] through their quantiles ``table`` (F, Q): piecewise
+    linear between quantiles, constant beyond the ends. Tied quantiles (a feature with few values)
+    map to the middle of the levels they span, so a two-valued feature stays two values."""
+    levels = np.linspace(0.0, 1.0, table.shape[1])
+    mapped = np.empty(features.shape, dtype=np.float64)
+    for column, row in enumerate(table):
+        values, first, counts = np.unique(row, return_index=True, return_counts=True)
+        middle = (levels[first] + levels[first + counts - 1]) / 2.0
+        mapped[..., column] = np.interp(features[..., column], values, middle) if len(values) > 1 else 0.5
+    return mapped

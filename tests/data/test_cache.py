@@ -58,3 +58,25 @@ def test_a_damaged_entry_is_parsed_again_and_rewritten(interaction_dir: Path, tm
     tracks_file.write_bytes(b"not arrow")
     pd.testing.assert_frame_equal(load_source(source, workspace).tracks, first.tracks)
     assert tracks_file.stat().st_size > 100, "rewritten"
+
+
+def test_a_source_file_that_is_gone_misses_the_cache_and_its_parse_names_it(interaction_dir: Path, tmp_path: Path) -> None:
+    from intent_core.data import load_source
+    from intent_core.data.cache import file_stats
+    from intent_core.errors import IntentError
+
+    folder = tmp_path / "copy"
+    shutil.copytree(interaction_dir, folder)
+    workspace = Workspace(tmp_path / "ws")
+    source = find_recording(folder, SCENARIO_FILE)
+    load_source(source, workspace)
+    vehicles = source.files["vehicles"]
+    assert file_stats(source)["vehicles"] == [vehicles.stat().st_size, vehicles.stat().st_mtime_ns]
+    vehicles.unlink()
+    assert file_stats(source)["vehicles"] == [-1, -1]
+    try:
+        load_source(source, workspace)
+    except IntentError as error:
+        assert vehicles.name in str(error)
+    else:
+        raise AssertionError("a recording whose file is gone loaded from the cache")

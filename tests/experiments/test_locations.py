@@ -79,10 +79,16 @@ def test_a_tiny_sweep_through_the_cli_writes_a_row_per_run_with_the_baselines_on
     assert list(results["held_out"]) == [101, 102]
     assert (results["error"] == "").all()
     assert (results["epochs"] == 1).all()
+    assert (results["networks"] == 1).all()
     for column in ("lstm_accuracy", "trees_accuracy", f"{TREES_ON_INPUTS}_accuracy", "kinematic_accuracy", "majority_accuracy"):
         assert results[column].between(0.0, 1.0).all(), column
     assert json.loads((out / "locations.json").read_text())["complete"] is True
     assert "## Accuracy within 3 s of the event" in (out / "locations.md").read_text()
+
+    # As shipped, each run is the preset's own ensemble (transfer: 3 networks).
+    assert main([*argv, "--force", "--as-shipped"]) == 0
+    shipped = read_location_results(out)
+    assert shipped is not None and (shipped["networks"] == 3).all() and (shipped["error"] == "").all()
 
     assert main([*argv, "--force", "--engine", "ray"]) == 1
     assert "--split location compares presets (--presets), on this machine" in capsys.readouterr().err

@@ -138,6 +138,20 @@ def _saved_model(folder: Path) -> IntentModel:
     return model
 
 
+def test_a_quantile_normalised_model_round_trips_and_predicts_the_same(tmp_path: Path) -> None:
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    train = rng.exponential(5.0, size=(50, 20, 5)).astype(np.float32)
+    network = IntentLSTM(ModelConfig(input_size=5, layers=1, units=8)).eval()
+    standardiser = Standardiser.fit(train, "quantile")
+    model = IntentModel(network=network, window=WindowConfig(feature_set="5"), standardiser=standardiser, training=TrainConfig())
+    model.save(tmp_path / "m")
+    loaded = IntentModel.load(tmp_path / "m")
+    assert loaded.standardiser == standardiser and loaded.standardiser.normalisation == "quantile"
+    windows = rng.exponential(50.0, size=(6, 20, 5)).astype(np.float32)  # mostly beyond the training range
+    np.testing.assert_allclose(loaded.predict_raw(windows), model.predict_raw(windows), atol=1e-6)
+
+
 def test_checkpoint_round_trip(tmp_path: Path) -> None:
     model = _saved_model(tmp_path / "m")
     loaded = IntentModel.load(tmp_path / "m")
@@ -198,6 +212,8 @@ def test_weights_load_without_executing_code(tmp_path: Path) -> None:
         (lambda c: c.update(features=["xCenter", "yCenter", "heading", "xVelocity", "latVelocity"]), "lists features"),
         (lambda c: c["normalisation"].update(std=[1.0, 0.0, 1.0, 1.0, 1.0]), "positive, finite deviations"),
         (lambda c: c["normalisation"].update(mean=[float("nan")] * 5), "finite means"),
+        (lambda c: c["normalisation"].update(quantiles=[[0.0, 1.0]] * 4), "must be 5 rows (one per feature)"),
+        (lambda c: c["normalisation"].update(quantiles=[[1.0, 0.0]] * 5), "finite, ascending values"),
         # #32: bounded before anything is allocated (a million-frame window took 95 s and 6.4 GB).
         (lambda c: c["window"].update(window_frames=1_000_000), "window_frames must be between 1 and 250 (10 s), got 1000000"),
         (lambda c: c["window"].update(window_frames=10**12), "window_frames must be between 1 and 250"),

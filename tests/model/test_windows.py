@@ -138,6 +138,54 @@ def test_standardiser_uses_only_what_it_is_fitted_on() -> None:
     assert constant.std == (1.0,)
 
 
+def test_quantile_normalisation_saturates_beyond_the_training_range() -> None:
+    # Training values 0..100 (uniform, frame by frame): the quantile map is the identity scaled
+    # to [0, 1], so 25 maps a quarter of the way up, and anything past 100 stays where 100 is.
+    train = np.linspace(0.0, 100.0, 10_001, dtype=np.float32).reshape(-1, 1, 1)
+    standardiser = Standardiser.fit(train, "quantile")
+    assert standardiser.normalisation == "quantile" and len(standardiser.quantiles[0]) == 201
+    mapped_sd = np.sqrt(1 / 12)  # a uniform on [0, 1]
+    probe = np.array([0.0, 25.0, 50.0, 100.0, 1_000.0, -50.0], dtype=np.float32).reshape(-1, 1, 1)
+    expected = (np.array([0.0, 0.25, 0.5, 1.0, 1.0, 0.0]) - 0.5) / mapped_sd
+    np.testing.assert_allclose(standardiser.transform(probe).ravel(), expected, atol=1e-3)
+    assert Standardiser.from_dict(standardiser.to_dict()) == standardiser
+    # Standard normalisation of the same data grows without bound.
+    assert Standardiser.fit(train).transform(probe).ravel()[4] > 20
+
+
+def test_quantile_normalisation_keeps_a_two_valued_feature_two_valued_and_orders_values() -> None:
+    rng = np.random.default_rng(3)
+    binary = (rng.random((400, 5, 1)) < 0.7).astype(np.float32)
+    skewed = rng.exponential(10.0, (400, 5, 1)).astype(np.float32)
+    standardiser = Standardiser.fit(np.concatenate([binary, skewed], axis=2), "quantile")
+    mapped = standardiser.transform(np.concatenate([binary, skewed], axis=2))
+    assert len(np.unique(mapped[..., 0])) == 2
+    assert mapped[..., 0][binary[..., 0] == 1].min() > mapped[..., 0][binary[..., 0] == 0].max()
+    order = np.argsort(skewed.ravel(), kind="stable")
+    assert (np.diff(mapped[..., 1].ravel()[order]) >= -1e-6).all(), "the map is monotone"
+    np.testing.assert_allclose(mapped.reshape(-1, 2).mean(axis=0), 0.0, atol=1e-4)
+    np.testing.assert_allclose(mapped.reshape(-1, 2).std(axis=0), 1.0, atol=1e-3)
+    constant = Standardiser.fit(np.ones((4, 2, 1), dtype=np.float32), "quantile")
+    assert constant.transform(np.full((1, 1, 1), 7.0, dtype=np.float32)).ravel().tolist() == [0.0]
+
+
+@pytest.mark.parametrize(
+    ("quantiles", "message"),
+    [
+        ([[0.0, 2.0, 1.0]], "ascending"),
+        ([[0.0, float("nan")]], "finite"),
+        ([[0.0, 1.0], [0.0, 1.0]], "1 rows"),
+        ([[0.0]], "2 to 1001"),
+        ("nope", "list of lists"),
+    ],
+)
+def test_standardiser_refuses_malformed_quantiles(quantiles: object, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        Standardiser.from_dict({"mean": [0.0], "std": [1.0], "quantiles": quantiles})
+    with pytest.raises(ValueError, match="Unknown normalisation"):
+        Standardiser.fit(np.zeros((2, 2, 1)), "rank")
+
+
 def test_window_config_validates_and_round_trips() -> None:
     config = WindowConfig(feature_set="7", window_frames=25, stride_frames=6, horizon_s=1.5)
     assert WindowConfig.from_dict(config.to_dict()) == config
