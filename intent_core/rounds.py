@@ -361,6 +361,11 @@ class ReviewRounds:
                 effective.get((annotator, role)), label, status=status, maneuver=maneuver, event_frame=event_frame, note=note,
                 where=f"Track {track_id} of recording {recording_id:02d}", round_name=name,
             )  # fmt: skip
+            own = effective.get((annotator, role))
+            if own is not None and {key: new[key] for key in own.values()} == own.values():
+                # The decision in force again (a key or click the browser delivered twice): a
+                # second row would count twice in the round's decisions and change nothing.
+                return own
             decision_id = _append(connection, name, (recording_id, track_id), annotator, role, now, new, audit_new={"role": role, **new})
             effective[(annotator, role)] = RoundDecision(
                 recording_id, track_id, annotator, role, new["status"], new["maneuver"], new["event_frame"], new["note"], now, decision_id

@@ -186,6 +186,22 @@ def test_single_tracks_are_final_at_once_and_undo_takes_a_decision_back(store: L
         rounds.decide("r", r_next, t_next, tracks["reviewers"][1][0], note="only a note")
 
 
+def test_the_decision_in_force_made_again_adds_no_row(store: LabelStore) -> None:
+    """A key press delivered twice recorded two identical decisions, and the round's decisions
+    export counted 28 rows for 27 decisions."""
+    rounds, tracks = _round(store, share=0.0)
+    r, t = int(tracks["recording_id"][0]), int(tracks["track_id"][0])
+    reviewer = tracks["reviewers"][0][0]
+    first = rounds.decide("r", r, t, reviewer, status="accepted")
+    again = rounds.decide("r", r, t, reviewer, status="accepted")
+    assert again == first and len(rounds.decision_rows("r")) == 1
+    changed = rounds.decide("r", r, t, reviewer, maneuver="u_turn")
+    assert changed.maneuver == "u_turn" and len(rounds.decision_rows("r")) == 2
+    rounds.decide("r", r, t, reviewer, status="accepted", maneuver=first.maneuver)  # back to the first: a new decision
+    assert len(rounds.decision_rows("r")) == 3
+    assert store.get(r, t).values["maneuver"] == first.maneuver
+
+
 def test_agreement_against_the_automatic_labels_and_provenance_counts(store: LabelStore) -> None:
     rounds, tracks = _round(store, share=1.0)
     auto = store.labels().set_index(["recordingId", "trackId"])
