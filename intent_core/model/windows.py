@@ -13,6 +13,7 @@ and it stays a plausible input after standardisation. The inference API pads the
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
@@ -252,11 +253,16 @@ class Standardiser:
             sample = flat[:: max(1, len(flat) // _QUANTILE_FIT_ROWS)]
             table = np.quantile(sample, np.linspace(0.0, 1.0, QUANTILE_POINTS), axis=0).T
             quantiles = tuple(tuple(float(v) for v in row) for row in table)
-            flat = _through_quantiles(flat, table)
+            flat = _through_quantiles(flat, _quantile_steps(table))
         mean = flat.mean(axis=0) if len(flat) else np.zeros(features.shape[-1])
         std = flat.std(axis=0) if len(flat) else np.ones(features.shape[-1])
         std = np.where(std > 1e-9, std, 1.0)
         return cls(mean=tuple(float(m) for m in mean), std=tuple(float(s) for s in std), quantiles=quantiles)
+
+    @cached_property
+    def _steps(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        # Once per standardiser, not on every transform (playback transforms every stretch).
+        return _quantile_steps(np.asarray(self.quantiles, dtype=np.float64))
 
     @property
     def normalisation(self) -> str:
@@ -266,7 +272,7 @@ class Standardiser:
     def transform(self, features: np.ndarray) -> np.ndarray:
         """Standardised copies (float32) of features (..., F)."""
         if self.quantiles:
-            features = _through_quantiles(features, np.asarray(self.quantiles, dtype=np.float64))
+            features = _through_quantiles(features, self._steps)
         mean = np.asarray(self.mean, dtype=np.float32)
         std = np.asarray(self.std, dtype=np.float32)
         return ((features - mean) / std).astype(np.float32)
@@ -306,14 +312,22 @@ class Standardiser:
         return cls(mean=mean, std=std, quantiles=quantiles)
 
 
-def _through_quantiles(features: np.ndarray, table: np.ndarray) -> np.ndarray:
-    """Features (..., F) mapped onto [0, 1] through their quantiles ``table`` (F, Q): piecewise
-    linear between quantiles, constant beyond the ends. Tied quantiles (a feature with few values)
-    map to the middle of the levels they span, so a two-valued feature stays two values."""
+def _quantile_steps(table: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per feature of a quantiles ``table`` (F, Q), the distinct quantile values and the level in
+    [0, 1] each maps to. Tied quantiles (a feature with few values) map to the middle of the levels
+    they span, so a two-valued feature stays two values."""
     levels = np.linspace(0.0, 1.0, table.shape[1])
-    mapped = np.empty(features.shape, dtype=np.float64)
-    for column, row in enumerate(table):
+    steps = []
+    for row in table:
         values, first, counts = np.unique(row, return_index=True, return_counts=True)
-        middle = (levels[first] + levels[first + counts - 1]) / 2.0
+        steps.append((values, (levels[first] + levels[first + counts - 1]) / 2.0))
+    return steps
+
+
+def _through_quantiles(features: np.ndarray, steps: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    """Features (..., F) mapped onto [0, 1] through their :func:`_quantile_steps`: piecewise
+    linear between quantiles, constant beyond the ends."""
+    mapped = np.empty(features.shape, dtype=np.float64)
+    for column, (values, middle) in enumerate(steps):
         mapped[..., column] = np.interp(features[..., column], values, middle) if len(values) > 1 else 0.5
     return mapped
