@@ -8,9 +8,11 @@ transition overrides it.
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import shutil
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
@@ -190,6 +192,82 @@ class Roadmap:
             index=pd.Index(ids, name="entry"),
             columns=pd.Index(ids, name="exit"),
         )
+
+    # Edits (the Roads page's): each returns a new, validated roadmap and leaves this one as it is.
+
+    @classmethod
+    def empty(cls, location_id: int) -> Roadmap:
+        """A roadmap of ``location_id`` without roads."""
+        return cls(location_id=location_id, roads=[])
+
+    def _edited(self, change: Callable[[dict[str, Any]], None]) -> Roadmap:
+        data = copy.deepcopy(self.to_dict())
+        change(data)
+        return Roadmap.from_dict(data, source="the edited roadmap")  # raises RoadmapError
+
+    def _road_dict(self, data: dict[str, Any], road_id: str) -> dict[str, Any]:
+        for road in data["roads"]:
+            if road["id"] == road_id:
+                return dict(road)
+        raise RoadmapError(
+            f"No road {road_id!r} in the roadmap of location {self.location_id} (it has {', '.join(self.road_ids) or 'none'})."
+        )
+
+    def with_road(self, road_id: str, polygon: Sequence[Sequence[float]], heading: HeadingRange) -> Roadmap:
+        """This roadmap with a new road after the others; RoadmapError for a bad or taken name."""
+        return self._edited(
+            lambda data: data["roads"].append({"id": road_id.strip(), "polygon": [list(p) for p in polygon], "heading": heading.to_list()})
+        )
+
+    def with_road_changed(self, road_id: str, *, new_id: str | None = None, heading: Sequence[float] | None = None) -> Roadmap:
+        """Road ``road_id`` renamed (the transitions follow the new name) and/or given a new heading range."""
+
+        def change(data: dict[str, Any]) -> None:
+            self._road_dict(data, road_id)  # RoadmapError when there is no such road
+            road = next(r for r in data["roads"] if r["id"] == road_id)
+            if heading is not None:
+                road["heading"] = [float(value) for value in heading]
+            if new_id is not None and new_id.strip() != road_id:
+                road["id"] = new_id.strip()
+                for transition in data["transitions"]:
+                    for end in ("from", "to"):
+                        if transition[end] == road_id:
+                            transition[end] = road["id"]
+
+        return self._edited(change)
+
+    def with_road_copied(self, road_id: str) -> Roadmap:
+        """A copy of road ``road_id`` added under the first free name ``<id>_2``, ``<id>_3``, ..."""
+
+        def change(data: dict[str, Any]) -> None:
+            road = copy.deepcopy(self._road_dict(data, road_id))
+            number = 2
+            while f"{road_id}_{number}" in self.road_ids:
+                number += 1
+            road["id"] = f"{road_id}_{number}"
+            data["roads"].append(road)
+
+        return self._edited(change)
+
+    def without_road(self, road_id: str) -> Roadmap:
+        """This roadmap without road ``road_id`` and the transitions that name it."""
+
+        def change(data: dict[str, Any]) -> None:
+            self._road_dict(data, road_id)
+            data["roads"] = [r for r in data["roads"] if r["id"] != road_id]
+            data["transitions"] = [t for t in data["transitions"] if road_id not in (t["from"], t["to"])]
+
+        return self._edited(change)
+
+    def with_transition(self, entry_road: str, exit_road: str, maneuver: str | None) -> Roadmap:
+        """The (entry, exit) pair's maneuver overridden, or with ``None`` given back to the geometry."""
+
+        def change(data: dict[str, Any]) -> None:
+            data["transitions"] = [t for t in data["transitions"] if (t["from"], t["to"]) != (entry_road, exit_road)]
+            if maneuver is not None:
+                data["transitions"].append({"from": entry_road, "to": exit_road, "maneuver": maneuver})
+
+        return self._edited(change)
 
     # Serialisation -------------------------------------------------------------------------
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import json
+from collections.abc import Callable
 
 import numpy as np
 import pandas as pd
@@ -22,14 +23,9 @@ from ui.figures import background_data_uri
 from ui.navigation import ensure_app_navigation
 from ui.road_figures import heading_rose, region_map_figure
 from ui.roads import (
-    add_road,
-    delete_road,
-    duplicate_road,
     empty_roadmap,
     lasso_to_polygon,
     region_form_key,
-    set_transition,
-    update_road,
 )
 from ui.state import escape_markdown
 
@@ -56,12 +52,12 @@ def _set_work(data: dict) -> None:
     st.session_state[version_key] = st.session_state.get(version_key, 0) + 1
 
 
-def _apply(change, *args, **kwargs) -> None:
-    """Run one edit on the working roadmap; a rejected edit leaves it untouched."""
+def _apply(edit: Callable[[Roadmap], Roadmap]) -> None:
+    """Run one edit (a Roadmap method) on the working roadmap; a rejected edit leaves it untouched."""
     try:
-        _set_work(change(st.session_state[work_key], *args, **kwargs))
+        _set_work(edit(Roadmap.from_dict(copy.deepcopy(st.session_state[work_key]), source="the edited roadmap")).to_dict())
         state.flash("rd", "success", "Roadmap updated (not saved yet).")
-    except (RoadmapError, ValueError, StopIteration) as error:
+    except (RoadmapError, ValueError) as error:
         state.flash("rd", "error", str(error))
 
 
@@ -72,7 +68,8 @@ def _add_pending() -> None:
     if not str(session.get("rd_name", "")).strip():
         state.flash("rd", "error", "Name the region first (for example N_in).")
         return
-    _apply(add_road, session["rd_name"], session["rd_pending"], HeadingRange(float(session["rd_lo"]), float(session["rd_hi"])))
+    heading = HeadingRange(float(session["rd_lo"]), float(session["rd_hi"]))
+    _apply(lambda roadmap: roadmap.with_road(session["rd_name"], session["rd_pending"], heading))
     if session.get("rd_message", ("",))[0] == "success":  # the edit was taken (state.flash's slot)
         _forget_pending()
 
@@ -85,7 +82,8 @@ def _forget_pending() -> None:
 
 def _apply_region_edit(chosen: str, form: str) -> None:
     session = st.session_state
-    _apply(update_road, chosen, id=session[f"rd_rename_{form}"], heading=(session[f"rd_lo_{form}"], session[f"rd_hi_{form}"]))
+    new_id, heading = session[f"rd_rename_{form}"], (session[f"rd_lo_{form}"], session[f"rd_hi_{form}"])
+    _apply(lambda roadmap: roadmap.with_road_changed(chosen, new_id=new_id, heading=heading))
 
 
 def _save() -> None:
@@ -125,7 +123,8 @@ def _start_from_map() -> None:
 def _set_transition() -> None:
     session = st.session_state
     maneuver = session["rd_t_maneuver"]
-    _apply(set_transition, session["rd_t_entry"], session["rd_t_exit"], None if maneuver == "(geometry)" else maneuver)
+    entry, exit_ = session["rd_t_entry"], session["rd_t_exit"]
+    _apply(lambda roadmap: roadmap.with_transition(entry, exit_, None if maneuver == "(geometry)" else maneuver))
 
 
 st.caption(
@@ -249,8 +248,8 @@ with side:
         # Callbacks: one run per click (the edit, then the page drawn with it), reading the boxes
         # when the button is pressed.
         buttons[0].button("Apply", key="rd_apply", type="primary", on_click=_apply_region_edit, args=(chosen, form))
-        buttons[1].button("Duplicate", key="rd_duplicate", on_click=_apply, args=(duplicate_road, chosen))
-        buttons[2].button("Delete", key="rd_delete", on_click=_apply, args=(delete_road, chosen))
+        buttons[1].button("Duplicate", key="rd_duplicate", on_click=_apply, args=(lambda roadmap: roadmap.with_road_copied(chosen),))
+        buttons[2].button("Delete", key="rd_delete", on_click=_apply, args=(lambda roadmap: roadmap.without_road(chosen),))
     else:
         st.info("No region yet: draw the first one with the lasso.")
 

@@ -238,3 +238,36 @@ def test_the_workspace_roadmap_of_a_location_wins_over_the_data_folders(tmp_path
     (workspace.roadmaps_dir / "location_101.roadmap.json").write_text("{}")
     assert find_roadmap_path(101, data, workspace) == workspace.roadmaps_dir / "location_101.roadmap.json"
     assert find_roadmap_path(102, data, workspace) is None
+
+
+def test_edits_keep_the_roadmap_valid_and_leave_the_original_as_it_was() -> None:
+    square = [[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]]
+    roadmap = Roadmap.empty(5).with_road("A_in", square, HeadingRange(350, 10)).with_road(" B_out ", square, HeadingRange(80, 100))
+    roadmap = roadmap.with_transition("A_in", "B_out", "u_turn")
+    assert roadmap.road_ids == ["A_in", "B_out"] and roadmap.maneuver("A_in", "B_out") == "u_turn"
+    renamed = roadmap.with_road_changed("A_in", new_id="A_entry", heading=(340, 20))
+    assert renamed.to_dict()["transitions"] == [{"from": "A_entry", "to": "B_out", "maneuver": "u_turn"}]
+    assert renamed.road("A_entry").heading == HeadingRange(340, 20)
+    copied = renamed.with_road_copied("B_out").with_road_copied("B_out")
+    assert copied.road_ids == ["A_entry", "B_out", "B_out_2", "B_out_3"]
+    assert copied.road("B_out_3").polygon == copied.road("B_out").polygon
+    removed = copied.without_road("B_out")
+    assert removed.transitions == [] and "B_out" not in removed.road_ids
+    assert roadmap.with_transition("A_in", "B_out", None).maneuver("A_in", "B_out") == "left"
+    with pytest.raises(RoadmapError, match="appears twice"):
+        roadmap.with_road("A_in", square, HeadingRange(0, 10))
+    with pytest.raises(RoadmapError, match="outside"):
+        roadmap.with_road_changed("A_in", heading=(0, 400))
+    with pytest.raises(RoadmapError, match=r"No road 'C_in' in the roadmap of location 5 \(it has A_in, B_out\)"):
+        roadmap.without_road("C_in")
+    assert roadmap.road("A_in").heading == HeadingRange(350, 10) and roadmap.road_ids == ["A_in", "B_out"], "edits copy"
+
+
+def test_an_edit_keeps_the_keys_the_roadmap_does_not_know() -> None:
+    square = [[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]]
+    data = Roadmap.empty(5).with_road("A_in", square, HeadingRange(0, 10)).to_dict()
+    data["fromMap"] = {"source": "x.osm"}
+    data["roads"][0]["lanelets"] = [12, 13]
+    edited = Roadmap.from_dict(data).with_road_copied("A_in").with_road_changed("A_in", heading=(5, 15))
+    assert edited.extra["fromMap"] == {"source": "x.osm"}
+    assert edited.road("A_in").extra["lanelets"] == [12, 13] and edited.road("A_in_2").extra["lanelets"] == [12, 13]

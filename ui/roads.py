@@ -1,13 +1,13 @@
-"""Pure helpers of the road editor: lasso paths to polygons, and edits of a roadmap's dict form."""
+"""Pure helpers of the road editor: lasso paths to polygons and the forms' keys (the edits are
+:class:`~intent_core.roadmap.Roadmap` methods)."""
 
 from __future__ import annotations
 
-import copy
 from typing import Any, Final
 
 import shapely
 
-from intent_core.roadmap import ROADMAP_FORMAT, HeadingRange, Roadmap
+from intent_core.roadmap import Roadmap
 
 SIMPLIFY_TOLERANCE_M: Final[float] = 0.3
 MAX_VERTICES: Final[int] = 40
@@ -43,62 +43,5 @@ def region_form_key(road_id: str, version: int) -> str:
 
 
 def empty_roadmap(location_id: int) -> dict[str, Any]:
-    """A roadmap of a location without roads, as the editor's dict."""
-    return {"format": ROADMAP_FORMAT, "locationId": location_id, "roads": [], "transitions": []}
-
-
-def _checked(data: dict[str, Any]) -> dict[str, Any]:
-    Roadmap.from_dict(copy.deepcopy(data), source="the edited roadmap")  # raises RoadmapError
-    return data
-
-
-def add_road(data: dict[str, Any], road_id: str, polygon: list[list[float]], heading: HeadingRange) -> dict[str, Any]:
-    """The roadmap with a new road; RoadmapError for a bad or taken name."""
-    new = copy.deepcopy(data)
-    new["roads"].append({"id": road_id.strip(), "polygon": polygon, "heading": heading.to_list()})
-    return _checked(new)
-
-
-def update_road(data: dict[str, Any], road_id: str, **changes: Any) -> dict[str, Any]:
-    """Rename (``id``) or set ``heading``; a rename follows into the transitions."""
-    new = copy.deepcopy(data)
-    road = next(r for r in new["roads"] if r["id"] == road_id)
-    if "heading" in changes:
-        road["heading"] = list(changes["heading"])
-    if "id" in changes and changes["id"] != road_id:
-        road["id"] = changes["id"].strip()
-        for transition in new.get("transitions", []):
-            for end in ("from", "to"):
-                if transition[end] == road_id:
-                    transition[end] = road["id"]
-    return _checked(new)
-
-
-def duplicate_road(data: dict[str, Any], road_id: str) -> dict[str, Any]:
-    """The roadmap with a copy of a road under a free name."""
-    new = copy.deepcopy(data)
-    road = copy.deepcopy(next(r for r in new["roads"] if r["id"] == road_id))
-    existing = {r["id"] for r in new["roads"]}
-    number = 2
-    while f"{road_id}_{number}" in existing:
-        number += 1
-    road["id"] = f"{road_id}_{number}"
-    new["roads"].append(road)
-    return _checked(new)
-
-
-def delete_road(data: dict[str, Any], road_id: str) -> dict[str, Any]:
-    """The roadmap without a road (and the transitions naming it)."""
-    new = copy.deepcopy(data)
-    new["roads"] = [r for r in new["roads"] if r["id"] != road_id]
-    new["transitions"] = [t for t in new.get("transitions", []) if road_id not in (t["from"], t["to"])]
-    return _checked(new)
-
-
-def set_transition(data: dict[str, Any], entry: str, exit_: str, maneuver: str | None) -> dict[str, Any]:
-    """Set (or with None remove) the override of one (entry, exit) pair."""
-    new = copy.deepcopy(data)
-    new["transitions"] = [t for t in new.get("transitions", []) if (t["from"], t["to"]) != (entry, exit_)]
-    if maneuver is not None:
-        new["transitions"].append({"from": entry, "to": exit_, "maneuver": maneuver})
-    return _checked(new)
+    """A roadmap of a location without roads, as the editor's working dict."""
+    return Roadmap.empty(location_id).to_dict()

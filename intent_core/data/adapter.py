@@ -3,7 +3,10 @@
 inD (``ind.py``), rounD and uniD (``levelx.py``) and INTERACTION (``interaction.py``) are its
 subclasses; a further dataset is one more (one module and one line in
 :mod:`intent_core.data.registry`), and the rest of the package only talks to
-:class:`DatasetAdapter`.
+:class:`DatasetAdapter`. What an adapter gets for free: the CSV reader
+(:mod:`~intent_core.data.csvio`), the parse cache (:func:`~intent_core.data.cache.cached_parse`),
+and in :meth:`DatasetAdapter.assemble` the canonical schema's check
+(:mod:`~intent_core.data.schema`) and the agent types from its ``class_map``.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from typing import TYPE_CHECKING, ClassVar
 
 from intent_core.data.agents import AGENT_TYPE_COLUMN, AgentType, agent_types
 from intent_core.data.recording import Recording, RecordingMeta
+from intent_core.data.schema import TRACKS_COLUMNS, TRACKS_META_COLUMNS, conform_table
 from intent_core.errors import DatasetFolderError
 
 if TYPE_CHECKING:
@@ -91,8 +95,12 @@ class DatasetAdapter(ABC):
         background_path: Path | None,
         warnings: list[str],
     ) -> Recording:
-        """The loaded recording as :meth:`load` returns it: tracksMeta given its ``agentType``
-        column from ``class_map``, and a warning (naming ``tracks_file``) when it has no tracks."""
+        """The loaded recording as :meth:`load` returns it: both tables checked against the
+        canonical schema and given its types (a DataFormatError naming ``tracks_file`` otherwise),
+        tracksMeta given its ``agentType`` column from ``class_map``, and a warning when it has no
+        tracks."""
+        tracks = conform_table(tracks, TRACKS_COLUMNS, tracks_file, "tracks")
+        tracks_meta = conform_table(tracks_meta, TRACKS_META_COLUMNS, tracks_file, "tracksMeta")
         if tracks_meta.empty:
             warnings = [*warnings, f"{tracks_file.name}: no tracks (the recording is empty)."]
         return Recording(

@@ -1,36 +1,34 @@
-"""The inD adapter: find, parse, validate and cache inD-format recordings.
+"""The inD adapter: inD's facts, its files and their cross-checks.
 
-Parsing uses pyarrow's multi-threaded CSV reader. Every check is vectorised over the rows; a row
-number is only searched for once a check has failed. A validated recording is cached in the
-workspace by the shared parse cache (:mod:`intent_core.data.cache`, keyed by the source files'
-size and modification time), so a reload skips both parsing and validation.
+The files are read by the shared reader (:mod:`intent_core.data.csvio`) against the canonical
+columns (:mod:`intent_core.data.schema`: inD's files are those tables). What is inD's own lives
+here: the file names, the frame-rate and scale bounds, the checks of one file against another
+(tracks against tracksMeta, frames against the duration) and the background PNG. A validated
+recording is kept by the shared parse cache (:mod:`intent_core.data.cache`), so a reload skips both
+parsing and validation.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import re
-from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, ClassVar, Final, Literal
+from typing import TYPE_CHECKING, ClassVar, Final
 
 import numpy as np
 import pandas as pd
-import pyarrow as pa
-import pyarrow.csv as pa_csv
 
 from intent_core.data.adapter import DatasetAdapter, RecordingSource
 from intent_core.data.agents import AgentType, agent_types, is_vulnerable
 from intent_core.data.cache import ParsedTables, cached_parse
+from intent_core.data.csvio import FIRST_DATA_LINE, first_index, line_of, member, parse_file, refuse_first
 from intent_core.data.recording import Recording, RecordingMeta, track_runs
+from intent_core.data.schema import RECORDING_META_COLUMNS, TRACKS_COLUMNS, TRACKS_META_COLUMNS
 from intent_core.errors import DataFormatError, DatasetFolderError
-from intent_core.fileio import first_non_utf8_line
 
 if TYPE_CHECKING:
     from intent_core.maps.lanelet_map import LaneletMap
 
-ColumnKind = Literal["int", "float", "str"]
 
 IND_FRAME_RATE_HZ: Final[float] = 25.0
 """inD's nominal frame rate; the authoritative value is each recording's ``frameRate``."""
@@ -46,77 +44,6 @@ IND_LOCATION_NAMES: Final[dict[int, str]] = {1: "Bendplatz", 2: "Frankenburg", 3
 """inD's four intersections, by locationId."""
 
 
-@dataclass(frozen=True)
-class ColumnSpec:
-    """One column of an inD file: its kind and whether every value must be present and finite."""
-
-    name: str
-    kind: ColumnKind
-    required_finite: bool = True
-    single_precision: bool = False
-    """A float kept as float32 (7 significant digits): half the memory, for quantities that a
-    drone's tracker measures far less precisely than that (headings, sizes, velocities,
-    accelerations). Positions stay float64."""
-
-    @property
-    def arrow_type(self) -> pa.DataType:
-        """The type this column is parsed to and kept as."""
-        if self.kind == "int":
-            return pa.int64()
-        if self.kind == "float":
-            return pa.float32() if self.single_precision else pa.float64()
-        return pa.string()
-
-
-TRACKS_COLUMNS: Final[tuple[ColumnSpec, ...]] = (
-    ColumnSpec("recordingId", "int"),
-    ColumnSpec("trackId", "int"),
-    ColumnSpec("frame", "int"),
-    ColumnSpec("trackLifetime", "int"),
-    ColumnSpec("xCenter", "float"),
-    ColumnSpec("yCenter", "float"),
-    ColumnSpec("heading", "float", single_precision=True),
-    ColumnSpec("width", "float", single_precision=True),
-    ColumnSpec("length", "float", single_precision=True),
-    ColumnSpec("xVelocity", "float", single_precision=True),
-    ColumnSpec("yVelocity", "float", single_precision=True),
-    ColumnSpec("xAcceleration", "float", single_precision=True),
-    ColumnSpec("yAcceleration", "float", single_precision=True),
-    ColumnSpec("lonVelocity", "float", single_precision=True),
-    ColumnSpec("latVelocity", "float", single_precision=True),
-    ColumnSpec("lonAcceleration", "float", single_precision=True),
-    ColumnSpec("latAcceleration", "float", single_precision=True),
-)
-
-TRACKS_META_COLUMNS: Final[tuple[ColumnSpec, ...]] = (
-    ColumnSpec("recordingId", "int"),
-    ColumnSpec("trackId", "int"),
-    ColumnSpec("initialFrame", "int"),
-    ColumnSpec("finalFrame", "int"),
-    ColumnSpec("numFrames", "int"),
-    ColumnSpec("width", "float"),
-    ColumnSpec("length", "float"),
-    ColumnSpec("class", "str"),
-)
-
-RECORDING_META_COLUMNS: Final[tuple[ColumnSpec, ...]] = (
-    ColumnSpec("recordingId", "int"),
-    ColumnSpec("locationId", "int"),
-    ColumnSpec("frameRate", "float"),
-    ColumnSpec("speedLimit", "float", required_finite=False),
-    ColumnSpec("weekday", "str", required_finite=False),
-    ColumnSpec("startTime", "str", required_finite=False),
-    ColumnSpec("duration", "float", required_finite=False),
-    ColumnSpec("numTracks", "int", required_finite=False),
-    ColumnSpec("numVehicles", "int", required_finite=False),
-    ColumnSpec("numVRUs", "int", required_finite=False),
-    ColumnSpec("latLocation", "float", required_finite=False),
-    ColumnSpec("lonLocation", "float", required_finite=False),
-    ColumnSpec("xUtmOrigin", "float", required_finite=False),
-    ColumnSpec("yUtmOrigin", "float", required_finite=False),
-    ColumnSpec("orthoPxToMeter", "float"),
-)
-
 FILE_KINDS: Final[tuple[str, ...]] = ("recordingMeta", "tracksMeta", "tracks")
 BACKGROUND_KIND: Final[str] = "background"
 _FILE_PATTERN: Final[re.Pattern[str]] = re.compile(r"^(\d{2})_(recordingMeta|tracksMeta|tracks)\.csv$")
@@ -126,8 +53,6 @@ _CACHE_FORMAT_VERSION: Final[int] = 4
 MIN_FRAME_RATE_HZ: Final[float] = 1.0
 MAX_FRAME_RATE_HZ: Final[float] = 120.0
 MAX_ORTHO_PX_TO_METER: Final[float] = 1.0
-MAX_EXACT_INTEGER: Final[int] = 2**53
-"""Largest integer a float64 holds exactly; ids and frames beyond it cannot be real."""
 MAX_RECORDING_S: Final[float] = 24 * 3600.0
 """Longest recording accepted when the meta gives no duration (inD's are about 15–20 minutes)."""
 FRAME_SLACK_S: Final[float] = 1.0
@@ -135,218 +60,27 @@ FRAME_SLACK_S: Final[float] = 1.0
 MAX_BACKGROUND_PIXELS: Final[int] = 64_000_000
 """Largest background image opened (inD's are about 1.5 megapixels); more is a decompression bomb."""
 _PNG_SIGNATURE: Final[bytes] = b"\x89PNG\r\n\x1a\n"
-_FIRST_DATA_LINE: Final[int] = 2  # line 1 is the header
-
-
-def _line_of(row_index: int) -> int:
-    return row_index + _FIRST_DATA_LINE
-
-
-def _arrow_types(specs: tuple[ColumnSpec, ...]) -> dict[str, pa.DataType]:
-    """The column types to parse with: each column's own (int64, float32 or float64, string)."""
-    return {spec.name: spec.arrow_type for spec in specs}
-
-
-def _read_csv_table(path: Path, specs: tuple[ColumnSpec, ...] = ()) -> pa.Table:
-    """Parse a CSV with pyarrow, turning every failure into one DataFormatError.
-
-    With the expected columns' types given, pyarrow skips type inference: a cold parse of 1M rows
-    takes 0.32 s instead of 0.68 s, as fast as ``pandas.read_csv``. A value that does not convert
-    (text in a number column, a fraction in an integer one) makes it read again untyped, so the
-    checks below can name the bad line instead of pyarrow's generic conversion error."""
-    if specs:
-        try:
-            return _read_csv_table_with(path, pa_csv.ConvertOptions(strings_can_be_null=True, column_types=_arrow_types(specs)))
-        except DataFormatError:
-            pass
-    return _read_csv_table_with(path, pa_csv.ConvertOptions(strings_can_be_null=True))
-
-
-def _read_csv_table_with(path: Path, convert_options: pa_csv.ConvertOptions) -> pa.Table:
-    """One pyarrow parse of ``path``; every failure is one DataFormatError."""
-    if not path.is_file():
-        raise DataFormatError(path, f"file not found in {path.parent} (expected it beside the other files of the recording)")
-    with path.open("rb") as handle:
-        head = handle.read(4096)
-    if not head.strip():
-        raise DataFormatError(path, "the file is empty (expected a header line and data rows)")
-    try:
-        table = pa_csv.read_csv(
-            path, read_options=pa_csv.ReadOptions(use_threads=True, block_size=1 << 22), convert_options=convert_options
-        )
-    except (pa.ArrowInvalid, pa.ArrowTypeError, UnicodeDecodeError) as error:
-        _refuse_non_utf8(path)
-        detail = str(error).strip().splitlines()[0]
-        raise DataFormatError(path, f"not a readable CSV file ({detail})") from None
-    # pyarrow reads a column with bytes that are not UTF-8 as binary instead of failing, and a
-    # header with such bytes fails only when its names are decoded.
-    try:
-        binary = any(pa.types.is_binary(field.type) or pa.types.is_large_binary(field.type) for field in table.schema)
-        table.column_names  # noqa: B018 - decoding the header is the check
-    except UnicodeDecodeError:
-        binary = True
-    if binary:
-        _refuse_non_utf8(path)
-        raise DataFormatError(path, "holds binary data (expected UTF-8 CSV text)")
-    return table
-
-
-def _refuse_non_utf8(path: Path) -> None:
-    line = first_non_utf8_line(path)
-    if line is not None:
-        raise DataFormatError(path, "bytes that are not UTF-8 text (inD files are UTF-8 CSV)", line=line)
-
-
-MAX_LOOKUP_ID: Final[int] = 50_000_000
-"""Up to this id, membership is one table lookup per row (np.isin sorts all the rows instead)."""
-
-
-def _member(values: np.ndarray, allowed: np.ndarray) -> np.ndarray:
-    """``np.isin(values, allowed)`` for integer ids, shape (N,), by a lookup table when the ids are
-    small non-negative numbers (track ids are): 1M rows in a few milliseconds instead of 40."""
-    if len(allowed) == 0 or len(values) == 0:
-        return np.zeros(len(values), dtype=bool)
-    low, high = int(allowed.min()), int(allowed.max())
-    if low < 0 or high > MAX_LOOKUP_ID:
-        return np.isin(values, allowed)
-    table = np.zeros(high + 2, dtype=bool)
-    table[allowed] = True
-    # Anything outside 0..high looks up the always-False last slot.
-    index = np.where((values >= 0) & (values <= high), values, high + 1)
-    return table[index]
-
-
-def _first_index(mask: np.ndarray) -> int:
-    return int(np.flatnonzero(mask)[0])
-
-
-def _refuse_first(path: Path, bad: np.ndarray, problem: Callable[[int], str], column: str) -> None:
-    """Raise for the first row where ``bad`` holds: ``problem(row)`` is the sentence, with its line."""
-    if bad.any():
-        index = _first_index(bad)
-        raise DataFormatError(path, problem(index), column=column, line=_line_of(index))
-
-
-def _is_parsed(column: pa.ChunkedArray, spec: ColumnSpec) -> bool:
-    """Whether the typed read already gave a numeric column its final type with every value present:
-    then only its finiteness is left to check, after the one conversion to pandas."""
-    return spec.kind != "str" and column.type == spec.arrow_type and column.null_count == 0
-
-
-def _check_finite(path: Path, values: np.ndarray, spec: ColumnSpec) -> None:
-    """A DataFormatError naming the first NaN or infinite value of a column that must be finite."""
-    if spec.required_finite and values.dtype.kind == "f":
-        non_finite = ~np.isfinite(values)
-        if non_finite.any():
-            index = _first_index(non_finite)
-            found = "an empty or NaN value" if np.isnan(values[index]) else f"{values[index]}"
-            raise DataFormatError(path, f"expected a finite number, found {found}", column=spec.name, line=_line_of(index))
-
-
-def _coerce_column(path: Path, column: pa.ChunkedArray, spec: ColumnSpec) -> np.ndarray:
-    """One column that the typed read could not give its final type (text, an untyped read, empty
-    cells) as a numpy array of its kind, or a DataFormatError naming the first bad line."""
-    if spec.kind == "str":
-        values = column.cast(pa.string()).to_numpy(zero_copy_only=False)
-        if spec.required_finite:
-            missing = pd.isna(values) | (pd.Series(values, dtype=object).astype(str).str.strip() == "").to_numpy()
-            if missing.any():
-                raise DataFormatError(path, "empty value (expected text)", column=spec.name, line=_line_of(_first_index(missing)))
-        return np.where(pd.isna(values), "", values).astype(object)
-
-    if (pa.types.is_integer(column.type) or pa.types.is_floating(column.type)) and column.null_count == 0:
-        values = column.to_numpy()
-        if pa.types.is_integer(column.type):
-            # Integers are finite and integral by construction: nothing left to check.
-            return np.asarray(
-                values.astype(np.int64, copy=False) if spec.kind == "int" else values.astype(spec.arrow_type.to_pandas_dtype())
-            )
-        values = values.astype(np.float64, copy=False)
-    elif pa.types.is_string(column.type) or pa.types.is_large_string(column.type):
-        text = pd.Series(column.to_numpy(zero_copy_only=False), dtype=object)
-        numbers = pd.to_numeric(text, errors="coerce")
-        bad = (numbers.isna() & text.notna()).to_numpy()
-        if bad.any():
-            index = _first_index(bad)
-            raise DataFormatError(
-                path,
-                f"expected a number, found {text.iloc[index]!r}",
-                column=spec.name,
-                line=_line_of(index),
-            )
-        values = numbers.to_numpy(dtype=float)
-    elif pa.types.is_null(column.type):
-        values = np.full(len(column), np.nan)
-    elif pa.types.is_integer(column.type) or pa.types.is_floating(column.type) or pa.types.is_boolean(column.type):
-        values = column.to_numpy(zero_copy_only=False).astype(float)
-    else:
-        raise DataFormatError(path, f"expected numbers, found values of type {column.type}", column=spec.name)
-
-    _check_finite(path, values, spec)
-    if spec.kind == "int":
-        fractional = np.isfinite(values) & (values != np.round(values))
-        if fractional.any():
-            index = _first_index(fractional)
-            raise DataFormatError(path, f"expected an integer, found {values[index]}", column=spec.name, line=_line_of(index))
-        huge = np.isfinite(values) & (np.abs(values) > MAX_EXACT_INTEGER)
-        if huge.any():
-            index = _first_index(huge)
-            raise DataFormatError(
-                path, f"integer {values[index]:.0f} is too large (at most {MAX_EXACT_INTEGER})", column=spec.name, line=_line_of(index)
-            )
-        if spec.required_finite:
-            return np.asarray(values.astype(np.int64))
-    return np.asarray(values.astype(spec.arrow_type.to_pandas_dtype()) if spec.kind == "float" else values)
-
-
-def _parse_file(path: Path, specs: tuple[ColumnSpec, ...], format_name: str = "inD") -> pd.DataFrame:
-    """Read a CSV, check its schema and return it typed, extra columns kept after the known ones."""
-    table = _read_csv_table(path, specs)
-    names = table.column_names
-    missing = [spec.name for spec in specs if spec.name not in names]
-    if missing:
-        expected = ", ".join(spec.name for spec in specs)
-        raise DataFormatError(
-            path,
-            f"missing column{'s' if len(missing) > 1 else ''} {', '.join(repr(m) for m in missing)} "
-            f"(expected the {format_name} columns {expected})",
-        )
-    known = {spec.name for spec in specs}
-    table = table.select([*(spec.name for spec in specs), *(name for name in names if name not in known)])
-    for index, spec in enumerate(specs):
-        column = table.column(index)
-        if not _is_parsed(column, spec):
-            values = _coerce_column(path, column, spec)
-            table = table.set_column(index, spec.name, pa.array(values, type=pa.string()) if values.dtype == object else pa.array(values))
-    # The one copy of the data: one block per column (pandas wraps the arrays instead of copying
-    # them into 2-D blocks), each arrow column freed as soon as it is converted.
-    frame = table.to_pandas(split_blocks=True, self_destruct=True)
-    del table
-    for spec in specs:
-        if spec.kind == "float":
-            _check_finite(path, frame[spec.name].to_numpy(), spec)
-    return frame
 
 
 def _check_single_recording_id(path: Path, frame: pd.DataFrame, expected: int, meta_path: Path) -> None:
     ids = frame["recordingId"].to_numpy()
     differs = ids != expected
     if differs.any():
-        index = _first_index(differs)
+        index = first_index(differs)
         raise DataFormatError(
             path,
             f"recordingId {ids[index]} differs from recordingId {expected} in {meta_path.name}",
             column="recordingId",
-            line=_line_of(index),
+            line=line_of(index),
         )
 
 
 def _parse_recording_meta(path: Path) -> RecordingMeta:
-    frame = _parse_file(path, RECORDING_META_COLUMNS)
+    frame = parse_file(path, RECORDING_META_COLUMNS)
     if len(frame) == 0:
         raise DataFormatError(path, "no data row (expected one row describing the recording)")
     if len(frame) > 1:
-        raise DataFormatError(path, f"{len(frame)} data rows (expected exactly one)", line=_line_of(1))
+        raise DataFormatError(path, f"{len(frame)} data rows (expected exactly one)", line=line_of(1))
     row = frame.iloc[0]
     for column in ("frameRate", "orthoPxToMeter"):
         if not row[column] > 0:
@@ -391,19 +125,19 @@ def _parse_recording_meta(path: Path) -> RecordingMeta:
 def _parse_tracks_meta(
     path: Path, meta: RecordingMeta, meta_path: Path, class_map: dict[str, AgentType] = IND_CLASS_MAP, title: str = "inD"
 ) -> pd.DataFrame:
-    frame = _parse_file(path, TRACKS_META_COLUMNS)
+    frame = parse_file(path, TRACKS_META_COLUMNS)
     _check_single_recording_id(path, frame, meta.recording_id, meta_path)
     track_ids = frame["trackId"].to_numpy()
     order = np.argsort(track_ids, kind="stable")
     duplicated = np.zeros(len(frame), dtype=bool)
     duplicated[order[1:]] = track_ids[order[1:]] == track_ids[order[:-1]]
     if duplicated.any():
-        index = _first_index(duplicated)
+        index = first_index(duplicated)
         raise DataFormatError(
-            path, f"trackId {track_ids[index]} appears twice (expected one row per track)", column="trackId", line=_line_of(index)
+            path, f"trackId {track_ids[index]} appears twice (expected one row per track)", column="trackId", line=line_of(index)
         )
     classes = frame["class"].to_numpy()
-    _refuse_first(
+    refuse_first(
         path,
         ~np.isin(classes, list(class_map)),
         lambda i: f"unknown class {classes[i]!r} ({title}'s classes are {', '.join(class_map)})",
@@ -412,7 +146,7 @@ def _parse_tracks_meta(
     vehicle = ~is_vulnerable(agent_types(classes, class_map))
     for column in ("width", "length"):
         sizes = frame[column].to_numpy()
-        _refuse_first(
+        refuse_first(
             path,
             vehicle & ~(sizes > 0),
             lambda i, c=column, v=sizes: f"{c} {v[i]} of a {classes[i]} (expected a positive size in metres)",  # type: ignore[misc]
@@ -424,7 +158,7 @@ def _parse_tracks_meta(
         ("numFrames", count != final - initial + 1, "finalFrame - initialFrame + 1"),
     ):
         values = frame[column].to_numpy()
-        _refuse_first(path, bad, lambda i, v=values, e=expected: f"found {v[i]} (expected {e})", column)  # type: ignore[misc]
+        refuse_first(path, bad, lambda i, v=values, e=expected: f"found {v[i]} (expected {e})", column)  # type: ignore[misc]
     return frame.iloc[order].reset_index(drop=True)
 
 
@@ -436,25 +170,25 @@ def _parse_tracks(
     tracks_meta_path: Path,
     class_map: dict[str, AgentType] = IND_CLASS_MAP,
 ) -> pd.DataFrame:
-    frame = _parse_file(path, TRACKS_COLUMNS)
+    frame = parse_file(path, TRACKS_COLUMNS)
     _check_single_recording_id(path, frame, meta.recording_id, meta_path)
     track_ids = frame["trackId"].to_numpy()
     frames = frame["frame"].to_numpy()
 
     negative = frames < 0
     if negative.any():
-        index = _first_index(negative)
-        raise DataFormatError(path, f"frame {frames[index]} is negative (frames are 0-based)", column="frame", line=_line_of(index))
+        index = first_index(negative)
+        raise DataFormatError(path, f"frame {frames[index]} is negative (frames are 0-based)", column="frame", line=line_of(index))
 
     known_ids = tracks_meta["trackId"].to_numpy()
-    unknown = ~_member(track_ids, known_ids)
+    unknown = ~member(track_ids, known_ids)
     if unknown.any():
-        index = _first_index(unknown)
+        index = first_index(unknown)
         raise DataFormatError(
             path,
             f"trackId {track_ids[index]} is not listed in {tracks_meta_path.name}",
             column="trackId",
-            line=_line_of(index),
+            line=line_of(index),
         )
 
     already_sorted = len(frame) < 2 or bool(
@@ -465,19 +199,19 @@ def _parse_tracks(
     same = (sorted_ids[1:] == sorted_ids[:-1]) & (sorted_frames[1:] == sorted_frames[:-1])
     if same.any():
         # Report the later of the two rows in file order: that is the duplicate.
-        pair = _first_index(same)
+        pair = first_index(same)
         index = int(max(order[pair], order[pair + 1]))
         raise DataFormatError(
             path,
             f"trackId {track_ids[index]} has frame {frames[index]} twice (expected one row per track and frame)",
             column="frame",
-            line=_line_of(index),
+            line=line_of(index),
         )
     vehicle_ids = tracks_meta.loc[~is_vulnerable(agent_types(tracks_meta["class"], class_map)), "trackId"].to_numpy()
-    is_vehicle = _member(track_ids, vehicle_ids)
+    is_vehicle = member(track_ids, vehicle_ids)
     for column in ("width", "length"):
         sizes = frame[column].to_numpy()
-        _refuse_first(
+        refuse_first(
             path,
             is_vehicle & ~(sizes > 0),
             lambda i, c=column, v=sizes: f"{c} {v[i]} of vehicle track {track_ids[i]} (expected a positive size in metres)",  # type: ignore[misc]
@@ -494,7 +228,7 @@ def _check_frame_bound(path: Path, frames: np.ndarray, meta: RecordingMeta) -> N
     """A frame far past the recording's end would make playback allocate for every frame up to it."""
     duration_s = meta.duration_s if np.isfinite(meta.duration_s) and meta.duration_s > 0 else MAX_RECORDING_S
     limit = int(np.ceil((min(duration_s, MAX_RECORDING_S) + FRAME_SLACK_S) * meta.frame_rate_hz))
-    _refuse_first(
+    refuse_first(
         path, frames > limit,
         lambda i: f"frame {frames[i]} lies past the recording's end (duration {duration_s:g} s at {meta.frame_rate_hz:g} Hz: at most frame {limit})",
         "frame",
@@ -507,8 +241,8 @@ def _check_against_tracks_meta(
     """Every track of tracksMeta has rows, and its initialFrame, finalFrame and numFrames are theirs."""
     meta_ids = tracks_meta["trackId"].to_numpy()
     first_rows, last_rows = track_runs(sorted_ids)
-    without_rows = ~_member(meta_ids, sorted_ids[first_rows])
-    _refuse_first(
+    without_rows = ~member(meta_ids, sorted_ids[first_rows])
+    refuse_first(
         tracks_meta_path,
         without_rows,
         lambda i: f"trackId {meta_ids[i]} has no rows in {path.name} (expected every listed track to have rows)",
@@ -521,7 +255,7 @@ def _check_against_tracks_meta(
         ("numFrames", last_rows - first_rows + 1),
     ):
         expected = tracks_meta[column].to_numpy()
-        _refuse_first(
+        refuse_first(
             tracks_meta_path, actual != expected,
             lambda i, c=column, e=expected, a=actual: f"trackId {meta_ids[i]} has {c} {e[i]}, but its rows in {path.name} give {a[i]}",  # type: ignore[misc]
             column,
@@ -570,7 +304,7 @@ class IndAdapter(DatasetAdapter):
         if meta.recording_id != source.recording_id:
             raise DataFormatError(
                 path, f"recordingId {meta.recording_id} does not match the file name (expected {source.recording_id})",
-                column="recordingId", line=_FIRST_DATA_LINE,
+                column="recordingId", line=FIRST_DATA_LINE,
             )  # fmt: skip
         return dataclasses.replace(meta, background_scale_down=self.background_scale_down)
 

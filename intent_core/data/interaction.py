@@ -35,8 +35,9 @@ from intent_core.constants import MAX_RECORDING_RATE_HZ, MIN_RECORDING_RATE_HZ
 from intent_core.data.adapter import DatasetAdapter, RecordingSource
 from intent_core.data.agents import AgentType, agent_types, is_vulnerable
 from intent_core.data.cache import ParsedTables, cached_parse
-from intent_core.data.ind import TRACKS_COLUMNS, TRACKS_META_COLUMNS, ColumnSpec, _first_index, _line_of, _parse_file, _refuse_first
+from intent_core.data.csvio import first_index, line_of, parse_file, refuse_first
 from intent_core.data.recording import Recording, RecordingMeta, grouped_gradient, tracks_meta_from_tracks
+from intent_core.data.schema import TRACKS_COLUMNS, TRACKS_META_COLUMNS, ColumnSpec
 from intent_core.errors import DataFormatError, DatasetFolderError, IntentError
 from intent_core.fileio import atomic_write_text
 
@@ -240,28 +241,28 @@ class InteractionAdapter(DatasetAdapter):
         vehicle_path = source.files["vehicles"]
 
         def parse() -> ParsedTables:
-            vehicles = _parse_file(vehicle_path, VEHICLE_COLUMNS, "INTERACTION")
+            vehicles = parse_file(vehicle_path, VEHICLE_COLUMNS, "INTERACTION")
             _check_rows(vehicle_path, vehicles, self.class_map)
             vehicles["trackId"] = vehicles["track_id"].to_numpy(dtype=np.int64)
             clash = (vehicles["trackId"].to_numpy() >= PEDESTRIAN_TRACK_ID_OFFSET) | (vehicles["trackId"].to_numpy() < 0)
             if clash.any():  # pedestrian P<n> becomes 100000 + n: a vehicle there would merge with one
-                index = _first_index(clash)
+                index = first_index(clash)
                 raise DataFormatError(
                     vehicle_path, f"track id {int(vehicles['trackId'].iloc[index])} is outside 0-{PEDESTRIAN_TRACK_ID_OFFSET - 1} "
-                    f"(ids from {PEDESTRIAN_TRACK_ID_OFFSET} on are the pedestrians')", column="track_id", line=_line_of(index),
+                    f"(ids from {PEDESTRIAN_TRACK_ID_OFFSET} on are the pedestrians')", column="track_id", line=line_of(index),
                 )  # fmt: skip
             vehicles["heading"] = np.degrees(vehicles["psi_rad"].to_numpy(dtype=float)) % 360.0
             parts = [vehicles]
             if "pedestrians" in source.files:
                 path = source.files["pedestrians"]
-                walkers = _parse_file(path, PEDESTRIAN_COLUMNS, "INTERACTION pedestrian")
+                walkers = parse_file(path, PEDESTRIAN_COLUMNS, "INTERACTION pedestrian")
                 _check_rows(path, walkers, self.class_map)
                 ids = walkers["track_id"].astype(str).str.strip()
                 numbers = ids.str.extract(_PEDESTRIAN_ID, expand=False)
                 bad = numbers.isna().to_numpy()
                 if bad.any():
-                    index = _first_index(bad)
-                    raise DataFormatError(path, f"track id {ids.iloc[index]!r} is not P<number>", column="track_id", line=_line_of(index))
+                    index = first_index(bad)
+                    raise DataFormatError(path, f"track id {ids.iloc[index]!r} is not P<number>", column="track_id", line=line_of(index))
                 walkers["trackId"] = PEDESTRIAN_TRACK_ID_OFFSET + numbers.astype(np.int64).to_numpy()
                 walkers["length"] = 0.0
                 walkers["width"] = 0.0
@@ -326,9 +327,9 @@ class InteractionAdapter(DatasetAdapter):
 def _check_rows(path: Path, rows: pd.DataFrame, class_map: dict[str, AgentType]) -> None:
     """frame_id from 1, known agent types, positive vehicle sizes."""
     frames = rows["frame_id"].to_numpy()
-    _refuse_first(path, frames < 1, lambda i: f"frame_id {frames[i]} (INTERACTION's frames start at 1)", "frame_id")
+    refuse_first(path, frames < 1, lambda i: f"frame_id {frames[i]} (INTERACTION's frames start at 1)", "frame_id")
     kinds = rows["agent_type"].astype(str).to_numpy(dtype=object)
-    _refuse_first(
+    refuse_first(
         path,
         ~np.isin(kinds, list(class_map)),
         lambda i: f"unknown agent_type {kinds[i]!r} (expected one of {', '.join(class_map)})",
@@ -338,7 +339,7 @@ def _check_rows(path: Path, rows: pd.DataFrame, class_map: dict[str, AgentType])
         vehicle = ~is_vulnerable(agent_types(kinds, class_map))
         for column in ("length", "width"):
             sizes = rows[column].to_numpy()
-            _refuse_first(
+            refuse_first(
                 path,
                 vehicle & ~(sizes > 0),
                 lambda i, c=column, v=sizes: f"{c} {v[i]} of a {kinds[i]} (expected a positive size in metres)",  # type: ignore[misc]
@@ -367,12 +368,12 @@ def _to_ind_tables(rows: pd.DataFrame, recording_id: int, path: Path) -> tuple[p
     track_ids, frames = track_ids[order], frames[order]
     duplicate = (track_ids[1:] == track_ids[:-1]) & (frames[1:] == frames[:-1])
     if duplicate.any():
-        index = int(order[_first_index(duplicate) + 1])
+        index = int(order[first_index(duplicate) + 1])
         raise DataFormatError(
             path,
-            f"track {track_ids[_first_index(duplicate)]} has frame_id {frames[_first_index(duplicate)] + 1} twice",
+            f"track {track_ids[first_index(duplicate)]} has frame_id {frames[first_index(duplicate)] + 1} twice",
             column="frame_id",
-            line=_line_of(index),
+            line=line_of(index),
         )
     take = rows.iloc[order].reset_index(drop=True)
     x, y = take["x"].to_numpy(dtype=float), take["y"].to_numpy(dtype=float)

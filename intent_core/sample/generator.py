@@ -16,8 +16,9 @@ import numpy as np
 import pandas as pd
 
 from intent_core.data.agents import VULNERABLE_VALUES, AgentType
-from intent_core.data.ind import IND_FRAME_RATE_HZ, RECORDING_META_COLUMNS, TRACKS_COLUMNS, TRACKS_META_COLUMNS
+from intent_core.data.ind import IND_FRAME_RATE_HZ
 from intent_core.data.recording import grouped_gradient, tracks_meta_from_tracks
+from intent_core.data.schema import RECORDING_META_COLUMNS, TRACKS_COLUMNS, TRACKS_META_COLUMNS
 from intent_core.roadmap import Roadmap, roadmap_filename
 from intent_core.sample import DEFAULT_DURATION_S, DEFAULT_SEED, RECORDINGS_PER_LOCATION
 from intent_core.sample.geometry import SAMPLE_LOCATIONS, Location

@@ -30,7 +30,7 @@ def test_an_interaction_recording_is_read_back_from_the_cache_unparsed(interacti
     def no_parse(*_args, **_kwargs):
         raise AssertionError("parsed again")
 
-    monkeypatch.setattr(interaction, "_parse_file", no_parse)
+    monkeypatch.setattr(interaction, "parse_file", no_parse)
     again = load_source(source, workspace)
     pd.testing.assert_frame_equal(again.tracks, first.tracks)
     pd.testing.assert_frame_equal(again.tracks_meta, first.tracks_meta)
@@ -39,7 +39,7 @@ def test_an_interaction_recording_is_read_back_from_the_cache_unparsed(interacti
 
     vehicles = source.files["vehicles"]
     os.utime(vehicles, ns=(vehicles.stat().st_atime_ns, vehicles.stat().st_mtime_ns + 1_000_000_000))
-    monkeypatch.setattr(interaction, "_parse_file", no_parse)
+    monkeypatch.setattr(interaction, "parse_file", no_parse)
     try:
         load_source(source, workspace)
     except AssertionError as error:

@@ -7,6 +7,8 @@ import json
 import shutil
 from pathlib import Path
 
+import numpy as np
+import pandas as pd
 import pytest
 
 from intent_core.cli import main
@@ -79,3 +81,28 @@ def test_the_app_plays_a_toy_recording(toy_dir: Path) -> None:
     assert data["numFrames"] == recording.num_frames and data["frameRate"] == recording.meta.frame_rate_hz
     assert data["window"]["track"], "the toy recording's agents reach the browser player"
     assert app.sidebar.selectbox(key="dataset").value == "detect"
+
+
+def test_the_toy_format_gets_the_cache_and_the_schema_check_for_free(toy_dir: Path, tmp_path: Path) -> None:
+    from intent_core.data import find_recording, get_adapter, load_source
+    from intent_core.errors import DataFormatError
+    from intent_core.workspace import Workspace
+
+    adapter = get_adapter("toy")
+    assert isinstance(adapter, ToyAdapter)
+    workspace = Workspace(tmp_path / "ws")
+    source = find_recording(toy_dir, 7)
+    first = load_source(source, workspace)
+    again = load_source(source, workspace)
+    assert adapter.parses == 1, "the second load is the parse cache's"
+    pd.testing.assert_frame_equal(again.tracks, first.tracks)
+    assert first.tracks["heading"].dtype == np.float32 and first.tracks["frame"].dtype == np.int64  # the canonical types
+    assert "agentType" in again.tracks_meta
+    # A broken scene file is the shared reader's one sentence, naming the line.
+    scene = toy_dir / "scene_08.csv"
+    lines = scene.read_text().splitlines()
+    cells = lines[3].split(",")
+    lines[3] = ",".join([*cells[:3], "north", *cells[4:]])
+    scene.write_text("\n".join(lines) + "\n")
+    with pytest.raises(DataFormatError, match=r"^scene_08\.csv, column 'x', line 4: expected a number, found 'north'$"):
+        load_source(find_recording(toy_dir, 8), workspace)

@@ -14,7 +14,7 @@ import pyarrow.feather as pa_feather
 import pytest
 
 from intent_core.data import find_recordings, load_recording
-from intent_core.data.ind import TRACKS_COLUMNS
+from intent_core.data.schema import TRACKS_COLUMNS
 from intent_core.errors import DataFormatError, DatasetFolderError
 from intent_core.workspace import REPO_ROOT
 
@@ -363,18 +363,6 @@ def test_validate_names_a_non_utf8_line_and_goes_on(small_dataset_dir: Path, tmp
     lines = result.stdout.splitlines()
     assert lines[0].startswith("07  INVALID  07_tracksMeta.csv, line 3: bytes that are not UTF-8")
     assert lines[1].startswith("08  location 102")
-
-
-def test_id_membership_matches_numpy_isin() -> None:
-    from intent_core.data.ind import MAX_LOOKUP_ID, _member
-
-    rng = np.random.default_rng(0)
-    values = rng.integers(-5, 400, 5000)
-    allowed = np.unique(rng.integers(0, 300, 80))
-    np.testing.assert_array_equal(_member(values, allowed), np.isin(values, allowed))
-    huge = np.array([0, MAX_LOOKUP_ID + 10, 7])
-    np.testing.assert_array_equal(_member(np.array([7, MAX_LOOKUP_ID + 10, 3]), huge), [True, True, False])
-    assert not _member(values, np.array([], dtype=np.int64)).any()
 
 
 def test_a_column_of_dates_is_one_sentence_naming_the_file_and_column(recording_copy: Path) -> None:

@@ -15,9 +15,12 @@ import numpy as np
 import pandas as pd
 
 from intent_core.data.adapter import DatasetAdapter, RecordingSource
-from intent_core.data.agents import AGENT_TYPE_COLUMN, AgentType, agent_types
-from intent_core.data.recording import Recording, RecordingMeta
-from intent_core.errors import DataFormatError, DatasetFolderError
+from intent_core.data.agents import AgentType
+from intent_core.data.cache import ParsedTables, cached_parse
+from intent_core.data.csvio import parse_file
+from intent_core.data.recording import Recording, RecordingMeta, grouped_gradient, tracks_meta_from_tracks
+from intent_core.data.schema import ColumnSpec
+from intent_core.errors import DatasetFolderError
 
 TOY_CLASS_MAP: dict[str, AgentType] = {
     "Auto": AgentType.CAR,
@@ -25,7 +28,12 @@ TOY_CLASS_MAP: dict[str, AgentType] = {
     "Walker": AgentType.PEDESTRIAN,
     "Rider": AgentType.BICYCLE,
 }
-TOY_COLUMNS = ("t_s", "agent", "kind", "x", "y", "vx", "vy", "yaw_rad", "length", "width")
+TOY_COLUMNS = (
+    ColumnSpec("t_s", "float", unit="s"), ColumnSpec("agent", "int"), ColumnSpec("kind", "str"), ColumnSpec("x", "float", unit="m"),
+    ColumnSpec("y", "float", unit="m"), ColumnSpec("vx", "float", unit="m/s"), ColumnSpec("vy", "float", unit="m/s"),
+    ColumnSpec("yaw_rad", "float", unit="rad"), ColumnSpec("length", "float", unit="m"), ColumnSpec("width", "float", unit="m"),
+)  # fmt: skip
+TOY_CACHE_VERSION = 1
 
 
 class ToyAdapter(DatasetAdapter):
@@ -34,6 +42,10 @@ class ToyAdapter(DatasetAdapter):
     frame_rate_hz: ClassVar[float] = 25.0
     class_map: ClassVar[dict[str, AgentType]] = TOY_CLASS_MAP
     location_names: ClassVar[dict[int, str]] = {101: "toy crossing", 102: "toy T-junction"}
+
+    def __init__(self) -> None:
+        self.parses = 0
+        """How many times a scene file was parsed (the cache's test counts them)."""
 
     def find_recordings(self, folder: Path) -> list[RecordingSource]:
         index = Path(folder) / "scenes.json"
@@ -55,40 +67,35 @@ class ToyAdapter(DatasetAdapter):
         )  # fmt: skip
 
     def load(self, source: RecordingSource, cache_dir: Path | None = None) -> Recording:
+        # All a new format writes is its conversion: the reader, the cache, the schema's check and
+        # the agent types come from intent_core.data.
         meta = self.read_meta(source)
-        rows = pd.read_csv(source.files["scene"])
-        missing = [c for c in TOY_COLUMNS if c not in rows]
-        if missing:
-            raise DataFormatError(source.files["scene"], f"missing columns {', '.join(missing)}")
-        rows = rows.sort_values(["agent", "t_s"], kind="stable").reset_index(drop=True)
-        frame = np.rint(rows["t_s"].to_numpy() * meta.frame_rate_hz).astype(np.int64)
-        heading = np.degrees(rows["yaw_rad"].to_numpy()) % 360.0
-        vx, vy = rows["vx"].to_numpy(), rows["vy"].to_numpy()
-        # Accelerations per agent from its velocity (the toy format has none).
-        groups = rows.groupby("agent", sort=False)
-        ax = groups["vx"].transform(lambda v: np.gradient(v) * meta.frame_rate_hz if len(v) > 1 else 0.0).to_numpy()
-        ay = groups["vy"].transform(lambda v: np.gradient(v) * meta.frame_rate_hz if len(v) > 1 else 0.0).to_numpy()
-        cos, sin = np.cos(np.radians(heading)), np.sin(np.radians(heading))
-        tracks = pd.DataFrame(
-            {
-                "recordingId": meta.recording_id, "trackId": rows["agent"].to_numpy(), "frame": frame,
-                "trackLifetime": groups.cumcount().to_numpy(), "xCenter": rows["x"].to_numpy(), "yCenter": rows["y"].to_numpy(),
-                "heading": heading, "width": rows["width"].to_numpy(), "length": rows["length"].to_numpy(), "xVelocity": vx,
-                "yVelocity": vy, "xAcceleration": ax, "yAcceleration": ay, "lonVelocity": vx * cos + vy * sin,
-                "latVelocity": -vx * sin + vy * cos, "lonAcceleration": ax * cos + ay * sin, "latAcceleration": -ax * sin + ay * cos,
-            }
-        )  # fmt: skip
-        spans = tracks.groupby("trackId")["frame"].agg(["min", "max"])
-        first = rows.groupby("agent").first()
-        tracks_meta = pd.DataFrame(
-            {
-                "recordingId": meta.recording_id, "trackId": spans.index.to_numpy(), "initialFrame": spans["min"].to_numpy(),
-                "finalFrame": spans["max"].to_numpy(), "numFrames": (spans["max"] - spans["min"] + 1).to_numpy(),
-                "width": first["width"].to_numpy(), "length": first["length"].to_numpy(), "class": first["kind"].to_numpy(),
-            }
-        )  # fmt: skip
-        tracks_meta[AGENT_TYPE_COLUMN] = agent_types(tracks_meta["class"], self.class_map)
-        return Recording(meta=meta, tracks_meta=tracks_meta, tracks=tracks, source_dir=source.folder, dataset=self.name)
+        path = source.files["scene"]
+
+        def parse() -> ParsedTables:
+            self.parses += 1
+            rows = parse_file(path, TOY_COLUMNS, "toy")
+            rows = rows.sort_values(["agent", "t_s"], kind="stable").reset_index(drop=True)
+            frame = np.rint(rows["t_s"].to_numpy() * meta.frame_rate_hz).astype(np.int64)
+            heading = np.degrees(rows["yaw_rad"].to_numpy()) % 360.0
+            vx, vy = rows["vx"].to_numpy(), rows["vy"].to_numpy()
+            group = rows["agent"].to_numpy()
+            ax, ay = grouped_gradient(vx, group) * meta.frame_rate_hz, grouped_gradient(vy, group) * meta.frame_rate_hz
+            cos, sin = np.cos(np.radians(heading)), np.sin(np.radians(heading))
+            tracks = pd.DataFrame(
+                {
+                    "recordingId": meta.recording_id, "trackId": group, "frame": frame,
+                    "trackLifetime": rows.groupby("agent").cumcount().to_numpy(), "xCenter": rows["x"].to_numpy(), "yCenter": rows["y"].to_numpy(),
+                    "heading": heading, "width": rows["width"].to_numpy(), "length": rows["length"].to_numpy(), "xVelocity": vx,
+                    "yVelocity": vy, "xAcceleration": ax, "yAcceleration": ay, "lonVelocity": vx * cos + vy * sin,
+                    "latVelocity": -vx * sin + vy * cos, "lonAcceleration": ax * cos + ay * sin, "latAcceleration": -ax * sin + ay * cos,
+                }
+            )  # fmt: skip
+            kinds = rows.groupby("agent")["kind"].first()
+            return ParsedTables(tracks, tracks_meta_from_tracks(tracks, meta.recording_id).assign(**{"class": kinds.to_numpy()}))
+
+        parsed = cached_parse(source, cache_dir, TOY_CACHE_VERSION, parse)
+        return self.assemble(source, meta, parsed.tracks_meta, parsed.tracks, path, None, [])
 
 
 def write_toy_folder(recordings: list[Recording], folder: Path) -> Path:

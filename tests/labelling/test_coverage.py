@@ -14,7 +14,7 @@ from intent_core.data import load_recording
 from intent_core.labelling import label_recording, suggest_for_polygon
 from intent_core.labelling.coverage import agreement, changed_tracks, coverage
 from intent_core.roadmap import Roadmap, roadmap_filename
-from ui.roads import add_road, empty_roadmap, lasso_to_polygon
+from ui.roads import lasso_to_polygon
 
 NO_ROAD_TOLERANCE = 0.01
 """Suggested ranges may leave at most one point more of the moving rows on no road than the shipped ones."""
@@ -35,14 +35,14 @@ def test_a_roadmap_drawn_from_nothing_matches_the_shipped_labels(sample_dir: Pat
     recording = load_recording(sample_dir, recording_id, use_cache=False)
     shipped = Roadmap.load(sample_dir / roadmap_filename(location_id))
     rng = np.random.default_rng(recording_id)
-    drawn = empty_roadmap(location_id)
+    drawn = Roadmap.empty(location_id)
     for road in shipped.roads:
         polygon = lasso_to_polygon(*_hand_drawn(road.polygon, rng))
         suggestion = suggest_for_polygon(polygon, recording.tracks, recording.tracks_meta)[0]
         assert suggestion.covered >= 0.99 and suggestion.heading.width_deg >= 40.0
-        drawn = add_road(drawn, road.id, polygon, suggestion.heading)
+        drawn = drawn.with_road(road.id, polygon, suggestion.heading)
     reference = label_recording(recording, shipped)
-    candidate = label_recording(recording, Roadmap.from_dict(drawn))
+    candidate = label_recording(recording, drawn)
     assert agreement(reference.labels, candidate.labels) >= 0.98
     shipped_no_road, suggested_no_road = coverage(reference).unknown_row_share, coverage(candidate).unknown_row_share
     assert suggested_no_road <= shipped_no_road + NO_ROAD_TOLERANCE, (

@@ -5,18 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from intent_core.errors import RoadmapError
-from intent_core.roadmap import HeadingRange, Roadmap
-from ui.roads import (
-    add_road,
-    delete_road,
-    duplicate_road,
-    empty_roadmap,
-    lasso_to_polygon,
-    region_form_key,
-    set_transition,
-    update_road,
-)
+from ui.roads import lasso_to_polygon, region_form_key
 
 SQUARE = [[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]]
 
@@ -43,26 +32,6 @@ def test_lasso_paths_become_valid_simple_polygons() -> None:
         lasso_to_polygon([0, 1], [0, 1])
     with pytest.raises(ValueError, match="encloses no area"):
         lasso_to_polygon([0, 1, 2], [0, 1, 2])
-
-
-def test_edits_keep_the_roadmap_valid() -> None:
-    data = add_road(empty_roadmap(5), "A_in", SQUARE, HeadingRange(350, 10))
-    data = add_road(data, "B_out", SQUARE, HeadingRange(80, 100))
-    data = set_transition(data, "A_in", "B_out", "u_turn")
-    assert Roadmap.from_dict(data).maneuver("A_in", "B_out") == "u_turn"
-    renamed = update_road(data, "A_in", id="A_entry", heading=(340, 20))
-    assert renamed["transitions"] == [{"from": "A_entry", "to": "B_out", "maneuver": "u_turn"}]
-    assert renamed["roads"][0]["heading"] == [340, 20]
-    copied = duplicate_road(duplicate_road(renamed, "B_out"), "B_out")
-    assert [r["id"] for r in copied["roads"]] == ["A_entry", "B_out", "B_out_2", "B_out_3"]
-    removed = delete_road(copied, "B_out")
-    assert removed["transitions"] == [] and "B_out" not in [r["id"] for r in removed["roads"]]
-    assert Roadmap.from_dict(set_transition(data, "A_in", "B_out", None)).maneuver("A_in", "B_out") == "left"
-    with pytest.raises(RoadmapError, match="appears twice"):
-        add_road(data, "A_in", SQUARE, HeadingRange(0, 10))
-    with pytest.raises(RoadmapError, match="outside"):
-        update_road(data, "A_in", heading=(0, 400))
-    assert data["roads"][0]["heading"] == [350, 10], "a refused edit leaves the roadmap untouched"
 
 
 def test_a_region_form_key_changes_with_the_working_roadmaps_version() -> None:
