@@ -25,7 +25,6 @@ if TYPE_CHECKING:  # for the annotations only: each command imports what it need
     from intent_core.data.adapter import DatasetAdapter
     from intent_core.engine import EngineConfig, Progress
     from intent_core.experiments import DataSpec
-    from intent_core.labelling import LabelResult
     from intent_core.model.training import EpochRecord
     from intent_core.store import LabelStore
     from intent_core.workspace import Workspace
@@ -180,17 +179,9 @@ def _location_title(adapter: DatasetAdapter, location_id: int) -> str:
 
 
 def _resolve_roadmap(args: argparse.Namespace, location_id: int, dataset: str | None = None) -> Path:
-    from intent_core.roadmap import find_roadmap_path, roadmap_filename
+    from intent_core.services.labels import roadmap_path_for
 
-    if args.roadmap is not None:
-        return Path(args.roadmap)
-    found = find_roadmap_path(location_id, args.data, _workspace(args), dataset)
-    if found is None:
-        raise IntentError(
-            f"No roadmap for location {location_id}: pass --roadmap FILE or put {roadmap_filename(location_id)} in {args.data} "
-            "(the Roads page draws one)."
-        )
-    return found
+    return roadmap_path_for(location_id, args.data, _workspace(args), dataset, args.roadmap)
 
 
 def _engine(args: argparse.Namespace) -> EngineConfig:
@@ -204,6 +195,7 @@ def _engine(args: argparse.Namespace) -> EngineConfig:
 
 def _cmd_label_all(args: argparse.Namespace) -> int:
     from intent_core.labelling.batch import SUMMARY_CSV, label_all, plan_label_tasks
+    from intent_core.services.labels import sync_automatic_labels
 
     engine = _engine(args)
     if args.frames_out is not None:
@@ -217,11 +209,9 @@ def _cmd_label_all(args: argparse.Namespace) -> int:
         what = row["error"] or f"{row['tracks']} tracks, {row['kept']} kept"
         print(f"[{progress.describe()}] recording {row['recordingId']:02d}: {what}", flush=True)
 
-    imported = []
-
     def keep(labels: pd.DataFrame) -> None:
         if store is not None:
-            imported.append(store.import_auto(labels))  # on the driver: the store's one writer
+            sync_automatic_labels(store, labels)  # on the driver: the store's one writer
 
     print(f"labelling {len(tasks)} recording(s) of {args.data} on the {engine.name} engine", flush=True)
     summary = label_all(tasks, args.out, engine, on_done=done, on_labels=keep)
@@ -322,59 +312,29 @@ def _store(args: argparse.Namespace) -> LabelStore:
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    from intent_core.data import find_recording, find_recordings
-    from intent_core.labelling import write_frames_csv, write_labels_csv
-    from intent_core.labelling.pipeline import frames_table
+    from intent_core.services.labels import export_labels
 
     _check_output_files(args, "labels CSV")
-    store = _store(args)
-    if not args.all:
-        args.recording = find_recording(args.data, args.recording, args.dataset).recording_id
-    ids = [source.recording_id for source in find_recordings(args.data, args.dataset)] if args.all else [args.recording]
-    if args.frames_out is not None and len(ids) != 1:
-        raise IntentError("--frames-out writes one recording's frames: use it with --recording, not --all.")
-    results = _labelled_into_store(args, store, ids)
-    labels = store.labels() if args.all else store.labels(args.recording)
-    labels = labels[labels["recordingId"].isin(ids)]
-    write_labels_csv(labels, args.out)
-    if args.frames_out is not None:
-        result = results[ids[0]]
-        write_frames_csv(frames_table(result.recording, result.roads, labels), args.frames_out)
-    decided = int((labels["status"] != "auto").sum())
-    print(f"exported {len(labels)} tracks of {len(ids)} recording(s), {decided} with a human decision, to {args.out}")
-    if args.decisions_out is not None:
-        from intent_core.fileio import atomic_write_text
-        from intent_core.rounds import ReviewRounds, decisions_csv_text
-
-        decisions = ReviewRounds(store).decisions_csv_table(recording_ids=ids)
-        atomic_write_text(args.decisions_out, decisions_csv_text(decisions))
-        print(f"wrote {len(decisions)} review-round decision(s) to {args.decisions_out}")
+    report = export_labels(
+        _store(args), args.data, None if args.all else args.recording, args.out, workspace=_workspace(args), dataset=args.dataset,
+        roadmap=args.roadmap, frames_out=args.frames_out, decisions_out=args.decisions_out,
+    )  # fmt: skip
+    print(
+        f"exported {len(report.labels)} tracks of {len(report.recording_ids)} recording(s), {report.decided} with a human decision, to {args.out}"
+    )
+    if report.decisions is not None:
+        print(f"wrote {report.decisions} review-round decision(s) to {args.decisions_out}")
     return 0
-
-
-def _labelled_into_store(args: argparse.Namespace, store: LabelStore, ids: list[int]) -> dict[int, LabelResult]:
-    """Label recordings ``ids`` of ``args.data`` and take the automatic labels into ``store``
-    (every human decision kept); the label results by recording id."""
-    from intent_core.data import load_recording
-    from intent_core.labelling import label_recording
-    from intent_core.roadmap import Roadmap
-
-    results = {}
-    for recording_id in ids:
-        recording = load_recording(args.data, recording_id, workspace=args.workspace, dataset=args.dataset)
-        result = label_recording(recording, Roadmap.load(_resolve_roadmap(args, recording.location_id, recording.dataset)))
-        store.import_auto(result.labels)  # keeps every human decision
-        results[recording_id] = result
-    return results
 
 
 def _cmd_round_create(args: argparse.Namespace) -> int:
     from intent_core.data import find_recording
     from intent_core.rounds import ReviewRounds, round_candidates
+    from intent_core.services.labels import label_into_store
 
     store = _store(args)
     ids = [find_recording(args.data, ref, args.dataset).recording_id for ref in args.recordings]
-    results = _labelled_into_store(args, store, ids)
+    results = label_into_store(store, args.data, ids, workspace=_workspace(args), dataset=args.dataset, roadmap=args.roadmap)
     rounds = ReviewRounds(store)
     created = rounds.create(
         args.name,
@@ -431,36 +391,11 @@ def _cmd_agreement(args: argparse.Namespace) -> int:
 
 
 def _cmd_import(args: argparse.Namespace) -> int:
-    import pandas as pd
-
-    from intent_core.data import find_recordings, load_recording
-    from intent_core.labelling import read_labels_csv
-    from intent_core.labelling.labels_csv import check_labels_against_tracks, check_labels_identity
+    from intent_core.services.labels import ImportRequest, import_labels
 
     store = _store(args)
-    labels = read_labels_csv(args.labels)
-    if args.data is not None:
-        # Against the recordings themselves: every recording named must be there, every track in it.
-        sources = find_recordings(args.data, args.dataset)
-        available = {source.recording_id for source in sources}
-        check_labels_identity(labels, args.labels, {s.recording_id: (s.dataset, s.key) for s in sources}, str(args.data))
-        unknown = sorted(set(labels["recordingId"]) - available)
-        if unknown:
-            line = int(labels.index[labels["recordingId"] == unknown[0]][0]) + 2
-            raise IntentError(f"{args.labels.name}, line {line}: recording {unknown[0]:02d} is not in {args.data}.")
-        metas = [
-            load_recording(args.data, int(r), workspace=args.workspace, dataset=args.dataset).tracks_meta.assign(recordingId=int(r))
-            for r in labels["recordingId"].unique()
-        ]
-        known = pd.concat(metas, ignore_index=True)[["recordingId", "trackId", "initialFrame", "finalFrame"]] if metas else None
-        source = str(args.data)
-    else:
-        rows = [(r, t) for r, tracks in store.track_ids().items() for t in tracks]
-        known = pd.DataFrame(rows, columns=["recordingId", "trackId"]).assign(initialFrame=pd.NA, finalFrame=pd.NA)
-        source = f"the label store {store.path}"
-    if known is not None:
-        check_labels_against_tracks(labels, args.labels, known, source)
-    report = store.import_csv(labels, overwrite=args.overwrite, dry_run=args.dry_run, annotator=args.annotator)
+    request = ImportRequest(args.labels, args.data, args.dataset, overwrite=args.overwrite, dry_run=args.dry_run, annotator=args.annotator)
+    report = import_labels(store, request, _workspace(args))
     if args.dry_run:
         for change in report.changes:
             print(

@@ -54,26 +54,50 @@ def roadmap_filename(location_id: int) -> str:
     return f"location_{location_id}.roadmap.json"
 
 
-UNSCOPED_DATASETS: Final[frozenset[str]] = frozenset({"", "ind"})
-"""Datasets whose workspace roadmaps sit directly in ``roadmaps/`` (where inD's always have)."""
+LEGACY_DATASETS: Final[frozenset[str]] = frozenset({"", "ind"})
+"""Datasets whose workspace roadmaps earlier versions saved directly in ``roadmaps/`` (inD's):
+they are still found there, and moved into ``roadmaps/ind/`` when next saved."""
+DEFAULT_ROADMAP_DATASET: Final[str] = "ind"
 
 
 def workspace_roadmap_path(location_id: int, workspace: Workspace, dataset: str | None = None) -> Path:
-    """Where the Roads page saves a location's roadmap: ``roadmaps/`` for inD, ``roadmaps/<dataset>/``
-    for the others, because location ids repeat across datasets (INTERACTION's 1 is not Bendplatz)."""
-    folder = workspace.roadmaps_dir if (dataset or "") in UNSCOPED_DATASETS else workspace.roadmaps_dir / str(dataset)
-    return folder / roadmap_filename(location_id)
+    """Where the Roads page saves a location's roadmap: ``roadmaps/<dataset>/`` (inD's under
+    ``roadmaps/ind/``), because location ids repeat across datasets (INTERACTION's 1 is not Bendplatz)."""
+    return workspace.roadmaps_dir / (dataset or DEFAULT_ROADMAP_DATASET) / roadmap_filename(location_id)
+
+
+def legacy_roadmap_path(location_id: int, workspace: Workspace, dataset: str | None = None) -> Path | None:
+    """Where an earlier version saved the roadmap (``roadmaps/`` itself, inD only), or None."""
+    return workspace.roadmaps_dir / roadmap_filename(location_id) if (dataset or "") in LEGACY_DATASETS else None
 
 
 def find_roadmap_path(location_id: int, data_dir: Path | str, workspace: Workspace, dataset: str | None = None) -> Path | None:
-    """The roadmap to use for a location: an edited one in the workspace (of the dataset) wins over the data folder's."""
+    """The roadmap to use for a location: an edited one in the workspace (of the dataset, where it
+    is now or where an earlier version saved it) wins over the data folder's."""
     for candidate in (
         workspace_roadmap_path(location_id, workspace, dataset),
+        legacy_roadmap_path(location_id, workspace, dataset),
         Path(data_dir) / roadmap_filename(location_id),
     ):
-        if candidate.is_file():
+        if candidate is not None and candidate.is_file():
             return candidate
     return None
+
+
+def save_workspace_roadmap(roadmap: Roadmap, workspace: Workspace, dataset: str | None = None) -> tuple[Path, Path | None]:
+    """Save an edited roadmap to :func:`workspace_roadmap_path` (atomically), the file it replaces
+    kept as ``<name>.bak``; a roadmap still where an earlier version saved it is that backup, and
+    leaves its old place. Returns the path and the backup (None when nothing was replaced)."""
+    target = workspace_roadmap_path(roadmap.location_id, workspace, dataset)
+    legacy = legacy_roadmap_path(roadmap.location_id, workspace, dataset)
+    if not target.exists() and legacy is not None and legacy.is_file():
+        target.parent.mkdir(parents=True, exist_ok=True)
+        backup = target.with_suffix(target.suffix + BACKUP_SUFFIX)
+        shutil.copy2(legacy, backup)
+        roadmap.save(target)
+        legacy.unlink()
+        return target, backup
+    return target, roadmap.save_with_backup(target)
 
 
 def wrap_deg_signed(angle_deg: np.ndarray | float) -> np.ndarray | float:

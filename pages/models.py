@@ -15,19 +15,18 @@ import streamlit as st
 from intent_core.engine import ENGINE_RAY, ENGINES, EngineConfig, describe_cluster, format_duration
 from intent_core.errors import IntentError
 from intent_core.experiments import DataSpec, check_model_name, check_split, default_split, evaluate_model
-from intent_core.experiments.ablation import RESULTS_CSV, failed_runs
 from intent_core.experiments.locations import DEFAULT_PRESETS as DEFAULT_LOCATION_PRESETS
-from intent_core.experiments.locations import SCORE_TITLES, display_table, location_groups, read_location_results
+from intent_core.experiments.locations import SCORE_TITLES, display_table, location_groups
 from intent_core.experiments.paper_tables import EXPERIMENTS, SPLIT_NOTE, best_against_base_table, paper_layout_tables, split_table
 from intent_core.experiments.runs import LABELS_AUTO, LABELS_STORE
 from intent_core.experiments.specs import ABLATION_SPLITS, SPLIT_LOCATION, SPLIT_RECORDINGS, AblationJobSpec, TrainJobSpec
 from intent_core.experiments.variants import VARIANT_NAMES
 from intent_core.jobs import STATE_DONE, STATE_RUNNING, JobBusyError, JobManager
-from intent_core.model.checkpoint import CURVES_FILE, HISTORY_FILE, epochs_trained, read_metrics
+from intent_core.model.checkpoint import CURVES_FILE, HISTORY_FILE, read_metrics
 from intent_core.model.metrics import baselines_of
 from intent_core.model.presets import DEFAULT_PRESET, PRESETS
+from intent_core.services.models import AblationResults, read_ablation_results, saved_models_table
 from intent_core.store import reviewed_decision_counts
-from intent_core.workspace import is_shipped_model
 from ui import context, state
 from ui.model_views import confusion_figure, earliness_figure, history_figure, metrics_table, per_class_table
 from ui.navigation import ensure_app_navigation
@@ -291,23 +290,28 @@ def ablation_form_ui(ctx: context.StudioContext, recording_ids: list[int]) -> Ab
     )  # fmt: skip
 
 
-def location_results_ui(results: pd.DataFrame) -> None:
+def _failed_runs_warning(results: AblationResults) -> None:
+    if len(results.failed) == 0:
+        return
+    if results.split == "location":
+        named = [
+            f"location {row.held_out} {row.preset} seed {row.seed}: {escape_markdown(row.error)}" for row in results.failed.itertuples()
+        ]
+    else:
+        named = [f"{row.variant} seed {row.seed}: {escape_markdown(row.error)}" for row in results.failed.itertuples()]
+    st.warning(f"{len(results.failed)} run(s) failed and are left out of the tables: " + "; ".join(named))
+
+
+def location_results_ui(results: AblationResults) -> None:
     """A leave-one-location-out folder: per held-out location and preset, the network and the
     baselines on the same windows, as mean ± sd over seeds."""
-    failed = results[results["error"] != ""]
-    if len(failed):
-        st.warning(
-            f"{len(failed)} run(s) failed and are left out of the tables: "
-            + "; ".join(
-                f"location {row.held_out} {row.preset} seed {row.seed}: {escape_markdown(row.error)}" for row in failed.itertuples()
-            )
-        )
-    if len(failed) == len(results):
+    _failed_runs_warning(results)
+    if results.finished.empty:
         st.info("No finished run yet.")
         return
     for score, title in SCORE_TITLES.items():
         st.markdown(f"**Leave one location out: {title}** (mean ± sd over seeds; baselines fitted on each run's training windows)")
-        st.dataframe(display_table(results, score), hide_index=True, width="stretch")
+        st.dataframe(display_table(results.finished, score), hide_index=True, width="stretch")
 
 
 def results_ui(ctx: context.StudioContext) -> None:
@@ -319,29 +323,16 @@ def results_ui(ctx: context.StudioContext) -> None:
     folder = typed or folder
     if not folder:
         return
-    by_location = read_location_results(folder)
-    if by_location is not None:
-        location_results_ui(by_location)
-        return
-    results_path = Path(folder) / RESULTS_CSV
-    if not results_path.is_file():
-        st.error(f"{escape_markdown(results_path)} does not exist (expected a folder written by `python -m intent_core ablate`).")
-        return
     try:
-        results = pd.read_csv(results_path)
-    except (pd.errors.ParserError, UnicodeDecodeError) as error:
-        st.error(escape_markdown(f"{results_path} is not a readable results CSV ({error})."))
+        loaded = read_ablation_results(folder)
+    except IntentError as error:
+        st.error(escape_markdown(error))
         return
-    if "variant" not in results:
-        st.error(f"{results_path} has no variant column (expected a results CSV written by `python -m intent_core ablate`).")
+    if loaded.split == "location":
+        location_results_ui(loaded)
         return
-    failed = failed_runs(results)
-    if len(failed):
-        st.warning(
-            f"{len(failed)} run(s) failed and are left out of the tables: "
-            + "; ".join(f"{row.variant} seed {row.seed}: {escape_markdown(row.error)}" for row in failed.itertuples())
-        )
-        results = results.drop(index=failed.index)
+    _failed_runs_warning(loaded)
+    results = loaded.finished
     for experiment, caption, _ in EXPERIMENTS:
         ours, published = paper_layout_tables(results, experiment)
         if ours.empty:
@@ -390,22 +381,12 @@ def training_curves_ui(folder: Path) -> None:
 
 def saved_models_ui(ctx: context.StudioContext) -> None:
     """Every model Playback can use, with its test scores."""
-    rows = []
-    for folder in ctx.workspace.model_dirs():
-        metrics = read_metrics(folder) or {}
-        test = metrics.get("test", {})
-        rows.append(
-            {
-                "model": folder.name, "where": "shipped" if is_shipped_model(folder) else "workspace", "test accuracy": test.get("accuracy"),
-                "test macro-F1": test.get("macro_f1"), "epochs": epochs_trained(folder, metrics), "folder": str(folder),
-            }
-        )  # fmt: skip
-    if rows:
-        table = pd.DataFrame(rows).astype({"epochs": "Int64"})  # a model without a record shows a blank, never "None"
-        st.dataframe(table, hide_index=True, width="stretch")
-        st.caption("Every model listed here can be chosen on the Playback page.")
-    else:
+    table = saved_models_table(ctx.workspace)
+    if table.empty:
         st.info("No saved model yet.")
+        return
+    st.dataframe(table, hide_index=True, width="stretch")
+    st.caption("Every model listed here can be chosen on the Playback page.")
 
 
 def start_job(manager: JobManager, spec: TrainJobSpec | AblationJobSpec, name: str, started: str) -> None:

@@ -11,13 +11,12 @@ import streamlit as st
 from intent_core.constants import MANEUVERS, STATUSES
 from intent_core.errors import IntentError
 from intent_core.experiments import model_data_notes
-from intent_core.labelling import write_frames_csv
 from intent_core.labelling.labels_csv import labels_csv_text
-from intent_core.labelling.pipeline import frames_table
 from intent_core.model.inference import ReviewPredictions, labels_fingerprint, mispredicted_windows, review_predictions
 from intent_core.model.metrics import classification_metrics
 from intent_core.roadmap import Roadmap, roadmap_filename
 from intent_core.rounds import ROLE_ADJUDICATION, ROLE_REVIEW, ReviewRounds, decisions_csv_text
+from intent_core.services.labels import sync_automatic_labels, write_frames_export
 from intent_core.store import LabelStore, StaleEditError, maneuver_decision
 from ui import context, state
 from ui.figures import background_data_uri, map_extent_m
@@ -53,12 +52,10 @@ rid = recording.recording_id
 try:
     store = LabelStore(ctx.workspace.store_path)
     if not st.session_state.get(str(import_key)):
-        counts = store.import_auto(result.labels)
+        flagged = sync_automatic_labels(store, result.labels)
         st.session_state[str(import_key)] = True
-        if counts["flagged"]:
-            notices.warning(
-                f"The automatic labels changed under {counts['flagged']} track(s) you had decided: they are flagged for re-review."
-            )
+        if flagged:
+            notices.warning(f"The automatic labels changed under {flagged} track(s) you had decided: they are flagged for re-review.")
     table = store.table(rid)
     progress = store.progress(rid)
     rounds = ReviewRounds(store)
@@ -427,8 +424,7 @@ with export_tab:
         on_click="ignore",
     )
     if st.button("Prepare the per-frame CSV of this recording", key="rv_frames"):
-        path = ctx.workspace.exports_dir / f"{rid:02d}_frames.csv"
-        write_frames_csv(frames_table(recording, result.roads, store.labels(rid)), path)
+        path = write_frames_export(result, store, ctx.workspace.exports_dir / f"{rid:02d}_frames.csv")
         st.session_state["rv_frames_path"] = str(path)
     frames_path = st.session_state.get("rv_frames_path")
     if frames_path and Path(frames_path).is_file() and Path(frames_path).name.startswith(f"{rid:02d}_"):

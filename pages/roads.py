@@ -17,7 +17,7 @@ from intent_core.labelling import label_recording, suggest_for_polygon
 from intent_core.labelling.coverage import changed_tracks, coverage
 from intent_core.labelling.headings import DEFAULT_MARGIN_DEG, DEFAULT_MIN_WIDTH_DEG, moving_vehicle_headings
 from intent_core.maps.from_map import describe_from_map
-from intent_core.roadmap import HeadingRange, Roadmap, roadmap_filename, workspace_roadmap_path
+from intent_core.roadmap import HeadingRange, Roadmap, roadmap_filename, save_workspace_roadmap, workspace_roadmap_path
 from ui import context, state
 from ui.figures import background_data_uri
 from ui.navigation import ensure_app_navigation
@@ -91,7 +91,7 @@ def _save() -> None:
     already shows it saved."""
     work = st.session_state[work_key]
     try:
-        backup = Roadmap.from_dict(copy.deepcopy(work), source=target_path.name).save_with_backup(target_path)
+        _, backup = save_workspace_roadmap(Roadmap.from_dict(copy.deepcopy(work), source=target_path.name), ctx.workspace, ctx.dataset_name)
     except (RoadmapError, OSError) as error:
         state.flash("rd", "error", f"Not saved: {error}")
         return

@@ -205,7 +205,7 @@ def test_roads_page_opens_on_a_roadmap_or_from_nothing(small_dataset_dir: Path, 
     assert app.caption[0].value.startswith("Location 101 · 8 regions · saved in")
     app.button(key="rd_save").click().run()
     assert any("Saved to" in s.value for s in app.success)
-    assert (tmp_path / "ws" / "roadmaps" / "location_101.roadmap.json").is_file()
+    assert (tmp_path / "ws" / "roadmaps" / "ind" / "location_101.roadmap.json").is_file()
 
     # Edit a region by its boxes and Apply: one run takes the edit (the callback reads the boxes).
     chosen = app.selectbox(key="rd_region").value

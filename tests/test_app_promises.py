@@ -46,7 +46,7 @@ def test_roads_duplicate_transition_override_and_a_backup_on_the_second_save(tmp
     workspace = tmp_path / "ws"
     monkeypatch.setenv("INTENT_WORKSPACE", str(workspace))
     app = _page("pages/roads.py")
-    target = workspace / "roadmaps" / roadmap_filename(101)
+    target = workspace / "roadmaps" / "ind" / roadmap_filename(101)
 
     # The first save has nothing to back up: the data folder's roadmap stays where it is.
     app.button(key="rd_save").click().run()
@@ -250,7 +250,7 @@ def test_models_ablation_tab_shows_a_results_folder_and_names_a_wrong_one(tmp_pa
 
     app.text_input(key="ablation_folder_typed").set_value(str(tmp_path / "nowhere")).run()
     assert [error.value for error in app.error] == [
-        f"{escape_markdown(tmp_path / 'nowhere' / 'results.csv')} does not exist (expected a folder written by `python -m intent_core ablate`)."
+        escape_markdown(f"{tmp_path / 'nowhere' / 'results.csv'} does not exist (expected a folder written by `python -m intent_core ablate`).")
     ]
 
 

@@ -235,9 +235,34 @@ def test_the_workspace_roadmap_of_a_location_wins_over_the_data_folders(tmp_path
     (data / "location_101.roadmap.json").write_text("{}")
     assert find_roadmap_path(101, data, workspace) == data / "location_101.roadmap.json"
     workspace.roadmaps_dir.mkdir(parents=True, exist_ok=True)
-    (workspace.roadmaps_dir / "location_101.roadmap.json").write_text("{}")
+    (workspace.roadmaps_dir / "location_101.roadmap.json").write_text("{}")  # where earlier versions saved inD's
     assert find_roadmap_path(101, data, workspace) == workspace.roadmaps_dir / "location_101.roadmap.json"
+    assert find_roadmap_path(101, data, workspace, "interaction") == data / "location_101.roadmap.json", "not another dataset's"
+    (workspace.roadmaps_dir / "ind").mkdir()
+    (workspace.roadmaps_dir / "ind" / "location_101.roadmap.json").write_text("{}")
+    assert find_roadmap_path(101, data, workspace) == workspace.roadmaps_dir / "ind" / "location_101.roadmap.json"
     assert find_roadmap_path(102, data, workspace) is None
+
+
+def test_an_ind_roadmap_where_an_earlier_version_saved_it_moves_on_the_first_save(tmp_path: Path) -> None:
+    from intent_core.roadmap import find_roadmap_path, save_workspace_roadmap
+    from intent_core.workspace import Workspace
+
+    workspace = Workspace(tmp_path / "ws")
+    square = [[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]]
+    old = Roadmap.empty(101).with_road("A_in", square, HeadingRange(0, 10))
+    legacy = workspace.roadmaps_dir / roadmap_filename(101)
+    legacy.parent.mkdir(parents=True)
+    old.save(legacy)
+    edited = old.with_road("B_out", square, HeadingRange(80, 100))
+    path, backup = save_workspace_roadmap(edited, workspace, "ind")
+    assert path == workspace.roadmaps_dir / "ind" / roadmap_filename(101) and Roadmap.load(path).road_ids == ["A_in", "B_out"]
+    assert not legacy.exists() and backup is not None and Roadmap.load(backup).road_ids == ["A_in"], "the old file is the backup"
+    assert find_roadmap_path(101, tmp_path, workspace) == path
+    again, second_backup = save_workspace_roadmap(edited.without_road("A_in"), workspace, "ind")
+    assert again == path and second_backup == backup and Roadmap.load(backup).road_ids == ["A_in", "B_out"]
+    other, none = save_workspace_roadmap(old, workspace, "round")
+    assert other == workspace.roadmaps_dir / "round" / roadmap_filename(101) and none is None
 
 
 def test_edits_keep_the_roadmap_valid_and_leave_the_original_as_it_was() -> None:

@@ -50,7 +50,7 @@ def test_the_region_form_shows_the_map_made_region_after_start_from_the_map(tmp_
     app.button(key="rd_apply").click().run()
     assert _road(app, "N_in")["heading"] == made["heading"]
     app.button(key="rd_save").click().run()
-    saved = workspace / "roadmaps" / roadmap_filename(101)
+    saved = workspace / "roadmaps" / "ind" / roadmap_filename(101)
     on_disk = next(road for road in json.loads(saved.read_text())["roads"] if road["id"] == "N_in")
     assert on_disk["heading"] == made["heading"]
     # The page drawn after the save already says so: the workspace file, nothing unsaved.

@@ -58,7 +58,21 @@ def snapshot(out: Path) -> dict[str, str]:
     shutil.rmtree(model, ignore_errors=True)
     shutil.copytree(SHIPPED_MODEL_DIR, model)
     (model / "metrics.json").unlink(missing_ok=True)
-    _run(["evaluate", "--model", str(model), "--data", str(SAMPLE_DATA_DIR), "--labels", "auto", "--workspace", str(workspace), "--test", "3,6"])
+    _run(
+        [
+            "evaluate",
+            "--model",
+            str(model),
+            "--data",
+            str(SAMPLE_DATA_DIR),
+            "--labels",
+            "auto",
+            "--workspace",
+            str(workspace),
+            "--test",
+            "3,6",
+        ]
+    )
     metrics = json.loads((model / "metrics.json").read_text())
     (out / "metrics.stable.json").write_text(json.dumps(_stable(metrics), indent=2, sort_keys=True))
     names = sorted(path.name for path in out.iterdir() if path.is_file())

@@ -19,6 +19,7 @@ from intent_core.rounds import (
     RoundDecision,
     round_candidates,
 )
+from intent_core.services.labels import sync_automatic_labels
 from intent_core.store import LabelStore
 from ui import context
 from ui.state import escape_markdown, flash, show_flash
@@ -169,7 +170,7 @@ def create_round_ui(ctx: context.StudioContext, store: LabelStore) -> None:
             roadmap_path = ctx.roadmap_path(recording.location_id)
             if roadmap_path is None:
                 raise IntentError(f"Recording {key} has no roadmap for location {recording.location_id}: draw one on the Roads page first.")
-            store.import_auto(context.labels_cached(source, recording, roadmap_path, ctx.workspace).labels)  # keeps every decision
+            sync_automatic_labels(store, context.labels_cached(source, recording, roadmap_path, ctx.workspace).labels)
             frame_rates[recording.recording_id] = recording.meta.frame_rate_hz
         if not frame_rates:
             raise IntentError("Choose the round's recordings first.")

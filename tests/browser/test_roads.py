@@ -80,8 +80,8 @@ def test_draw_a_region_with_the_lasso_save_and_reload(browser, tmp_path) -> None
         page.reload()
         wait_for_app(page)
         page.get_by_text("9 regions").first.wait_for(timeout=60_000)
-        assert (tmp_path / "roadmaps" / "location_101.roadmap.json").is_file()
-        saved = (tmp_path / "roadmaps" / "location_101.roadmap.json").read_text()
+        assert (tmp_path / "roadmaps" / "ind" / "location_101.roadmap.json").is_file()
+        saved = (tmp_path / "roadmaps" / "ind" / "location_101.roadmap.json").read_text()
         assert '"X_centre"' in saved
         page.locator('[data-testid="stPlotlyChart"]').first.wait_for(timeout=60_000)
         page.wait_for_function(MAP_READY_FOR_LASSO, timeout=60_000)
@@ -196,7 +196,7 @@ def test_start_from_the_map_gives_the_region_form_the_maps_values(browser, tmp_p
         by_key(page, "rd_save", "button").click()
         page.get_by_text("Saved to").first.wait_for(timeout=30_000)
         wait_for_app(page, since=before)
-        saved_file = tmp_path / "roadmaps" / roadmap_filename(101)
+        saved_file = tmp_path / "roadmaps" / "ind" / roadmap_filename(101)
         saved = json.loads(saved_file.read_text())
         assert next(road["heading"] for road in saved["roads"] if road["id"] == "N_in") == [made.lo_deg, made.hi_deg]
         caption = page.get_by_text("Location 101 · 8 regions").first.inner_text()
