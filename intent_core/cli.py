@@ -306,9 +306,15 @@ def _workspace(args: argparse.Namespace) -> Workspace:
 
 
 def _store(args: argparse.Namespace) -> LabelStore:
+    """The label store, open for the dataset named (--dataset) or held by --data; without either,
+    the store's only dataset (several: one sentence asking which)."""
+    from intent_core.data import detect_dataset
     from intent_core.store import LabelStore
 
-    return LabelStore(args.store if args.store is not None else _workspace(args).store_path)
+    dataset = getattr(args, "dataset", None)
+    if dataset is None and getattr(args, "data", None) is not None:
+        dataset = detect_dataset(args.data)
+    return LabelStore(args.store if args.store is not None else _workspace(args).store_path, dataset)
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
@@ -717,12 +723,12 @@ def _add_engine_arguments(command: argparse.ArgumentParser) -> None:
     )  # fmt: skip
 
 
-def _add_dataset_argument(command: argparse.ArgumentParser) -> None:
+def _add_dataset_argument(
+    command: argparse.ArgumentParser, help_text: str = "the recordings' format (default: detected from the folder)"
+) -> None:
     from intent_core.data.registry import dataset_names
 
-    command.add_argument(
-        "--dataset", choices=dataset_names(), default=None, help="the recordings' format (default: detected from the folder)"
-    )
+    command.add_argument("--dataset", choices=dataset_names(), default=None, help=help_text)
 
 
 def _add_setting_arguments(command: argparse.ArgumentParser) -> None:
@@ -862,12 +868,14 @@ def build_parser() -> argparse.ArgumentParser:
     _add_store_arguments(create)
     create.set_defaults(handler=_cmd_round_create)
     listing = round_commands.add_parser("list", help="every round with its progress")
+    _add_dataset_argument(listing, "the dataset whose rounds to list (default: the store's only one)")
     _add_store_arguments(listing)
     listing.set_defaults(handler=_cmd_round_list)
 
     agreement = commands.add_parser("agreement", help="agreement of a review round: Cohen's kappa, confusion, event frames")
     agreement.add_argument("--round", required=True, help="the round's name")
     agreement.add_argument("--json", action="store_true", help="print the whole report as JSON")
+    _add_dataset_argument(agreement, "the dataset of the round (default: the store's only one)")
     _add_store_arguments(agreement)
     agreement.set_defaults(handler=_cmd_agreement)
 

@@ -206,13 +206,24 @@ class ReviewRounds:
                 reviewers.append([people[single_turn % len(people)]])
                 single_turn += 1
         now = now_text()
+        dataset = self.store.dataset
         with self.store.transaction() as connection:
-            if connection.execute("SELECT 1 FROM rounds WHERE name=?", (name,)).fetchone():
+            if connection.execute("SELECT 1 FROM rounds WHERE name=?", (name,)).fetchone():  # names are the store's, not a dataset's
                 raise IntentError(f"A review round named {name!r} is already in the label store {self.store.path}: choose another name.")
             connection.execute(
-                "INSERT INTO rounds (name, created_at, created_by, double_share, seed, tolerance_s, annotators, adjudicator)"
-                " VALUES (?,?,?,?,?,?,?,?)",
-                (name, now, created_by.strip(), float(double_share), int(seed), float(tolerance_s), json.dumps(people), adjudicator),
+                "INSERT INTO rounds (name, created_at, created_by, double_share, seed, tolerance_s, annotators, adjudicator, dataset)"
+                " VALUES (?,?,?,?,?,?,?,?,?)",
+                (
+                    name,
+                    now,
+                    created_by.strip(),
+                    float(double_share),
+                    int(seed),
+                    float(tolerance_s),
+                    json.dumps(people),
+                    adjudicator,
+                    dataset,
+                ),
             )
             connection.executemany(
                 "INSERT INTO round_tracks (round, recording_id, track_id, reviewers, frame_rate_hz) VALUES (?,?,?,?,?)",
@@ -224,16 +235,18 @@ class ReviewRounds:
         return self.get(name)
 
     def names(self) -> list[str]:
-        """The rounds in this store, newest first."""
+        """The rounds of this store's dataset, newest first."""
         with self.store.reading() as connection:
-            return [str(row["name"]) for row in connection.execute("SELECT name FROM rounds ORDER BY created_at DESC, rowid DESC")]
+            rows = connection.execute("SELECT name FROM rounds WHERE dataset=? ORDER BY created_at DESC, rowid DESC", (self.store.dataset,))
+            return [str(row["name"]) for row in rows]
 
     def get(self, name: str) -> ReviewRound:
         """The round named ``name``, or one sentence when this store has none of that name."""
         with self.store.reading() as connection:
-            row = connection.execute("SELECT * FROM rounds WHERE name=?", (name,)).fetchone()
+            row = connection.execute("SELECT * FROM rounds WHERE name=? AND dataset=?", (name, self.store.dataset)).fetchone()
         if row is None:
-            raise IntentError(f"There is no review round named {name!r} in the label store {self.store.path}.")
+            of = f" for {self.store.dataset}" if self.store.dataset else ""
+            raise IntentError(f"There is no review round named {name!r} in the label store {self.store.path}{of}.")
         return ReviewRound(
             name=row["name"], annotators=tuple(json.loads(row["annotators"])), double_share=float(row["double_share"]),
             seed=int(row["seed"]), tolerance_s=float(row["tolerance_s"]), adjudicator=row["adjudicator"],
@@ -366,7 +379,9 @@ class ReviewRounds:
                 # The decision in force again (a key or click the browser delivered twice): a
                 # second row would count twice in the round's decisions and change nothing.
                 return own
-            decision_id = _append(connection, name, (recording_id, track_id), annotator, role, now, new, audit_new={"role": role, **new})
+            decision_id = _append(
+                connection, self.store.dataset, name, (recording_id, track_id), annotator, role, now, new, audit_new={"role": role, **new}
+            )
             effective[(annotator, role)] = RoundDecision(
                 recording_id, track_id, annotator, role, new["status"], new["maneuver"], new["event_frame"], new["note"], now, decision_id
             )
@@ -386,7 +401,7 @@ class ReviewRounds:
                 return None
             (recording_id, track_id), last = max(mine, key=lambda item: item[1].id)
             _append(
-                connection, name, (recording_id, track_id), annotator, ROLE_UNDO, now, {"status": "", "maneuver": "", "event_frame": None, "note": ""},
+                connection, self.store.dataset, name, (recording_id, track_id), annotator, ROLE_UNDO, now, {"status": "", "maneuver": "", "event_frame": None, "note": ""},
                 undoes=last.id, audit_old={"role": last.role, "id": last.id}, audit_new={"role": ROLE_UNDO},
             )  # fmt: skip
             effective = dict(decisions[(recording_id, track_id)])
@@ -606,6 +621,7 @@ def _pairs(
 
 def _append(
     connection: Any,
+    dataset: str,
     name: str,
     key: tuple[int, int],
     annotator: str,
@@ -626,7 +642,7 @@ def _append(
     decision_id = int(cursor.lastrowid or 0)
     write_audit(
         connection, uuid.uuid4().hex, key, now, annotator, f"round:{name}",
-        None if audit_old is None else json.dumps(audit_old), json.dumps({**audit_new, "id": decision_id}),
+        None if audit_old is None else json.dumps(audit_old), json.dumps({**audit_new, "id": decision_id}), dataset=dataset,
     )  # fmt: skip
     return decision_id
 

@@ -1,11 +1,14 @@
 """The label store: every review decision on disk (SQLite, WAL) the moment it is made.
 
-One row per (recordingId, trackId) with the pipeline's values (auto*), the current values, status,
+One row per (dataset, recordingId, trackId) with the pipeline's values (auto*), the current values, status,
 annotator, updatedAt, note and a version; an append-only audit table records who changed which
 field when, from what to what. Saves use optimistic locking: a save names the version it was
 based on and is refused when someone saved the track in between (StaleEditError, with the
 current values). Re-importing automatic labels never overwrites a human decision; when the
 pipeline's answer changes under a decided track, the track is flagged for re-review.
+
+Datasets sit side by side in one store file: a :class:`LabelStore` is opened for one dataset (its
+rows, its audit and its review rounds), and recording 07 of inD is not recording 07 of rounD.
 """
 
 from __future__ import annotations
@@ -71,6 +74,33 @@ _MIGRATIONS: Final[tuple[str, ...]] = (
     ALTER TABLE labels ADD COLUMN dataset TEXT NOT NULL DEFAULT '';
     ALTER TABLE labels ADD COLUMN recording_name TEXT NOT NULL DEFAULT '';
     """,
+    # 3: the dataset in every key, so datasets sit side by side. SQLite changes a primary key only
+    # by a new table: every row is copied, then the old table goes. The audit and the rounds learn
+    # their dataset from the labels (version 2 held one dataset per recording number).
+    """
+    CREATE TABLE labels_keyed (
+        recording_id INTEGER NOT NULL, track_id INTEGER NOT NULL, class TEXT NOT NULL DEFAULT '',
+        excluded TEXT NOT NULL DEFAULT '', entry_road TEXT NOT NULL DEFAULT '', exit_road TEXT NOT NULL DEFAULT '',
+        maneuver TEXT NOT NULL DEFAULT '', event_frame INTEGER, auto_maneuver TEXT NOT NULL DEFAULT '', auto_event_frame INTEGER,
+        status TEXT NOT NULL DEFAULT 'auto', annotator TEXT NOT NULL DEFAULT '', updated_at TEXT NOT NULL DEFAULT '',
+        note TEXT NOT NULL DEFAULT '', version INTEGER NOT NULL DEFAULT 0, needs_review INTEGER NOT NULL DEFAULT 0,
+        dataset TEXT NOT NULL DEFAULT '', recording_name TEXT NOT NULL DEFAULT '',
+        PRIMARY KEY (dataset, recording_id, track_id)
+    );
+    INSERT INTO labels_keyed SELECT recording_id, track_id, class, excluded, entry_road, exit_road, maneuver, event_frame,
+        auto_maneuver, auto_event_frame, status, annotator, updated_at, note, version, needs_review, dataset, recording_name FROM labels;
+    DROP TABLE labels;
+    ALTER TABLE labels_keyed RENAME TO labels;
+    ALTER TABLE audit ADD COLUMN dataset TEXT NOT NULL DEFAULT '';
+    UPDATE audit SET dataset = COALESCE((SELECT labels.dataset FROM labels
+        WHERE labels.recording_id = audit.recording_id AND labels.track_id = audit.track_id), '');
+    DROP INDEX IF EXISTS audit_track;
+    CREATE INDEX audit_track ON audit (dataset, recording_id, track_id);
+    ALTER TABLE rounds ADD COLUMN dataset TEXT NOT NULL DEFAULT '';
+    UPDATE rounds SET dataset = COALESCE((SELECT labels.dataset FROM round_tracks JOIN labels
+        ON labels.recording_id = round_tracks.recording_id AND labels.track_id = round_tracks.track_id
+        WHERE round_tracks.round = rounds.name LIMIT 1), '');
+    """,
 )
 SCHEMA_VERSION: Final[int] = len(_MIGRATIONS)
 """The store version this code writes (PRAGMA user_version)."""
@@ -134,12 +164,12 @@ def overlay_decisions(automatic: pd.DataFrame, stored: pd.DataFrame) -> tuple[pd
     return result, int(taken.sum())
 
 
-def reviewed_decision_counts(path: Path | str) -> dict[int, int]:
-    """Tracks with a human decision (status not auto) per recording in the store at ``path``;
-    empty when there is no store there yet (none is created)."""
+def reviewed_decision_counts(path: Path | str, dataset: str | None = None) -> dict[int, int]:
+    """Tracks with a human decision (status not auto) per recording of ``dataset`` in the store at
+    ``path``; empty when there is no store there yet (none is created)."""
     if not Path(path).is_file():
         return {}
-    table = LabelStore(path).table()
+    table = LabelStore(path, dataset).table()
     counts = table[table["status"] != STATUS_AUTO].groupby("recording_id").size()
     return {int(rid): int(n) for rid, n in counts.items()}
 
@@ -211,12 +241,21 @@ def _text(value: Any) -> str | None:
 
 
 def write_audit(
-    connection: sqlite3.Connection, decision: str, key: tuple[int, int], at: str, annotator: str, field: str, old: Any, new: Any
+    connection: sqlite3.Connection,
+    decision: str,
+    key: tuple[int, int],
+    at: str,
+    annotator: str,
+    field: str,
+    old: Any,
+    new: Any,
+    *,
+    dataset: str,
 ) -> None:
-    """The one way an audit row is written."""
+    """The one way an audit row is written (``key``: recording and track of ``dataset``)."""
     connection.execute(
-        "INSERT INTO audit (decision, recording_id, track_id, at, annotator, field, old, new) VALUES (?,?,?,?,?,?,?,?)",
-        (decision, *key, at, annotator, field, _text(old), _text(new)),
+        "INSERT INTO audit (decision, dataset, recording_id, track_id, at, annotator, field, old, new) VALUES (?,?,?,?,?,?,?,?,?)",
+        (decision, dataset, *key, at, annotator, field, _text(old), _text(new)),
     )
 
 
@@ -318,8 +357,12 @@ class LabelStore:
     """Labels of any number of recordings in one SQLite file. Safe for several processes. Every
     SQLite failure reaches the caller as one LabelStoreError sentence."""
 
-    def __init__(self, path: Path | str) -> None:
+    def __init__(self, path: Path | str, dataset: str | None = None) -> None:
+        """Open (or create) the store at ``path`` for ``dataset``'s labels. Without a dataset it is
+        the store's only one (the labels written name it where the store holds none yet); a store
+        holding several refuses the operations that need one, naming them."""
         self.path = Path(path)
+        self._dataset = dataset or None
         self.path.parent.mkdir(parents=True, exist_ok=True)
         if self.path.is_file() and self.path.stat().st_size == 0:
             # A store that was ever used has its tables: an empty file is a lost one, not a new one.
@@ -332,6 +375,43 @@ class LabelStore:
             connection.executescript(_SCHEMA)
             version = _schema_version(connection)
         self._migrate(version)
+        self._adopt_unnamed()
+
+    def datasets(self) -> list[str]:
+        """The datasets whose labels this store holds (sorted; rows from before datasets were kept are not named)."""
+        with self._connect() as connection:
+            return [str(row[0]) for row in connection.execute("SELECT DISTINCT dataset FROM labels WHERE dataset != '' ORDER BY dataset")]
+
+    @property
+    def dataset(self) -> str:
+        """The dataset this store is open for: the one given, else the store's only one (``""`` while it
+        holds none); a LabelStoreError when it holds several and none was given."""
+        if self._dataset is None:
+            named = self.datasets()
+            if len(named) > 1:
+                raise LabelStoreError(
+                    f"Label store {self.path} holds the labels of {len(named)} datasets ({', '.join(named)}): "
+                    "name the one to use (--dataset, or --data with its folder)."
+                )
+            if named:
+                self._dataset = named[0]
+        return self._dataset or ""
+
+    def _adopt_unnamed(self) -> None:
+        """Rows from before the store kept datasets (version 0 and 1, and not yet claimed under 2)
+        belong to the one dataset such a store could hold: the store's only named one, else the one
+        it is opened for. A read-only store keeps them as they are (they show in no dataset)."""
+        with self._connect() as connection:
+            if connection.execute("SELECT 1 FROM labels WHERE dataset = '' LIMIT 1").fetchone() is None:
+                return
+        named = self.datasets()
+        owner = named[0] if len(named) == 1 and self._dataset in (None, named[0]) else (self._dataset if not named else None)
+        if owner is None:
+            return
+        with contextlib.suppress(LabelStoreError), self.transaction() as connection:
+            connection.execute("UPDATE OR IGNORE labels SET dataset=? WHERE dataset=''", (owner,))
+            connection.execute("UPDATE audit SET dataset=? WHERE dataset=''", (owner,))
+            connection.execute("UPDATE rounds SET dataset=? WHERE dataset=''", (owner,))
 
     def _migrate(self, version: int) -> None:
         """Take the store from ``version`` to :data:`SCHEMA_VERSION`, one step a transaction; refuse a newer one."""
@@ -388,16 +468,23 @@ class LabelStore:
 
     def row_in(self, connection: sqlite3.Connection, recording_id: int, track_id: int) -> dict[str, Any]:
         """The store's row of one track, or one sentence when the store does not hold it."""
-        row = connection.execute("SELECT * FROM labels WHERE recording_id=? AND track_id=?", (recording_id, track_id)).fetchone()
+        row = connection.execute(
+            "SELECT * FROM labels WHERE dataset=? AND recording_id=? AND track_id=?", (self.dataset, recording_id, track_id)
+        ).fetchone()
         if row is None:
             raise IntentError(f"Track {track_id} of recording {recording_id:02d} is not in the label store {self.path}.")
         return dict(row)
 
     def table(self, recording_id: int | None = None) -> pd.DataFrame:
         """All store columns (snake_case) plus version and needs_review, sorted."""
-        query = "SELECT * FROM labels" + (" WHERE recording_id=?" if recording_id is not None else "") + " ORDER BY recording_id, track_id"
+        query = (
+            "SELECT * FROM labels WHERE dataset=?"
+            + (" AND recording_id=?" if recording_id is not None else "")
+            + " ORDER BY recording_id, track_id"
+        )
+        params = (self.dataset,) if recording_id is None else (self.dataset, recording_id)
         with self._connect() as connection:
-            frame = pd.read_sql_query(query, connection, params=(recording_id,) if recording_id is not None else ())
+            frame = pd.read_sql_query(query, connection, params=params)
         for column in ("event_frame", "auto_event_frame"):
             frame[column] = frame[column].astype("Int64")
         return frame
@@ -412,16 +499,17 @@ class LabelStore:
         return labels
 
     def audit(self, recording_id: int | None = None, track_id: int | None = None) -> pd.DataFrame:
-        clauses, params = [], []
+        """The audit rows of this store's dataset (of one recording, or one track), oldest first."""
+        clauses: list[str] = ["dataset=?"]
+        params: list[object] = [self.dataset]
         if recording_id is not None:
             clauses.append("recording_id=?")
             params.append(recording_id)
         if track_id is not None:
             clauses.append("track_id=?")
             params.append(track_id)
-        where = f" WHERE {' AND '.join(clauses)}" if clauses else ""
         with self._connect() as connection:
-            return pd.read_sql_query(f"SELECT * FROM audit{where} ORDER BY id", connection, params=params)
+            return pd.read_sql_query(f"SELECT * FROM audit WHERE {' AND '.join(clauses)} ORDER BY id", connection, params=params)
 
     def annotators(self) -> list[str]:
         """Everyone who has made a decision in this store, most recent first."""
@@ -449,23 +537,34 @@ class LabelStore:
     # Writing ---------------------------------------------------------------------------------
 
     def _claim(self, connection: sqlite3.Connection, recording_id: int, identity: tuple[str, str], where: str = "") -> None:
-        """Refuse labels of ``identity`` (dataset, recording name) for a recording number the store
-        holds for another recording; rows from before the store knew names take this one."""
+        """Refuse labels of ``identity`` (dataset, recording name) that are not of this store's
+        dataset, or that name another recording than the one the dataset's number holds; rows from
+        before the store knew names take this one's. A store opened without a dataset is opened for
+        the labels' dataset."""
+        dataset, name = identity
+        if dataset and self._dataset is None:
+            self._dataset = dataset
+        if dataset and dataset != self.dataset:
+            raise LabelStoreError(
+                f"{where}recording {recording_id:02d} is {_named(identity)}, but the label store {self.path} is open for the "
+                f"{self.dataset or 'unnamed'} labels: nothing was changed; open it for {dataset} (--dataset {dataset}, or --data with its folder)."
+            )
         held = connection.execute(
-            "SELECT DISTINCT dataset, recording_name FROM labels WHERE recording_id=? AND (dataset != '' OR recording_name != '')",
-            (recording_id,),
+            "SELECT DISTINCT recording_name FROM labels WHERE dataset=? AND recording_id=? AND recording_name != ''",
+            (self.dataset, recording_id),
         ).fetchall()
-        other = next((tuple(row) for row in held if tuple(row) != identity), None)
+        other = next((str(row[0]) for row in held if name and str(row[0]) != name), None)
         if other is not None:
             raise LabelStoreError(
                 f"{where}recording {recording_id:02d} is {_named(identity)}, but the label store {self.path} holds recording "
-                f"{recording_id:02d} as {_named(other)}: nothing was changed; a second dataset needs a workspace of its own "
-                "(--workspace, or INTENT_WORKSPACE for the app)."
+                f"{recording_id:02d} of {self.dataset} as {other!r}: nothing was changed; a renamed or replaced recording "
+                "needs a workspace of its own (--workspace, or INTENT_WORKSPACE for the app)."
             )
-        connection.execute(
-            "UPDATE labels SET dataset=?, recording_name=? WHERE recording_id=? AND dataset='' AND recording_name=''",
-            (*identity, recording_id),
-        )
+        if name:
+            connection.execute(
+                "UPDATE labels SET recording_name=? WHERE dataset=? AND recording_id=? AND recording_name=''",
+                (name, self.dataset, recording_id),
+            )
 
     def import_auto(self, labels: pd.DataFrame) -> dict[str, int]:
         """Take the pipeline's labels (LABEL_COLUMNS, status auto) without overwriting human
@@ -476,12 +575,13 @@ class LabelStore:
         with self._long_write(WAIT_S) as connection:  # a page opening waits no longer than a decision
             for recording_id, identity in identities.items():
                 self._claim(connection, recording_id, identity)
+            dataset = self.dataset  # resolved once: the claims above may have named it
             existing = (
                 {
                     (row["recording_id"], row["track_id"]): dict(row)
                     for row in connection.execute(
-                        f"SELECT * FROM labels WHERE recording_id IN ({','.join('?' * labels['recordingId'].nunique())})",
-                        [int(r) for r in labels["recordingId"].unique()],
+                        f"SELECT * FROM labels WHERE dataset=? AND recording_id IN ({','.join('?' * labels['recordingId'].nunique())})",
+                        [dataset, *(int(r) for r in labels["recordingId"].unique())],
                     )
                 }
                 if len(labels)
@@ -502,7 +602,7 @@ class LabelStore:
                         "INSERT INTO labels (recording_id, track_id, class, excluded, entry_road, exit_road, maneuver, event_frame,"
                         " auto_maneuver, auto_event_frame, status, dataset, recording_name) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?)",
                         (*key, *structural.values(), auto_maneuver, auto_event, auto_maneuver, auto_event, STATUS_AUTO,
-                         *identities.get(key[0], ("", ""))),
+                         dataset, identities.get(key[0], ("", ""))[1]),
                     )  # fmt: skip
                     counts["inserted"] += 1
                     continue
@@ -512,15 +612,15 @@ class LabelStore:
                 if old["status"] == STATUS_AUTO:
                     connection.execute(
                         "UPDATE labels SET class=?, excluded=?, entry_road=?, exit_road=?, maneuver=?, event_frame=?, auto_maneuver=?,"
-                        " auto_event_frame=?, version=version+1 WHERE recording_id=? AND track_id=?",
-                        (*structural.values(), auto_maneuver, auto_event, auto_maneuver, auto_event, *key),
+                        " auto_event_frame=?, version=version+1 WHERE dataset=? AND recording_id=? AND track_id=?",
+                        (*structural.values(), auto_maneuver, auto_event, auto_maneuver, auto_event, dataset, *key),
                     )
                 else:
                     flag = 1 if changed_auto else old["needs_review"]
                     connection.execute(
                         "UPDATE labels SET class=?, excluded=?, entry_road=?, exit_road=?, auto_maneuver=?, auto_event_frame=?,"
-                        " needs_review=?, version=version+1 WHERE recording_id=? AND track_id=?",
-                        (*structural.values(), auto_maneuver, auto_event, flag, *key),
+                        " needs_review=?, version=version+1 WHERE dataset=? AND recording_id=? AND track_id=?",
+                        (*structural.values(), auto_maneuver, auto_event, flag, dataset, *key),
                     )
                     counts["flagged"] += int(changed_auto)
                 if changed_auto:
@@ -530,7 +630,7 @@ class LabelStore:
                         ("auto_event_frame", old["auto_event_frame"], auto_event),
                     ):
                         if before != after:
-                            write_audit(connection, decision, key, now, "pipeline", name, before, after)
+                            write_audit(connection, decision, key, now, "pipeline", name, before, after, dataset=dataset)
                 counts["updated"] += 1
             connection.execute("COMMIT")
         return counts
@@ -606,15 +706,17 @@ class LabelStore:
         new["version"] = current["version"] + 1
         columns = (*DECISION_FIELDS, "annotator", "updated_at", "needs_review", "version")
         connection.execute(
-            f"UPDATE labels SET {', '.join(f'{c}=?' for c in columns)} WHERE recording_id=? AND track_id=?",
-            (*(new[c] for c in columns), recording_id, track_id),
+            f"UPDATE labels SET {', '.join(f'{c}=?' for c in columns)} WHERE dataset=? AND recording_id=? AND track_id=?",
+            (*(new[c] for c in columns), self.dataset, recording_id, track_id),
         )
         decision = uuid.uuid4().hex
         for name in DECISION_FIELDS:
             if current[name] != new[name]:
-                write_audit(connection, decision, (recording_id, track_id), now, annotator, name, current[name], new[name])
+                write_audit(
+                    connection, decision, (recording_id, track_id), now, annotator, name, current[name], new[name], dataset=self.dataset
+                )
         if all(current[name] == new[name] for name in DECISION_FIELDS):
-            write_audit(connection, decision, (recording_id, track_id), now, annotator, "needs_review", 1, 0)
+            write_audit(connection, decision, (recording_id, track_id), now, annotator, "needs_review", 1, 0, dataset=self.dataset)
         return TrackLabel(recording_id, track_id, {**new, "decision": decision})
 
     def undo_last(self, annotator: str) -> TrackLabel | None:
@@ -624,10 +726,10 @@ class LabelStore:
         now = now_text()
         with self.transaction() as connection:
             last = connection.execute(
-                "SELECT decision, recording_id, track_id FROM audit WHERE annotator=? AND field IN ('maneuver','event_frame','status','note')"
+                "SELECT decision, recording_id, track_id FROM audit WHERE dataset=? AND annotator=? AND field IN ('maneuver','event_frame','status','note')"
                 " AND decision NOT IN (SELECT new FROM audit WHERE field='undo') AND decision NOT IN (SELECT old FROM audit WHERE field='undo')"
                 " ORDER BY id DESC LIMIT 1",
-                (annotator,),
+                (self.dataset, annotator),
             ).fetchone()
             if last is None:
                 return None
@@ -649,7 +751,7 @@ class LabelStore:
             # had already restored it), so the next undo goes one further back. Never NULL: the query
             # above filters with NOT IN, which a NULL would turn false for every row.
             reverting = result.values["decision"] or uuid.uuid4().hex
-            write_audit(connection, uuid.uuid4().hex, key, now, annotator, "undo", reverting, last["decision"])
+            write_audit(connection, uuid.uuid4().hex, key, now, annotator, "undo", reverting, last["decision"], dataset=self.dataset)
         return result
 
     def import_csv(
@@ -669,6 +771,7 @@ class LabelStore:
             for recording_id, identity in identities.items():
                 line = int(np.flatnonzero(labels["recordingId"].to_numpy() == recording_id)[0]) + 2
                 self._claim(connection, recording_id, identity, f"Line {line} of the labels CSV: ")
+            dataset = self.dataset  # resolved once: the claims above may have named it
             for line, record in enumerate(labels.to_dict("records"), start=2):  # line 1 is the header
                 values = {db: sqlite_value(record[csv]) for csv, db in _CSV_TO_DB.items()}
                 key = (int(values["recording_id"]), int(values["track_id"]))
@@ -681,7 +784,9 @@ class LabelStore:
                         continue
                     values["updated_at"] = now
                     report.taken_as_now += 1
-                row = connection.execute("SELECT * FROM labels WHERE recording_id=? AND track_id=?", key).fetchone()
+                row = connection.execute(
+                    "SELECT * FROM labels WHERE dataset=? AND recording_id=? AND track_id=?", (dataset, *key)
+                ).fetchone()
                 current = dict(row) if row is not None else None
                 changed = [c for c in list(values)[2:] if current is None or current[c] != values[c]]
                 if current is not None and not changed:
@@ -698,24 +803,24 @@ class LabelStore:
                     before = None if current is None else current[name]
                     report.changes.append({"recordingId": key[0], "trackId": key[1], "field": name, "old": before, "new": values[name]})
                     if name in DECISION_FIELDS and not (current is None and values["status"] == STATUS_AUTO):
-                        write_audit(connection, decision, key, now, who, name, before, values[name])
+                        write_audit(connection, decision, key, now, who, name, before, values[name], dataset=dataset)
                 if key[0] in identities and current is None:
-                    values.update(zip(_IDENTITY_TO_DB.values(), identities[key[0]], strict=True))
+                    values["recording_name"] = identities[key[0]][1]
                 columns = list(values)
                 connection.execute(
-                    f"INSERT INTO labels ({', '.join(columns)}) VALUES ({', '.join('?' * len(columns))})"
-                    f" ON CONFLICT(recording_id, track_id) DO UPDATE SET {', '.join(f'{c}=excluded.{c}' for c in columns[2:])},"
+                    f"INSERT INTO labels (dataset, {', '.join(columns)}) VALUES (?, {', '.join('?' * len(columns))})"
+                    f" ON CONFLICT(dataset, recording_id, track_id) DO UPDATE SET {', '.join(f'{c}=excluded.{c}' for c in columns[2:])},"
                     " version=labels.version+1, needs_review=0",
-                    [values[c] for c in columns],
+                    [dataset, *(values[c] for c in columns)],
                 )
                 report.written += 1
             connection.execute("ROLLBACK" if dry_run else "COMMIT")
         return report
 
     def track_ids(self) -> dict[int, set[int]]:
-        """The tracks the store knows, per recording."""
+        """The tracks the store knows of its dataset, per recording."""
         with self._connect() as connection:
-            rows = connection.execute("SELECT recording_id, track_id FROM labels").fetchall()
+            rows = connection.execute("SELECT recording_id, track_id FROM labels WHERE dataset=?", (self.dataset,)).fetchall()
         known: dict[int, set[int]] = {}
         for row in rows:
             known.setdefault(int(row["recording_id"]), set()).add(int(row["track_id"]))

@@ -136,7 +136,7 @@ def train_form_ui(ctx: context.StudioContext, recording_ids: list[int]) -> Train
         help="Training and the test scores use the annotators' decisions where the label store has them; the model records how many.",
     )  # fmt: skip
     try:
-        decisions = reviewed_decision_counts(ctx.workspace.store_path)
+        decisions = reviewed_decision_counts(ctx.workspace.store_path, ctx.dataset_name)
         st.caption(
             "The label store holds reviewed decisions on recordings "
             + (", ".join(f"{rid:02d} ({n})" for rid, n in sorted(decisions.items())) or "none yet")

@@ -50,7 +50,7 @@ notices = st.container()
 import_key = ("rv_imported", str(ctx.source.folder), ctx.source.key, str(roadmap_path), roadmap_path.stat().st_mtime)
 rid = recording.recording_id
 try:
-    store = LabelStore(ctx.workspace.store_path)
+    store = LabelStore(ctx.workspace.store_path, recording.dataset)
     if not st.session_state.get(str(import_key)):
         flagged = sync_automatic_labels(store, result.labels)
         st.session_state[str(import_key)] = True

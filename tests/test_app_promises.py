@@ -250,7 +250,9 @@ def test_models_ablation_tab_shows_a_results_folder_and_names_a_wrong_one(tmp_pa
 
     app.text_input(key="ablation_folder_typed").set_value(str(tmp_path / "nowhere")).run()
     assert [error.value for error in app.error] == [
-        escape_markdown(f"{tmp_path / 'nowhere' / 'results.csv'} does not exist (expected a folder written by `python -m intent_core ablate`).")
+        escape_markdown(
+            f"{tmp_path / 'nowhere' / 'results.csv'} does not exist (expected a folder written by `python -m intent_core ablate`)."
+        )
     ]
 
 

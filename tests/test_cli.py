@@ -107,7 +107,7 @@ def test_a_review_round_from_the_command_line_create_agreement_and_the_per_decis
     assert len(table) == 8 and set(table["annotator"]) == {"ana", "bo"} and set(table["round"]) == {"r1"}
     assert "wrote 8 review-round decision(s)" in stdout
     status, _, stderr = _run(capsys, "agreement", "--round", "nope", "--store", str(store_path))
-    assert status == 1 and stderr.strip() == f"error: There is no review round named 'nope' in the label store {store_path}."
+    assert status == 1 and stderr.strip() == f"error: There is no review round named 'nope' in the label store {store_path} for ind."
 
 
 def test_an_unknown_recording_is_one_sentence_naming_the_ones_there(small_dataset_dir: Path, tmp_path: Path, capsys) -> None:
@@ -266,3 +266,29 @@ def test_a_model_name_too_long_is_refused_with_the_limit(tmp_path: Path) -> None
     with pytest.raises(IntentError, match="is 256 bytes long: at most 200 bytes"):
         check_model_name("n" * 256, Workspace(tmp_path))
     assert check_model_name("n" * 200, Workspace(tmp_path)) == Workspace(tmp_path).model_dir("n" * 200)
+
+
+def test_two_datasets_of_one_workspace_keep_their_own_labels_in_one_store(
+    sample_dir: Path, round_dir: Path, tmp_path: Path, capsys
+) -> None:
+    """inD's and rounD's recordings share numbers (both have an 01): one store holds both, each under its dataset."""
+    from intent_core.store import LabelStore
+
+    workspace = tmp_path / "ws"
+    for data in (sample_dir, round_dir):
+        out = tmp_path / f"{data.name}.csv"
+        status, _, stderr = _run(
+            capsys, "export", "--data", str(data), "--recording", "01", "--out", str(out), "--workspace", str(workspace)
+        )
+        assert status == 0, stderr
+    store_path = workspace / "labels.sqlite"
+    assert LabelStore(store_path).datasets() == ["ind", "round"]
+    ind, rounds = LabelStore(store_path, "ind").labels(), LabelStore(store_path, "round").labels()
+    assert set(ind["recordingId"]) == set(rounds["recordingId"]) == {1}
+    assert sorted(ind["trackId"]) == sorted(pd.read_csv(sample_dir / "01_tracksMeta.csv")["trackId"])
+    assert sorted(rounds["trackId"]) == sorted(pd.read_csv(round_dir / "01_tracksMeta.csv")["trackId"])
+    assert set(rounds["class"]) != set(ind["class"]), "rounD's own class names: its rows, not inD's"
+    status, _, stderr = _run(capsys, "round", "list", "--workspace", str(workspace))
+    assert status == 1 and "holds the labels of 2 datasets (ind, round): name the one to use (--dataset" in stderr
+    status, stdout, _ = _run(capsys, "round", "list", "--workspace", str(workspace), "--dataset", "round")
+    assert status == 0 and "no review rounds" in stdout

@@ -14,7 +14,7 @@ from sklearn.metrics import cohen_kappa_score
 from intent_core.errors import IntentError
 from intent_core.labelling.labels_csv import LABEL_COLUMNS
 from intent_core.rounds import ReviewRounds
-from intent_core.store import LabelStore
+from intent_core.store import SCHEMA_VERSION, LabelStore
 
 AUTO = ["straight", "left", "right"]
 
@@ -249,11 +249,12 @@ def test_a_store_from_before_rounds_opens_and_migrates_with_nothing_lost(tmp_pat
         before_audit = connection.execute("SELECT * FROM audit").fetchall()
     store = LabelStore(path)
     with sqlite3.connect(path) as connection:
-        assert connection.execute("PRAGMA user_version").fetchone()[0] == 2
-        # Version 2 adds what a recording is known by, empty until the recording is next opened.
+        assert connection.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 3
+        # Version 2 adds what a recording is known by, empty until the recording is next opened;
+        # version 3 keys every row by its dataset, unknown here until a dataset opens the store.
         after = connection.execute("SELECT * FROM labels ORDER BY track_id").fetchall()
         assert after == [(*row, "", "") for row in before_labels]
-        assert connection.execute("SELECT * FROM audit").fetchall() == before_audit
+        assert connection.execute("SELECT * FROM audit").fetchall() == [(*row, "") for row in before_audit]
     assert store.get(7, 3).values["note"] == "a note"
     rounds = ReviewRounds(store)
     rounds.create(
@@ -264,6 +265,9 @@ def test_a_store_from_before_rounds_opens_and_migrates_with_nothing_lost(tmp_pat
         created_by="ana",
     )
     assert len(rounds.tracks("after")) == 2
+    opened = LabelStore(path, "ind")  # the one dataset such a store held takes its rows, audit and rounds
+    assert opened.get(7, 3).values["note"] == "a note" and opened.datasets() == ["ind"]
+    assert list(opened.audit()["field"]) == ["maneuver"] and ReviewRounds(opened).names() == ["after"]
     LabelStore(path)  # a second open migrates nothing again
     with sqlite3.connect(path) as connection:
         connection.execute("PRAGMA user_version = 99")

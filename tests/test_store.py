@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import sqlite3
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
@@ -118,10 +119,10 @@ def test_an_undo_that_fails_half_way_changes_nothing(auto_labels: pd.DataFrame, 
     decided, audit_rows = store.get(7, track), len(store.audit(7, track))
     written = store_module.write_audit
 
-    def audit_but_not_the_undo(connection, decision, key, at, annotator, field, old, new) -> None:
+    def audit_but_not_the_undo(connection, decision, key, at, annotator, field, old, new, *, dataset) -> None:
         if field == "undo":
             raise sqlite3.OperationalError("disk I/O error")
-        written(connection, decision, key, at, annotator, field, old, new)
+        written(connection, decision, key, at, annotator, field, old, new, dataset=dataset)
 
     monkeypatch.setattr(store_module, "write_audit", audit_but_not_the_undo)
     with pytest.raises(IntentError):
@@ -489,32 +490,53 @@ def test_overlay_takes_each_human_decision_and_leaves_the_rest_automatic(auto_la
     assert overlay_decisions(auto_labels, store.labels(7).assign(status="auto"))[1] == 0
 
 
-def test_a_recording_number_the_store_holds_for_another_recording_is_refused(auto_labels: pd.DataFrame, tmp_path: Path) -> None:
+def test_two_datasets_sit_side_by_side_and_each_store_refuses_the_others_labels(auto_labels: pd.DataFrame, tmp_path: Path) -> None:
     from intent_core.store import LabelStoreError
 
-    store = LabelStore(tmp_path / "labels.sqlite")
-    store.import_auto(auto_labels)
-    assert set(store.labels()["recordingName"]) == {"07"} and set(store.labels()["dataset"]) == {"ind"}
+    path = tmp_path / "labels.sqlite"
+    ind = LabelStore(path, "ind")
+    ind.import_auto(auto_labels)
+    assert set(ind.labels()["recordingName"]) == {"07"} and set(ind.labels()["dataset"]) == {"ind"}
     track = _vehicle(auto_labels)
-    store.decide(7, track, expected_version=store.get(7, track).version, annotator="ana", maneuver="left")
-    before = store.labels()
+    ind.decide(7, track, expected_version=ind.get(7, track).version, annotator="ana", maneuver="left")
+    before = ind.labels()
     # rounD's recording 07 in the same workspace: the same number, another recording.
     other = auto_labels.assign(dataset="round", autoManeuver="straight", maneuver="straight")
     with pytest.raises(LabelStoreError) as refused:
-        store.import_auto(other)
+        ind.import_auto(other)
     assert str(refused.value) == (
-        f"recording 07 is '07' of round, but the label store {store.path} holds recording 07 as '07' of ind: nothing was changed; "
-        "a second dataset needs a workspace of its own (--workspace, or INTENT_WORKSPACE for the app)."
+        f"recording 07 is '07' of round, but the label store {path} is open for the ind labels: nothing was changed; "
+        "open it for round (--dataset round, or --data with its folder)."
     )
     csv_path = tmp_path / "other.csv"
     write_labels_csv(other.assign(status="accepted", annotator="bo", updatedAt="2026-01-01T00:00:00+00:00"), csv_path)
     with pytest.raises(LabelStoreError, match=r"^Line 2 of the labels CSV: recording 07 is '07' of round, but the label store "):
-        store.import_csv(read_labels_csv(csv_path), overwrite=True)
-    pd.testing.assert_frame_equal(store.labels(), before)
+        ind.import_csv(read_labels_csv(csv_path), overwrite=True)
+    pd.testing.assert_frame_equal(ind.labels(), before)
+
+    rounds = LabelStore(path, "round")
+    assert rounds.labels().empty, "inD's rows are not rounD's"
+    rounds.import_csv(read_labels_csv(csv_path))
+    rounds.decide(7, track, expected_version=rounds.get(7, track).version, annotator="bo", maneuver="right")
+    assert rounds.labels().set_index("trackId").loc[track, "maneuver"] == "right"
+    pd.testing.assert_frame_equal(LabelStore(path, "ind").labels(), before)
+    assert set(rounds.audit()["annotator"]) == {"bo"} and set(ind.audit()["annotator"]) == {"ana"}
+    assert LabelStore(path).datasets() == ["ind", "round"]
+    with pytest.raises(LabelStoreError, match=r"holds the labels of 2 datasets \(ind, round\): name the one to use"):
+        LabelStore(path).labels()
     # A CSV from before recordings had names (no identity columns) still imports by number.
     old_csv = tmp_path / "old.csv"
-    store.labels().drop(columns=["dataset", "recordingName"]).to_csv(old_csv, index=False)
-    assert store.import_csv(read_labels_csv(old_csv)).written == 0
+    ind.labels().drop(columns=["dataset", "recordingName"]).to_csv(old_csv, index=False)
+    assert ind.import_csv(read_labels_csv(old_csv)).written == 0
+
+
+def test_a_number_the_dataset_holds_for_another_recording_is_refused(auto_labels: pd.DataFrame, tmp_path: Path) -> None:
+    from intent_core.store import LabelStoreError
+
+    store = LabelStore(tmp_path / "labels.sqlite")
+    store.import_auto(auto_labels.assign(dataset="interaction", recordingName="Crossing/000"))
+    with pytest.raises(LabelStoreError, match=r"holds recording 07 of interaction as 'Crossing/000': nothing was changed"):
+        store.import_auto(auto_labels.assign(dataset="interaction", recordingName="Roundabout/000"))
 
 
 def test_rows_from_before_names_take_the_name_of_the_recording_next_opened(auto_labels: pd.DataFrame, tmp_path: Path) -> None:
@@ -536,3 +558,31 @@ def test_the_overlay_leaves_out_decisions_named_for_another_recording(auto_label
     assert overlay_decisions(auto_labels.assign(dataset="round"), store.labels(7))[1] == 0, "rounD's 07 is another recording"
     unnamed = store.labels(7).assign(dataset="", recordingName="")
     assert overlay_decisions(auto_labels.assign(dataset="round"), unnamed)[1] == 1, "a row from before names is taken by number"
+
+
+def test_a_store_made_by_the_version_before_datasets_keyed_it_migrates_with_nothing_lost(tmp_path: Path) -> None:
+    """tests/fixtures/labels_v2.sqlite was written by the code of a4a3add (see make_store_v2.py)."""
+    from intent_core.rounds import ReviewRounds
+    from intent_core.store import SCHEMA_VERSION
+
+    path = tmp_path / "labels.sqlite"
+    shutil.copy(Path(__file__).parent / "fixtures" / "labels_v2.sqlite", path)
+
+    def rows(table: str) -> list[dict]:
+        with sqlite3.connect(path) as connection:
+            connection.row_factory = sqlite3.Row
+            return [dict(row) for row in connection.execute(f"SELECT * FROM {table} ORDER BY rowid")]
+
+    before = {table: rows(table) for table in ("labels", "audit", "rounds", "round_tracks", "round_decisions")}
+    assert len(before["labels"]) == 115 and len(before["audit"]) == 20 and len(before["round_decisions"]) == 9
+    store = LabelStore(path, "ind")
+    with sqlite3.connect(path) as connection:
+        assert connection.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 3
+    assert rows("labels") == before["labels"], "every label row, every value, the same"
+    assert rows("audit") == [{**row, "dataset": "ind"} for row in before["audit"]]
+    assert rows("rounds") == [{**row, "dataset": "ind"} for row in before["rounds"]]
+    assert rows("round_tracks") == before["round_tracks"] and rows("round_decisions") == before["round_decisions"]
+    decided = store.labels()[store.labels()["status"] != "auto"]
+    assert len(decided) == sum(row["status"] != "auto" for row in before["labels"]) >= 2 and "turns late" in set(decided["note"])
+    assert ReviewRounds(store).names() == ["pilot"] and ReviewRounds(store).agreement("pilot").tracks == 6
+    assert store.undo_last("ana") is not None, "the audit still knows ana's decisions"

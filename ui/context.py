@@ -249,7 +249,7 @@ def reviewed_labels(workspace: Workspace, labels: LabelResult) -> pd.DataFrame:
     if not workspace.store_path.is_file():
         return labels.labels
     try:
-        stored = LabelStore(workspace.store_path).labels(labels.recording.recording_id)
+        stored = LabelStore(workspace.store_path, labels.recording.dataset).labels(labels.recording.recording_id)
     except (IntentError, sqlite3.Error) as error:
         # A store that cannot be read costs the reviewed labels, not the page.
         st.warning(f"The label store cannot be read ({state.escape_markdown(error)}); showing the automatic labels.")

@@ -84,7 +84,7 @@ class DataSpec:
             return {}
         from intent_core.store import LabelStore
 
-        store = LabelStore(path)
+        store = LabelStore(path, self.dataset_name)
         tables = {int(rid): store.labels(int(rid)) for rid in recording_ids}
         return {rid: table for rid, table in tables.items() if (table["status"] != STATUS_AUTO).any()}
 
@@ -201,7 +201,9 @@ class DataSpec:
                 "decisions": sum(self.store_decisions.values()),
                 "by_recording": {str(rid): n for rid, n in sorted(self.store_decisions.items())},
                 # Of those, the tracks two annotators decided in a review round, and each round's kappa.
-                "double_checked": ReviewRounds(LabelStore(self.space.store_path)).double_checked(sorted(self.store_decisions)),
+                "double_checked": ReviewRounds(LabelStore(self.space.store_path, self.dataset_name)).double_checked(
+                    sorted(self.store_decisions)
+                ),
                 "rest": AUTOMATIC_LABELS,
             }
         return AUTOMATIC_LABELS
