@@ -86,6 +86,14 @@ def unid_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return _levelx_fake(tmp_path_factory, "unid", "uniD-dataset-v1.0")
 
 
+@pytest.fixture(scope="session")
+def tiny_model_dir(small_dataset_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The tiny model (tests/fakes/tiny_model.py), trained once for the session: copy it before changing it."""
+    from tests.fakes.tiny_model import train_tiny_model
+
+    return train_tiny_model(small_dataset_dir, tmp_path_factory.mktemp("tiny_model") / "tiny")
+
+
 @pytest.fixture()
 def recording_copy(small_dataset_dir: Path, tmp_path: Path) -> Path:
     """A private copy of recording 07 that a test may corrupt."""

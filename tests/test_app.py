@@ -21,10 +21,6 @@ def _app() -> AppTest:
     return AppTest.from_file(APP, default_timeout=120)
 
 
-def _caption_with(app: AppTest, text: str) -> str:
-    return next(caption.value for caption in app.caption if caption.value.startswith(text))
-
-
 PLAYBACK_STATE_01 = "pb_state_ind:" + str(REPO_ROOT / "data" / "sample") + ":01"
 
 

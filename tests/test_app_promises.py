@@ -15,19 +15,9 @@ from intent_core.data import load_recording
 from intent_core.labelling import label_recording
 from intent_core.roadmap import Roadmap, roadmap_filename
 from intent_core.workspace import REPO_ROOT, SAMPLE_DATA_DIR
+from tests.fakes.app_pages import APP, caption_with, open_page
 from tests.fakes.waiting import wait_until
-from tests.test_app import _caption_with
-from tests.test_cli import TINY_MODEL
 from ui.state import escape_markdown
-
-APP = str(REPO_ROOT / "app.py")
-
-
-def _page(path: str) -> AppTest:
-    app = AppTest.from_file(APP, default_timeout=180).run()
-    app.switch_page(path).run()
-    assert not app.exception
-    return app
 
 
 def test_a_workspace_roadmap_wins_over_the_data_folders(tmp_path: Path, monkeypatch) -> None:
@@ -38,14 +28,14 @@ def test_a_workspace_roadmap_wins_over_the_data_folders(tmp_path: Path, monkeypa
     (workspace / "roadmaps").mkdir(parents=True)
     mine = workspace / "roadmaps" / roadmap_filename(101)
     mine.write_text(json.dumps(shipped))
-    app = _page("pages/roads.py")
-    assert _caption_with(app, "Location 101").startswith(f"Location 101 · 5 regions · saved in `{mine}`")
+    app = open_page("pages/roads.py")
+    assert caption_with(app, "Location 101").startswith(f"Location 101 · 5 regions · saved in `{mine}`")
 
 
 def test_roads_duplicate_transition_override_and_a_backup_on_the_second_save(tmp_path: Path, monkeypatch) -> None:
     workspace = tmp_path / "ws"
     monkeypatch.setenv("INTENT_WORKSPACE", str(workspace))
-    app = _page("pages/roads.py")
+    app = open_page("pages/roads.py")
     target = workspace / "roadmaps" / "ind" / roadmap_filename(101)
 
     # The first save has nothing to back up: the data folder's roadmap stays where it is.
@@ -106,7 +96,7 @@ def test_review_model_filters_table_and_mispredictions(tmp_path: Path, monkeypat
     train = ["train", "--data", str(SAMPLE_DATA_DIR), "--train", "4", "--test", "6", "--out", weak, "--labels", "auto"]
     assert main([*train, "--epochs", "2", "--layers", "1", "--units", "8", "--workspace", str(tmp_path / "ws")]) == 0
     monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
-    app = _page("pages/review.py")
+    app = open_page("pages/review.py")
     app.sidebar.text_input(key="annotator").set_value("ana").run()
     everyone = _queue_size(app)
 
@@ -185,16 +175,19 @@ def test_playback_class_filter_and_hiding_excluded_agents_change_what_the_player
 
 def _models_page(tmp_path: Path, monkeypatch) -> AppTest:
     monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
-    return _page("pages/models.py")
+    return open_page("pages/models.py")
 
 
-def test_models_evaluate_tab_scores_the_chosen_model_on_the_chosen_recording(small_dataset_dir: Path, tmp_path: Path, monkeypatch) -> None:
-    from intent_core.cli import main
+def test_models_evaluate_tab_scores_the_chosen_model_on_the_chosen_recording(
+    small_dataset_dir: Path, tiny_model_dir: Path, tmp_path: Path, monkeypatch
+) -> None:
+    import shutil
+
     from intent_core.experiments.runs import DataSpec, windows_of
     from intent_core.model.checkpoint import IntentModel
 
     model_dir = tmp_path / "ws" / "models" / "tiny"
-    assert main(["train", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(model_dir), *TINY_MODEL]) == 0
+    shutil.copytree(tiny_model_dir, model_dir)
     monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
     app = AppTest.from_file(APP, default_timeout=180)
     app.session_state["_kept_data_dir"] = str(small_dataset_dir)

@@ -18,8 +18,7 @@ from safetensors.numpy import load_file
 from intent_core.cli import main
 from intent_core.constants import MANEUVER_LEFT, MANEUVER_RIGHT, MANEUVER_STRAIGHT
 from intent_core.errors import IntentError
-
-TINY_MODEL = ("--epochs", "1", "--layers", "1", "--units", "4", "--features", "5")
+from tests.fakes.tiny_model import TINY_MODEL
 
 
 def _run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:

@@ -9,7 +9,7 @@ from pathlib import Path
 import pandas as pd
 
 from intent_core.store import LabelStore
-from tests.test_app_promises import _page
+from tests.fakes.app_pages import open_page
 from ui.state import escape_markdown
 
 
@@ -20,7 +20,7 @@ def _current_track(app) -> int:
 
 def test_the_automatic_maneuvers_key_accepts_and_unknown_clears_the_event_frame(tmp_path: Path, monkeypatch) -> None:
     monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
-    app = _page("pages/review.py")
+    app = open_page("pages/review.py")
     app.sidebar.text_input(key="annotator").set_value("ana").run()
     store = LabelStore(tmp_path / "ws" / "labels.sqlite")
     first = _current_track(app)
@@ -47,7 +47,7 @@ def test_the_automatic_maneuvers_key_accepts_and_unknown_clears_the_event_frame(
 def test_a_new_session_resumes_at_the_first_undecided_track(tmp_path: Path, monkeypatch) -> None:
     """A reload (a new session) starts at the first track still automatic, not at "1 of N"."""
     monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
-    app = _page("pages/review.py")
+    app = open_page("pages/review.py")
     app.sidebar.text_input(key="annotator").set_value("ana").run()
     decided = [_current_track(app)]
     app.button(key="rv_accept").click().run()
@@ -56,7 +56,7 @@ def test_a_new_session_resumes_at_the_first_undecided_track(tmp_path: Path, monk
     waiting = _current_track(app)
     assert waiting not in decided
 
-    again = _page("pages/review.py")
+    again = open_page("pages/review.py")
     again.sidebar.text_input(key="annotator").set_value("ana").run()
     assert _current_track(again) == waiting
     header = next(m.value for m in again.markdown if m.value.startswith("### Track"))
@@ -75,7 +75,7 @@ def test_the_queue_opens_with_the_shipped_models_guess_and_a_decision_does_not_r
     from intent_core.workspace import SAMPLE_DATA_DIR, SHIPPED_MODELS_DIR
 
     monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
-    app = _page("pages/review.py")
+    app = open_page("pages/review.py")
     app.sidebar.text_input(key="annotator").set_value("ana").run()
     shipped = str(SHIPPED_MODELS_DIR / "intent-base")
     assert app.selectbox(key="rv_model").value == shipped and app.selectbox(key="rv_mis_model").value is None
@@ -108,7 +108,7 @@ def test_a_damaged_empty_or_busy_store_is_one_sentence_on_the_page(tmp_path: Pat
     path.parent.mkdir(parents=True)
     for content, expected in ((b"\x8f\x00 random bytes " * 64, "is damaged"), (b"", "is an empty file (0 bytes), not a new store")):
         path.write_bytes(content)
-        app = _page("pages/review.py")
+        app = open_page("pages/review.py")
         assert not app.exception, app.exception
         assert [error.value for error in app.error] and escape_markdown(expected) in app.error[0].value, [e.value for e in app.error]
         assert path.read_bytes() == content, "the file is left as it was"
@@ -118,7 +118,7 @@ def test_a_damaged_empty_or_busy_store_is_one_sentence_on_the_page(tmp_path: Pat
     holder = sqlite3.connect(path, isolation_level=None)
     holder.execute("BEGIN IMMEDIATE")
     try:
-        app = _page("pages/review.py")
+        app = open_page("pages/review.py")
         assert not app.exception and escape_markdown("is busy: its write lock is held by another process") in app.error[0].value
         assert app.button(key="rv_store_retry")
     finally:
@@ -135,7 +135,7 @@ def test_in_a_round_the_queue_is_the_annotators_and_a_double_track_is_blind(tmp_
     from intent_core.rounds import ReviewRounds, round_candidates
 
     monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
-    app = _page("pages/review.py")
+    app = open_page("pages/review.py")
     app.sidebar.text_input(key="annotator").set_value("bo").run()  # opens the store with recording 01
     store = LabelStore(tmp_path / "ws" / "labels.sqlite")
     rounds = ReviewRounds(store)
@@ -163,7 +163,7 @@ def test_in_a_round_the_queue_is_the_annotators_and_a_double_track_is_blind(tmp_
     assert any("the table is read-only" in c.value for c in app.caption), "the Table tab would bypass the round"
     app.button(key="rv_accept").click().run()  # bo decides the track shown
     decided = seen[0]
-    again = _page("pages/review.py")
+    again = open_page("pages/review.py")
     again.sidebar.text_input(key="annotator").set_value("bo").run()
     again.selectbox(key="rv_round").set_value("r").run()
     assert not again.exception

@@ -7,8 +7,7 @@ import json
 from pathlib import Path
 
 from intent_core.roadmap import roadmap_filename
-from tests.test_app import _caption_with
-from tests.test_app_promises import _page
+from tests.fakes.app_pages import caption_with, open_page
 from ui.roads import region_form_key
 from ui.state import escape_markdown
 
@@ -31,7 +30,7 @@ def test_the_region_form_shows_the_map_made_region_after_start_from_the_map(tmp_
     Start from the map, Apply, Save: the saved file holds the map's heading, not the old form's."""
     workspace = tmp_path / "ws"
     monkeypatch.setenv("INTENT_WORKSPACE", str(workspace))
-    app = _page("pages/roads.py")
+    app = open_page("pages/roads.py")
     app.selectbox(key="rd_region").set_value("N_in").run()
     hand = _road(app, "N_in")
     old_form = _form(app, "N_in")
@@ -54,32 +53,32 @@ def test_the_region_form_shows_the_map_made_region_after_start_from_the_map(tmp_
     on_disk = next(road for road in json.loads(saved.read_text())["roads"] if road["id"] == "N_in")
     assert on_disk["heading"] == made["heading"]
     # The page drawn after the save already says so: the workspace file, nothing unsaved.
-    caption = _caption_with(app, "Location 101")
+    caption = caption_with(app, "Location 101")
     assert f"saved in `{saved}`" in caption and "unsaved changes" not in caption
     assert any(message.value.startswith(escape_markdown(f"Saved to {saved}")) for message in app.success)
 
 
 def test_an_applied_edit_gives_a_fresh_form_and_revert_forgets_it(tmp_path: Path, monkeypatch) -> None:
     monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
-    app = _page("pages/roads.py")
+    app = open_page("pages/roads.py")
     chosen = app.selectbox(key="rd_region").value
     original = _road(app, chosen)
     app.number_input(key=f"rd_lo_{_form(app, chosen)}").set_value(5.0)
     app.button(key="rd_apply").click().run()
     edited = _road(app, chosen)
-    assert edited["heading"][0] == 5.0 and "unsaved changes" in _caption_with(app, "Location 101")
+    assert edited["heading"][0] == 5.0 and "unsaved changes" in caption_with(app, "Location 101")
     assert app.number_input(key=f"rd_lo_{_form(app, chosen)}").value == 5.0
     app.button(key="rd_revert").click().run()
     assert _road(app, chosen) == original
     assert app.number_input(key=f"rd_lo_{_form(app, chosen)}").value == original["heading"][0]
-    assert "unsaved changes" not in _caption_with(app, "Location 101")
+    assert "unsaved changes" not in caption_with(app, "Location 101")
 
 
 def test_one_click_adds_a_named_region_and_a_nameless_one_is_refused(tmp_path: Path, monkeypatch) -> None:
     """The name typed reaches the server with the click (the button is never disabled by a stale
     empty name), and the next drawn region starts with an empty form."""
     monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
-    app = _page("pages/roads.py")
+    app = open_page("pages/roads.py")
     app.session_state["rd_pending"] = SQUARE
     app.run()
     app.button(key="rd_add").click().run()

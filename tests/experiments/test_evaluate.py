@@ -14,14 +14,11 @@ from intent_core.cli import main
 from intent_core.experiments.runs import DataSpec, default_split, evaluate_saved, windows_of
 from intent_core.model.checkpoint import IntentModel
 from intent_core.model.fitted_baselines import BASELINES_FILE
-from tests.test_cli import TINY_MODEL
 
 
-@pytest.fixture(scope="module")
-def tiny_model(small_dataset_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    folder = tmp_path_factory.mktemp("evaluate") / "tiny"
-    assert main(["train", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(folder), *TINY_MODEL]) == 0
-    return folder
+@pytest.fixture()
+def tiny_model(tiny_model_dir: Path) -> Path:
+    return tiny_model_dir
 
 
 @pytest.mark.slow

@@ -1,0 +1,26 @@
+"""Opening the app's pages in Streamlit's AppTest, and finding what they show."""
+
+from __future__ import annotations
+
+from typing import Final
+
+from streamlit.testing.v1 import AppTest
+
+from intent_core.workspace import REPO_ROOT
+
+APP: Final[str] = str(REPO_ROOT / "app.py")
+PAGE_TIMEOUT_S: Final[float] = 180.0
+"""A page's first run imports the app's modules on a busy 2-core machine."""
+
+
+def open_page(path: str) -> AppTest:
+    """The app run once, then switched to the page at ``path`` (e.g. ``pages/roads.py``), with no exception."""
+    app = AppTest.from_file(APP, default_timeout=PAGE_TIMEOUT_S).run()
+    app.switch_page(path).run()
+    assert not app.exception
+    return app
+
+
+def caption_with(app: AppTest, text: str) -> str:
+    """The first caption of the page that starts with ``text``."""
+    return next(caption.value for caption in app.caption if caption.value.startswith(text))
