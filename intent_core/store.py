@@ -103,6 +103,8 @@ _MIGRATIONS: Final[tuple[str, ...]] = (
     """,
 )
 SCHEMA_VERSION: Final[int] = len(_MIGRATIONS)
+REKEYED_VERSION: Final[int] = 3
+"""The version that keyed the labels by dataset (by a new table)."""
 """The store version this code writes (PRAGMA user_version)."""
 # Store columns in the order of the labels CSV contract.
 _CSV_TO_DB: Final[dict[str, str]] = {
@@ -427,6 +429,11 @@ class LabelStore:
                     for statement in filter(str.strip, _MIGRATIONS[step].split(";")):
                         connection.execute(statement)
                     connection.execute(f"PRAGMA user_version = {step + 1}")
+        if version < REKEYED_VERSION <= SCHEMA_VERSION:
+            # Version 3 copied the labels into a new table: give the old one's pages back, so the
+            # file holds no stale copy of every label.
+            with contextlib.suppress(LabelStoreError), self._connect() as connection:
+                connection.execute("VACUUM")
 
     def reading(self) -> contextlib.AbstractContextManager[sqlite3.Connection]:
         """A connection for reads (its failures are one LabelStoreError sentence)."""

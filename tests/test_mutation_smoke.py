@@ -46,7 +46,7 @@ FIXED_MUTANTS = (
         "intent_core/model/training.py",
         "        model.load_state_dict(best_state)",
         "        pass",
-        "tests/model/test_network_and_checkpoint.py::test_early_stopping_restores_the_best_epoch",
+        "tests/model/test_training.py::test_early_stopping_restores_the_best_epoch",
     ),
     FixedMutant(
         "the kinematic baseline's lateral term has the wrong sign",
@@ -60,7 +60,7 @@ FIXED_MUTANTS = (
         "ui/roads.py",
         "shape = max(parts, key=lambda g: g.area)",
         "shape = min(parts, key=lambda g: g.area)",
-        "tests/ui/test_roads_helpers.py::test_lasso_paths_become_valid_simple_polygons",
+        "tests/ui/test_roads.py::test_lasso_paths_become_valid_simple_polygons",
     ),
     FixedMutant(
         "a one-maneuver training split breaks the trees baseline",

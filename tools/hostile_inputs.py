@@ -122,13 +122,16 @@ def store_cases(scratch: Path) -> list[tuple[str, Outcome]]:
 
     good = scratch / "good.sqlite"
     assert _cli("export", "--data", str(SAMPLE_DATA_DIR), "--recording", "1", "--out", str(scratch / "g.csv"), "--store", str(good))[0] == 0
+    with sqlite3.connect(good) as connection:  # the labels table's first page: the one an export reads
+        connection.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+        labels_page = int(connection.execute("SELECT rootpage FROM sqlite_master WHERE name='labels'").fetchone()[0])
     cases: list[tuple[str, Outcome]] = []
     for name, write in (
         ("zero bytes", lambda p: p.write_bytes(b"")),
         ("half a store", lambda p: p.write_bytes(good.read_bytes()[: good.stat().st_size // 2])),
         ("random bytes", lambda p: p.write_bytes(os.urandom(8192))),
         ("a text file", lambda p: p.write_text("recordingId,trackId\n7,1\n")),
-        ("a page zeroed", lambda p: p.write_bytes(good.read_bytes()[:4096] + b"\0" * 4096 + good.read_bytes()[8192:])),
+        ("a page zeroed", lambda p: p.write_bytes(_zero_page(good.read_bytes(), labels_page))),
     ):
         path = scratch / f"{name.replace(' ', '_')}.sqlite"
         write(path)
@@ -147,6 +150,12 @@ def store_cases(scratch: Path) -> list[tuple[str, Outcome]]:
     if os.geteuid() != 0:  # root writes through file modes
         cases.append(("read-only", export_with(readonly)))
     return cases
+
+
+def _zero_page(data: bytes, page: int, page_size: int = 4096) -> bytes:
+    """``data`` (a SQLite file) with page ``page`` (1-based) all zero bytes."""
+    start = (page - 1) * page_size
+    return data[:start] + b"\0" * page_size + data[start + page_size :]
 
 
 def time_cases(scratch: Path) -> list[tuple[str, Outcome]]:

@@ -18,7 +18,7 @@ import torch
 from torch import nn
 
 from intent_core.model.features import MANEUVER_CLASSES
-from intent_core.model.settings import MAX_CLASSES, MAX_INPUT_SIZE, MAX_LAYERS, MAX_UNITS, ArchitectureConfig
+from intent_core.model.settings import MAX_CLASSES, MAX_INPUT_SIZE, ArchitectureConfig
 
 
 @dataclass(frozen=True)
@@ -35,16 +35,11 @@ class ModelConfig:
     num_classes: int = len(MANEUVER_CLASSES)
 
     def __post_init__(self) -> None:
-        if self.layers < 1 or self.units < 1 or self.input_size < 1:
-            raise ValueError(f"layers, units and input_size must be positive, got {self.layers}, {self.units}, {self.input_size}")
-        if self.layers > MAX_LAYERS or self.units > MAX_UNITS or self.input_size > MAX_INPUT_SIZE:
-            raise ValueError(
-                f"layers, units and input_size may be at most {MAX_LAYERS}, {MAX_UNITS} and {MAX_INPUT_SIZE}, "
-                f"got {self.layers}, {self.units}, {self.input_size}"
-            )
+        if not 1 <= self.input_size <= MAX_INPUT_SIZE:
+            raise ValueError(f"input_size must be 1 to {MAX_INPUT_SIZE}, got {self.input_size}")
         if not 2 <= self.num_classes <= MAX_CLASSES:
             raise ValueError(f"num_classes must be between 2 and {MAX_CLASSES}, got {self.num_classes}")
-        ArchitectureConfig.from_dict(asdict(self))  # the architecture's own checks (activation, dropout, l2)
+        ArchitectureConfig.from_dict(asdict(self))  # the architecture's bounds, stated once on its settings
 
     @classmethod
     def of(cls, architecture: ArchitectureConfig, input_size: int) -> ModelConfig:

@@ -141,6 +141,35 @@ def settings_of(config: type[Any] | Any) -> tuple[Setting, ...]:
 ConfigT = TypeVar("ConfigT", "WindowConfig", "ArchitectureConfig", "TrainConfig")
 
 
+def check_bounds(config: Any) -> None:
+    """Every setting of ``config`` within its own ``choices``, ``minimum`` and ``maximum`` (the ones
+    the form and the flags show: each bound is stated once, on its field) and of its kind; ValueError
+    naming the first that is not. An optional setting (default None) may be None."""
+    for item in settings_of(config):
+        if item.name in ("window_s", "stride_s"):
+            continue  # derived: checked as the frames they become
+        value = getattr(config, item.name)
+        if value is None:
+            if item.optional:
+                continue
+            raise ValueError(f"{item.name} must be set, got None")
+        if item.choices is not None:
+            if value not in item.choices:
+                raise ValueError(f"{item.name} must be one of {', '.join(item.choices)}, got {value!r}")
+            continue
+        if item.kind is bool:
+            if not isinstance(value, bool):
+                raise ValueError(f"{item.name} must be true or false, got {value!r}")
+            continue
+        wanted = int if item.kind is int else int | float
+        if isinstance(value, bool) or not isinstance(value, wanted):
+            raise ValueError(f"{item.name} must be {'an integer' if item.kind is int else 'a number'}, got {value!r}")
+        low = -math.inf if item.minimum is None else item.minimum
+        high = math.inf if item.maximum is None else item.maximum
+        if not low <= value <= high:  # NaN fails too
+            raise ValueError(f"{item.name} must be {low:g} to {high:g}, got {value}")
+
+
 def _from_known_keys(cls: type[ConfigT], data: dict[str, Any]) -> ConfigT:
     """A config from a dict, ignoring keys it does not know (newer or older files)."""
     known = {item.name for item in fields(cls)}
@@ -175,7 +204,12 @@ class WindowConfig:
     window_frames: int = 20
     stride_frames: int = 12
     horizon_s: float = setting(
-        2.0, label="Horizon (s)", help="windows end at least this long before the event (paper: 2.0)", minimum=0.0, maximum=10.0, step=0.5
+        2.0,
+        label="Horizon (s)",
+        help="windows end at least this long before the event (paper: 2.0)",
+        minimum=0.0,
+        maximum=MAX_HORIZON_S,
+        step=0.5,
     )
     encoding: str = setting(
         ENCODING_RAW, label="Encoding", choices=ENCODINGS,
@@ -196,6 +230,7 @@ class WindowConfig:
     def __post_init__(self) -> None:
         if not MIN_FRAME_RATE_HZ <= self.frame_rate_hz <= MAX_FRAME_RATE_HZ:
             raise ValueError(f"frame_rate_hz must be between {MIN_FRAME_RATE_HZ:g} and {MAX_FRAME_RATE_HZ:g}, got {self.frame_rate_hz}")
+        check_bounds(self)
         feature_columns(self.feature_set)
         encoded_names(self.columns, self.encoding)
         # Whole frames up to MAX_WINDOW_S (the settings' own maximum, rounded up to a frame).
@@ -204,8 +239,6 @@ class WindowConfig:
             raise ValueError(f"window_frames must be between 1 and {most_frames} ({MAX_WINDOW_S:g} s), got {self.window_frames}")
         if not 1 <= self.stride_frames <= most_frames:
             raise ValueError(f"stride_frames must be between 1 and {most_frames} ({MAX_WINDOW_S:g} s), got {self.stride_frames}")
-        if not 0 <= self.horizon_s <= MAX_HORIZON_S:
-            raise ValueError(f"horizon_s must be between 0 and {MAX_HORIZON_S:g} s, got {self.horizon_s}")
 
     @property
     def columns(self) -> tuple[str, ...]:
@@ -294,14 +327,7 @@ class ArchitectureConfig:
     l2: float = setting(0.0, label="L2", help="L2 regularisation factor on the kernels (paper: 0)", minimum=0.0, maximum=1.0)
 
     def __post_init__(self) -> None:
-        if self.activation not in ACTIVATIONS:
-            raise ValueError(f"activation must be one of {', '.join(ACTIVATIONS)}, got {self.activation!r}")
-        if not 1 <= self.layers <= MAX_LAYERS or not 1 <= self.units <= MAX_UNITS:
-            raise ValueError(f"layers and units must be 1 to {MAX_LAYERS} and 1 to {MAX_UNITS}, got {self.layers} and {self.units}")
-        if not 0.0 <= self.dropout < 1.0:
-            raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
-        if self.l2 < 0:
-            raise ValueError(f"l2 must not be negative, got {self.l2}")
+        check_bounds(self)
 
     def with_values(self, **values: Any) -> ArchitectureConfig:
         """This architecture with settings changed by name."""
@@ -361,24 +387,9 @@ class TrainConfig:
     )  # fmt: skip
 
     def __post_init__(self) -> None:
-        if self.normalisation not in NORMALISATIONS:
-            raise ValueError(f"normalisation must be one of {', '.join(NORMALISATIONS)}, got {self.normalisation!r}")
-        if not 1 <= self.ensemble <= MAX_ENSEMBLE:
-            raise ValueError(f"ensemble must be 1 to {MAX_ENSEMBLE} models, got {self.ensemble}")
-        if self.monitor not in MONITORS:
-            raise ValueError(f"monitor must be one of {', '.join(MONITORS)}, got {self.monitor!r}")
-        if self.lr_schedule not in SCHEDULES:
-            raise ValueError(f"lr_schedule must be one of {', '.join(SCHEDULES)}, got {self.lr_schedule!r}")
-        if self.epochs < 1 or self.batch_size < 1:
-            raise ValueError(f"epochs and batch_size must be positive, got {self.epochs} and {self.batch_size}")
-        if not self.learning_rate > 0:
-            raise ValueError(f"learning_rate must be positive, got {self.learning_rate}")
-        if self.split not in SPLITS:
-            raise ValueError(f"split must be one of {', '.join(SPLITS)}, got {self.split!r}")
-        if self.patience is not None and self.patience < 1:
-            raise ValueError(f"patience must be at least 1, got {self.patience}")
-        if not 0.0 <= self.val_fraction < 1.0:
-            raise ValueError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
+        check_bounds(self)
+        if self.patience == 0:  # the form's and the flag's 0 is stored as None (with_values)
+            raise ValueError("patience must be at least 1 (None: no early stopping), got 0")
 
     def with_values(self, **values: Any) -> TrainConfig:
         """These settings changed by name. Class weights replace undersampling unless ``balance``

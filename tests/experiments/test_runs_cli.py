@@ -143,7 +143,7 @@ def test_evaluate_reports_a_corrupt_model_in_one_line(trained_model, small_datas
 @pytest.mark.slow
 def test_train_rejects_bad_settings_and_missing_roadmaps(small_dataset_dir: Path, tmp_path: Path) -> None:
     result = _cli("train", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", "--out", str(tmp_path / "m"), "--dropout", "2")
-    assert result.returncode == 1 and "Invalid training setting: dropout must be in [0, 1), got 2.0" in result.stderr
+    assert result.returncode == 1 and "Invalid training setting: dropout must be 0 to 0.9, got 2.0" in result.stderr
     result = _cli("train", "--data", str(small_dataset_dir), "--train", "7,x", "--test", "8", "--out", str(tmp_path / "m"))
     assert result.returncode == 2 and "expected comma-separated recording ids" in result.stderr
     (tmp_path / "data").mkdir()

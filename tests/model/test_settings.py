@@ -85,3 +85,30 @@ def test_job_specs_round_trip_and_an_incomplete_one_is_one_sentence() -> None:
     assert job_spec_from_dict(ablation.to_dict()) == ablation  # labels and workspace survive (they were dropped before)
     with pytest.raises(IntentError, match="The train job spec lacks test_ids, out_dir"):
         job_spec_from_dict({"kind": "train", "data_dir": "d", "train_ids": [1], "window": {}, "architecture": {}, "training": {}})
+
+
+def test_each_bound_is_the_one_the_form_and_the_flags_show() -> None:
+    """A setting's minimum and maximum (what the form and --help show) are what the config takes:
+    the bound itself is accepted, one step beyond it refused, for every bounded setting."""
+    from intent_core.model.network import ModelConfig
+    from intent_core.model.settings import ArchitectureConfig, TrainConfig, settings_of
+
+    checked = 0
+    for config_type in (ArchitectureConfig, TrainConfig, WindowConfig):
+        for item in settings_of(config_type):
+            if item.name in ("window_s", "stride_s") or item.kind not in (int, float):
+                continue
+            for bound, beyond in ((item.minimum, -1), (item.maximum, 1)):
+                if bound is None:
+                    continue
+                nudge = 1 if item.kind is int else max(abs(bound) * 1e-3, 1e-6)
+                if not (item.name == "patience" and bound == 0):  # 0 is "off", stored as None
+                    config_type(**{item.name: item.kind(bound)})
+                with pytest.raises(ValueError, match=rf"^{item.name} must be "):
+                    config_type(**{item.name: item.kind(bound) + beyond * nudge})
+                checked += 1
+    assert checked >= 14
+    with pytest.raises(ValueError, match=r"^units must be 4 to 1024, got 2$"):
+        ModelConfig(input_size=5, units=2)  # the network takes the architecture's bounds, not its own
+    with pytest.raises(ValueError, match=r"^batch_size must be 2 to 4096, got 1$"):
+        TrainConfig(batch_size=1)

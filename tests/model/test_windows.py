@@ -199,8 +199,8 @@ def test_window_config_validates_and_round_trips() -> None:
     for bad, message in (
         ({"frame_rate_hz": 1e5}, "frame_rate_hz must be between 0.1 and 1000"),
         ({"frame_rate_hz": float("nan")}, "frame_rate_hz must be between"),
-        ({"horizon_s": 1e308}, "horizon_s must be between 0 and 10 s"),
-        ({"horizon_s": float("nan")}, "horizon_s must be between"),
+        ({"horizon_s": 1e308}, "horizon_s must be 0 to 10, got"),
+        ({"horizon_s": float("nan")}, "horizon_s must be 0 to 10, got nan"),
         ({"stride_frames": 10**12}, "stride_frames must be between 1 and 250"),
     ):
         with pytest.raises(ValueError, match=message):

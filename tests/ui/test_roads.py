@@ -1,4 +1,4 @@
-"""Road editor helpers: lasso clean-up and roadmap edits that keep the contract valid."""
+"""Road editor helpers: lasso paths cleaned into polygons, and the region forms' keys."""
 
 from __future__ import annotations
 
@@ -6,8 +6,6 @@ import numpy as np
 import pytest
 
 from ui.roads import lasso_to_polygon, region_form_key
-
-SQUARE = [[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]]
 
 
 def _shoelace_area(polygon: list[list[float]]) -> float:

@@ -1,0 +1,176 @@
+"""Saved models: the round trip, and every broken, hostile or inconsistent folder refused in one sentence."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from intent_core.model.checkpoint import IntentModel, ModelFileError
+from intent_core.model.network import IntentLSTM, ModelConfig
+from intent_core.model.settings import TrainConfig, WindowConfig
+from intent_core.model.windows import Standardiser
+
+
+def _saved_model(folder: Path) -> IntentModel:
+    torch.manual_seed(0)
+    window = WindowConfig(feature_set="5")
+    network = IntentLSTM(ModelConfig(input_size=5, layers=2, units=8))
+    network.eval()
+    model = IntentModel(network=network, window=window, standardiser=Standardiser((0.0,) * 5, (1.0,) * 5), training=TrainConfig())
+    model.save(folder, metrics={"test": {"accuracy": 0.5}})
+    return model
+
+
+def test_a_quantile_normalised_model_round_trips_and_predicts_the_same(tmp_path: Path) -> None:
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    train = rng.exponential(5.0, size=(50, 20, 5)).astype(np.float32)
+    network = IntentLSTM(ModelConfig(input_size=5, layers=1, units=8)).eval()
+    standardiser = Standardiser.fit(train, "quantile")
+    model = IntentModel(network=network, window=WindowConfig(feature_set="5"), standardiser=standardiser, training=TrainConfig())
+    model.save(tmp_path / "m")
+    loaded = IntentModel.load(tmp_path / "m")
+    assert loaded.standardiser == standardiser and loaded.standardiser.normalisation == "quantile"
+    windows = rng.exponential(50.0, size=(6, 20, 5)).astype(np.float32)  # mostly beyond the training range
+    np.testing.assert_allclose(loaded.predict_raw(windows), model.predict_raw(windows), atol=1e-6)
+
+
+def test_checkpoint_round_trip(tmp_path: Path) -> None:
+    model = _saved_model(tmp_path / "m")
+    loaded = IntentModel.load(tmp_path / "m")
+    windows = np.random.default_rng(0).normal(size=(6, 20, 5)).astype(np.float32)
+    np.testing.assert_allclose(loaded.predict_raw(windows), model.predict_raw(windows), atol=1e-6)
+    assert loaded.window == model.window and loaded.architecture == model.architecture
+    config = json.loads((tmp_path / "m" / "config.json").read_text())
+    assert config["features"] == ["xCenter", "yCenter", "heading", "xVelocity", "yVelocity"]
+    assert config["classes"] == ["straight", "left", "right"]
+
+
+def test_corrupt_missing_and_mismatched_checkpoints_give_one_clear_error(tmp_path: Path) -> None:
+    folder = tmp_path / "m"
+    _saved_model(folder)
+    weights = folder / "weights.safetensors"
+    original = weights.read_bytes()
+    weights.write_bytes(b"\x00\x01garbage")
+    with pytest.raises(ModelFileError, match="corrupt or not a safetensors file"):
+        IntentModel.load(folder)
+    weights.write_bytes(original)
+    config_path = folder / "config.json"
+    config = json.loads(config_path.read_text())
+    config["architecture"]["units"] = 16
+    config_path.write_text(json.dumps(config))
+    with pytest.raises(ModelFileError, match=r"do not match config.json: .* has shape"):
+        IntentModel.load(folder)
+    config_path.write_text("{not json")
+    with pytest.raises(ModelFileError, match="is not valid JSON"):
+        IntentModel.load(folder)
+    weights.unlink()
+    with pytest.raises(ModelFileError, match="does not exist"):
+        IntentModel.load(tmp_path / "absent")
+
+
+def test_weights_load_without_executing_code(tmp_path: Path) -> None:
+    """A pickle dressed as weights is refused, never unpickled."""
+    folder = tmp_path / "m"
+    _saved_model(folder)
+    marker = tmp_path / "executed"
+
+    class Exploit:
+        def __reduce__(self):
+            return (Path.touch, (marker,))
+
+    import pickle
+
+    (folder / "weights.safetensors").write_bytes(pickle.dumps(Exploit()))
+    with pytest.raises(ModelFileError):
+        IntentModel.load(folder)
+    assert not marker.exists()
+
+
+@pytest.mark.parametrize(
+    ("edit", "expected"),
+    [
+        (lambda c: c["architecture"].update(units=1_000_000), "units must be 4 to 1024, got 1000000"),
+        (lambda c: c["architecture"].update(layers=100), "layers must be 1 to 8, got 100"),
+        (lambda c: c.update(features=["xCenter", "yCenter", "heading", "xVelocity", "latVelocity"]), "lists features"),
+        (lambda c: c["normalisation"].update(std=[1.0, 0.0, 1.0, 1.0, 1.0]), "positive, finite deviations"),
+        (lambda c: c["normalisation"].update(mean=[float("nan")] * 5), "finite means"),
+        (lambda c: c["normalisation"].update(quantiles=[[0.0, 1.0]] * 4), "must be 5 rows (one per feature)"),
+        (lambda c: c["normalisation"].update(quantiles=[[1.0, 0.0]] * 5), "finite, ascending values"),
+        # #32: bounded before anything is allocated (a million-frame window took 95 s and 6.4 GB).
+        (lambda c: c["window"].update(window_frames=1_000_000), "window_frames must be between 1 and 250 (10 s), got 1000000"),
+        (lambda c: c["window"].update(window_frames=10**12), "window_frames must be between 1 and 250"),
+        (lambda c: c["window"].update(window_frames=1e400), "OverflowError"),
+        (lambda c: c["window"].update(frame_rate_hz=1e5), "frame_rate_hz must be between 0.1 and 1000"),
+        (lambda c: c["window"].update(horizon_s=1e308), "horizon_s must be 0 to 10, got"),
+        (lambda c: c["architecture"].update(num_classes=10**9), "num_classes must be between 2 and 16"),
+        (lambda c: c["architecture"].update(num_classes=4), "has 4 output classes (expected 3)"),
+        (lambda c: c.update(ensemble_members="members/1"), "ensemble_members must be a list of at most 8 folders"),
+        (lambda c: c.update(ensemble_members=["members/1"] * 9), "ensemble_members must be a list of at most 8 folders"),
+        (lambda c: c.update(ensemble_members=["members/.."]), "ensemble member 'members/..' is not a folder inside"),
+        (lambda c: c.update(ensemble_members=["members/../../elsewhere"]), "is not a folder inside"),
+        (lambda c: c.update(ensemble_members=["members/absent"]), "ensemble member 'members/absent' is not a folder inside"),
+        (lambda c: c.update(ensemble_members=[7]), "ensemble member 7 is not a folder inside"),
+    ],
+)
+def test_an_out_of_bounds_or_inconsistent_config_is_refused(tmp_path: Path, edit, expected: str) -> None:
+    folder = tmp_path / "m"
+    _saved_model(folder)
+    config_path = folder / "config.json"
+    config = json.loads(config_path.read_text())
+    edit(config)
+    config_path.write_text(json.dumps(config))
+    with pytest.raises(ModelFileError, match=re.escape(expected)):
+        IntentModel.load(folder)
+
+
+def test_ensemble_members_lie_inside_the_model_and_list_no_members(tmp_path: Path) -> None:
+    """#32: ``members/../../elsewhere`` loaded another folder's network; ``members/..`` loaded the
+    model itself about 370 times (815 MB) before an OSError."""
+    folder = tmp_path / "m"
+    _saved_model(folder)
+    _saved_model(tmp_path / "elsewhere")
+    (folder / "members").mkdir()
+    _saved_model(folder / "members" / "1")
+    config_path = folder / "config.json"
+    config = json.loads(config_path.read_text())
+    config_path.write_text(json.dumps({**config, "ensemble_members": ["members/1"]}))
+    assert len(IntentModel.load(folder).members) == 1
+    (folder / "members" / "2").symlink_to(tmp_path / "elsewhere")  # a link out of the folder
+    config_path.write_text(json.dumps({**config, "ensemble_members": ["members/2"]}))
+    with pytest.raises(ModelFileError, match="ensemble member 'members/2' is not a folder inside"):
+        IntentModel.load(folder)
+    member_config = folder / "members" / "1" / "config.json"
+    member_config.write_text(json.dumps({**json.loads(member_config.read_text()), "ensemble_members": ["members/1"]}))
+    config_path.write_text(json.dumps({**config, "ensemble_members": ["members/1"]}))
+    with pytest.raises(ModelFileError, match="an ensemble member lists members of its own"):
+        IntentModel.load(folder)
+
+
+def test_an_oversized_config_is_refused_unread(tmp_path: Path) -> None:
+    folder = tmp_path / "m"
+    _saved_model(folder)
+    config_path = folder / "config.json"
+    config = json.loads(config_path.read_text())
+    config_path.write_text(json.dumps({**config, "padding": "x" * (5 * 2**20)}))
+    with pytest.raises(ModelFileError, match=r"is 5 MB: at most 4 MB is read"):
+        IntentModel.load(folder)
+
+
+def test_a_model_with_nan_weights_is_refused_not_scored(tmp_path: Path) -> None:
+    from safetensors.torch import load_file, save_file
+
+    folder = tmp_path / "m"
+    _saved_model(folder)
+    weights = folder / "weights.safetensors"
+    state = load_file(str(weights))
+    name = next(key for key in state if key.startswith("head.weight"))
+    state[name][0, 0] = float("nan")
+    save_file(state, str(weights))
+    with pytest.raises(ModelFileError, match=f"broken: {name} holds NaN"):
+        IntentModel.load(folder)

@@ -1,0 +1,73 @@
+"""The network: the Keras-style LSTM cell against torch, its hand-written backward pass, shapes and bounds."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from intent_core.model.network import IntentLSTM, KerasLSTMLayer, ModelConfig
+
+
+def test_keras_cell_with_tanh_matches_torch_lstm() -> None:
+    torch.manual_seed(0)
+    reference = torch.nn.LSTM(5, 8)
+    cell = KerasLSTMLayer(5, 8, "tanh")
+    with torch.no_grad():
+        cell.weight_ih.copy_(reference.weight_ih_l0)
+        cell.weight_hh.copy_(reference.weight_hh_l0)
+        cell.bias.copy_(reference.bias_ih_l0 + reference.bias_hh_l0)
+    inputs = torch.randn(12, 4, 5)  # time-major (T, N, F)
+    torch.testing.assert_close(cell(inputs), reference(inputs)[0], atol=1e-6, rtol=1e-5)
+    torch.testing.assert_close(cell.reference_forward(inputs), reference(inputs)[0], atol=1e-6, rtol=1e-5)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("activation", ["relu", "tanh", "sigmoid"])
+def test_hand_written_backward_equals_autograd_of_the_reference_cell(activation: str) -> None:
+    """The fast layer (its own backward through time) against autograd over the plain loop:
+    same outputs and same gradients for the inputs and every parameter, in float64."""
+    torch.manual_seed(2)
+    cell = KerasLSTMLayer(6, 5, activation).double()
+    for parameter in cell.parameters():
+        torch.nn.init.uniform_(parameter, -0.8, 0.8)
+    inputs = torch.randn(9, 4, 6, dtype=torch.float64, requires_grad=True)
+    fast, reference = cell(inputs), cell.reference_forward(inputs)
+    torch.testing.assert_close(fast, reference, atol=1e-12, rtol=1e-10)
+    upstream = torch.randn_like(fast)
+    wanted = [inputs, *cell.parameters()]
+    for got, expected in zip(torch.autograd.grad(fast, wanted, upstream), torch.autograd.grad(reference, wanted, upstream), strict=True):
+        torch.testing.assert_close(got, expected, atol=1e-12, rtol=1e-10)
+    assert torch.autograd.gradcheck(lambda x: cell(x), (inputs,))
+
+
+def test_relu_activation_replaces_tanh_only_on_candidate_and_output() -> None:
+    """One step by hand: gates sigmoid, candidate and cell output relu."""
+    torch.manual_seed(1)
+    cell = KerasLSTMLayer(3, 2, "relu")
+    for parameter in cell.parameters():
+        torch.nn.init.uniform_(parameter, -1, 1)
+    x = torch.randn(1, 1, 3)
+    gates = x[0, 0] @ cell.weight_ih.T + cell.bias
+    i, _forget, g, o = gates.chunk(4)  # the forget gate multiplies the zero initial cell
+    expected_cell = torch.sigmoid(i) * torch.relu(g)
+    expected = torch.sigmoid(o) * torch.relu(expected_cell)
+    torch.testing.assert_close(cell(x)[0, 0], expected)
+
+
+@pytest.mark.parametrize("activation", ["relu", "tanh", "sigmoid"])
+def test_model_shapes_with_all_options(activation: str) -> None:
+    config = ModelConfig(input_size=7, layers=3, units=16, activation=activation, bidirectional_first=True, dropout=0.1, l2=1e-3)
+    model = IntentLSTM(config)
+    logits = model(torch.randn(5, 20, 7))
+    assert logits.shape == (5, 3)
+    assert len(model.norms) == 2, "batch norm between the layers"
+    assert float(model.l2_penalty().detach()) > 0
+    if activation == "tanh":
+        assert any(isinstance(m, torch.nn.LSTM) for m in model.modules()), "tanh uses torch's fused LSTM"
+
+
+def test_model_config_rejects_bad_values() -> None:
+    with pytest.raises(ValueError, match="activation must be one of relu, tanh, sigmoid, got 'gelu'"):
+        ModelConfig(input_size=5, activation="gelu")
+    with pytest.raises(ValueError, match="dropout"):
+        ModelConfig(input_size=5, dropout=1.5)
