@@ -99,16 +99,9 @@ def _positive_int(text: str) -> int:
 
 def _cmd_sample(args: argparse.Namespace) -> int:
     from intent_core.sample import generate_sample
-    from intent_core.sample.geometry import ALL_LOCATIONS, SAMPLE_LOCATIONS
+    from intent_core.sample.geometry import locations_by_id
 
-    locations = SAMPLE_LOCATIONS
-    if args.locations:
-        wanted = set(args.locations)
-        locations = tuple(loc for loc in ALL_LOCATIONS if loc.location_id in wanted)
-        unknown = wanted - {loc.location_id for loc in locations}
-        if unknown:
-            known = ", ".join(str(loc.location_id) for loc in ALL_LOCATIONS)
-            raise IntentError(f"Unknown sample location {', '.join(map(str, sorted(unknown)))} (known: {known}).")
+    locations = locations_by_id(args.locations)
     started = time.perf_counter()
     if args.format == "interaction":
         from intent_core.sample.formats import generate_interaction_sample
@@ -271,8 +264,8 @@ def _cmd_label(args: argparse.Namespace) -> int:
 
 
 def _cmd_roadmap_from_map(args: argparse.Namespace) -> int:
-    from intent_core.data import adapter_for, load_source
-    from intent_core.data.map_roadmap import roadmap_for_location
+    from intent_core.data import adapter_for
+    from intent_core.data.map_roadmap import location_traffic, roadmap_for_location
     from intent_core.maps.from_map import LEFT_OUT_REASONS
 
     _check_output_files(args, "roadmap JSON")
@@ -280,10 +273,7 @@ def _cmd_roadmap_from_map(args: argparse.Namespace) -> int:
         raise IntentError(f"{args.out} exists: pass --force to replace it (a roadmap someone edited would be lost).")
     started = time.perf_counter()
     adapter = adapter_for(args.data, args.dataset)
-    # The location's first recording, if the folder has one: its traffic picks the junction where
-    # the map has several.
-    source = next((s for s in adapter.find_recordings(args.data) if adapter.read_meta(s).location_id == args.location), None)
-    traffic = load_source(source, _workspace(args)) if source is not None else None
+    traffic = location_traffic(args.data, args.location, dataset=adapter.name, workspace=_workspace(args))
     roadmap, map_path = roadmap_for_location(
         args.data, args.location, dataset=adapter.name, map_file=args.map, heading_margin_deg=args.heading_margin_deg, traffic=traffic
     )

@@ -81,3 +81,12 @@ def test_training_and_model_files_do_not_import_playback_inference() -> None:
     graph = _graph()
     for module in ("intent_core.model.training", "intent_core.model.checkpoint"):
         assert "intent_core.model.inference" not in graph[module], module
+
+
+def test_the_service_floor_sits_on_top_of_the_core() -> None:
+    """Only the command line (and the pages, outside the package) call the services: no other core
+    module imports them, so the services can use every part of the core without a circle."""
+    graph = _graph()
+    users = sorted(module for module, targets in graph.items() for target in targets if _package(target) == "intent_core.services")
+    assert {_package(module) for module in users} <= {"intent_core.services", "intent_core.cli"}, users
+    assert "intent_core.cli" in users, "the command line goes through the services"

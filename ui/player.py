@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any, Final
 import numpy as np
 import pandas as pd
 
+from intent_core.constants import EXCLUDED_NONE
 from intent_core.model.features import MANEUVER_CLASSES, PROBABILITY_COLUMNS
 from intent_core.playback import PlaybackScene
 from ui.map_style import (
@@ -139,7 +140,7 @@ def pack_window(
     for agents in pieces:
         keep = np.ones(len(agents), dtype=bool) if shown_classes is None else np.isin(agents.agent_class, shown_classes)
         if not show_excluded:
-            keep &= agents.excluded == ""
+            keep &= agents.excluded == EXCLUDED_NONE
         keep_masks.append(keep)
     pieces = [agents.subset(keep) for agents, keep in zip(pieces, keep_masks, strict=True)]
     counts = np.array([len(agents) for agents in pieces], dtype=np.int64)

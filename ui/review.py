@@ -8,6 +8,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from intent_core.constants import EXCLUDED_NONE
+
 
 def filter_queue(
     table: pd.DataFrame,
@@ -26,7 +28,7 @@ def filter_queue(
     keep = table["status"].isin(statuses) & table["class"].isin(classes)
     keep &= table["maneuver"].isin(maneuvers) | (table["maneuver"] == "")
     if not include_excluded:
-        keep &= table["excluded"] == ""
+        keep &= table["excluded"] == EXCLUDED_NONE
     if flagged_only:
         keep &= table["needs_review"] == 1
     if predictions is not None and (disagree_only or max_confidence < 1.0):

@@ -14,6 +14,7 @@ from intent_core.data.recording import Recording
 from intent_core.data.registry import adapter_for
 from intent_core.maps.from_map import HEADING_MARGIN_DEG, roadmap_from_map
 from intent_core.roadmap import Roadmap
+from intent_core.workspace import Workspace
 
 TRAFFIC_ROW_STEP: Final[int] = 5
 """Every 5th row of a track is enough to tell which junction the traffic crosses (0.2 s at 25 Hz)."""
@@ -25,6 +26,18 @@ def traffic_positions(recording: Recording) -> np.ndarray:
     vehicles = meta["trackId"].to_numpy()[~is_vulnerable(meta[AGENT_TYPE_COLUMN].to_numpy())]
     rows = recording.tracks[recording.tracks["trackId"].isin(vehicles)].iloc[::TRAFFIC_ROW_STEP]
     return np.asarray(rows[["xCenter", "yCenter"]].to_numpy(dtype=float))
+
+
+def location_traffic(
+    data_dir: Path | str, location_id: int, *, dataset: str | None = None, workspace: Workspace | None = None
+) -> Recording | None:
+    """The first recording of ``location_id`` in ``data_dir`` (its traffic picks the junction where
+    the map has several), or None when the folder has none of that location."""
+    from intent_core.data import load_source
+
+    adapter = adapter_for(data_dir, dataset)
+    source = next((s for s in adapter.find_recordings(Path(data_dir)) if adapter.read_meta(s).location_id == location_id), None)
+    return load_source(source, workspace) if source is not None else None
 
 
 def roadmap_for_location(

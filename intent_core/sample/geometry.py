@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Final
@@ -18,6 +19,7 @@ from typing import Final
 import numpy as np
 
 from intent_core.data.ind import IND_BACKGROUND_SCALE_DOWN
+from intent_core.errors import IntentError
 from intent_core.roadmap import HeadingRange, Road, Roadmap, maneuver_from_turn, wrap_deg_signed
 
 PATH_SAMPLE_SPACING_M: Final[float] = 0.25
@@ -305,3 +307,17 @@ T_JUNCTION_105: Final[Location] = Location(
 )
 LAYOUT_LOCATIONS: Final[tuple[Location, ...]] = (SKEWED_CROSSING_103, Y_JUNCTION_104, T_JUNCTION_105)
 ALL_LOCATIONS: Final[tuple[Location, ...]] = SAMPLE_LOCATIONS + LAYOUT_LOCATIONS
+
+
+def locations_by_id(location_ids: Sequence[int] | None) -> tuple[Location, ...]:
+    """The generated locations of ``location_ids`` (in ALL_LOCATIONS order), or the sample's two
+    when none is named; an IntentError naming the unknown ones and the known ones."""
+    if not location_ids:
+        return SAMPLE_LOCATIONS
+    wanted = set(location_ids)
+    chosen = tuple(location for location in ALL_LOCATIONS if location.location_id in wanted)
+    unknown = wanted - {location.location_id for location in chosen}
+    if unknown:
+        known = ", ".join(str(location.location_id) for location in ALL_LOCATIONS)
+        raise IntentError(f"Unknown sample location {', '.join(map(str, sorted(unknown)))} (known: {known}).")
+    return chosen
