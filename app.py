@@ -1,9 +1,14 @@
-"""INTENT Studio: Streamlit entry point (navigation; every page draws the shared sidebar).
+"""INTENT Studio: ``streamlit run app.py`` opens the bundled sample; ``streamlit run app.py -- --data
+DIR`` opens any folder of inD recordings.
 
-``streamlit run app.py`` opens the bundled sample; ``streamlit run app.py -- --data DIR`` opens
-any folder of inD recordings. Pages only draw: the work is done by ``intent_core``.
+The app itself is ``studio.py`` (the navigation and its pages; pages only draw, the work is done by
+``intent_core``). Here it is served as a Streamlit ``App`` whose start imports what every page
+needs (:mod:`ui.startup`): a new server's first page no longer waits for pandas, numpy and the
+app's modules (#31).
 """
 
-from ui.navigation import run_navigation
+import streamlit as st
 
-run_navigation()
+from ui.startup import lifespan
+
+app = st.App("studio.py", lifespan=lifespan)

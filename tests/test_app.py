@@ -14,7 +14,7 @@ from tests.fakes.waiting import wait_until
 from ui.roads import region_form_key
 from ui.state import escape_markdown
 
-APP = str(REPO_ROOT / "app.py")
+APP = str(REPO_ROOT / "studio.py")
 
 
 def _app() -> AppTest:

@@ -1,4 +1,4 @@
-"""The app's pages and navigation, shared by app.py and the pages' own guard."""
+"""The app's pages and navigation, shared by studio.py (the script app.py serves) and the pages' own guard."""
 
 from __future__ import annotations
 
@@ -55,8 +55,8 @@ def _mark_script_run_finished() -> None:
 def ensure_app_navigation() -> None:
     """Run every page through the app's navigation.
 
-    A ``pages/`` folder beside app.py makes Streamlit, until ``st.navigation`` has run once in the
-    server process, execute a page's URL directly (multipage "v1"), skipping app.py: a refresh of
+    A ``pages/`` folder beside studio.py makes Streamlit, until ``st.navigation`` has run once in the
+    server process, execute a page's URL directly (multipage "v1"), skipping studio.py: a refresh of
     /models right after a restart would lose the navigation and page settings. Then the page runs
     the navigation itself, which runs this same page again inside it, and stops its own run.
     """

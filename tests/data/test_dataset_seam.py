@@ -69,7 +69,7 @@ def test_the_app_plays_a_toy_recording(toy_dir: Path) -> None:
 
     from intent_core.workspace import REPO_ROOT
 
-    app = AppTest.from_file(str(REPO_ROOT / "app.py"), default_timeout=120)
+    app = AppTest.from_file(str(REPO_ROOT / "studio.py"), default_timeout=120)
     app.session_state["_kept_data_dir"] = str(toy_dir)
     app.run()
     assert not app.exception

@@ -8,7 +8,7 @@ from streamlit.testing.v1 import AppTest
 
 from intent_core.workspace import REPO_ROOT
 
-APP: Final[str] = str(REPO_ROOT / "app.py")
+APP: Final[str] = str(REPO_ROOT / "studio.py")
 PAGE_TIMEOUT_S: Final[float] = 180.0
 """A page's first run imports the app's modules on a busy 2-core machine."""
 

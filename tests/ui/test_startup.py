@@ -1,0 +1,44 @@
+"""The server's start (app.py's lifespan): the pages' modules imported before the first page."""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+
+from intent_core.workspace import REPO_ROOT
+from ui.startup import WARM_MODULES, lifespan, warm_imports
+
+
+def test_streamlit_run_app_py_serves_the_studio_as_an_app_with_its_start() -> None:
+    from streamlit.web.server.app_discovery import discover_asgi_app
+
+    found = discover_asgi_app(REPO_ROOT / "app.py")
+    assert found.is_asgi_app and found.import_string == "app:app"
+    assert (REPO_ROOT / "studio.py").is_file()
+
+
+def test_every_warm_module_imports_and_one_that_cannot_is_named_not_raised(caplog) -> None:
+    assert warm_imports() == []
+    assert {"pandas", "numpy", "intent_core.playback", "ui.player"} <= set(WARM_MODULES)
+    with caplog.at_level(logging.WARNING):
+        assert warm_imports(("no_such_module_here",)) == ["no_such_module_here"]
+
+
+def test_the_lifespan_imports_then_serves() -> None:
+    async def start_and_stop() -> bool:
+        async with lifespan(None):
+            import sys
+
+            return all(name in sys.modules for name in WARM_MODULES)
+
+    assert asyncio.run(start_and_stop())
+
+
+def test_the_start_imports_no_torch() -> None:
+    """torch warms after the first page: two seconds of its imports would hold the server's start."""
+    import subprocess
+    import sys
+
+    code = "import sys\nfrom ui.startup import warm_imports\nassert warm_imports() == []\nprint('torch' in sys.modules)"
+    result = subprocess.run([sys.executable, "-c", code], cwd=REPO_ROOT, capture_output=True, text=True, timeout=120, check=True)
+    assert result.stdout.strip() == "False"
