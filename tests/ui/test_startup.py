@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import threading
 
 from intent_core.workspace import REPO_ROOT
 from ui.startup import WARM_MODULES, lifespan, warm_imports
@@ -31,7 +32,12 @@ def test_the_lifespan_imports_then_serves() -> None:
 
             return all(name in sys.modules for name in WARM_MODULES)
 
-    assert asyncio.run(start_and_stop())
+    # On a thread of its own: a browser test earlier in this worker may hold a running event loop here.
+    outcome: list[bool] = []
+    runner = threading.Thread(target=lambda: outcome.append(asyncio.run(start_and_stop())))
+    runner.start()
+    runner.join(timeout=60)
+    assert outcome == [True]
 
 
 def test_the_start_imports_no_torch() -> None:
