@@ -230,9 +230,11 @@ class Roadmap:
         return Roadmap.from_dict(data, source="the edited roadmap")  # raises RoadmapError
 
     def _road_dict(self, data: dict[str, Any], road_id: str) -> dict[str, Any]:
-        for road in data["roads"]:
+        """Road ``road_id`` of ``data`` (the edit's own copy), or RoadmapError naming the roads there are."""
+        roads: list[dict[str, Any]] = data["roads"]
+        for road in roads:
             if road["id"] == road_id:
-                return dict(road)
+                return road
         raise RoadmapError(
             f"No road {road_id!r} in the roadmap of location {self.location_id} (it has {', '.join(self.road_ids) or 'none'})."
         )
@@ -247,8 +249,7 @@ class Roadmap:
         """Road ``road_id`` renamed (the transitions follow the new name) and/or given a new heading range."""
 
         def change(data: dict[str, Any]) -> None:
-            self._road_dict(data, road_id)  # RoadmapError when there is no such road
-            road = next(r for r in data["roads"] if r["id"] == road_id)
+            road = self._road_dict(data, road_id)
             if heading is not None:
                 road["heading"] = [float(value) for value in heading]
             if new_id is not None and new_id.strip() != road_id:

@@ -103,9 +103,9 @@ _MIGRATIONS: Final[tuple[str, ...]] = (
     """,
 )
 SCHEMA_VERSION: Final[int] = len(_MIGRATIONS)
+"""The store version this code writes (PRAGMA user_version)."""
 REKEYED_VERSION: Final[int] = 3
 """The version that keyed the labels by dataset (by a new table)."""
-"""The store version this code writes (PRAGMA user_version)."""
 # Store columns in the order of the labels CSV contract.
 _CSV_TO_DB: Final[dict[str, str]] = {
     "recordingId": "recording_id", "trackId": "track_id", "class": "class", "excluded": "excluded",
@@ -312,6 +312,11 @@ def _schema_version(connection: sqlite3.Connection) -> int:
     return int(connection.execute("PRAGMA user_version").fetchone()[0])
 
 
+def _holds_unnamed(connection: sqlite3.Connection) -> bool:
+    """Whether the labels hold rows of no dataset (from before the store kept datasets)."""
+    return connection.execute("SELECT 1 FROM labels WHERE dataset = '' LIMIT 1").fetchone() is not None
+
+
 def sqlite_value(value: Any) -> Any:
     """Python scalars for SQLite: NaN/NA become NULL, numpy ints become int."""
     if value is None or value is pd.NA or (isinstance(value, float) and np.isnan(value)):
@@ -376,8 +381,11 @@ class LabelStore:
             connection.execute("PRAGMA journal_mode=WAL")
             connection.executescript(_SCHEMA)
             version = _schema_version(connection)
+            # A store of this version is looked at in the same connection; an older one after its migration.
+            unnamed = version != SCHEMA_VERSION or _holds_unnamed(connection)
         self._migrate(version)
-        self._adopt_unnamed()
+        if unnamed:
+            self._adopt_unnamed()
 
     def datasets(self) -> list[str]:
         """The datasets whose labels this store holds (sorted; rows from before datasets were kept are not named)."""
@@ -404,10 +412,15 @@ class LabelStore:
         belong to the one dataset such a store could hold: the store's only named one, else the one
         it is opened for. A read-only store keeps them as they are (they show in no dataset)."""
         with self._connect() as connection:
-            if connection.execute("SELECT 1 FROM labels WHERE dataset = '' LIMIT 1").fetchone() is None:
+            if not _holds_unnamed(connection):
                 return
         named = self.datasets()
-        owner = named[0] if len(named) == 1 and self._dataset in (None, named[0]) else (self._dataset if not named else None)
+        if not named:
+            owner = self._dataset
+        elif len(named) == 1 and self._dataset in (None, named[0]):
+            owner = named[0]
+        else:
+            return  # another dataset is named besides: whose the rows are is not known
         if owner is None:
             return
         with contextlib.suppress(LabelStoreError), self.transaction() as connection:

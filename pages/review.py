@@ -424,7 +424,7 @@ with export_tab:
         on_click="ignore",
     )
     if st.button("Prepare the per-frame CSV of this recording", key="rv_frames"):
-        path = write_frames_export(result, store, ctx.workspace.exports_dir / f"{rid:02d}_frames.csv")
+        path = write_frames_export(result, store.labels(rid), ctx.workspace.exports_dir / f"{rid:02d}_frames.csv")
         st.session_state["rv_frames_path"] = str(path)
     frames_path = st.session_state.get("rv_frames_path")
     if frames_path and Path(frames_path).is_file() and Path(frames_path).name.startswith(f"{rid:02d}_"):

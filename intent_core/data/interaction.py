@@ -37,7 +37,7 @@ from intent_core.data.agents import AgentType, agent_types, is_vulnerable
 from intent_core.data.cache import ParsedTables, cached_parse
 from intent_core.data.csvio import first_index, line_of, parse_file, refuse_first
 from intent_core.data.recording import Recording, RecordingMeta, grouped_gradient, tracks_meta_from_tracks
-from intent_core.data.schema import TRACKS_COLUMNS, TRACKS_META_COLUMNS, ColumnSpec
+from intent_core.data.schema import TRACKS_COLUMNS, TRACKS_META_COLUMNS, ColumnSpec, conform_table
 from intent_core.errors import DataFormatError, DatasetFolderError, IntentError
 from intent_core.fileio import atomic_write_text
 
@@ -413,9 +413,7 @@ def _to_ind_tables(rows: pd.DataFrame, recording_id: int, path: Path) -> tuple[p
             "latAcceleration": -ax * sin_h + ay * cos_h,
         }
     )
-    for spec in TRACKS_COLUMNS:
-        if spec.single_precision:
-            tracks[spec.name] = tracks[spec.name].astype(np.float32)
+    tracks = conform_table(tracks, TRACKS_COLUMNS, path, "tracks")  # float32 where canonical, before the cache keeps it
     tracks_meta = tracks_meta_from_tracks(tracks, recording_id)
     tracks_meta["class"] = take.groupby(track_ids, sort=True)["agent_type"].first().astype(str).to_numpy(dtype=object)
     tracks_meta = tracks_meta[[spec.name for spec in TRACKS_META_COLUMNS]]

@@ -2,7 +2,7 @@
 
 The canonical columns are inD's (the paper's dataset): an adapter of another format converts its
 files into them, and :meth:`~intent_core.data.adapter.DatasetAdapter.assemble` refuses tables that
-lack one or hold it in the wrong type (:func:`conform_tables`). inD's own files are read with the
+lack one or hold it in the wrong type (:func:`conform_table`). inD's own files are read with the
 same specs (:mod:`intent_core.data.ind`), since they are these tables.
 """
 

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 
 import pandas as pd
 
+from intent_core.constants import STATUS_AUTO
 from intent_core.errors import IntentError
 from intent_core.fileio import atomic_write_text
 
@@ -71,12 +72,13 @@ def label_into_store(
     return results
 
 
-def write_frames_export(result: LabelResult, store: LabelStore, path: Path) -> Path:
-    """The per-frame CSV of one labelled recording with the store's decisions (the corrected labels)."""
+def write_frames_export(result: LabelResult, labels: pd.DataFrame, path: Path) -> Path:
+    """The per-frame CSV of one labelled recording with ``labels`` (the store's labels of it: the
+    corrected ones)."""
     from intent_core.labelling import write_frames_csv
     from intent_core.labelling.pipeline import frames_table
 
-    write_frames_csv(frames_table(result.recording, result.roads, store.labels(result.recording.recording_id)), path)
+    write_frames_csv(frames_table(result.recording, result.roads, labels), path)
     return path
 
 
@@ -93,7 +95,7 @@ class ExportReport:
     @property
     def decided(self) -> int:
         """Tracks with a human decision."""
-        return int((self.labels["status"] != "auto").sum())
+        return int((self.labels["status"] != STATUS_AUTO).sum())
 
 
 def export_labels(
@@ -125,7 +127,7 @@ def export_labels(
     labels = labels[labels["recordingId"].isin(ids)]
     write_labels_csv(labels, out)
     if frames_out is not None:
-        write_frames_export(results[ids[0]], store, frames_out)
+        write_frames_export(results[ids[0]], labels, frames_out)
     decisions = None
     if decisions_out is not None:
         from intent_core.rounds import ReviewRounds, decisions_csv_text
