@@ -10,6 +10,7 @@ from streamlit.testing.v1 import AppTest
 
 from intent_core.data.interaction import location_number
 from intent_core.workspace import REPO_ROOT
+from tests.fakes.app_pages import player_data
 from tests.fakes.waiting import wait_until
 from ui.roads import region_form_key
 from ui.state import escape_markdown
@@ -24,14 +25,6 @@ def _app() -> AppTest:
 PLAYBACK_STATE_01 = "pb_state_ind:" + str(REPO_ROOT / "data" / "sample") + ":01"
 
 
-def _player_data(app: AppTest) -> dict:
-    """The data the page sent to the browser player (AppTest cannot run the player itself)."""
-    import json
-
-    (component,) = [element for element in app.main if element.type == "bidi_component"]
-    return json.loads(component.proto.json)
-
-
 def _track_picker(app: AppTest):
     """Playback's track picker (its key names the selection it shows)."""
     return next(box for box in app.selectbox if box.key.startswith("pb_track_picker:"))
@@ -41,13 +34,13 @@ def test_playback_page_opens_on_the_sample_and_jumps() -> None:
     app = _app().run()
     assert not app.exception
     assert app.title[0].value == "Playback"
-    data = _player_data(app)
+    data = player_data(app)
     assert data["numFrames"] == 3750 and data["start"] == {"token": 0, "frame": 0, "playing": False, "speed": 1.0}
     assert data["window"]["frames"][0] == 0 and data["window"]["frames"][-1] == 150, "6 s ahead at x1"
     app.number_input(key="pb_jump").set_value(12.5).run()
     assert not app.exception
     assert app.session_state[PLAYBACK_STATE_01].frame == 312
-    data = _player_data(app)
+    data = player_data(app)
     assert data["start"]["token"] == 1 and data["start"]["frame"] == 312, "a jump is a new start for the browser"
     assert 312 in data["window"]["frames"] and data["window"]["frames"][0] == 312 - 125, "5 s of trail frames before it"
 
@@ -106,7 +99,7 @@ def test_a_folder_without_roadmap_still_plays(small_dataset_dir: Path, tmp_path:
     app.run()
     assert not app.exception
     assert any("No roadmap for location 101" in warning.value for warning in app.warning)
-    assert _player_data(app)["numFrames"] == 750
+    assert player_data(app)["numFrames"] == 750
 
 
 @pytest.mark.slow
@@ -271,7 +264,7 @@ def test_an_interaction_folder_plays_over_its_drawn_map(interaction_dir: Path, t
     assert not app.exception
     assert app.sidebar.selectbox(key="recording_key").value == "DR_SMP_Crossing/000"
     assert app.sidebar.selectbox(key="dataset").format_func("detect") == "detect (INTERACTION)"
-    data = _player_data(app)
+    data = player_data(app)
     assert data["background"].startswith("data:image/jpeg;base64,") and data["numFrames"] == 900
     recording = load_source(find_recording(interaction_dir, "DR_SMP_Crossing/000"), Workspace(tmp_path / "ws"))
     assert data["extent"] == pytest.approx(list(map_extent_m(recording)))
@@ -346,7 +339,7 @@ def test_fake_levelx_recordings_open_in_the_app(fixture: str, request: pytest.Fi
     assert not app.exception and not app.error
     title = {"round_dir": "rounD", "unid_dir": "uniD"}[fixture]
     assert app.sidebar.selectbox(key="dataset").format_func("detect") == f"detect ({title})"
-    assert _player_data(app)["background"].startswith("data:image/jpeg")
+    assert player_data(app)["background"].startswith("data:image/jpeg")
     app.switch_page("pages/review.py").run()
     assert not app.exception and not app.error
     assert any(m.value.startswith("### Track") for m in app.markdown)
@@ -379,11 +372,11 @@ def test_playback_draws_the_map_first_and_the_arrows_once_the_model_is_in(tmp_pa
     app.run()
     assert not app.exception
     assert any(caption.value == "⏳ Loading the model fresh: the arrows follow." for caption in app.caption)
-    first = _player_data(app)["window"]
+    first = player_data(app)["window"]
     assert first["track"] and set(first["turn"]) == {NO_PREDICTION}, "agents, no arrows yet"
     _model_loaded(app)
     assert not any(caption.value.startswith("⏳ Loading the model") for caption in app.caption)
-    assert set(_player_data(app)["window"]["turn"]) - {NO_PREDICTION}, "the arrows, once the model is in"
+    assert set(player_data(app)["window"]["turn"]) - {NO_PREDICTION}, "the arrows, once the model is in"
 
 
 def test_playback_explains_the_arrow_colours_under_the_map() -> None:
@@ -456,7 +449,7 @@ def test_playbacks_address_opens_a_frame_track_and_model_and_follows_what_is_sho
     app.run()
     assert not app.exception
     assert app.sidebar.selectbox(key="recording_key").value == "02"
-    data = _player_data(app)
+    data = player_data(app)
     assert data["start"]["frame"] == 312 and data["selected"] == 3
     assert app.selectbox(key="pb_model").value == "none"
     assert app.query_params["recording"] == "02" and app.query_params["frame"] == "312" and app.query_params["track"] == "3"
@@ -468,7 +461,7 @@ def test_playbacks_address_opens_a_frame_track_and_model_and_follows_what_is_sho
     wrong = _app()
     wrong.query_params.update({"frame": "999999", "track": "notanumber", "model": "gone"})
     wrong.run()
-    assert not wrong.exception and _player_data(wrong)["start"]["frame"] == 0 and _player_data(wrong)["selected"] is None
+    assert not wrong.exception and player_data(wrong)["start"]["frame"] == 0 and player_data(wrong)["selected"] is None
 
 
 def test_playback_with_an_unreadable_label_store_shows_the_automatic_labels(tmp_path: Path, monkeypatch) -> None:

@@ -15,7 +15,7 @@ from intent_core.data import load_recording
 from intent_core.labelling import label_recording
 from intent_core.roadmap import Roadmap, roadmap_filename
 from intent_core.workspace import REPO_ROOT, SAMPLE_DATA_DIR
-from tests.fakes.app_pages import APP, caption_with, open_page
+from tests.fakes.app_pages import APP, caption_with, open_page, player_data
 from tests.fakes.waiting import wait_until
 from ui.state import escape_markdown
 
@@ -141,8 +141,7 @@ def test_playback_class_filter_and_hiding_excluded_agents_change_what_the_player
     app.selectbox(key="pb_model").set_value("none").run()
 
     def rows_at_first_frame() -> pd.DataFrame:
-        (component,) = [element for element in app.main if element.type == "bidi_component"]
-        window = json.loads(component.proto.json)["window"]
+        window = player_data(app)["window"]
         end = window["offsets"][1]
         return pd.DataFrame(
             {

@@ -9,7 +9,8 @@ or a seek (with the exact frame shown), a click (track and frame), or when its s
 run out (the page then sends the next one). What it reports is what the server knows for the
 timelines, so the frame shown and the frame the server uses never differ.
 
-The packing below is pure (numpy in, JSON-ready dict out) and unit-tested; the page only calls it.
+The packing below is pure (numpy in; a JSON-ready dict and a table of typed columns out, which
+Streamlit sends as Arrow) and unit-tested; the page only calls it.
 """
 
 from __future__ import annotations
@@ -57,7 +58,13 @@ MAX_LOOP_FRAMES: Final[int] = 900
 """A Review loop holds every frame of tracks up to this long (36 s at 25 Hz), every n-th beyond."""
 REVIEW_LOOP_S: Final[float] = 6.0
 REVIEW_SPEEDS: Final[tuple[float, ...]] = (0.5, 1.0, 2.0, 4.0)
-COORDINATE_DECIMALS: Final[int] = 2
+ROW_COLUMNS: Final[dict[str, str]] = {
+    "track": "int32", "x": "float32", "y": "float32", "heading": "float32", "length": "float32", "width": "float32",
+    "speed": "float32", "type": "int16", "road": "int16", "excluded": "int8", "turn": "int8", "confidence": "float32",
+}  # fmt: skip
+"""A stretch's per-row columns and the types they travel in: one Arrow table of typed columns, which
+the browser reads as typed arrays (``player.js``'s ROW_COLUMNS), not JSON lists of numbers. float32
+keeps a position to 0.1 mm at 1 km. No int64: JavaScript would get BigInts."""
 
 
 @dataclass(frozen=True)
@@ -129,10 +136,11 @@ def pack_window(
     prediction, a row before the first has none.
 
     Returns ``frames`` (F,), ``offsets`` (F + 1,: the rows of frame i are offsets[i]:offsets[i+1]),
-    and per row (R,): ``track``, ``x``, ``y`` (m), ``heading`` (deg), ``length``, ``width`` (m),
-    ``speed`` (m/s), ``type`` (index into ``types``), ``road`` (index into ``roads``),
-    ``excluded`` (0/1), ``turn`` (index into the maneuvers, -1 without a prediction) and ``confidence``.
-    Rows within a frame are ordered by track id.
+    ``types`` and ``roads`` (names) as lists, and per row (R,) a numpy array of the type
+    :data:`ROW_COLUMNS` gives: ``track``, ``x``, ``y`` (m), ``heading`` (deg), ``length``,
+    ``width`` (m), ``speed`` (m/s), ``type`` (index into ``types``), ``road`` (index into
+    ``roads``), ``excluded`` (0/1), ``turn`` (index into the maneuvers, -1 without a prediction)
+    and ``confidence``. Rows within a frame are ordered by track id.
     """
     frames = np.asarray(frames, dtype=np.int64)
     pieces = [scene.agents_at(int(frame)) for frame in frames]
@@ -180,23 +188,26 @@ def pack_window(
             matched_probabilities = probabilities[sort][found[matched]]
             turn[matched] = matched_probabilities.argmax(axis=1)
             confidence[matched] = matched_probabilities.max(axis=1)
+    rows = {
+        "track": track,
+        "x": column("x_m")[order],
+        "y": column("y_m")[order],
+        "heading": column("heading_deg")[order],
+        "length": column("length_m")[order],
+        "width": column("width_m")[order],
+        "speed": column("speed_mps")[order],
+        "type": np.asarray(type_index),
+        "road": np.asarray(road_index),
+        "excluded": column("excluded").astype(str)[order] != "",
+        "turn": turn,
+        "confidence": confidence,
+    }
     return {
         "frames": frames.tolist(),
         "offsets": np.concatenate([[0], np.cumsum(counts)]).tolist(),
-        "track": track.tolist(),
-        "x": _rounded(column("x_m")[order], COORDINATE_DECIMALS),
-        "y": _rounded(column("y_m")[order], COORDINATE_DECIMALS),
-        "heading": _rounded(column("heading_deg")[order], 1),
-        "length": _rounded(column("length_m")[order], 2),
-        "width": _rounded(column("width_m")[order], 2),
-        "speed": _rounded(column("speed_mps")[order], 1),
-        "type": np.asarray(type_index).tolist(),
         "types": [str(name) for name in types],
-        "road": np.asarray(road_index).tolist(),
         "roads": [str(name) for name in roads],
-        "excluded": (column("excluded").astype(str)[order] != "").astype(int).tolist(),
-        "turn": turn.tolist(),
-        "confidence": _rounded(confidence, 2),
+        **{name: np.asarray(rows[name]).astype(dtype, copy=False) for name, dtype in ROW_COLUMNS.items()},
     }
 
 
@@ -322,16 +333,24 @@ class PlayerSpec:
     show_strip: bool = True
 
     def data(self) -> dict[str, Any]:
-        """The component's JSON, in ``player.js``'s names."""
+        """The component's data, in ``player.js``'s names: JSON, except ``rows`` (the stretch's
+        per-row columns, :data:`ROW_COLUMNS`), a DataFrame that Streamlit sends as Arrow."""
         return {
             "id": self.player_id, "extent": list(self.extent_m), "background": self.background,
             "backgroundKey": self.background_key, "frameRate": self.frame_rate_hz, "numFrames": self.num_frames,
-            "window": self.window, "style": style(), "trailFrames": self.trail_frames, "showIds": self.show_ids,
+            "window": {name: value for name, value in self.window.items() if name not in ROW_COLUMNS},
+            "rows": stretch_rows(self.window), "style": style(), "trailFrames": self.trail_frames, "showIds": self.show_ids,
             "selected": self.selected, "timeline": self.timeline, "showStrip": self.show_strip,
             "start": {"token": self.start.token, "frame": self.start.frame, "playing": self.start.playing, "speed": self.start.speed},
             "loop": list(self.loop) if self.loop is not None else None, "keys": self.keys, "speeds": list(self.speeds),
             "maxHeightShare": self.max_height_share,
         }  # fmt: skip
+
+
+def stretch_rows(window: dict[str, Any]) -> pd.DataFrame:
+    """The per-row columns of a stretch (:func:`pack_window`) as one table of :data:`ROW_COLUMNS`'
+    types; a stretch without them (no frames) gives an empty table of the same columns."""
+    return pd.DataFrame({name: np.asarray(window.get(name, ()), dtype=dtype) for name, dtype in ROW_COLUMNS.items()})
 
 
 def player(key: str, spec: PlayerSpec, *, on_position: Callable[[], None], on_click: Callable[[], None]) -> None:

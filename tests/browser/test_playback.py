@@ -318,7 +318,7 @@ def test_id_labels_never_draw_over_each_other(page, app_url: str) -> None:
     page.wait_for_function(f"() => document.querySelector('{PLAYER}').dataset.frame === '600'", timeout=30_000)
     shown = page.evaluate(
         f"""() => {{ const p = document.querySelector('{PLAYER}').__player, w = p.window, i = w.frames.indexOf(p.shownFrame());
-            return w.track.slice(w.offsets[i], w.offsets[i + 1]); }}"""
+            return Array.from(w.track.slice(w.offsets[i], w.offsets[i + 1])); }}"""
     )
     last = max(shown)  # placed last of all unless it is selected
     _open_player(page, f"{app_url}/?frame=600&track={last}")

@@ -15,6 +15,7 @@ from intent_core.cli import main
 from intent_core.data import ADAPTERS, AgentType, detect_dataset, load_recording, register_adapter
 from intent_core.labelling import label_recording, read_labels_csv
 from intent_core.roadmap import Roadmap, roadmap_filename
+from tests.fakes.app_pages import player_data
 from tests.fakes.toy_adapter import ToyAdapter, write_toy_folder
 
 
@@ -74,10 +75,7 @@ def test_the_app_plays_a_toy_recording(toy_dir: Path) -> None:
     app.run()
     assert not app.exception
     recording = load_recording(toy_dir, 7)
-    import json
-
-    (player,) = [element for element in app.main if element.type == "bidi_component"]
-    data = json.loads(player.proto.json)
+    data = player_data(app)
     assert data["numFrames"] == recording.num_frames and data["frameRate"] == recording.meta.frame_rate_hz
     assert data["window"]["track"], "the toy recording's agents reach the browser player"
     assert app.sidebar.selectbox(key="dataset").value == "detect"

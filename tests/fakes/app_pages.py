@@ -24,3 +24,18 @@ def open_page(path: str) -> AppTest:
 def caption_with(app: AppTest, text: str) -> str:
     """The first caption of the page that starts with ``text``."""
     return next(caption.value for caption in app.caption if caption.value.startswith(text))
+
+
+def player_data(app: AppTest) -> dict:
+    """The data the page sent to the browser player (AppTest cannot run the player itself): the
+    JSON, with the stretch's row columns (sent as Arrow) read back into ``window`` as lists."""
+    import json
+
+    import pyarrow as pa
+
+    (component,) = [element for element in app.main if element.type == "bidi_component"]
+    data = json.loads(component.proto.mixed.json)
+    (blob,) = component.proto.mixed.arrow_blobs.values()
+    table = pa.ipc.open_stream(blob.data).read_all()
+    data["window"].update({name: table.column(name).to_pylist() for name in table.column_names if not name.startswith("__")})
+    return data

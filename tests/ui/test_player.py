@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -69,9 +70,10 @@ def test_packed_rows_are_the_tracks_rows_of_each_frame(recording) -> None:
     for index, frame in enumerate(frames):
         rows = slice(packed["offsets"][index], packed["offsets"][index + 1])
         expected = tracks[tracks["frame"] == frame].sort_values("trackId")
-        assert packed["track"][rows] == expected["trackId"].tolist()
-        np.testing.assert_allclose(packed["x"][rows], expected["xCenter"].round(2), atol=1e-9)
-        np.testing.assert_allclose(packed["heading"][rows], expected["heading"].round(1), atol=1e-9)
+        assert packed["track"][rows].tolist() == expected["trackId"].tolist()
+        # float32 on the way: a position to 0.1 mm, a heading to 1e-4 degrees at these values.
+        np.testing.assert_allclose(packed["x"][rows], expected["xCenter"], atol=1e-4)
+        np.testing.assert_allclose(packed["heading"][rows], expected["heading"], atol=1e-4)
         names = [packed["types"][t] for t in packed["type"][rows]]
         meta = recording.tracks_meta.set_index("trackId")["class"]
         assert names == [str(meta[t]) for t in expected["trackId"]]
@@ -203,3 +205,38 @@ def test_the_player_spec_gives_every_field_player_js_reads_and_no_other() -> Non
     assert set(data) == read
     assert data["start"] == {"token": 2, "frame": 40, "playing": True, "speed": 4.0} and data["loop"] == [10, 20]
     assert data["extent"] == [0.0, 10.0, 0.0, 5.0] and data["showStrip"] is True and data["timeline"] is None
+
+
+def test_a_stretch_travels_as_typed_arrow_columns_player_js_reads(recording) -> None:
+    """#31: the per-row columns leave the JSON and go as one Arrow table of typed columns (what
+    Streamlit's own serialisation of the component's data makes of them, read back with pyarrow);
+    the names are player.js's ROW_COLUMNS, and nothing is an int64 (JavaScript would get BigInts)."""
+    import re
+
+    import pyarrow as pa
+    from streamlit.components.v2.bidi_component.serialization import serialize_mixed_data
+    from streamlit.proto.BidiComponent_pb2 import BidiComponent
+
+    from ui.player import PLAYER_DIR, ROW_COLUMNS, PlayerSpec, PlayerStart
+
+    packed = pack_window(PlaybackScene(recording), np.array([300, 301, 305]))
+    spec = PlayerSpec(
+        player_id="07", extent_m=(0.0, 10.0, 0.0, 5.0), background=None, background_key="07", frame_rate_hz=25.0,
+        num_frames=recording.num_frames, window=packed, trail_frames=50, show_ids=True, selected=None,
+        start=PlayerStart(token=1, frame=300, playing=False, speed=1.0), keys="playback", speeds=(1.0,), max_height_share=0.5,
+    )  # fmt: skip
+    proto = BidiComponent()
+    serialize_mixed_data(spec.data(), proto)
+    sent = json.loads(proto.mixed.json)
+    assert set(sent["window"]) == {"frames", "offsets", "types", "roads"}, "no per-row list left in the JSON"
+    (blob,) = proto.mixed.arrow_blobs.values()
+    table = pa.ipc.open_stream(blob.data).read_all()
+    assert sent["rows"] == {"__streamlit_arrow_ref__": next(iter(proto.mixed.arrow_blobs))}
+    assert [name for name in table.column_names if not name.startswith("__")] == list(ROW_COLUMNS)
+    for name, dtype in ROW_COLUMNS.items():
+        assert table.schema.field(name).type == pa.from_numpy_dtype(np.dtype(dtype)), name
+        np.testing.assert_array_equal(table.column(name).to_numpy(), packed[name])
+    assert len(table) == packed["offsets"][-1] == len(recording.tracks[recording.tracks["frame"].isin([300, 301, 305])])
+    script = (PLAYER_DIR / "player.js").read_text()
+    (js_names,) = re.findall(r"const ROW_COLUMNS = \[([^\]]*)\]", script)
+    assert re.findall(r'"(\w+)"', js_names) == list(ROW_COLUMNS)

@@ -36,6 +36,21 @@ function placeLabels(anchors, widths, height, offset) {
   return result;
 }
 
+// The stretch's per-row columns arrive as one Arrow table (ui/player.py's ROW_COLUMNS, the same
+// names); each becomes a typed array, which the drawing code indexes like the JSON lists it replaced.
+const ROW_COLUMNS = ["track", "x", "y", "heading", "length", "width", "speed", "type", "road", "excluded", "turn", "confidence"];
+
+function unpackStretch(window, rows) {
+  const stretch = Object.assign({}, window);
+  const readable = rows && typeof rows.getChild === "function";
+  for (const name of ROW_COLUMNS) {
+    const column = readable ? rows.getChild(name) : null;
+    stretch[name] = column ? column.toArray() : new Float32Array(0);
+  }
+  if (!readable) { stretch.offsets = (window.offsets || [0]).map(() => 0); }  // unreadable rows: an empty stretch
+  return stretch;
+}
+
 // Index of the last element of the ascending array <= value (-1 when none).
 function floorIndex(array, value) {
   let low = 0, high = array.length - 1, found = -1;
@@ -84,7 +99,7 @@ class Player {
     this.setTriggerValue = setTriggerValue;
     const firstData = !this.data || this.data.id !== data.id;
     this.data = data;
-    this.window = data.window;
+    this.window = unpackStretch(data.window, data.rows);
     if (this.refillAskedAt !== null) {
       // How long the page took for the stretch asked for: the next one is asked that much earlier.
       this.roundTripS = (performance.now() - this.refillAskedAt) / 1000;
