@@ -291,27 +291,6 @@ def scene_cached(source: RecordingSource, recording: Recording, labels: LabelRes
     return _scene(recording, _labels_key(source, labels, roadmap_path), labels)
 
 
-def warm_first_recording(argv: list[str]) -> str | None:
-    """What a new server's first page shows, made before the page asks (#31): the data folder's
-    first recording (the one a fresh session opens), its road labels, its playback arrays and its
-    background, into the very caches the pages read (the same functions, the same keys). A page
-    that asks meanwhile waits for that value's computation instead of starting its own (Streamlit
-    locks each key). Returns the recording's key, None when there is nothing to open."""
-    data_dir = Path(str(data_dir_from_argv(argv))).expanduser()
-    recordings, _ = recording_list(str(data_dir), None)
-    if recordings.empty:
-        return None
-    key = str(recordings["key"].iloc[0])
-    source = next(s for s in find_recordings(data_dir, None) if s.key == key)
-    workspace = Workspace.resolve()
-    recording = load_recording_cached(source, workspace)
-    roadmap_path = find_roadmap_path(recording.location_id, data_dir, workspace, source.dataset)
-    labels = labels_cached(source, recording, roadmap_path, workspace) if roadmap_path is not None else None
-    scene_cached(source, recording, labels, roadmap_path)
-    _ = recording.background_image  # decoded once per recording object
-    return key
-
-
 def _load_model(folder: str) -> IntentModel:
     from intent_core.model.checkpoint import IntentModel
     from intent_core.threads import APP_TORCH_THREADS, configure_torch

@@ -3,8 +3,6 @@
 A new server's first page used to import about 540 modules inside its script run (pandas alone
 is 294 of them): 1.4-1.6 s of a 3.2-3.4 s first map on the sample, on 2 cores, against 0.1-0.2 s
 for the next tab. Imported here, before the server answers, the first run takes 0.5-0.8 s (#31).
-Then, while the browser loads Streamlit's page shell (1-2 s on 2 cores), a thread loads, labels and
-prepares the recording a fresh session opens first, into the pages' own caches.
 torch is not among them: it warms after the first page (:func:`intent_core.threads.warm_torch_in_background`),
 since two seconds of its imports would hold the server's start.
 """
@@ -12,9 +10,6 @@ since two seconds of its imports would hold the server's start.
 from __future__ import annotations
 
 import importlib
-import logging
-import sys
-import threading
 import time
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -65,39 +60,10 @@ def warm_imports(names: tuple[str, ...] = WARM_MODULES) -> list[str]:
     return failed
 
 
-WARM_THREAD_NAME: Final[str] = "intent-warm-first-page"
-
-
-class _NotFromTheWarmThread(logging.Filter):
-    """Streamlit warns of a missing script context for every cached call made outside a page: true,
-    and meant, on the warm thread."""
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        return record.threadName != WARM_THREAD_NAME
-
-
-def warm_first_page(argv: list[str]) -> None:
-    """The first recording a page will open, loaded, labelled and made ready for playback
-    (:func:`ui.context.warm_first_recording`), while the browser loads the page's shell."""
-    started = time.perf_counter()
-    try:
-        from ui.context import warm_first_recording
-
-        key = warm_first_recording(argv)
-    except Exception as error:  # only a head start: the page reports the same fault in its own words
-        _LOGGER.info("the first recording was not made ready at the start (%s); the page loads it", error)
-        return
-    if key is not None:
-        _LOGGER.info("recording %s ready for the first page in %.2f s", key, time.perf_counter() - started)
-
-
 @asynccontextmanager
 async def lifespan(_app: Any) -> AsyncIterator[None]:
-    """The server's start: the pages' modules imported; then serve, and meanwhile make the first
-    recording ready on a thread of its own (the server answers at once)."""
+    """The server's start: the pages' modules imported, then serve."""
     started = time.perf_counter()
     warm_imports()
     _LOGGER.info("imported the pages' modules in %.2f s", time.perf_counter() - started)
-    logging.getLogger("streamlit.runtime.scriptrunner_utils.script_run_context").addFilter(_NotFromTheWarmThread())
-    threading.Thread(target=warm_first_page, args=(sys.argv[1:],), name=WARM_THREAD_NAME, daemon=True).start()
     yield
