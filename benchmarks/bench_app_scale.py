@@ -60,7 +60,7 @@ def _open_playback(browser, url: str) -> tuple[float, float, float]:
     )
     seconds = time.perf_counter() - started
     page.wait_for_function(
-        f"() => {{ const p = document.querySelector('{PLAYER}')?.__player; return !!p?.data?.window?.turn?.some((t) => t >= 0); }}",
+        f"() => {{ const p = document.querySelector('{PLAYER}')?.__player; return !!p?.window?.turn?.some((t) => t >= 0); }}",
         timeout=300_000,
     )
     arrows_s = time.perf_counter() - started

@@ -497,7 +497,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
         if args.device is not None:
             given["device"] = args.device
         settings = preset.settings.with_values(given)
-        ModelConfig.of(settings.architecture, len(settings.window.input_names))  # checked here, before any data is read
+        # Checked here, before any data is read.
+        ModelConfig.of(settings.architecture, len(settings.window.input_names), settings.window.input_names)
     except ValueError as error:
         raise IntentError(f"Invalid training setting: {error}.") from None
     # The preset's recipe, then what the flags changed of it, so the first line is what will run.

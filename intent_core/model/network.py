@@ -2,8 +2,11 @@
 (:func:`predict_proba`, which training, evaluation and playback share); files are :mod:`checkpoint`'s.
 
 Stacked LSTM layers with batch normalisation between them and a softmax head over straight, left,
-right. ``activation`` follows Keras: it replaces tanh on the cell candidate and on the cell output,
-while the input, forget and output gates stay sigmoid. For tanh that is exactly torch's fused
+right; with ``exit_mask`` (``--exit-mask``, junction inputs only) the head gives no probability to a
+maneuver with no exit road that way, and the LSTM never reads which exits there are (see
+:class:`ModelConfig`; measured for the transfer preset and not kept: README).
+``activation`` follows Keras: it replaces tanh on the cell candidate and on the cell output, while
+the input, forget and output gates stay sigmoid. For tanh that is exactly torch's fused
 ``nn.LSTM``, which is then used; relu and sigmoid use :class:`KerasLSTMLayer`.
 """
 
@@ -18,12 +21,25 @@ import torch
 from torch import nn
 
 from intent_core.model.features import MANEUVER_CLASSES
+from intent_core.model.junction import EXIT_PRESENCE_COLUMNS, SECTORS
 from intent_core.model.settings import MAX_CLASSES, MAX_INPUT_SIZE, ArchitectureConfig
+
+EXIT_MASK_LOGIT: Final[float] = 8.0
+"""What a maneuver with no exit road that way loses from its logit (``exit_mask``): e^-8, about
+0.03% of its probability. Not minus infinity: a label may name a maneuver for which the roadmap's
+geometry places no exit (its transitions decide the label), and that loss must stay finite."""
+PRESENCE_OF_CLASS: Final[dict[str, str]] = {maneuver: f"jExit{infix}" for maneuver, infix, _ in SECTORS}
+"""The junction input that says whether an exit road lies each maneuver's way."""
 
 
 @dataclass(frozen=True)
 class ModelConfig:
-    """The network's config: the architecture plus its input size (config.json's ``architecture``)."""
+    """The network's config: the architecture plus its input size (config.json's ``architecture``).
+
+    With ``exit_mask``, ``mask_inputs`` are the inputs (one per class, in MANEUVER_CLASSES' order)
+    that say whether an exit road lies that way: 0 or 1, passed to the network unstandardised
+    (:meth:`intent_core.model.windows.Standardiser.fit`'s ``raw_columns``). The LSTM does not read
+    them; they mask the head's logits at the window's last frame."""
 
     input_size: int
     layers: int = 3
@@ -32,7 +48,9 @@ class ModelConfig:
     bidirectional_first: bool = False
     dropout: float = 0.0
     l2: float = 0.0
+    exit_mask: bool = False
     num_classes: int = len(MANEUVER_CLASSES)
+    mask_inputs: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         if not 1 <= self.input_size <= MAX_INPUT_SIZE:
@@ -40,11 +58,38 @@ class ModelConfig:
         if not 2 <= self.num_classes <= MAX_CLASSES:
             raise ValueError(f"num_classes must be between 2 and {MAX_CLASSES}, got {self.num_classes}")
         ArchitectureConfig.from_dict(asdict(self))  # the architecture's bounds, stated once on its settings
+        if not isinstance(self.mask_inputs, (list, tuple)) or not all(
+            isinstance(i, int) and not isinstance(i, bool) for i in self.mask_inputs
+        ):
+            raise ValueError(f"mask_inputs must be a list of input indices, got {self.mask_inputs!r}")
+        object.__setattr__(self, "mask_inputs", tuple(self.mask_inputs))
+        wanted = self.num_classes if self.exit_mask else 0
+        if (
+            len(self.mask_inputs) != wanted
+            or len(set(self.mask_inputs)) != len(self.mask_inputs)
+            or not all(0 <= i < self.input_size for i in self.mask_inputs)
+            or self.input_size - len(self.mask_inputs) < 1
+        ):
+            raise ValueError(
+                f"mask_inputs must be {wanted} distinct indices of the {self.input_size} inputs (exit_mask {self.exit_mask}), "
+                f"leaving the LSTM at least one, got {list(self.mask_inputs)}"
+            )
 
     @classmethod
-    def of(cls, architecture: ArchitectureConfig, input_size: int) -> ModelConfig:
-        """The network for ``architecture`` over ``input_size`` inputs."""
-        return cls(input_size=input_size, **architecture.to_dict())
+    def of(cls, architecture: ArchitectureConfig, input_size: int, input_names: tuple[str, ...] = ()) -> ModelConfig:
+        """The network for ``architecture`` over ``input_size`` inputs named ``input_names``
+        (which ``exit_mask`` needs: it finds the exits' presence among them)."""
+        mask_inputs: tuple[int, ...] = ()
+        if architecture.exit_mask:
+            wanted = [PRESENCE_OF_CLASS[maneuver] for maneuver in MANEUVER_CLASSES]
+            missing = [name for name in wanted if name not in input_names]
+            if missing:
+                raise ValueError(
+                    f"exit_mask needs the junction inputs {', '.join(EXIT_PRESENCE_COLUMNS)} (the feature sets entry and junction), "
+                    f"and the inputs have no {', '.join(missing)}"
+                )
+            mask_inputs = tuple(input_names.index(name) for name in wanted)
+        return cls(input_size=input_size, **architecture.to_dict(), mask_inputs=mask_inputs)
 
     @property
     def architecture(self) -> ArchitectureConfig:
@@ -264,6 +309,10 @@ def _keras_init(model: nn.Module) -> None:
 class IntentLSTM(nn.Module):
     """LSTM stack -> last step -> linear head (logits over MANEUVER_CLASSES)."""
 
+    kept_inputs: torch.Tensor
+    """The inputs the LSTM reads (all but ``mask_inputs``)."""
+    mask_inputs: torch.Tensor
+
     def __init__(self, config: ModelConfig, *, initialise: bool = True) -> None:
         """``initialise`` False skips the Keras initialisation (orthogonal recurrent kernels cost
         half a second for an ensemble): for a network whose every weight is loaded next."""
@@ -271,7 +320,11 @@ class IntentLSTM(nn.Module):
         self.config = config
         self.layers = nn.ModuleList()
         self.norms = nn.ModuleList()
-        size = config.input_size
+        kept = [index for index in range(config.input_size) if index not in config.mask_inputs]
+        # Buffers, not weights: they follow the network to its device and stay out of its file.
+        self.register_buffer("kept_inputs", torch.tensor(kept, dtype=torch.long), persistent=False)
+        self.register_buffer("mask_inputs", torch.tensor(config.mask_inputs, dtype=torch.long), persistent=False)
+        size = len(kept)
         for index in range(config.layers):
             if index == 0 and config.bidirectional_first:
                 self.layers.append(BidirectionalLayer(size, config.units, config.activation))
@@ -287,7 +340,12 @@ class IntentLSTM(nn.Module):
             _keras_init(self)
 
     def forward(self, inputs: torch.Tensor) -> torch.Tensor:
-        """(N, T, F) standardised windows -> (N, classes) logits. The layers run time-major."""
+        """(N, T, F) standardised windows -> (N, classes) logits. The layers run time-major.
+        With ``exit_mask`` a class whose exit is absent at the last frame loses EXIT_MASK_LOGIT."""
+        absent = None
+        if self.config.mask_inputs:
+            absent = inputs[:, -1].index_select(1, self.mask_inputs) <= 0.5
+            inputs = inputs.index_select(2, self.kept_inputs)
         hidden = inputs.transpose(0, 1).contiguous()
         for index, layer in enumerate(self.layers):
             hidden = layer(hidden)
@@ -298,6 +356,8 @@ class IntentLSTM(nn.Module):
                 hidden = self.norms[index](hidden.reshape(steps * batch, size)).view(steps, batch, size)
             hidden = self.dropout(hidden)
         logits: torch.Tensor = self.head(hidden[-1])
+        if absent is not None:
+            logits = logits - EXIT_MASK_LOGIT * absent.to(logits.dtype)
         return logits
 
     def l2_penalty(self) -> torch.Tensor:

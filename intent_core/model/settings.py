@@ -325,6 +325,11 @@ class ArchitectureConfig:
     bidirectional_first: bool = setting(False, label="Bidirectional first layer", help="bidirectional first layer", flag="--bidirectional")
     dropout: float = setting(0.0, label="Dropout", help="dropout between layers (paper: 0)", minimum=0.0, maximum=0.9, step=0.05)
     l2: float = setting(0.0, label="L2", help="L2 regularisation factor on the kernels (paper: 0)", minimum=0.0, maximum=1.0)
+    exit_mask: bool = setting(
+        False,
+        label="Mask maneuvers without an exit",
+        help="junction inputs only: the LSTM does not read which exits there are; a maneuver with no exit road that way gets no probability",
+    )
 
     def __post_init__(self) -> None:
         check_bounds(self)

@@ -156,7 +156,7 @@ def train_model(
         raise ValueError("No training windows: the training recordings have no labelled straight/left/right tracks.")
     seed_everything(train_config.seed)
     device = resolve_device(train_config.device)
-    standardiser = Standardiser.fit(train.features, train_config.normalisation)
+    standardiser = Standardiser.fit(train.features, train_config.normalisation, raw_columns=model_config.mask_inputs)
     train_inputs = standardiser.transform(train.features)
     val_inputs = standardiser.transform(val.features)
     model = IntentLSTM(model_config).to(device)

@@ -243,20 +243,25 @@ class Standardiser:
     quantiles: tuple[tuple[float, ...], ...] = ()
 
     @classmethod
-    def fit(cls, features: np.ndarray, normalisation: str = NORMALISATION_STANDARD) -> Standardiser:
-        """Fit on (N, W, F) windows; a constant feature gets std 1 so it maps to 0."""
+    def fit(cls, features: np.ndarray, normalisation: str = NORMALISATION_STANDARD, raw_columns: tuple[int, ...] = ()) -> Standardiser:
+        """Fit on (N, W, F) windows; a constant feature gets std 1 so it maps to 0. The features
+        ``raw_columns`` (values in [0, 1], such as the exits' presence that ``exit_mask`` reads)
+        pass unchanged: mean 0, std 1 and, with quantiles, the identity's."""
         if normalisation not in NORMALISATIONS:
             raise ValueError(f"Unknown normalisation {normalisation!r} (expected one of {', '.join(NORMALISATIONS)}).")
+        raw = list(raw_columns)
         flat = features.reshape(-1, features.shape[-1]).astype(np.float64)
         quantiles: tuple[tuple[float, ...], ...] = ()
         if normalisation == NORMALISATION_QUANTILE and len(flat):
             sample = flat[:: max(1, len(flat) // _QUANTILE_FIT_ROWS)]
             table = np.quantile(sample, np.linspace(0.0, 1.0, QUANTILE_POINTS), axis=0).T
+            table[raw] = np.linspace(0.0, 1.0, QUANTILE_POINTS)
             quantiles = tuple(tuple(float(v) for v in row) for row in table)
             flat = _through_quantiles(flat, _quantile_steps(table))
         mean = flat.mean(axis=0) if len(flat) else np.zeros(features.shape[-1])
         std = flat.std(axis=0) if len(flat) else np.ones(features.shape[-1])
         std = np.where(std > 1e-9, std, 1.0)
+        mean[raw], std[raw] = 0.0, 1.0
         return cls(mean=tuple(float(m) for m in mean), std=tuple(float(s) for s in std), quantiles=quantiles)
 
     @cached_property

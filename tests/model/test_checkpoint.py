@@ -40,6 +40,33 @@ def test_a_quantile_normalised_model_round_trips_and_predicts_the_same(tmp_path:
     np.testing.assert_allclose(loaded.predict_raw(windows), model.predict_raw(windows), atol=1e-6)
 
 
+def test_an_exit_masked_model_round_trips_and_masks_the_same(tmp_path: Path) -> None:
+    """#28: the transfer preset's network with ``--exit-mask`` (its exits unstandardised, masking its
+    head) saved and loaded."""
+    from intent_core.model.presets import PRESETS
+
+    settings = PRESETS["transfer"].settings
+    window = settings.window.at_frame_rate(25.0)
+    names = window.input_names
+    config = ModelConfig.of(settings.architecture.with_values(exit_mask=True), len(names), names)
+    assert len(config.mask_inputs) == 3
+    torch.manual_seed(0)
+    rng = np.random.default_rng(1)
+    raw = rng.normal(0.0, 3.0, size=(40, window.window_frames, len(window.columns))).astype(np.float32)
+    for index in config.mask_inputs:  # the encoded junction columns keep their names and places
+        raw[:, :, window.columns.index(names[index])] = rng.integers(0, 2, size=(40, 1))
+    standardiser = Standardiser.fit(window.encode(raw), "quantile", raw_columns=config.mask_inputs)
+    model = IntentModel(network=IntentLSTM(config).eval(), window=window, standardiser=standardiser, training=settings.training)
+    model.save(tmp_path / "m")
+    loaded = IntentModel.load(tmp_path / "m")
+    assert loaded.network.config == config
+    probabilities = loaded.predict_raw(raw)
+    np.testing.assert_allclose(probabilities, model.predict_raw(raw), atol=1e-6)
+    absent = np.stack([raw[:, -1, window.columns.index(names[index])] == 0 for index in config.mask_inputs], axis=1)
+    absent &= ~absent.all(axis=1, keepdims=True)  # with no exit at all, nothing to prefer
+    assert absent.any() and probabilities[absent].max() < 0.01
+
+
 def test_checkpoint_round_trip(tmp_path: Path) -> None:
     model = _saved_model(tmp_path / "m")
     loaded = IntentModel.load(tmp_path / "m")

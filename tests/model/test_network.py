@@ -71,3 +71,51 @@ def test_model_config_rejects_bad_values() -> None:
         ModelConfig(input_size=5, activation="gelu")
     with pytest.raises(ValueError, match="dropout"):
         ModelConfig(input_size=5, dropout=1.5)
+
+
+NAMES_WITH_EXITS = ("speed", "jExitLeft", "turn", "jExitStraight", "jExitRight")
+
+
+def test_the_exit_mask_takes_a_fixed_logit_from_each_absent_maneuver_and_the_lstm_never_reads_the_exits() -> None:
+    """#28: with ``exit_mask`` the exits' presence is no LSTM input (the network learnt which junction
+    it was at from it); a maneuver without an exit that way loses EXIT_MASK_LOGIT at the last frame."""
+    from intent_core.model.features import MANEUVER_CLASSES
+    from intent_core.model.network import EXIT_MASK_LOGIT
+    from intent_core.model.settings import ArchitectureConfig
+
+    config = ModelConfig.of(ArchitectureConfig(layers=1, units=8, activation="tanh", exit_mask=True), 5, NAMES_WITH_EXITS)
+    assert MANEUVER_CLASSES == ("straight", "left", "right") and config.mask_inputs == (3, 1, 4)
+    torch.manual_seed(0)
+    network = IntentLSTM(config).eval()
+    assert sum(p.numel() for p in network.parameters()) == sum(
+        p.numel() for p in IntentLSTM(ModelConfig(input_size=2, layers=1, units=8, activation="tanh")).parameters()
+    ), "the LSTM reads the two other inputs only"
+    inputs = torch.randn(64, 10, 5)
+    presence = torch.randint(0, 2, (64, 10, 3)).float()
+    inputs[:, :, [3, 1, 4]] = presence
+    everywhere = inputs.clone()
+    everywhere[:, -1, [3, 1, 4]] = 1.0
+    with torch.no_grad():
+        masked, unmasked = network(inputs), network(everywhere)
+        # Other exits at earlier frames change nothing: the LSTM never sees them.
+        shuffled = inputs.clone()
+        shuffled[:, :-1, [3, 1, 4]] = 1.0 - shuffled[:, :-1, [3, 1, 4]]
+        torch.testing.assert_close(network(shuffled), masked)
+    torch.testing.assert_close(unmasked - masked, EXIT_MASK_LOGIT * (1.0 - presence[:, -1]), atol=1e-5, rtol=0)
+    probabilities = torch.softmax(masked, dim=1)
+    absent = (presence[:, -1] == 0) & (presence[:, -1] == 1).any(dim=1, keepdim=True)  # (with no exit at all, nothing to prefer)
+    assert absent.any() and float(probabilities[absent].max()) < 0.01
+
+
+def test_the_exit_mask_needs_the_exits_among_the_inputs() -> None:
+    from intent_core.model.settings import ArchitectureConfig
+
+    with pytest.raises(ValueError, match=r"exit_mask needs the junction inputs.*no jExitStraight, jExitRight"):
+        ModelConfig.of(ArchitectureConfig(exit_mask=True), 3, ("speed", "jExitLeft", "turn"))
+    with pytest.raises(ValueError, match="mask_inputs must be 3 distinct indices"):
+        ModelConfig(input_size=5, exit_mask=True, mask_inputs=(1, 1, 2))
+    with pytest.raises(ValueError, match="mask_inputs must be 0 distinct indices"):
+        ModelConfig(input_size=5, mask_inputs=(0, 1, 2))
+    with pytest.raises(ValueError, match="mask_inputs must be a list"):
+        ModelConfig(input_size=5, exit_mask=True, mask_inputs=("a", 1, 2))  # type: ignore[arg-type]
+    assert ModelConfig.from_dict({"input_size": 5, "exit_mask": True, "mask_inputs": [3, 1, 4]}).mask_inputs == (3, 1, 4)

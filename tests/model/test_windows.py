@@ -153,6 +153,21 @@ def test_quantile_normalisation_saturates_beyond_the_training_range() -> None:
     assert Standardiser.fit(train).transform(probe).ravel()[4] > 20
 
 
+@pytest.mark.parametrize("normalisation", ["standard", "quantile"])
+def test_raw_columns_pass_the_standardiser_unchanged_and_the_others_do_not(normalisation: str) -> None:
+    """#28: the exits' presence reaches the network as 0 or 1 (the exit mask reads it there)."""
+    rng = np.random.default_rng(4)
+    features = np.concatenate([rng.normal(3.0, 2.0, (40, 6, 2)), rng.integers(0, 2, (40, 6, 1)).astype(float)], axis=2)
+    features[:, :, 2] = np.where(np.arange(40)[:, None] < 30, 1.0, features[:, :, 2])  # mostly present, as exits are
+    standardiser = Standardiser.fit(features, normalisation, raw_columns=(2,))
+    fresh = np.concatenate([rng.normal(3.0, 2.0, (5, 6, 2)), rng.integers(0, 2, (5, 6, 1)).astype(float)], axis=2)
+    out = standardiser.transform(fresh)
+    np.testing.assert_array_equal(out[:, :, 2], fresh[:, :, 2])
+    assert np.abs(out[:, :, :2] - fresh[:, :, :2]).max() > 0.5, "the other columns are still standardised"
+    again = Standardiser.from_dict(standardiser.to_dict())
+    np.testing.assert_array_equal(again.transform(fresh)[:, :, 2], fresh[:, :, 2])
+
+
 def test_quantile_normalisation_keeps_a_two_valued_feature_two_valued_and_orders_values() -> None:
     rng = np.random.default_rng(3)
     binary = (rng.random((400, 5, 1)) < 0.7).astype(np.float32)
