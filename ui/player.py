@@ -59,12 +59,13 @@ MAX_LOOP_FRAMES: Final[int] = 900
 REVIEW_LOOP_S: Final[float] = 6.0
 REVIEW_SPEEDS: Final[tuple[float, ...]] = (0.5, 1.0, 2.0, 4.0)
 ROW_COLUMNS: Final[dict[str, str]] = {
-    "track": "int32", "x": "float32", "y": "float32", "heading": "float32", "length": "float32", "width": "float32",
+    "track": "int32", "x": "float64", "y": "float64", "heading": "float32", "length": "float32", "width": "float32",
     "speed": "float32", "type": "int16", "road": "int16", "excluded": "int8", "turn": "int8", "confidence": "float32",
 }  # fmt: skip
 """A stretch's per-row columns and the types they travel in: one Arrow table of typed columns, which
-the browser reads as typed arrays (``player.js``'s ROW_COLUMNS), not JSON lists of numbers. float32
-keeps a position to 0.1 mm at 1 km. No int64: JavaScript would get BigInts."""
+the browser reads as typed arrays (``player.js``'s ROW_COLUMNS), not JSON lists of numbers. Positions
+stay float64: a recording in map or UTM coordinates (hundreds of km) would lose centimetres in
+float32. No int64: JavaScript would get BigInts."""
 
 
 @dataclass(frozen=True)

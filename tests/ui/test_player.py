@@ -71,8 +71,8 @@ def test_packed_rows_are_the_tracks_rows_of_each_frame(recording) -> None:
         rows = slice(packed["offsets"][index], packed["offsets"][index + 1])
         expected = tracks[tracks["frame"] == frame].sort_values("trackId")
         assert packed["track"][rows].tolist() == expected["trackId"].tolist()
-        # float32 on the way: a position to 0.1 mm, a heading to 1e-4 degrees at these values.
-        np.testing.assert_allclose(packed["x"][rows], expected["xCenter"], atol=1e-4)
+        np.testing.assert_array_equal(packed["x"][rows], expected["xCenter"])  # float64: exact
+        # The heading travels as float32: to 1e-4 degrees at these values.
         np.testing.assert_allclose(packed["heading"][rows], expected["heading"], atol=1e-4)
         names = [packed["types"][t] for t in packed["type"][rows]]
         meta = recording.tracks_meta.set_index("trackId")["class"]
