@@ -30,6 +30,9 @@ METRICS_FILE: Final[str] = "metrics.json"
 HISTORY_FILE: Final[str] = "history.json"
 CURVES_FILE: Final[str] = "curves.png"
 MEMBERS_DIR: Final[str] = "members"
+PREDICT_CHUNK_WINDOWS: Final[int] = 8192
+"""Windows :meth:`IntentModel.predict_raw` prepares and runs at once (40-frame windows of 11
+inputs: about 15 MB of inputs, 30 MB on the way through the quantiles)."""
 MAX_JSON_BYTES: Final[int] = 4 * 1024 * 1024
 """The largest config, metrics or history file read (the shipped model's are 3-15 KB)."""
 
@@ -115,7 +118,12 @@ class IntentModel:
         return self.standardiser.transform(self.window.encode(features))
 
     def predict_raw(self, features: np.ndarray) -> np.ndarray:
-        """Probabilities (N, classes) of raw windows (N, W, F) in dataset units (an ensemble's mean)."""
+        """Probabilities (N, classes) of raw windows (N, W, F) in dataset units (an ensemble's mean),
+        PREDICT_CHUNK_WINDOWS at a time: each window's inputs are its own, and a whole recording's
+        encoded and standardised copies (float64 on the way) would cost gigabytes at 4M rows."""
+        if len(features) > PREDICT_CHUNK_WINDOWS:
+            chunks = range(0, len(features), PREDICT_CHUNK_WINDOWS)
+            return np.concatenate([self.predict_raw(features[start : start + PREDICT_CHUNK_WINDOWS]) for start in chunks])
         probabilities = predict_proba(self.network, self.prepare(features))
         for member in self.members:
             probabilities = probabilities + member.predict_raw(features)

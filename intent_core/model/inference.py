@@ -19,7 +19,7 @@ from intent_core.errors import IntentError
 from intent_core.labelling.vfa import exclusion_reasons
 from intent_core.model.features import MANEUVER_CLASSES, PROBABILITY_COLUMNS
 from intent_core.model.junction import past_exit, with_junction_columns
-from intent_core.model.windows import WindowSet, build_windows, window_row_index
+from intent_core.model.windows import WindowSet, build_windows, usable_labels, window_row_index
 
 if TYPE_CHECKING:
     from intent_core.model.checkpoint import IntentModel
@@ -255,6 +255,12 @@ def review_predictions(model: IntentModel, recording: Recording, labels: pd.Data
     if model.window.needs_roadmap:
         if roadmap is None:
             raise IntentError(f"This model reads the junction from the location's roadmap, and location {recording.location_id} has none.")
+        # Only the rows of the tracks that give windows: a track's junction inputs come from its own
+        # rows alone, and those of every row (parked cars and pedestrians are most of them) peaked
+        # the server at 4 GB on a recording of 4M rows.
+        keep = recording.tracks["trackId"].isin(usable_labels(labels)["trackId"]).to_numpy()
+        if not keep.all():
+            recording = replace(recording, tracks=recording.tracks[keep].reset_index(drop=True))
         recording = with_junction_columns(recording, roadmap)
     windows = build_windows(recording, labels, model.window)
     empty = np.zeros((0, len(MANEUVER_CLASSES)), dtype=np.float32)

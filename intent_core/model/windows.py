@@ -129,6 +129,16 @@ def window_row_index(
     return track_rows[:, None] + np.maximum(relative, 0), padded
 
 
+def usable_labels(labels: pd.DataFrame) -> pd.DataFrame:
+    """The rows of a labels table that give windows: kept tracks whose maneuver is straight, left
+    or right and that have an event frame."""
+    return labels[
+        (labels["excluded"].fillna(EXCLUDED_NONE) == EXCLUDED_NONE)
+        & labels["maneuver"].isin(MANEUVER_CLASSES)
+        & labels["eventFrame"].notna()
+    ]
+
+
 def build_windows(recording: Recording, labels: pd.DataFrame, config: WindowConfig) -> WindowSet:
     """Windows of every kept track whose maneuver is straight, left or right and has an event frame.
 
@@ -140,11 +150,7 @@ def build_windows(recording: Recording, labels: pd.DataFrame, config: WindowConf
     if missing:
         why = "the junction-relative inputs come from the location's roadmap" if config.needs_roadmap else "the feature set reads them"
         raise IntentError(f"Recording {recording.recording_id:02d} has no column {', '.join(missing[:3])} ({why}).")
-    usable = labels[
-        (labels["excluded"].fillna(EXCLUDED_NONE) == EXCLUDED_NONE)
-        & labels["maneuver"].isin(MANEUVER_CLASSES)
-        & labels["eventFrame"].notna()
-    ]
+    usable = usable_labels(labels)
     if usable.empty or tracks.empty:
         return WindowSet.empty(columns, config.window_frames)
 

@@ -67,6 +67,20 @@ def test_an_exit_masked_model_round_trips_and_masks_the_same(tmp_path: Path) -> 
     assert absent.any() and probabilities[absent].max() < 0.01
 
 
+def test_predictions_in_chunks_are_the_predictions_at_once(tmp_path: Path, monkeypatch) -> None:
+    """#31: a whole recording's windows are prepared and run a chunk at a time (the copies of 178k
+    windows peaked at 3.4 GB); every window's probabilities are the same as in one go, members too."""
+    from intent_core.model import checkpoint
+
+    model = _saved_model(tmp_path / "m")
+    model = IntentModel(network=model.network, window=model.window, standardiser=model.standardiser, members=[_saved_model(tmp_path / "n")])
+    windows = np.random.default_rng(2).normal(size=(23, model.window.window_frames, 5)).astype(np.float32)
+    at_once = model.predict_raw(windows)
+    monkeypatch.setattr(checkpoint, "PREDICT_CHUNK_WINDOWS", 4)
+    np.testing.assert_allclose(model.predict_raw(windows), at_once, atol=1e-6)
+    assert model.predict_raw(windows[:0]).shape == (0, 3)
+
+
 def test_checkpoint_round_trip(tmp_path: Path) -> None:
     model = _saved_model(tmp_path / "m")
     loaded = IntentModel.load(tmp_path / "m")

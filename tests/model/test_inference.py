@@ -79,6 +79,36 @@ def test_a_junction_model_reads_each_vehicles_inputs_as_from_the_whole_recording
         np.testing.assert_allclose(result[list(PROBABILITY_COLUMNS)].to_numpy(), model.predict_raw(raw), atol=1e-5)
 
 
+def test_review_predictions_of_a_junction_model_are_those_of_the_whole_recordings_inputs(monkeypatch) -> None:
+    """#31: Review builds the junction inputs of the rows of tracks that give windows only (every
+    row's peaked the server at 4 GB at 4M rows); the windows are exactly the whole recording's."""
+    from intent_core.labelling import label_recording
+    from intent_core.model.inference import review_predictions
+    from intent_core.model.junction import with_junction_columns
+    from intent_core.model.windows import build_windows, usable_labels
+    from intent_core.roadmap import Roadmap
+    from intent_core.workspace import SAMPLE_DATA_DIR, SHIPPED_MODELS_DIR
+
+    model = IntentModel.load(SHIPPED_MODELS_DIR / "intent-base")
+    recording = load_recording(SAMPLE_DATA_DIR, 1, use_cache=False)
+    roadmap = Roadmap.load(SAMPLE_DATA_DIR / "location_101.roadmap.json")
+    labels = label_recording(recording, roadmap).labels
+    assert len(usable_labels(labels)) < len(labels), "tracks without windows to leave out"
+    from intent_core.model import inference
+
+    rows_computed: list[int] = []
+    monkeypatch.setattr(inference, "with_junction_columns", lambda r, m: rows_computed.append(len(r.tracks)) or with_junction_columns(r, m))
+    result = review_predictions(model, recording, labels, roadmap)
+    usable_rows = int(recording.tracks["trackId"].isin(usable_labels(labels)["trackId"]).sum())
+    assert rows_computed == [usable_rows] and usable_rows < len(recording.tracks)
+    whole = build_windows(with_junction_columns(recording, roadmap), labels, model.window)
+    assert len(result.windows) == len(whole) > 100
+    np.testing.assert_array_equal(result.windows.features, whole.features)
+    np.testing.assert_array_equal(result.windows.track_id, whole.track_id)
+    np.testing.assert_array_equal(result.windows.end_frame, whole.end_frame)
+    np.testing.assert_allclose(result.probabilities, model.predict_raw(whole.features), atol=1e-6)
+
+
 def test_track_timeline(model: IntentModel, small_dataset_dir: Path) -> None:
     recording = load_recording(small_dataset_dir, 7, use_cache=False)
     predictor = RecordingPredictor(model, recording)
