@@ -498,7 +498,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
             given["device"] = args.device
         settings = preset.settings.with_values(given)
         # Checked here, before any data is read.
-        ModelConfig.of(settings.architecture, len(settings.window.input_names), settings.window.input_names)
+        ModelConfig.of(settings.architecture, settings.window.input_names)
     except ValueError as error:
         raise IntentError(f"Invalid training setting: {error}.") from None
     # The preset's recipe, then what the flags changed of it, so the first line is what will run.

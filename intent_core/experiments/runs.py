@@ -263,7 +263,7 @@ def train_and_evaluate(
         raise IntentError(
             f"Recordings {', '.join(map(str, train_ids))} give no training windows (no straight/left/right track with an event frame)."
         )
-    model_config = ModelConfig.of(architecture, len(window.input_names), window.input_names)
+    model_config = ModelConfig.of(architecture, window.input_names)
     # An ensemble's members differ in seed, hence in their train/val split, undersampling and
     # initialisation. The first member's split is the one reported (val, train, baselines).
     members: list[IntentModel] = []

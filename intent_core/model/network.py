@@ -76,9 +76,9 @@ class ModelConfig:
             )
 
     @classmethod
-    def of(cls, architecture: ArchitectureConfig, input_size: int, input_names: tuple[str, ...] = ()) -> ModelConfig:
-        """The network for ``architecture`` over ``input_size`` inputs named ``input_names``
-        (which ``exit_mask`` needs: it finds the exits' presence among them)."""
+    def of(cls, architecture: ArchitectureConfig, input_names: tuple[str, ...]) -> ModelConfig:
+        """The network for ``architecture`` over the inputs ``input_names`` (``exit_mask`` finds the
+        exits' presence among them)."""
         mask_inputs: tuple[int, ...] = ()
         if architecture.exit_mask:
             wanted = [PRESENCE_OF_CLASS[maneuver] for maneuver in MANEUVER_CLASSES]
@@ -89,7 +89,7 @@ class ModelConfig:
                     f"and the inputs have no {', '.join(missing)}"
                 )
             mask_inputs = tuple(input_names.index(name) for name in wanted)
-        return cls(input_size=input_size, **architecture.to_dict(), mask_inputs=mask_inputs)
+        return cls(input_size=len(input_names), **architecture.to_dict(), mask_inputs=mask_inputs)
 
     @property
     def architecture(self) -> ArchitectureConfig:

@@ -48,7 +48,7 @@ def test_an_exit_masked_model_round_trips_and_masks_the_same(tmp_path: Path) -> 
     settings = PRESETS["transfer"].settings
     window = settings.window.at_frame_rate(25.0)
     names = window.input_names
-    config = ModelConfig.of(settings.architecture.with_values(exit_mask=True), len(names), names)
+    config = ModelConfig.of(settings.architecture.with_values(exit_mask=True), names)
     assert len(config.mask_inputs) == 3
     torch.manual_seed(0)
     rng = np.random.default_rng(1)

@@ -83,7 +83,7 @@ def test_the_exit_mask_takes_a_fixed_logit_from_each_absent_maneuver_and_the_lst
     from intent_core.model.network import EXIT_MASK_LOGIT
     from intent_core.model.settings import ArchitectureConfig
 
-    config = ModelConfig.of(ArchitectureConfig(layers=1, units=8, activation="tanh", exit_mask=True), 5, NAMES_WITH_EXITS)
+    config = ModelConfig.of(ArchitectureConfig(layers=1, units=8, activation="tanh", exit_mask=True), NAMES_WITH_EXITS)
     assert MANEUVER_CLASSES == ("straight", "left", "right") and config.mask_inputs == (3, 1, 4)
     torch.manual_seed(0)
     network = IntentLSTM(config).eval()
@@ -111,7 +111,7 @@ def test_the_exit_mask_needs_the_exits_among_the_inputs() -> None:
     from intent_core.model.settings import ArchitectureConfig
 
     with pytest.raises(ValueError, match=r"exit_mask needs the junction inputs.*no jExitStraight, jExitRight"):
-        ModelConfig.of(ArchitectureConfig(exit_mask=True), 3, ("speed", "jExitLeft", "turn"))
+        ModelConfig.of(ArchitectureConfig(exit_mask=True), ("speed", "jExitLeft", "turn"))
     with pytest.raises(ValueError, match="mask_inputs must be 3 distinct indices"):
         ModelConfig(input_size=5, exit_mask=True, mask_inputs=(1, 1, 2))
     with pytest.raises(ValueError, match="mask_inputs must be 0 distinct indices"):
