@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Final
+from typing import Any, Final
 
 from streamlit.testing.v1 import AppTest
 
@@ -26,16 +26,22 @@ def caption_with(app: AppTest, text: str) -> str:
     return next(caption.value for caption in app.caption if caption.value.startswith(text))
 
 
+def stretch_table(mixed: Any) -> Any:
+    """The one Arrow table (a ``pyarrow.Table``) of a component's mixed data (its proto's ``mixed``):
+    the stretch's row columns."""
+    import pyarrow as pa
+
+    (blob,) = mixed.arrow_blobs.values()
+    return pa.ipc.open_stream(blob.data).read_all()
+
+
 def player_data(app: AppTest) -> dict:
     """The data the page sent to the browser player (AppTest cannot run the player itself): the
     JSON, with the stretch's row columns (sent as Arrow) read back into ``window`` as lists."""
     import json
 
-    import pyarrow as pa
-
     (component,) = [element for element in app.main if element.type == "bidi_component"]
     data = json.loads(component.proto.mixed.json)
-    (blob,) = component.proto.mixed.arrow_blobs.values()
-    table = pa.ipc.open_stream(blob.data).read_all()
+    table = stretch_table(component.proto.mixed)
     data["window"].update({name: table.column(name).to_pylist() for name in table.column_names if not name.startswith("__")})
     return data

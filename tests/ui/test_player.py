@@ -217,6 +217,7 @@ def test_a_stretch_travels_as_typed_arrow_columns_player_js_reads(recording) -> 
     from streamlit.components.v2.bidi_component.serialization import serialize_mixed_data
     from streamlit.proto.BidiComponent_pb2 import BidiComponent
 
+    from tests.fakes.app_pages import stretch_table
     from ui.player import PLAYER_DIR, ROW_COLUMNS, PlayerSpec, PlayerStart
 
     packed = pack_window(PlaybackScene(recording), np.array([300, 301, 305]))
@@ -229,8 +230,7 @@ def test_a_stretch_travels_as_typed_arrow_columns_player_js_reads(recording) -> 
     serialize_mixed_data(spec.data(), proto)
     sent = json.loads(proto.mixed.json)
     assert set(sent["window"]) == {"frames", "offsets", "types", "roads"}, "no per-row list left in the JSON"
-    (blob,) = proto.mixed.arrow_blobs.values()
-    table = pa.ipc.open_stream(blob.data).read_all()
+    table = stretch_table(proto.mixed)
     assert sent["rows"] == {"__streamlit_arrow_ref__": next(iter(proto.mixed.arrow_blobs))}
     assert [name for name in table.column_names if not name.startswith("__")] == list(ROW_COLUMNS)
     for name, dtype in ROW_COLUMNS.items():
