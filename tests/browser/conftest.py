@@ -160,6 +160,33 @@ def wait_for_app(page, since: int | None = None, timeout_ms: int = 60_000) -> in
     return script_runs(page)
 
 
+SETTLED_BOXES_JS = """async ([selectors, still_ms, timeout_ms]) => {
+    await document.fonts.ready;
+    const measure = () => JSON.stringify(selectors.map((s) => {
+        const r = document.querySelector(s)?.getBoundingClientRect();
+        return r ? {x: r.x, y: r.y, width: r.width, height: r.height} : null;
+    }));
+    const started = performance.now();
+    let last = measure(), since = performance.now();
+    while (performance.now() - since < still_ms) {
+        await new Promise((done) => requestAnimationFrame(() => done()));
+        const now = measure();
+        if (now !== last) { last = now; since = performance.now(); }
+        if (performance.now() - started > timeout_ms) { return null; }
+    }
+    return JSON.parse(last);
+}"""
+
+
+def settled_boxes(page, selectors: list[str], still_ms: int = 500, timeout_ms: int = 30_000) -> list[dict | None]:
+    """The page boxes of ``selectors``, measured together once the fonts are in and the layout
+    has held still for ``still_ms`` (a box measured while a late element pushes the page down
+    would be compared with one measured after it)."""
+    boxes = page.evaluate(SETTLED_BOXES_JS, [selectors, still_ms, timeout_ms])
+    assert boxes is not None, f"the layout of {selectors} never held still for {still_ms} ms in {timeout_ms} ms"
+    return boxes
+
+
 def assert_no_exception(page) -> None:
     assert page.locator('[data-testid="stException"]').count() == 0, page.locator('[data-testid="stException"]').first.inner_text()
 

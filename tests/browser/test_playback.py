@@ -11,7 +11,7 @@ import pytest
 from playwright.sync_api import expect
 
 from intent_core.workspace import REPO_ROOT, SAMPLE_DATA_DIR
-from tests.browser.conftest import assert_no_exception, screenshot, wait_for_app
+from tests.browser.conftest import assert_no_exception, screenshot, settled_boxes, wait_for_app
 
 pytestmark = pytest.mark.browser
 PLAYER = '[data-player="root"]'
@@ -71,13 +71,13 @@ def test_play_keys_and_a_vehicle_clicked_while_playing(page, app_url: str) -> No
     _open_player(page, app_url)
     page.keyboard.press("ArrowRight")
     page.wait_for_function(f"() => document.querySelector('{PLAYER}').dataset.frame === '1'")
-    paused_box = page.locator('[data-player="stage"]').bounding_box()
+    (paused_box,) = settled_boxes(page, ['[data-player="stage"]'])
     page.keyboard.press("Space")
     page.wait_for_function(f"() => document.querySelector('{PLAYER}').dataset.playing === 'true'")
     started_ms, started_frame = page.evaluate(CLOCK_AND_FRAME)
     fps = page.evaluate(COUNT_CHANGED_FRAMES, 3)
     ended_ms, ended_frame = page.evaluate(CLOCK_AND_FRAME)
-    playing_box = page.locator('[data-player="stage"]').bounding_box()
+    (playing_box,) = settled_boxes(page, ['[data-player="stage"]'])
     for key in ("x", "y", "width", "height"):
         assert abs(playing_box[key] - paused_box[key]) <= 0.02 * max(paused_box["width"], paused_box["height"]), key
     assert fps >= MIN_DISPLAYED_FPS, f"{fps:.1f} displayed frames/s"
@@ -173,8 +173,7 @@ def test_the_map_and_its_controls_fit_the_window(browser, app_url: str, width: i
     page = browser.new_page(viewport={"width": width, "height": height})
     try:
         _open_player(page, app_url)
-        stage = page.locator('[data-player="stage"]').bounding_box()
-        play = page.locator('[data-player-action="play"]').bounding_box()
+        stage, play = settled_boxes(page, ['[data-player="stage"]', '[data-player-action="play"]'])
         assert stage["y"] + stage["height"] <= height, f"the map ends at {stage['y'] + stage['height']:.0f} px of {height}"
         assert play["y"] >= 0 and play["y"] + play["height"] <= stage["y"], "the controls above the map are in view"
         # No label above the map is cut to "Exclu…" (#29).
