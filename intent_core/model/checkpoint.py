@@ -30,9 +30,11 @@ METRICS_FILE: Final[str] = "metrics.json"
 HISTORY_FILE: Final[str] = "history.json"
 CURVES_FILE: Final[str] = "curves.png"
 MEMBERS_DIR: Final[str] = "members"
-PREDICT_CHUNK_WINDOWS: Final[int] = 8192
-"""Windows :meth:`IntentModel.predict_raw` prepares and runs at once (40-frame windows of 11
-inputs: about 15 MB of inputs, 30 MB on the way through the quantiles)."""
+PREDICT_CHUNK_WINDOWS: Final[int] = 1024
+"""Windows :meth:`IntentModel.predict_raw` prepares and runs at once, as many as a network's own
+batch (network.PREDICT_BATCH). 40-frame windows of 11 inputs: about 2 MB of inputs, 4 MB on the
+way through the quantiles. At 8,192 the copies made on the way put `evaluate` of the sample's
+test recordings 24 MB higher (411-414 MB peak against 387-390 MB after its predictions)."""
 MAX_JSON_BYTES: Final[int] = 4 * 1024 * 1024
 """The largest config, metrics or history file read (the shipped model's are 3-15 KB)."""
 

@@ -40,8 +40,9 @@ TREES_ON_INPUTS: Final[str] = "trees_inputs"
 MAX_TREE_NODES: Final[int] = 2_000_000
 """More nodes than any fit here makes (200 iterations x 3 classes x 61 nodes is 36,600): a file
 claiming more is refused before it is read into memory."""
-_PREDICT_CELLS: Final[int] = 500_000
-"""Windows x trees walked at once: bounds the memory of a prediction (about 20 MB)."""
+_PREDICT_CELLS: Final[int] = 100_000
+"""Windows x trees walked at once: bounds the memory of a prediction (about 4 MB; at 500,000 the
+walk's index arrays put `evaluate` of the sample's test recordings 20-25 MB higher)."""
 
 
 class BaselinesFileError(IntentError, ValueError):
