@@ -13,6 +13,11 @@ headless Chromium:
 - **open from the disk cache**: the same on a second new server that finds the workspace's
   caches, the recording's and its labels' (goal: at most 1.5 s on the sample, 3 s at 4M rows);
 - **open from the server's memory**: a second tab on the same server;
+- **returning browser**: a new server with the workspace's caches, at the address the browser
+  opened the app at before, so its HTTP cache holds Streamlit's scripts (content-hashed, served
+  ``immutable``; a cache is per address, and the app serves at one): a user reopening the app
+  the day after. Every other case is a browser's first visit to its address, which fetches about
+  100 scripts from the server;
 - **server memory**: the server process's resident memory and its peak after visiting every page
   with the recording open (goal at 4M rows: at most 1.2 GB).
 
@@ -31,6 +36,7 @@ from pathlib import Path
 
 PAGES = ("", "roads", "review", "models", "recordings")
 PLAYER = '[data-player="root"]'
+VIEWPORT = {"width": 1600, "height": 1000}
 
 
 def _memory_mb(pid: int) -> tuple[float, float]:
@@ -42,14 +48,14 @@ def _memory_mb(pid: int) -> tuple[float, float]:
     return int(fields["VmRSS"].split()[0]) / 1024, int(fields["VmHWM"].split()[0]) / 1024
 
 
-def _open_playback(browser, url: str) -> tuple[float, float, float]:
+def _open_playback(browser, url: str, context=None) -> tuple[float, float, float]:
     """Seconds from asking for Playback until Streamlit's page shell is up (the baseline: what any
     Streamlit app costs), until the player has drawn the map and its agents, and until the model's
     arrows are on them (the map comes first, #31). The next case starts after the arrows, so it
     never shares the machine with this one's model work."""
     from tests.browser.conftest import wait_for_app
 
-    page = browser.new_page(viewport={"width": 1600, "height": 1000})
+    page = context.new_page() if context is not None else browser.new_page(viewport=VIEWPORT)
     started = time.perf_counter()
     page.goto(url)
     page.wait_for_selector('[data-testid="stApp"]', timeout=300_000)
@@ -72,7 +78,7 @@ def _open_playback(browser, url: str) -> tuple[float, float, float]:
 def _visit_pages(browser, url: str, pid: int) -> list[tuple[str, float, float]]:
     from tests.browser.conftest import assert_no_exception, wait_for_app
 
-    page = browser.new_page(viewport={"width": 1600, "height": 1000})
+    page = browser.new_page(viewport=VIEWPORT)
     memory = []
     for name in PAGES:
         page.goto(f"{url}/{name}")
@@ -88,7 +94,7 @@ def _visit_pages(browser, url: str, pid: int) -> list[tuple[str, float, float]]:
 def main() -> None:
     from playwright.sync_api import sync_playwright
 
-    from tests.browser.conftest import CHROMIUM_FLAGS, start_streamlit, stop
+    from tests.browser.conftest import CHROMIUM_FLAGS, free_port, start_streamlit, stop
 
     parser = argparse.ArgumentParser()
     parser.add_argument("--rows", type=int, default=4_000_000)
@@ -123,11 +129,19 @@ def main() -> None:
                 memory = _visit_pages(browser, url, process.pid)
             finally:
                 stop(process)
-            process, url = start_streamlit(workspace, ["--data", str(data)])
+            returning, port = browser.new_context(viewport=VIEWPORT), free_port()
+            process, url = start_streamlit(workspace, ["--data", str(data)], port=port)
             try:
                 cached_s = _open_playback(browser, url)
+                _open_playback(browser, url, returning)  # the browser's first visit to this address
             finally:
                 stop(process)
+            process, url = start_streamlit(workspace, ["--data", str(data)], port=port)
+            try:
+                returning_s = _open_playback(browser, url, returning)
+            finally:
+                stop(process)
+            returning.close()
             browser.close()
     size_mb = (data / "01_tracks.csv").stat().st_size / 1e6 if args.data else float("nan")
     print(f"{rows:,} rows{f', tracks.csv {size_mb:.0f} MB' if args.data else ''}; baseline pandas.read_csv of the tracks: {pandas_s:.2f} s")
@@ -137,6 +151,7 @@ def main() -> None:
         ("cold: new server, empty workspace", cold_s, f"goal <= {3 if small else 6} s"),
         ("new server, the workspace's cache", cached_s, f"goal <= {1.5 if small else 3} s"),
         ("second tab, same server (in memory)", memory_s, ""),
+        ("new server, cache, returning browser", returning_s, ""),
     ):
         print(
             f"    {name:38s} {total_s:6.2f} s  (shell {shell_s:5.2f} s, the app {total_s - shell_s:5.2f} s; arrows at {arrows_s:5.2f} s)  {goal}"

@@ -21,10 +21,11 @@ from intent_core.errors import IntentError
 from intent_core.labelling import LabelResult
 from intent_core.model.features import PROBABILITY_COLUMNS
 from intent_core.roadmap import roadmap_filename
+from intent_core.threads import warm_torch_in_background
 from ui import context, state
 from ui.figures import background_data_uri, map_extent_m, probability_timeline_figure, track_series_figure
 from ui.map_style import arrow_legend_html
-from ui.navigation import ensure_app_navigation
+from ui.navigation import ensure_app_navigation, hold_torch_warm_up
 from ui.playback_state import SPEEDS, PlaybackState, jump_to_time
 from ui.player import (
     MAX_TRAIL_S,
@@ -267,6 +268,11 @@ frame_rate = recording.meta.frame_rate_hz
 num_frames = recording.num_frames
 START_TOKEN_KEY = "pb_start_token"
 TRACK_PICKER_KEY = "pb_track_picker"
+MAP_SHOWN_KEY = "pb_map_shown"  # session state: the browser has drawn this session's first map (its "shown" report)
+HELD_MODEL_KEY = "pb_held_model"  # session state: the model folder whose load waits for the first map
+if not st.session_state.get(MAP_SHOWN_KEY):
+    # Until the first map is on screen, the model's load and torch's imports wait (#31).
+    hold_torch_warm_up()
 
 if state.playback_state_key(source) not in st.session_state:
     # A fresh session (a link, a reload): the address says what to show, paused there.
@@ -281,8 +287,19 @@ if state.playback_state_key(source) not in st.session_state:
         st.session_state[state.PLAYBACK_MODEL] = wanted["model"]
 
 
+def _map_shown() -> None:
+    """The browser has drawn its first map: what waited for it starts."""
+    st.session_state[MAP_SHOWN_KEY] = True
+    held = st.session_state.pop(HELD_MODEL_KEY, None)
+    if held is not None:
+        context.model_loading(Path(held))
+    warm_torch_in_background()
+
+
 def _on_position() -> None:
     event = read_event(st.session_state.get("pb_player"))
+    if event.reason == "shown":
+        _map_shown()
     if event.frame is not None:
         current = state.playback_state(source)
         speed = event.speed if event.speed is not None else current.speed
@@ -375,6 +392,7 @@ def player_ui() -> None:
             keys="playback",
             speeds=SPEEDS,
             max_height_share=0.56,
+            report_shown=not st.session_state.get(MAP_SHOWN_KEY),
         ),
         on_position=_on_position,
         on_click=_on_click,
@@ -401,9 +419,13 @@ if model_outcome.error is not None:
     st.error(model_outcome.error)
 if model_outcome.to_load is not None:
     st.caption(f"⏳ Loading the model {escape_markdown(model_outcome.to_load.name)}: the arrows follow.")
-    # Started after the player went out: torch's imports would hold the interpreter while the
-    # first map is made.
-    context.rerun_when_loaded(context.model_loading(model_outcome.to_load))
+    # Started once the browser has drawn the map (_map_shown): torch's imports would hold the
+    # interpreter while the map is made and its widgets' scripts are served.
+    if st.session_state.get(MAP_SHOWN_KEY):
+        context.model_loading(model_outcome.to_load)
+    else:
+        st.session_state[HELD_MODEL_KEY] = str(model_outcome.to_load)
+    context.rerun_when_loaded(model_outcome.to_load)
 if predictions_cache is not None:
     st.html(arrow_legend_html())
 for note in model_outcome.notes:

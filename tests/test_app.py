@@ -22,6 +22,7 @@ def _app() -> AppTest:
     return AppTest.from_file(APP, default_timeout=120)
 
 
+MAP_SHOWN_KEY = "pb_map_shown"  # Playback's session state once the browser has drawn its first map
 PLAYBACK_STATE_01 = "pb_state_ind:" + str(REPO_ROOT / "data" / "sample") + ":01"
 
 
@@ -346,11 +347,16 @@ def test_fake_levelx_recordings_open_in_the_app(fixture: str, request: pytest.Fi
 
 
 def _model_loaded(app: AppTest) -> AppTest:
-    """Wait for the load Playback started, then run the page again, as its poll would."""
+    """Say the map is drawn, as the browser's player does (the page holds the model's load until
+    then), wait for the load, then run the page again, as its poll would."""
     from ui import context, state
 
-    loading = context.model_load_begun(Path(app.session_state[state.PLAYBACK_MODEL]))
-    assert loading is not None, "the page started the load"
+    folder = Path(app.session_state[state.PLAYBACK_MODEL])
+    if context.model_load_begun(folder) is None:
+        app.session_state[MAP_SHOWN_KEY] = True
+        app.run()
+    loading = context.model_load_begun(folder)
+    assert loading is not None, "the page started the load once the map was drawn"
     loading.result(timeout=300)
     return app.run()
 
@@ -361,7 +367,7 @@ def test_playback_draws_the_map_first_and_the_arrows_once_the_model_is_in(tmp_pa
     import shutil
 
     from intent_core.workspace import SHIPPED_MODELS_DIR
-    from ui import state
+    from ui import context, state
     from ui.player import NO_PREDICTION
 
     monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
@@ -372,9 +378,15 @@ def test_playback_draws_the_map_first_and_the_arrows_once_the_model_is_in(tmp_pa
     app.run()
     assert not app.exception
     assert any(caption.value == "⏳ Loading the model fresh: the arrows follow." for caption in app.caption)
-    first = player_data(app)["window"]
-    assert first["track"] and set(first["turn"]) == {NO_PREDICTION}, "agents, no arrows yet"
+    first = player_data(app)
+    assert first["window"]["track"] and set(first["window"]["turn"]) == {NO_PREDICTION}, "agents, no arrows yet"
+    # Nothing competes with the first map: the load waits until the browser says it is drawn.
+    assert first["reportShown"] is True
+    assert context.model_load_begun(copy) is None and app.session_state["pb_held_model"] == str(copy)
+    app.run()
+    assert context.model_load_begun(copy) is None, "a run before the browser's report starts nothing"
     _model_loaded(app)
+    assert player_data(app)["reportShown"] is False, "the map was shown: no second report"
     assert not any(caption.value.startswith("⏳ Loading the model") for caption in app.caption)
     assert set(player_data(app)["window"]["turn"]) - {NO_PREDICTION}, "the arrows, once the model is in"
 

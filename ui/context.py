@@ -9,7 +9,7 @@ import threading
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Final
+from typing import TYPE_CHECKING, Final
 
 import pandas as pd
 import streamlit as st
@@ -339,12 +339,14 @@ def load_model_cached(folder: Path) -> IntentModel:
         return loading.result()
 
 
-def rerun_when_loaded(loading: Future[Any]) -> None:
-    """Rerun the page once ``loading`` is done (a small fragment looks every MODEL_POLL_S)."""
+def rerun_when_loaded(folder: Path) -> None:
+    """Rerun the page once ``folder``'s model is loaded, its load started now or later (Playback
+    starts it once the browser has drawn the map): a small fragment looks every MODEL_POLL_S."""
 
     @st.fragment(run_every=MODEL_POLL_S)
     def model_wait() -> None:
-        if loading.done():
+        loading = model_load_begun(folder)
+        if loading is not None and loading.done():
             st.rerun()
 
     model_wait()

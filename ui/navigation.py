@@ -14,6 +14,8 @@ APP_TITLE: Final[str] = "INTENT Studio"
 TOP_PADDING_REM: Final[float] = 2.5
 SCRIPT_RUNS_KEY: Final[str] = "_intent_script_runs"
 """Session-state count of this session's whole-script runs, also written into the page (below)."""
+HOLD_TORCH_KEY: Final[str] = "_intent_hold_torch"
+"""Session state: this run leaves torch's warm-up to later (:func:`hold_torch_warm_up`)."""
 
 
 def run_navigation() -> None:
@@ -32,6 +34,7 @@ def run_navigation() -> None:
     st.set_page_config(page_title=f"{navigation.title} · {APP_TITLE}", layout="wide")
     # Less empty space above the title, so the map and its controls fit a 1366x768 window.
     st.html(f"<style>[data-testid='stMainBlockContainer'] {{ padding-top: {TOP_PADDING_REM}rem; }}</style>")
+    st.session_state.pop(HOLD_TORCH_KEY, None)
     try:
         navigation.run()
     except StopException:
@@ -49,7 +52,16 @@ def _mark_script_run_finished() -> None:
     st.sidebar.html(f'<div data-intent-runs="{runs}" hidden></div>')
     # torch comes in once the first page is out, not beside it: its imports hold the interpreter
     # (a first map 0.7 s later on 2 cores).
-    warm_torch_in_background()
+    if not st.session_state.pop(HOLD_TORCH_KEY, False):
+        warm_torch_in_background()
+
+
+def hold_torch_warm_up() -> None:
+    """Leave torch's warm-up out of this run's end: the page starts it itself once the browser
+    has what it waits for (Playback: its first map). A page that is out of the server is not yet
+    on screen: the browser still fetches the scripts of its widgets from this server, and torch's
+    imports (its native library is loaded holding the interpreter for about 0.5 s) delayed them."""
+    st.session_state[HOLD_TORCH_KEY] = True
 
 
 def ensure_app_navigation() -> None:

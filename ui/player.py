@@ -79,6 +79,9 @@ class PlayerEvent:
     seq: int | None
     clicked_track: int | None
     clicked_frame: int | None
+    reason: str | None = None
+    """Why the position came: ``"shown"`` (the first map is drawn, with ``report_shown``),
+    ``"play"``, ``"pause"``, ``"refill"`` (the next stretch), a step or a seek."""
 
 
 def window_stride(speed: float) -> int:
@@ -287,6 +290,7 @@ def read_event(value: Any) -> PlayerEvent:
         seq=int(position["seq"]) if position.get("seq") is not None else None,
         clicked_track=int(click["track"]) if click.get("track") is not None else None,
         clicked_frame=int(click["frame"]) if click.get("frame") is not None else None,
+        reason=str(position["reason"]) if position.get("reason") is not None else None,
     )
 
 
@@ -332,6 +336,9 @@ class PlayerSpec:
     loop: tuple[int, int] | None = None
     """First and last frame played over and over (Review's track loop)."""
     show_strip: bool = True
+    report_shown: bool = False
+    """The browser reports its first map (a position with reason ``"shown"``): the page waits for
+    it before starting work that would make the map later."""
 
     def data(self) -> dict[str, Any]:
         """The component's data, in ``player.js``'s names: JSON, except ``rows`` (the stretch's
@@ -344,7 +351,7 @@ class PlayerSpec:
             "selected": self.selected, "timeline": self.timeline, "showStrip": self.show_strip,
             "start": {"token": self.start.token, "frame": self.start.frame, "playing": self.start.playing, "speed": self.start.speed},
             "loop": list(self.loop) if self.loop is not None else None, "keys": self.keys, "speeds": list(self.speeds),
-            "maxHeightShare": self.max_height_share,
+            "maxHeightShare": self.max_height_share, "reportShown": self.report_shown,
         }  # fmt: skip
 
 

@@ -10,6 +10,7 @@ since two seconds of its imports would hold the server's start.
 from __future__ import annotations
 
 import importlib
+import inspect
 import time
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -60,10 +61,21 @@ def warm_imports(names: tuple[str, ...] = WARM_MODULES) -> list[str]:
     return failed
 
 
+def warm_module_files() -> None:
+    """Map every imported module to its file, as Python's ``inspect`` does once per module.
+
+    The first element a Streamlit process draws asks whether it runs in a REPL
+    (``streamlit.env_util.is_repl``: ``inspect.stack()``), and ``inspect`` then resolves the real
+    path of every module imported so far: 60-100 ms of a new server's first page, on 2 cores.
+    Done here, after the imports, the first page finds the map made."""
+    inspect.stack()
+
+
 @asynccontextmanager
 async def lifespan(_app: Any) -> AsyncIterator[None]:
     """The server's start: the pages' modules imported, then serve."""
     started = time.perf_counter()
     warm_imports()
+    warm_module_files()
     _LOGGER.info("imported the pages' modules in %.2f s", time.perf_counter() - started)
     yield

@@ -33,14 +33,15 @@ ARTIFACTS_DIR = REPO_ROOT / "artifacts" / "screenshots"
 SERVER_START_TIMEOUT_S = 90
 
 
-def _free_port() -> int:
+def free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
         probe.bind(("127.0.0.1", 0))
         return probe.getsockname()[1]
 
 
-def start_streamlit(workspace: Path, extra_args: list[str] | None = None) -> tuple[subprocess.Popen, str]:
-    port = _free_port()
+def start_streamlit(workspace: Path, extra_args: list[str] | None = None, port: int | None = None) -> tuple[subprocess.Popen, str]:
+    """A new app server on ``workspace`` (on ``port``, or a free one): the process and its URL."""
+    port = port or free_port()
     env = {**os.environ, "INTENT_WORKSPACE": str(workspace)}
     command = [
         sys.executable,

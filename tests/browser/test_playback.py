@@ -168,6 +168,27 @@ def test_a_page_url_opened_first_goes_through_the_app_navigation(browser, tmp_pa
         page.close()
 
 
+def test_on_a_new_server_the_map_comes_first_and_the_arrows_once_it_is_shown(browser, tmp_path) -> None:
+    """#31: the model's load waits for the player's report that its first map is drawn (torch's
+    imports would hold the server while the map is made); then the arrows come by themselves."""
+    from tests.browser.conftest import private_app
+
+    with private_app(tmp_path) as url:
+        page = browser.new_page(viewport={"width": 1500, "height": 1000})
+        page.goto(url)
+        page.wait_for_function(
+            f"() => {{ const r = document.querySelector('{PLAYER}'); return r && Number(r.dataset.draws) > 0 && r.__player.agentCount > 0; }}",
+            timeout=120_000,
+        )
+        first = page.evaluate(f"() => Array.from(document.querySelector('{PLAYER}').__player.window.turn)")
+        assert first and max(first) < 0, "the first map has its agents and no arrows yet"
+        page.wait_for_function(f"() => document.querySelector('{PLAYER}').__player.window.turn.some((t) => t >= 0)", timeout=90_000)
+        assert page.evaluate(f"() => document.querySelector('{PLAYER}').__player.shownReported") is True
+        expect(page.get_by_text("Loading the model", exact=False)).to_have_count(0, timeout=60_000)
+        assert_no_exception(page)
+        page.close()
+
+
 @pytest.mark.parametrize(("width", "height"), [(1600, 1000), (1366, 768)])
 def test_the_map_and_its_controls_fit_the_window(browser, app_url: str, width: int, height: int) -> None:
     page = browser.new_page(viewport={"width": width, "height": height})

@@ -84,6 +84,7 @@ class Player {
     this.background = null;
     this.backgroundKey = null;
     this.draws = 0;
+    this.shownReported = false;
     this.lastDrawKey = null;
     this.alive = true;
     this.bind();
@@ -399,6 +400,12 @@ class Player {
       this.drawStrip();
       this.draws += 1;
       this.root.dataset.draws = String(this.draws);
+      // The page holds back work that would compete with the first map (the model's load) until
+      // the map is on screen: say so once.
+      if (this.data.reportShown && !this.shownReported) {
+        this.shownReported = true;
+        this.report("shown");
+      }
     }
     const shown = this.shownFrame();
     const agents = this.agentCount;
