@@ -23,7 +23,7 @@ from intent_core.model.features import PROBABILITY_COLUMNS
 from intent_core.roadmap import roadmap_filename
 from intent_core.threads import warm_torch_in_background
 from ui import context, state
-from ui.figures import background_data_uri, map_extent_m, probability_timeline_figure, track_series_figure
+from ui.figures import probability_timeline_figure, track_series_figure
 from ui.map_style import arrow_legend_html
 from ui.navigation import ensure_app_navigation, hold_torch_warm_up
 from ui.playback_state import SPEEDS, PlaybackState, jump_to_time
@@ -343,7 +343,7 @@ st.html(f"<style>{NO_FADE_CSS}</style>")
 options = options_ui(recording, models, labels is not None, on_jump=_jump)
 model_outcome = predictions_ui(ctx, recording, labels, roadmap_path, models, options.model_choice)
 predictions_cache = model_outcome.predictions
-background = background_data_uri(recording) if recording.background_path else None
+background = context.map_background_cached(recording, ctx.workspace)
 
 
 @st.fragment
@@ -376,9 +376,9 @@ def player_ui() -> None:
         "pb_player",
         PlayerSpec(
             player_id=f"{source.key}|{recording.recording_id}",
-            extent_m=map_extent_m(recording),
-            background=background,
-            background_key=f"{source.key}|{recording.recording_id}|{background is not None}",
+            extent_m=background.extent_m,
+            background=background.uri,
+            background_key=f"{source.key}|{recording.recording_id}|{background.uri is not None}",
             frame_rate_hz=frame_rate,
             num_frames=num_frames,
             window=window,
@@ -422,6 +422,7 @@ if model_outcome.to_load is not None:
     # Started once the browser has drawn the map (_map_shown): torch's imports would hold the
     # interpreter while the map is made and its widgets' scripts are served.
     if st.session_state.get(MAP_SHOWN_KEY):
+        st.session_state.pop(HELD_MODEL_KEY, None)
         context.model_loading(model_outcome.to_load)
     else:
         st.session_state[HELD_MODEL_KEY] = str(model_outcome.to_load)

@@ -19,7 +19,6 @@ from intent_core.rounds import ROLE_ADJUDICATION, ROLE_REVIEW, ReviewRounds, dec
 from intent_core.services.labels import sync_automatic_labels, write_frames_export
 from intent_core.store import LabelStore, StaleEditError, maneuver_decision
 from ui import context, state
-from ui.figures import background_data_uri, map_extent_m
 from ui.keyboard import keyboard_shortcuts
 from ui.model_views import confusion_figure
 from ui.navigation import ensure_app_navigation
@@ -293,6 +292,7 @@ with review_tab:
         )
 
         scene = context.scene_cached(ctx.source, recording, result, roadmap_path)
+        background = context.map_background_cached(recording, ctx.workspace)
         first, last = int(frames.min()), int(frames.max())
         loop_frame = int(st.session_state.get("rv_frame", first))
         if not first <= loop_frame <= last:
@@ -311,8 +311,8 @@ with review_tab:
                 "rv_player",
                 PlayerSpec(
                     player_id=f"{ctx.source.key}|{rid}|{track_id}",
-                    extent_m=map_extent_m(recording),
-                    background=background_data_uri(recording) if recording.background_path else None,
+                    extent_m=background.extent_m,
+                    background=background.uri,
                     background_key=f"{ctx.source.key}|{rid}",
                     frame_rate_hz=recording.meta.frame_rate_hz,
                     num_frames=recording.num_frames,

@@ -141,10 +141,13 @@ def test_playback_leaves_torch_and_the_model_until_its_map_is_drawn(tmp_path) ->
         "print(threads._warm_up is None, 'torch' in sys.modules, app.session_state['pb_held_model'])\n"
         "app.session_state['pb_map_shown'] = True\n"
         "app.run()\n"
-        "print(threads._warm_up is not None, 'pb_held_model' in app.session_state)\n"
+        "from pathlib import Path\n"
+        "from ui import context\n"
+        "loading = context.model_load_begun(Path(app.session_state['pb_model']))\n"
+        "print(threads._warm_up is not None or 'torch' in sys.modules, loading is not None, 'pb_held_model' in app.session_state)\n"
     )
     env = {**os.environ, "INTENT_WORKSPACE": str(tmp_path / "ws")}
     result = subprocess.run([sys.executable, "-c", code], cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=300, check=True)
     held, shown = result.stdout.strip().splitlines()[-2:]
     assert held.split(" ", 2)[:2] == ["True", "False"] and held.endswith("intent-base"), held
-    assert shown == "True True", shown
+    assert shown == "True True False", shown

@@ -25,6 +25,7 @@ from intent_core.roadmap import Roadmap, find_roadmap_path
 from intent_core.store import LabelStore
 from intent_core.workspace import MODEL_WEIGHTS_FILE, SAMPLE_DATA_DIR, Workspace
 from ui import state
+from ui.figures import MapBackground, map_background
 
 if TYPE_CHECKING:  # torch is imported once a model is needed, not with every page
     from intent_core.model.checkpoint import IntentModel
@@ -284,6 +285,26 @@ def _labels_key(source: RecordingSource, labels: LabelResult | None, roadmap_pat
         str(roadmap_path),
         _mtime(roadmap_path),
     )
+
+
+@st.cache_resource(show_spinner=False, max_entries=8)
+def _map_background(_recording: Recording, background_key: tuple, cache_dir: str) -> MapBackground:
+    return map_background(_recording, Path(cache_dir))
+
+
+def map_background_cached(recording: Recording, workspace: Workspace) -> MapBackground:
+    """The recording's background for the browser and the map's extent: in the server's memory
+    while the image file and the recording's meta stay unchanged, and in the workspace's cache
+    for the next server (:func:`ui.figures.map_background`)."""
+    path = recording.background_path
+    try:
+        stat = path.stat() if path is not None else None
+    except OSError:
+        stat = None
+    if path is None or stat is None:
+        return map_background(recording, None)  # the tracks' bounds: nothing to decode
+    key = (str(path), stat.st_size, stat.st_mtime_ns, recording.meta.background_m_per_px, tuple(recording.meta.background_origin_m))
+    return _map_background(recording, key, str(workspace.cache_dir))
 
 
 def scene_cached(source: RecordingSource, recording: Recording, labels: LabelResult | None, roadmap_path: Path | None) -> PlaybackScene:

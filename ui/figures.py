@@ -9,7 +9,12 @@ it (a track's speed and heading, its intention probabilities). The Roads page's 
 from __future__ import annotations
 
 import base64
+import contextlib
+import hashlib
 import io
+import json
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Final
 
 import numpy as np
@@ -17,6 +22,7 @@ import pandas as pd
 from PIL import Image
 
 from intent_core.data.recording import Recording
+from intent_core.fileio import atomic_write_text
 from intent_core.model.features import MANEUVER_CLASSES
 from ui.map_style import INTENTION_COLOURS
 
@@ -36,13 +42,55 @@ def background_data_uri(recording: Recording) -> str | None:
     return "data:image/jpeg;base64," + base64.b64encode(buffer.getvalue()).decode()
 
 
-def map_extent_m(recording: Recording) -> tuple[float, float, float, float]:
-    """(x0, x1, y0, y1) in metres: the background's extent, else the tracks' bounds with a margin."""
+BACKGROUND_CACHE_VERSION: Final[int] = 1
+
+
+@dataclass(frozen=True)
+class MapBackground:
+    """What the browser player draws under the agents: the background as a JPEG data URI (None
+    without a readable image) and the map's extent in metres (x0, x1, y0, y1)."""
+
+    uri: str | None
+    extent_m: tuple[float, float, float, float]
+
+
+def map_background(recording: Recording, cache_dir: Path | None) -> MapBackground:
+    """The recording's :class:`MapBackground`, kept in ``cache_dir`` by the image file's path, size
+    and modification time: decoding the PNG and encoding the JPEG are 50-60 ms of a new server's
+    first page for a 1331x901 image, reading the entry back 1 ms. Only a readable image is kept
+    (a broken one is decoded again, and says so again); a cache that cannot be written costs speed."""
+    path = recording.background_path
+    if path is None:
+        return MapBackground(None, map_extent_m(recording))
+    entry, key = None, None
+    if cache_dir is not None:
+        with contextlib.suppress(OSError):
+            stat = path.stat()
+            key = {"version": BACKGROUND_CACHE_VERSION, "file": str(path.resolve()), "size": stat.st_size, "mtime_ns": stat.st_mtime_ns}
+            entry = cache_dir / "backgrounds" / f"{hashlib.sha1(key['file'].encode()).hexdigest()[:16]}.json"
+            with contextlib.suppress(OSError, ValueError, KeyError, TypeError):
+                kept = json.loads(entry.read_text(encoding="utf-8"))
+                if kept["key"] == key and isinstance(kept["uri"], str):
+                    shape = (int(kept["height_px"]), int(kept["width_px"]))
+                    return MapBackground(kept["uri"], map_extent_m(recording, shape))
+    uri = background_data_uri(recording)
     image = recording.background_image
-    if image is not None:
+    if uri is not None and image is not None and entry is not None:
+        record = {"key": key, "uri": uri, "height_px": int(image.shape[0]), "width_px": int(image.shape[1])}
+        with contextlib.suppress(OSError):
+            atomic_write_text(entry, json.dumps(record))
+    return MapBackground(uri, map_extent_m(recording))
+
+
+def map_extent_m(recording: Recording, image_shape_px: tuple[int, int] | None = None) -> tuple[float, float, float, float]:
+    """(x0, x1, y0, y1) in metres: the background's extent (its (height, width) in pixels given, or
+    read from the decoded image), else the tracks' bounds with a margin."""
+    if image_shape_px is None and recording.background_image is not None:
+        image_shape_px = recording.background_image.shape[:2]
+    if image_shape_px is not None:
         m_per_px = recording.meta.background_m_per_px
         x0, y1 = recording.meta.background_origin_m
-        return x0, x0 + image.shape[1] * m_per_px, y1 - image.shape[0] * m_per_px, y1
+        return x0, x0 + image_shape_px[1] * m_per_px, y1 - image_shape_px[0] * m_per_px, y1
     tracks = recording.tracks
     if tracks.empty:
         return 0.0, 100.0, -100.0, 0.0

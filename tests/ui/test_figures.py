@@ -47,3 +47,73 @@ def test_probability_timeline_shades_after_the_event_and_marks_the_last_scored_w
     assert lines == {(2.0, "#111111"), (4.0, "#d00000"), (2.0, "#555555")}
     plain = probability_timeline_figure(timeline, frame=50, event_frame=None, truth=None, frame_rate_hz=25.0)
     assert all(shape["type"] == "line" for shape in plain["layout"]["shapes"])
+
+
+def _sample_copy(folder: Path) -> Path:
+    import shutil
+
+    from intent_core.workspace import SAMPLE_DATA_DIR
+
+    folder.mkdir()
+    for path in SAMPLE_DATA_DIR.glob("01_*"):
+        shutil.copy(path, folder / path.name)
+    return folder
+
+
+def test_the_map_background_is_kept_in_the_cache_and_read_back_without_decoding(tmp_path: Path) -> None:
+    """A new server finds the JPEG and the image size in the workspace's cache: the same data
+    URI and extent as made from the image, and the PNG is not decoded again."""
+    import base64
+    import io
+
+    from PIL import Image
+
+    from ui.figures import map_background
+
+    data, cache = _sample_copy(tmp_path / "data"), tmp_path / "cache"
+    made = map_background(load_recording(data, 1, use_cache=False), cache)
+    with Image.open(data / "01_background.png") as image:
+        width_px, height_px = image.size
+    recording = load_recording(data, 1, use_cache=False)
+    x0, y1 = recording.meta.background_origin_m
+    m_per_px = recording.meta.background_m_per_px
+    assert made.extent_m == pytest.approx((x0, x0 + width_px * m_per_px, y1 - height_px * m_per_px, y1))
+    with Image.open(io.BytesIO(base64.b64decode(made.uri.removeprefix("data:image/jpeg;base64,")))) as jpeg:
+        assert jpeg.format == "JPEG" and jpeg.size == (width_px, height_px)
+    assert len(list((cache / "backgrounds").glob("*.json"))) == 1
+
+    again = map_background(recording, cache)
+    assert again == made
+    assert "background_image" not in vars(recording), "read back, not decoded"
+
+
+def test_a_changed_broken_or_unreadable_background_entry_is_made_again(tmp_path: Path) -> None:
+    import os
+
+    from ui.figures import map_background
+
+    data, cache = _sample_copy(tmp_path / "data"), tmp_path / "cache"
+    first = map_background(load_recording(data, 1, use_cache=False), cache)
+    (entry,) = (cache / "backgrounds").glob("*.json")
+    entry.write_text("{not json")
+    recording = load_recording(data, 1, use_cache=False)
+    assert map_background(recording, cache) == first and "background_image" in vars(recording)
+
+    # A new image (another size) at the same path: its own URI and extent.
+    from PIL import Image
+
+    Image.new("RGB", (200, 100), (10, 200, 10)).save(data / "01_background.png")
+    os.utime(data / "01_background.png", ns=(1, 1))
+    changed = map_background(load_recording(data, 1, use_cache=False), cache)
+    assert changed.uri != first.uri and changed.extent_m[1] - changed.extent_m[0] < first.extent_m[1] - first.extent_m[0]
+
+    # Pixels that do not decode: no image, the tracks' bounds, the reason said, nothing kept.
+    png = (data / "01_background.png").read_bytes()
+    (data / "01_background.png").write_bytes(png[: len(png) // 2])
+    os.utime(data / "01_background.png", ns=(2, 2))
+    recording = load_recording(data, 1, use_cache=False)
+    broken = map_background(recording, cache)
+    assert broken.uri is None and any("not a readable PNG image" in w for w in recording.warnings)
+    tracks = recording.tracks
+    assert broken.extent_m[0] == pytest.approx(float(tracks["xCenter"].min()) - 5.0)
+    assert map_background(load_recording(data, 1, use_cache=False), cache).uri is None, "not served from a stale entry"
