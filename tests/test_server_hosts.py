@@ -50,3 +50,25 @@ def test_a_foreign_host_gets_no_websocket(server_url: str) -> None:
 def test_the_apps_own_names_get_it(server_url: str, name: str) -> None:
     port = urlparse(server_url).port
     assert _upgrade_status(server_url, f"{name}:{port}", f"http://{name}:{port}") == 101
+
+
+def test_streamlits_scripts_come_from_memory_as_streamlit_would_answer_them(server_url: str) -> None:
+    """#31: the bundle's files are answered from memory (ui.serving) with the bytes and headers of
+    Streamlit's own handler, which still answers a revalidation; the page itself is Streamlit's."""
+    import re
+    import urllib.request
+
+    def get(path: str, headers: dict[str, str] | None = None):
+        with urllib.request.urlopen(urllib.request.Request(f"{server_url}{path}", headers=headers or {}), timeout=30) as response:
+            return response.read(), {name.lower(): value for name, value in response.headers.items()}
+
+    index, index_headers = get("/")
+    assert index_headers["cache-control"] == "no-cache"
+    scripts = re.findall(rb'src="\.?(/static/js/[^"]+\.js)"', index)
+    assert scripts, "the page names its main script"
+    ours, our_headers = get(scripts[0].decode())
+    theirs, their_headers = get(scripts[0].decode(), {"If-None-Match": '"not-this-one"'})
+    assert ours == theirs and len(ours) > 10_000
+    assert "etag" in their_headers and "etag" not in our_headers, "the second answer is Streamlit's own"
+    for name in ("content-type", "cache-control", "content-length"):
+        assert our_headers[name] == their_headers[name], name
