@@ -292,8 +292,9 @@ def _map_shown() -> None:
     st.session_state[MAP_SHOWN_KEY] = True
     held = st.session_state.pop(HELD_MODEL_KEY, None)
     if held is not None:
-        context.model_loading(Path(held))
-    warm_torch_in_background()
+        context.model_loading(Path(held))  # imports torch and sets its threads itself
+    else:
+        warm_torch_in_background()
 
 
 def _on_position() -> None:

@@ -56,8 +56,8 @@ class MapBackground:
 
 def map_background(recording: Recording, cache_dir: Path | None) -> MapBackground:
     """The recording's :class:`MapBackground`, kept in ``cache_dir`` by the image file's path, size
-    and modification time: decoding the PNG and encoding the JPEG are 50-60 ms of a new server's
-    first page for a 1331x901 image, reading the entry back 1 ms. Only a readable image is kept
+    and modification time: decoding the PNG and encoding the JPEG took 40-55 ms of a new server's
+    first page for a 1331x901 image, reading the entry back 0.5-0.8 ms. Only a readable image is kept
     (a broken one is decoded again, and says so again); a cache that cannot be written costs speed."""
     path = recording.background_path
     if path is None:

@@ -80,8 +80,9 @@ class PlayerEvent:
     clicked_track: int | None
     clicked_frame: int | None
     reason: str | None = None
-    """Why the position came: ``"shown"`` (the first map is drawn, with ``report_shown``),
-    ``"play"``, ``"pause"``, ``"refill"`` (the next stretch), a step or a seek."""
+    """Why the position came (``player.js``'s ``report``): ``"shown"`` (the first map is drawn,
+    with ``report_shown``), ``"play"``, ``"pause"``, ``"step"``, ``"seek"``, ``"speed"``, ``"end"``
+    or ``"refill"`` (the next stretch)."""
 
 
 def window_stride(speed: float) -> int:
