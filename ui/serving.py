@@ -7,11 +7,16 @@ middleware): 2.3 ms of the server's time each on 2 cores, about 250 ms in all, s
 first page's run (#31). The files are Streamlit's content-hashed bundle: a name always holds the
 same bytes, and Streamlit tells the browser so (``immutable``). So they are answered here from
 memory, each read once.
+
+Every connection also sends at once (:func:`send_without_delay`): without it, each answer on a
+kept-alive connection waited 40 ms.
 """
 
 from __future__ import annotations
 
+import asyncio.base_events
 import mimetypes
+import socket
 from collections.abc import Awaitable, Callable, MutableMapping
 from pathlib import Path
 from typing import Any, Final
@@ -95,3 +100,27 @@ class BundleFromMemory:
         body, headers = answer
         await send({"type": "http.response.start", "status": 200, "headers": headers})
         await send({"type": "http.response.body", "body": body if scope["method"] == "GET" else b""})
+
+
+def _set_nodelay_any_tcp(sock: socket.socket) -> None:
+    """asyncio's ``_set_nodelay`` without its ``proto == IPPROTO_TCP`` condition: a TCP socket
+    made with proto 0 (``socket.socket(family)``, what Streamlit binds) is as much TCP."""
+    if sock.family in {socket.AF_INET, socket.AF_INET6} and sock.type == socket.SOCK_STREAM:
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+
+
+def send_without_delay() -> bool:
+    """Make every TCP connection the server accepts from now on send without Nagle's delay; False
+    where this Python's asyncio has no hook for it (the server then runs as before).
+
+    asyncio turns Nagle's algorithm off for each new connection, but only for a socket whose
+    ``proto`` is IPPROTO_TCP, and Streamlit binds its listening socket with proto 0, so the
+    connections it accepts keep Nagle on. An answer is two writes (its headers, then its body):
+    the body waits for the browser to acknowledge the headers, and the browser delays that
+    acknowledgement by 40 ms. Measured on the app's server: 46 of Streamlit's scripts on one
+    kept-alive connection took 40 ms each, and 0.4 ms each with this (#31,
+    ``benchmarks/bench_serving``). A session's socket is such a connection too."""
+    if not callable(getattr(asyncio.base_events, "_set_nodelay", None)):
+        return False
+    asyncio.base_events._set_nodelay = _set_nodelay_any_tcp  # type: ignore[attr-defined]
+    return True

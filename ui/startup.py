@@ -18,6 +18,8 @@ from typing import Any, Final
 
 from streamlit.logger import get_logger
 
+from ui.serving import send_without_delay
+
 _LOGGER: Final = get_logger(__name__)
 
 WARM_MODULES: Final[tuple[str, ...]] = (
@@ -73,7 +75,9 @@ def warm_module_files() -> None:
 
 @asynccontextmanager
 async def lifespan(_app: Any) -> AsyncIterator[None]:
-    """The server's start: the pages' modules imported, then serve."""
+    """The server's start: its connections set to send at once, the pages' modules imported, then serve."""
+    if not send_without_delay():
+        _LOGGER.warning("asyncio has no TCP_NODELAY hook here: each answer on a kept-alive connection may wait 40 ms")
     started = time.perf_counter()
     warm_imports()
     warm_module_files()

@@ -1,14 +1,17 @@
-"""Streamlit's bundle answered from memory (ui.serving): exact names only, the rest passed on."""
+"""Streamlit's bundle answered from memory (ui.serving): exact names only, the rest passed on; and
+connections that send without Nagle's delay."""
 
 from __future__ import annotations
 
-import asyncio
+import asyncio.base_events
+import socket
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
 
-from ui.serving import IMMUTABLE_MAX_AGE_S, BundleFromMemory, bundle_files
+from ui.serving import IMMUTABLE_MAX_AGE_S, BundleFromMemory, bundle_files, send_without_delay
 
 
 @pytest.fixture
@@ -89,3 +92,58 @@ def test_a_file_that_cannot_be_read_goes_on_to_streamlit(static_dir: Path) -> No
     app, passed = _middleware(static_dir)
     (static_dir / "static" / "js" / "index.abc123.js").unlink()
     assert _call(app, "/static/js/index.abc123.js")[1]["body"] == b"streamlit" and passed == ["/static/js/index.abc123.js"]
+
+
+def _accepted_nodelay(listener: socket.socket) -> int:
+    """TCP_NODELAY of the transport asyncio makes for one connection accepted on ``listener``."""
+
+    async def accept_one() -> int:
+        accepted: asyncio.Future[int] = asyncio.get_running_loop().create_future()
+
+        class Protocol(asyncio.Protocol):
+            def connection_made(self, transport: asyncio.BaseTransport) -> None:
+                sock = transport.get_extra_info("socket")
+                accepted.set_result(sock.getsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY))
+                transport.close()
+
+        server = await asyncio.get_running_loop().create_server(Protocol, sock=listener)
+        client = socket.create_connection(listener.getsockname())
+        try:
+            return await asyncio.wait_for(accepted, timeout=10)
+        finally:
+            client.close()
+            server.close()
+
+    outcome: list[int] = []
+    runner = threading.Thread(target=lambda: outcome.append(asyncio.run(accept_one())))  # a loop of its own
+    runner.start()
+    runner.join(timeout=30)
+    return outcome[0]
+
+
+def _listener_like_streamlits() -> socket.socket:
+    """A listening socket made as Streamlit's server makes its own: ``socket.socket(family)``, proto 0."""
+    from streamlit.web.server.starlette.starlette_server import _bind_socket
+
+    listener = _bind_socket("127.0.0.1", 0, 8)
+    assert listener.proto == 0
+    return listener
+
+
+def test_connections_to_a_socket_bound_as_streamlit_binds_send_without_delay(monkeypatch) -> None:
+    monkeypatch.setattr(asyncio.base_events, "_set_nodelay", asyncio.base_events._set_nodelay)  # restored after the test
+    with _listener_like_streamlits() as listener:
+        assert _accepted_nodelay(listener) == 0  # asyncio's own rule skips a proto-0 socket: Nagle stays on
+    assert send_without_delay() is True
+    with _listener_like_streamlits() as listener:
+        assert _accepted_nodelay(listener) == 1
+    plain = socket.socket(socket.AF_INET, socket.SOCK_STREAM, socket.IPPROTO_TCP)
+    plain.bind(("127.0.0.1", 0))
+    plain.listen(8)
+    with plain:
+        assert _accepted_nodelay(plain) == 1  # what asyncio did already, unchanged
+
+
+def test_without_asyncios_hook_the_server_starts_as_before(monkeypatch) -> None:
+    monkeypatch.delattr(asyncio.base_events, "_set_nodelay")
+    assert send_without_delay() is False

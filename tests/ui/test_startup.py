@@ -1,12 +1,14 @@
-"""The server's start (app.py's lifespan): the pages' modules imported before the first page."""
+"""The server's start (app.py's lifespan): connections without Nagle's delay, the pages' modules imported
+before the first page."""
 
 from __future__ import annotations
 
-import asyncio
+import asyncio.base_events
 import logging
 import threading
 
 from intent_core.workspace import REPO_ROOT
+from ui.serving import _set_nodelay_any_tcp
 from ui.startup import WARM_MODULES, lifespan, warm_imports
 
 
@@ -25,12 +27,15 @@ def test_every_warm_module_imports_and_one_that_cannot_is_named_not_raised(caplo
         assert warm_imports(("no_such_module_here",)) == ["no_such_module_here"]
 
 
-def test_the_lifespan_imports_then_serves() -> None:
+def test_the_lifespan_imports_then_serves(monkeypatch) -> None:
+    monkeypatch.setattr(asyncio.base_events, "_set_nodelay", asyncio.base_events._set_nodelay)  # restored after the test
+
     async def start_and_stop() -> bool:
         async with lifespan(None):
             import sys
 
-            return all(name in sys.modules for name in WARM_MODULES)
+            # Connections accepted from here on send without Nagle's delay (ui.serving).
+            return all(name in sys.modules for name in WARM_MODULES) and asyncio.base_events._set_nodelay is _set_nodelay_any_tcp
 
     # On a thread of its own: a browser test earlier in this worker may hold a running event loop here.
     outcome: list[bool] = []
