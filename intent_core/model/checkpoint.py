@@ -126,9 +126,15 @@ class IntentModel:
         if len(features) > PREDICT_CHUNK_WINDOWS:
             chunks = range(0, len(features), PREDICT_CHUNK_WINDOWS)
             return np.concatenate([self.predict_raw(features[start : start + PREDICT_CHUNK_WINDOWS]) for start in chunks])
-        probabilities = predict_proba(self.network, self.prepare(features))
+        # The members share the window (checked on load), so the encoding is built once for all of
+        # them; each standardises it with its own statistics. The members then run one after another:
+        # their weights stacked into one batched product were slower on the CPU (3 tanh LSTMs of 32
+        # units on 144 windows: 5.7 ms one after another, 9.7 ms as one bmm loop, 6.8 ms as one
+        # block-diagonal LSTM of 96 units, 2 threads).
+        encoded = self.window.encode(features)
+        probabilities = predict_proba(self.network, self.standardiser.transform(encoded))
         for member in self.members:
-            probabilities = probabilities + member.predict_raw(features)
+            probabilities = probabilities + predict_proba(member.network, member.standardiser.transform(encoded))
         return probabilities / (1 + len(self.members))
 
     def config_dict(self) -> dict[str, Any]:

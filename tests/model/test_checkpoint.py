@@ -81,6 +81,24 @@ def test_predictions_in_chunks_are_the_predictions_at_once(tmp_path: Path, monke
     assert model.predict_raw(windows[:0]).shape == (0, 3)
 
 
+def test_an_ensemble_encodes_its_windows_once_and_averages_its_members(tmp_path: Path, monkeypatch) -> None:
+    """#31: the members share the window's encoding (built once per chunk), each standardises it with
+    its own statistics, and the ensemble's probabilities are the mean of the members' own."""
+    first = _saved_model(tmp_path / "m")
+    torch.manual_seed(1)
+    network = IntentLSTM(ModelConfig(input_size=5, layers=2, units=8)).eval()
+    second = IntentModel(network=network, window=first.window, standardiser=Standardiser((1.0,) * 5, (2.0,) * 5))
+    ensemble = IntentModel(network=first.network, window=first.window, standardiser=first.standardiser, members=[second])
+    windows = np.random.default_rng(3).normal(size=(9, first.window.window_frames, 5)).astype(np.float32)
+    alone = [first.predict_raw(windows), second.predict_raw(windows)]
+    assert np.abs(alone[0] - alone[1]).max() > 1e-3  # two different members, so the mean says something
+    calls = []
+    original = WindowConfig.encode
+    monkeypatch.setattr(WindowConfig, "encode", lambda self, features: calls.append(len(features)) or original(self, features))
+    np.testing.assert_allclose(ensemble.predict_raw(windows), (alone[0] + alone[1]) / 2, atol=1e-6)
+    assert calls == [9]
+
+
 def test_checkpoint_round_trip(tmp_path: Path) -> None:
     model = _saved_model(tmp_path / "m")
     loaded = IntentModel.load(tmp_path / "m")
