@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import sys
+import threading
 import time
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -75,11 +77,25 @@ def warm_module_files() -> None:
 
 @asynccontextmanager
 async def lifespan(_app: Any) -> AsyncIterator[None]:
-    """The server's start: its connections set to send at once, the pages' modules imported, then serve."""
+    """The server's start: its connections set to send at once, the pages' modules imported, then
+    serve, while the first recording is read on a thread of its own
+    (:func:`ui.context.warm_first_recording`)."""
     if not send_without_delay():
         _LOGGER.warning("asyncio has no TCP_NODELAY hook here: each answer on a kept-alive connection may wait 40 ms")
     started = time.perf_counter()
     warm_imports()
     warm_module_files()
     _LOGGER.info("imported the pages' modules in %.2f s", time.perf_counter() - started)
+    threading.Thread(target=_warm_first_recording, name="first-recording", daemon=True).start()
     yield
+
+
+def _warm_first_recording() -> None:
+    from ui.context import warm_first_recording
+
+    started = time.perf_counter()
+    problem = warm_first_recording(sys.argv[1:])
+    if problem is None:
+        _LOGGER.info("read the first recording in %.2f s", time.perf_counter() - started)
+    else:
+        _LOGGER.info("did not read the first recording ahead (the page will say why): %s", problem)

@@ -1,5 +1,5 @@
 """The server's start (app.py's lifespan): connections without Nagle's delay, the pages' modules imported
-before the first page."""
+before the first page, the first recording read beside it."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import asyncio.base_events
 import logging
 import threading
 
+import ui.startup
 from intent_core.workspace import REPO_ROOT
 from ui.serving import _set_nodelay_any_tcp
 from ui.startup import WARM_MODULES, lifespan, warm_imports
@@ -27,8 +28,11 @@ def test_every_warm_module_imports_and_one_that_cannot_is_named_not_raised(caplo
         assert warm_imports(("no_such_module_here",)) == ["no_such_module_here"]
 
 
-def test_the_lifespan_imports_then_serves(monkeypatch) -> None:
+def test_the_lifespan_imports_then_serves_while_the_first_recording_is_read(monkeypatch) -> None:
     monkeypatch.setattr(asyncio.base_events, "_set_nodelay", asyncio.base_events._set_nodelay)  # restored after the test
+    read_on: list[str] = []
+    read = threading.Event()
+    monkeypatch.setattr(ui.startup, "_warm_first_recording", lambda: (read_on.append(threading.current_thread().name), read.set()))
 
     async def start_and_stop() -> bool:
         async with lifespan(None):
@@ -43,6 +47,8 @@ def test_the_lifespan_imports_then_serves(monkeypatch) -> None:
     runner.start()
     runner.join(timeout=60)
     assert outcome == [True]
+    # On a thread of its own (ui.context.warm_first_recording): the server answers meanwhile.
+    assert read.wait(timeout=30) and read_on == ["first-recording"]
 
 
 def test_the_start_imports_no_torch() -> None:
