@@ -7,7 +7,9 @@ from its start, its peak resident memory read from the kernel when it ends. In t
 - ``import floor``: a process that imports the CLI's evaluate path and torch, and does nothing;
 - ``refit``: the same model folder without its ``baselines.safetensors``, so the baselines are
   fitted again on the model's training recordings (what every evaluate did before the file);
-- ``saved``: the shipped folder as it is.
+- ``saved``: the shipped folder as it is;
+- ``saved, empty workspace``: the same with a workspace that has parsed and labelled nothing yet
+  (a fresh clone's first evaluate).
 
 ``--busy 1`` runs the cases again beside a process spinning on one core.
 """
@@ -74,7 +76,12 @@ def main() -> None:
                 for name, code in cases.items():
                     (refit / BASELINES_FILE).unlink(missing_ok=True)  # a refit keeps its fit in a workspace folder
                     seconds, peak_mb = _run(code)
-                    print(f"{name:>12}: {seconds:6.1f} s  {peak_mb:6.0f} MB")
+                    print(f"{name:>22}: {seconds:6.1f} s  {peak_mb:6.0f} MB")
+                # A fresh clone's first evaluate: nothing parsed or labelled yet, so the recordings'
+                # CSV files are read (and libarrow's CSV reader paged in) before the model runs.
+                first = Path(tempfile.mkdtemp(dir=scratch, prefix="empty-workspace-"))
+                seconds, peak_mb = _run(_evaluate_code(args.model, test_ids, first))
+                print(f"{'saved, empty workspace':>22}: {seconds:6.1f} s  {peak_mb:6.0f} MB")
 
 
 if __name__ == "__main__":
