@@ -8,7 +8,7 @@ import sqlite3
 import sys
 import threading
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Final
 
@@ -344,11 +344,12 @@ def warm_first_recording(argv: list[str]) -> str | None:
         recordings, _ = recording_list(str(data_dir), None)
         if recordings.empty:
             return f"no readable recording in {data_dir}"
-        workspace = Workspace.resolve()
-        first_key = recordings["key"].iloc[0]
-        source = next(s for s in find_recordings(data_dir, None) if s.key == first_key)
+        # The sidebar's context for that recording: its own lookups, so the keys are the page's.
+        folder = StudioContext(data_dir=data_dir, workspace=Workspace.resolve(), source=None, annotator="", recordings=recordings)
+        source = folder.find_source(str(recordings["key"].iloc[0]))
+        ctx, workspace = replace(folder, source=source), folder.workspace
         recording = load_recording_cached(source, workspace)
-        roadmap_path = find_roadmap_path(recording.location_id, data_dir, workspace, source.dataset)
+        roadmap_path = ctx.roadmap_path(recording.location_id)
         labels = labels_cached(source, recording, roadmap_path, workspace) if roadmap_path is not None else None
         scene_cached(source, recording, labels, roadmap_path)
         map_background_cached(recording, workspace)
