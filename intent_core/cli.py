@@ -944,8 +944,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; every user-facing failure is one sentence on stderr and exit status 1."""
+    arguments = list(sys.argv[1:] if argv is None else argv)
+    if arguments[:1] == ["evaluate"]:
+        # Before the parser imports pyarrow (intent_core.memory): what reading the recordings
+        # freed goes back before the model runs.
+        from intent_core.memory import return_freed_memory
+
+        return_freed_memory()
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(arguments)
     handler: Callable[[argparse.Namespace], int] = args.handler
     try:
         from intent_core.fileio import check_output_name

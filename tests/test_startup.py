@@ -43,25 +43,6 @@ def test_commands_without_a_model_do_not_import_torch(argv: list[str]) -> None:
     assert "intent_core.sample.traffic" not in modules, f"{' '.join(argv)} imported the sample generator"
 
 
-def test_pyarrow_returns_freed_memory_at_once_unless_the_user_chose_otherwise() -> None:
-    """intent_core sets mimalloc's purge delay to 0 before pyarrow loads (a lower peak when
-    loading big recordings), and leaves a value the user set alone."""
-    import os
-
-    code = "import intent_core, os, pyarrow; print(os.environ['MIMALLOC_PURGE_DELAY'])"
-    environment = {key: value for key, value in os.environ.items() if key != "MIMALLOC_PURGE_DELAY"}
-    ours = subprocess.run([sys.executable, "-c", code], cwd=REPO_ROOT, env=environment, capture_output=True, text=True, check=True)
-    theirs = subprocess.run(
-        [sys.executable, "-c", code],
-        cwd=REPO_ROOT,
-        env={**environment, "MIMALLOC_PURGE_DELAY": "25"},
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    assert (ours.stdout.strip(), theirs.stdout.strip()) == ("0", "25")
-
-
 def test_the_playback_and_roads_pages_load_a_recording_before_torch_is_needed() -> None:
     """The app's first page loads and labels the recording while torch is imported beside it
     (``warm_torch_in_background``): nothing those steps import may pull torch in first."""
