@@ -19,7 +19,7 @@ linux_only = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="py
 # Parses a CSV on pyarrow's worker threads, drops the table, and reports anonymous memory (MB)
 # before, with the table, and after; the policy is applied first when the argument says so.
 _PARSE_AND_DROP = """
-import json, sys
+import json, sys, time
 if sys.argv[1] == "policy":
     from intent_core.memory import return_freed_memory
     applied = return_freed_memory()
@@ -33,8 +33,13 @@ before = anon_mb()
 table = pa_csv.read_csv(sys.argv[2], read_options=pa_csv.ReadOptions(use_threads=True, block_size=1 << 22))
 rows, with_table = table.num_rows, anon_mb()
 del table
+# The kernel's resident count can lag the release by some milliseconds: wait for it, up to 2 s.
+deadline, after = time.monotonic() + 2.0, anon_mb()
+while after - before >= (with_table - before) / 4 and time.monotonic() < deadline:
+    time.sleep(0.01)
+    after = anon_mb()
 print(json.dumps({"applied": applied, "backend": pa.default_memory_pool().backend_name, "rows": rows,
-                  "before": before, "with_table": with_table, "after": anon_mb()}))
+                  "before": before, "with_table": with_table, "after": after}))
 """
 
 
