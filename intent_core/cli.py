@@ -735,7 +735,7 @@ def _add_setting_arguments(command: argparse.ArgumentParser) -> None:
                 switch = "switch off" if setting.default else "switch on"
                 command.add_argument(
                     setting.flag, dest=setting.name, action="store_const", const=not setting.default, default=None,
-                    help=f"{switch}: {setting.help}",
+                    help=f"{switch}: {setting.help}".replace("%", "%%"),
                 )  # fmt: skip
                 continue
             kind = {
@@ -743,7 +743,12 @@ def _add_setting_arguments(command: argparse.ArgumentParser) -> None:
                 float: _positive_float if (setting.minimum or 0) > 0 else float,
             }
             command.add_argument(
-                setting.flag, dest=setting.name, type=kind.get(setting.kind, str), choices=setting.choices, default=None, help=setting.help
+                setting.flag,
+                dest=setting.name,
+                type=kind.get(setting.kind, str),
+                choices=setting.choices,
+                default=None,
+                help=setting.help.replace("%", "%%"),
             )
 
 
@@ -888,7 +893,9 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--force", action="store_true", help="replace the --out folder if it holds files")
     train.add_argument(
         "--preset", default=DEFAULT_PRESET,
-        help="; ".join(f"{name}: {preset.summary}" for name, preset in PRESETS.items()) + " (default %(default)s); flags override it",
+        # argparse formats help with %: a summary's own (a share in per cent) must not be read as one.
+        help="; ".join(f"{name}: {preset.summary}".replace("%", "%%") for name, preset in PRESETS.items())
+        + " (default %(default)s); flags override it",
     )  # fmt: skip
     _add_setting_arguments(train)
     train.add_argument("--device", default=None, help="auto (CUDA when present, the default), cpu or cuda")

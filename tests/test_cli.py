@@ -235,6 +235,20 @@ def test_a_switch_flags_help_says_what_the_flag_does(capsys) -> None:
     assert "--bidirectional switch on: bidirectional first layer" in text
 
 
+def test_a_per_cent_sign_in_a_presets_summary_is_shown_as_written(capsys, monkeypatch: pytest.MonkeyPatch) -> None:
+    """argparse formats help with %: the transfer preset's "30% of each training target" made
+    `train --help` fail with a TypeError."""
+    from dataclasses import replace as replaced
+
+    from intent_core.model.presets import PRESETS
+
+    monkeypatch.setitem(PRESETS, "odd", replaced(PRESETS["paper"], name="odd", summary="50% of something, 100%% sure"))
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "odd: 50% of something, 100%% sure" in text
+
+
 def test_an_output_name_too_long_or_a_folder_for_a_file_is_refused_before_any_work(small_dataset_dir: Path, tmp_path: Path, capsys) -> None:
     """#32: a 242-255 byte model name failed after the whole training (the staging name passed
     255 bytes); a folder given as --out of a CSV printed "unexpected IsADirectoryError"."""

@@ -28,6 +28,7 @@ from intent_core.errors import IntentError
 from intent_core.fileio import atomic_write_text, check_output_name, require_empty_folder, staged_folder
 from intent_core.labelling import label_recording, read_labels_csv
 from intent_core.model.checkpoint import CURVES_FILE, METRICS_FILE, IntentModel
+from intent_core.model.distill import distilled_targets
 from intent_core.model.fitted_baselines import BaselinesFileError, FittedBaselines
 from intent_core.model.junction import with_junction_columns
 from intent_core.model.metrics import classification_metrics
@@ -264,6 +265,7 @@ def train_and_evaluate(
             f"Recordings {', '.join(map(str, train_ids))} give no training windows (no straight/left/right track with an event frame)."
         )
     model_config = ModelConfig.of(architecture, window.input_names)
+    location_of = {recording.recording_id: recording.location_id for recording, _ in train_labelled}
     # An ensemble's members differ in seed, hence in their train/val split, undersampling and
     # initialisation. The first member's split is the one reported (val, train, baselines).
     members: list[IntentModel] = []
@@ -274,8 +276,18 @@ def train_and_evaluate(
         member_train, member_val = all_train.subset(train_index), all_train.subset(val_index)
         if training.balance:
             member_train = member_train.subset(undersample_majority(member_train.label, member_training.seed))
+        encoded_train = member_train.encoded(window)
+        targets = distilled_targets(
+            encoded_train.features,
+            encoded_train.label,
+            encoded_train.columns,
+            np.array([location_of[int(recording_id)] for recording_id in encoded_train.recording_id], dtype=np.int64),
+            encoded_train.recording_id,
+            training.distill,
+            member_training.seed,
+        )
         trained_member = train_model(
-            member_train.encoded(window), member_val.encoded(window), model_config, member_training, on_epoch=on_epoch, on_batch=on_batch
+            encoded_train, member_val.encoded(window), model_config, member_training, on_epoch=on_epoch, on_batch=on_batch, targets=targets
         )
         cancelled = cancelled or trained_member.cancelled
         if offset == 0:

@@ -390,6 +390,10 @@ class TrainConfig:
         NORMALISATION_STANDARD, label="Input normalisation", choices=NORMALISATIONS,
         help="standard: mean and deviation (paper); quantile: through the training quantiles first, so values beyond them saturate",
     )  # fmt: skip
+    distill: float = setting(
+        0.0, label="Learn from the trees (share)", minimum=0.0, maximum=0.9, step=0.05,
+        help="share of each training window's target taken from trees fitted on the other training locations (0 = off; see model/distill.py)",
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         check_bounds(self)

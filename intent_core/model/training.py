@@ -148,10 +148,13 @@ def train_model(
     on_epoch: EpochCallback | None = None,
     on_batch: BatchCallback | None = None,
     choose_threads: bool = True,
+    targets: np.ndarray | None = None,
 ) -> TrainedModel:
     """Fit the standardiser on ``train`` (already balanced), then train; ``val`` may be empty.
     With ``choose_threads`` each epoch measures its thread count (:class:`ThreadChooser`); without,
-    it trains at the process's count (what a benchmark compares against)."""
+    it trains at the process's count (what a benchmark compares against). ``targets`` (N, classes),
+    class probabilities per training window (model/distill.py), replace its one-hot labels in the
+    loss; validation and early stopping keep the true labels."""
     if len(train) == 0:
         raise ValueError("No training windows: the training recordings have no labelled straight/left/right tracks.")
     seed_everything(train_config.seed)
@@ -174,6 +177,12 @@ def train_model(
     generator = torch.Generator().manual_seed(train_config.seed)
     inputs_tensor = torch.from_numpy(train_inputs)
     labels_tensor = torch.from_numpy(train.label.astype(np.int64))
+    if targets is not None and targets.shape != (len(train), model_config.num_classes):
+        raise ValueError(
+            f"targets have shape {targets.shape}; expected ({len(train)}, {model_config.num_classes}), one row per training window"
+        )
+    # CrossEntropyLoss takes class indices or, as here, class probabilities.
+    targets_tensor = labels_tensor if targets is None else torch.from_numpy(targets.astype(np.float32))
     batches = math.ceil(len(train) / train_config.batch_size)
 
     history: list[EpochRecord] = []
@@ -201,7 +210,7 @@ def train_model(
             inputs, labels = inputs_tensor[rows].to(device), labels_tensor[rows].to(device)
             optimiser.zero_grad()
             logits = model(inputs)
-            loss = loss_function(logits, labels)
+            loss = loss_function(logits, targets_tensor[rows].to(device))
             if model_config.l2 > 0:
                 loss = loss + model.l2_penalty()
             loss.backward()
