@@ -22,11 +22,12 @@ import pandas as pd
 
 from intent_core import __version__
 from intent_core.constants import STATUS_AUTO
-from intent_core.data import Recording, RecordingMeta, adapter_for, find_recording, load_recording
+from intent_core.data import Recording, RecordingMeta, adapter_for, find_recording, load_source
 from intent_core.data.resample import resample_labels, resample_recording
 from intent_core.errors import IntentError
 from intent_core.fileio import atomic_write_text, check_output_name, require_empty_folder, staged_folder
-from intent_core.labelling import label_recording, read_labels_csv
+from intent_core.labelling import read_labels_csv
+from intent_core.labelling.cache import label_recording_cached
 from intent_core.model.checkpoint import CURVES_FILE, METRICS_FILE, IntentModel
 from intent_core.model.distill import distilled_targets
 from intent_core.model.fitted_baselines import BaselinesFileError, FittedBaselines
@@ -153,11 +154,15 @@ class DataSpec:
         stored = self._stored_labels(recording_ids)
         result = []
         for recording_id in recording_ids:
-            recording = load_recording(self.data_dir, recording_id, workspace=self.space, dataset=self.dataset)
+            source = find_recording(self.data_dir, recording_id, self.dataset)
+            recording = load_source(source, self.space)
             if from_csv is not None and (from_csv["recordingId"] == recording.recording_id).any():
                 labels = from_csv[from_csv["recordingId"] == recording.recording_id].reset_index(drop=True)
             else:
-                labels = label_recording(recording, self.roadmap_for(recording.location_id)).labels
+                # Through the workspace's label cache, the one the app's pages fill (by recording and
+                # roadmap content): a later evaluate or training does not label the recording again.
+                roadmap_path = self.roadmap_path_for(recording.location_id)
+                labels = label_recording_cached(recording, source, roadmap_path, self.space.cache_dir).labels
                 if recording.recording_id in stored:
                     labels, taken = overlay_decisions(labels, stored[recording.recording_id])
                     self.store_decisions[recording.recording_id] = taken

@@ -230,3 +230,38 @@ def test_evaluate_never_writes_into_a_shipped_model(
     assert (model_dir / "metrics.json").read_bytes() == released, "the released metrics stand"
     assert not (model_dir / BASELINES_FILE).exists()
     assert "is a shipped model (read-only)" in capsys.readouterr().out
+
+
+def test_labelled_recordings_come_back_from_the_workspaces_label_cache_until_the_roadmap_changes(
+    small_dataset_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """#31: evaluate and training read the labels the app (or an earlier run) cached, by recording
+    and roadmap content, instead of labelling every recording again."""
+    import pandas as pd
+
+    from intent_core.labelling import cache as labels_cache
+    from intent_core.labelling.pipeline import label_recording
+    from intent_core.roadmap import Roadmap
+
+    workspace = Workspace(tmp_path / "ws")
+    first = DataSpec(small_dataset_dir, workspace=workspace, label_source=LABELS_AUTO).labelled([7, 8])
+    calls: list[int] = []
+
+    def counting(recording, roadmap):  # type: ignore[no-untyped-def]
+        calls.append(recording.recording_id)
+        return label_recording(recording, roadmap)
+
+    monkeypatch.setattr(labels_cache, "label_recording", counting)
+    again = DataSpec(small_dataset_dir, workspace=workspace, label_source=LABELS_AUTO).labelled([7, 8])
+    assert calls == [], "both recordings' labels were read back"
+    for (_, before), (_, after) in zip(first, again, strict=True):
+        pd.testing.assert_frame_equal(before, after)
+    # The pipeline's own labels, computed apart from the cache, are what came back.
+    roadmap_path = next(small_dataset_dir.glob("location_101.roadmap.json"))
+    pd.testing.assert_frame_equal(label_recording(first[0][0], Roadmap.load(roadmap_path)).labels, again[0][1])
+
+    # Other roadmap bytes for location 101 are another entry: recording 7 is labelled anew.
+    edited = tmp_path / "location_101.roadmap.json"
+    edited.write_text(roadmap_path.read_text() + "\n")
+    DataSpec(small_dataset_dir, workspace=workspace, label_source=LABELS_AUTO, roadmaps=[edited]).labelled([7])
+    assert calls == [7]
