@@ -10,6 +10,9 @@ locations and predicted on this one, as at a new junction. A window those trees 
 for less certainty, and one they get wrong asks it to hedge.
 
 Only the training targets change: the trained model is the same network, run without any trees.
+Measured and off in every preset (the README's #28 section): at 0.3 it drew level with the trees
+at 102 but lost at 104, and the shipped model trained with it did worse at the INTERACTION
+junctions it never saw (0.822 against 0.860), where the trees themselves carry over worse.
 """
 
 from __future__ import annotations
