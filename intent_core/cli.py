@@ -722,6 +722,12 @@ def _add_dataset_argument(
     command.add_argument("--dataset", choices=dataset_names(), default=None, help=help_text)
 
 
+def _literal(text: str) -> str:
+    """``text`` as help shown as written: argparse formats help with %, so a per cent sign of
+    its own (a share in a preset's summary) must be doubled."""
+    return text.replace("%", "%%")
+
+
 def _add_setting_arguments(command: argparse.ArgumentParser) -> None:
     """One flag per model setting, from the settings' own definitions (name, help, choices, type);
     every default is None so that only what the user gave overrides the preset."""
@@ -735,7 +741,7 @@ def _add_setting_arguments(command: argparse.ArgumentParser) -> None:
                 switch = "switch off" if setting.default else "switch on"
                 command.add_argument(
                     setting.flag, dest=setting.name, action="store_const", const=not setting.default, default=None,
-                    help=f"{switch}: {setting.help}".replace("%", "%%"),
+                    help=_literal(f"{switch}: {setting.help}"),
                 )  # fmt: skip
                 continue
             kind = {
@@ -748,7 +754,7 @@ def _add_setting_arguments(command: argparse.ArgumentParser) -> None:
                 type=kind.get(setting.kind, str),
                 choices=setting.choices,
                 default=None,
-                help=setting.help.replace("%", "%%"),
+                help=_literal(setting.help),
             )
 
 
@@ -893,9 +899,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--force", action="store_true", help="replace the --out folder if it holds files")
     train.add_argument(
         "--preset", default=DEFAULT_PRESET,
-        # argparse formats help with %: a summary's own (a share in per cent) must not be read as one.
-        help="; ".join(f"{name}: {preset.summary}".replace("%", "%%") for name, preset in PRESETS.items())
-        + " (default %(default)s); flags override it",
+        help="; ".join(_literal(f"{name}: {preset.summary}") for name, preset in PRESETS.items()) + " (default %(default)s); flags override it",
     )  # fmt: skip
     _add_setting_arguments(train)
     train.add_argument("--device", default=None, help="auto (CUDA when present, the default), cpu or cuda")

@@ -286,8 +286,8 @@ def train_and_evaluate(
             encoded_train.features,
             encoded_train.label,
             encoded_train.columns,
-            np.array([location_of[int(recording_id)] for recording_id in encoded_train.recording_id], dtype=np.int64),
             encoded_train.recording_id,
+            location_of,
             training.distill,
             member_training.seed,
         )

@@ -17,6 +17,7 @@ junctions it never saw (0.822 against 0.860), where the trees themselves carry o
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Final
 
 import numpy as np
@@ -48,17 +49,20 @@ def distilled_targets(
     features: np.ndarray,
     labels: np.ndarray,
     columns: tuple[str, ...],
-    locations: np.ndarray,
     recordings: np.ndarray,
+    location_of: Mapping[int, int],
     share: float,
     seed: int,
 ) -> np.ndarray | None:
     """Training targets (N, classes) float32: ``1 - share`` of the one-hot maneuver plus ``share``
-    of :func:`cross_fitted_probabilities`, cross-fitted over the training locations, or over
-    the recordings when there is one location. None when ``share`` is 0 or there is nothing to
-    cross-fit over (one recording): the plain labels then."""
+    of :func:`cross_fitted_probabilities`, cross-fitted over the training locations (each window's
+    from its recording (N,) through ``location_of``), or over the recordings when there is one
+    location. None when ``share`` is 0 or there is nothing to cross-fit over (one recording): the
+    plain labels then."""
     if share <= 0 or not len(labels):
         return None
+    recording_ids, per_window = np.unique(recordings, return_inverse=True)
+    locations = np.array([location_of[int(recording_id)] for recording_id in recording_ids], dtype=np.int64)[per_window]
     groups = locations if len(np.unique(locations)) >= MIN_GROUPS else recordings
     if len(np.unique(groups)) < MIN_GROUPS:
         return None

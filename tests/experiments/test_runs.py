@@ -265,3 +265,33 @@ def test_labelled_recordings_come_back_from_the_workspaces_label_cache_until_the
     edited.write_text(roadmap_path.read_text() + "\n")
     DataSpec(small_dataset_dir, workspace=workspace, label_source=LABELS_AUTO, roadmaps=[edited]).labelled([7])
     assert calls == [7]
+
+
+@pytest.mark.slow
+def test_a_distilled_run_trains_on_targets_cross_fitted_over_its_training_locations(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """`--distill`: each member's training windows get targets from trees fitted on the other
+    training locations (model/distill.py); without it, the plain labels."""
+    from intent_core.experiments import runs
+    from intent_core.model.presets import PRESETS
+    from intent_core.workspace import SAMPLE_DATA_DIR
+
+    seen: list[tuple[np.ndarray, np.ndarray | None]] = []
+    real_train_model = runs.train_model
+
+    def recording(train, val, model_config, training, **kwargs):  # type: ignore[no-untyped-def]
+        seen.append((train.label.copy(), kwargs.get("targets")))
+        return real_train_model(train, val, model_config, training, **kwargs)
+
+    monkeypatch.setattr(runs, "train_model", recording)
+    spec = DataSpec(SAMPLE_DATA_DIR, workspace=tmp_path / "ws", label_source=LABELS_AUTO)
+    base = PRESETS["transfer"].settings.with_values({"epochs": 1, "ensemble": 1, "patience": 0})
+    runs.train_and_evaluate(spec, [1, 2, 4, 5], [3], base.with_values({"distill": 0.4}))
+    runs.train_and_evaluate(spec, [1, 2, 4, 5], [3], base)
+    (labels, targets), (_, plain) = seen
+    assert plain is None
+    assert targets is not None and targets.shape == (len(labels), 3)
+    np.testing.assert_allclose(targets.sum(axis=1), 1.0, atol=1e-5)
+    assert (targets[np.arange(len(labels)), labels] >= 0.6 - 1e-6).all(), "the true maneuver keeps 1 - 0.4"
+    assert (targets.max(axis=1) < 1.0 - 1e-6).mean() > 0.5, "most windows get some of the trees' doubt"

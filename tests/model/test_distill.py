@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 
 from intent_core.model.distill import cross_fitted_probabilities, distilled_targets
 from intent_core.model.network import ModelConfig
@@ -41,8 +42,8 @@ def test_each_location_gets_the_probabilities_of_trees_that_never_saw_it() -> No
 
 def test_the_targets_mix_the_labels_with_the_cross_fitted_trees_by_the_share() -> None:
     features, labels, locations = _two_junctions(200)
-    recordings = locations * 10
-    targets = distilled_targets(features, labels, COLUMNS, locations, recordings, share=0.3, seed=0)
+    recordings = locations * 10  # recording 10 at location 1, recording 20 at location 2
+    targets = distilled_targets(features, labels, COLUMNS, recordings, {10: 1, 20: 2}, share=0.3, seed=0)
     assert targets is not None and targets.dtype == np.float32 and targets.shape == (200, 3)
     soft = cross_fitted_probabilities(features, labels, COLUMNS, locations, seed=0)
     expected = 0.7 * np.eye(3)[labels] + 0.3 * soft
@@ -52,12 +53,15 @@ def test_the_targets_mix_the_labels_with_the_cross_fitted_trees_by_the_share() -
 
 def test_one_location_cross_fits_over_its_recordings_and_one_recording_gets_plain_labels() -> None:
     features, labels, locations = _two_junctions(200)
-    one_location = np.full(200, 5)
-    by_recording = distilled_targets(features, labels, COLUMNS, one_location, locations, share=0.5, seed=0)
+    recordings = locations * 10
+    one_location = {10: 5, 20: 5}
+    by_recording = distilled_targets(features, labels, COLUMNS, recordings, one_location, share=0.5, seed=0)
+    by_location = distilled_targets(features, labels, COLUMNS, recordings, {10: 1, 20: 2}, share=0.5, seed=0)
     assert by_recording is not None
-    np.testing.assert_allclose(by_recording, distilled_targets(features, labels, COLUMNS, locations, one_location, share=0.5, seed=0))
-    assert distilled_targets(features, labels, COLUMNS, one_location, one_location, share=0.5, seed=0) is None
-    assert distilled_targets(features, labels, COLUMNS, locations, locations, share=0.0, seed=0) is None
+    np.testing.assert_allclose(by_recording, by_location, err_msg="the same two groups, as recordings or as locations")
+    one_recording = np.full(200, 10)
+    assert distilled_targets(features, labels, COLUMNS, one_recording, one_location, share=0.5, seed=0) is None
+    assert distilled_targets(features, labels, COLUMNS, recordings, {10: 1, 20: 2}, share=0.0, seed=0) is None
 
 
 def _windows(features: np.ndarray, labels: np.ndarray) -> WindowSet:
@@ -73,17 +77,11 @@ def test_training_follows_the_targets_instead_of_the_labels() -> None:
     all_right = np.tile(np.array([0.0, 0.0, 1.0], dtype=np.float32), (300, 1))
     trained = train_model(train, train.subset(np.arange(0)), config, TrainConfig(epochs=6, seed=0), targets=all_right)
     plain = train_model(train, train.subset(np.arange(0)), config, TrainConfig(epochs=6, seed=0))
-    with_targets = trained.model(_standardised(trained, features)).argmax(dim=1).numpy()
-    with_labels = plain.model(_standardised(plain, features)).argmax(dim=1).numpy()
+    with_targets = trained.model(torch.from_numpy(trained.standardiser.transform(features))).argmax(dim=1).numpy()
+    with_labels = plain.model(torch.from_numpy(plain.standardiser.transform(features))).argmax(dim=1).numpy()
     assert (with_targets == 2).mean() > 0.95
     straight = labels == 0
     assert (with_labels[straight] == 0).mean() > 0.9, "with the labels, straight is learnt (the offset's sign)"
-
-
-def _standardised(trained: object, features: np.ndarray) -> object:
-    import torch
-
-    return torch.from_numpy(trained.standardiser.transform(features))  # type: ignore[attr-defined]
 
 
 def test_targets_of_the_wrong_shape_are_one_sentence() -> None:
