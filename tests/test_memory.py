@@ -43,11 +43,16 @@ print(json.dumps({"applied": applied, "backend": pa.default_memory_pool().backen
 """
 
 
+def _environment_without(*names: str) -> dict[str, str]:
+    """This process's environment without ``names``: a child that sees none of the user's choices."""
+    return {key: value for key, value in os.environ.items() if key not in names}
+
+
 def test_pyarrow_returns_freed_memory_at_once_unless_the_user_chose_otherwise() -> None:
     """intent_core sets mimalloc's purge delay to 0 before pyarrow loads (a lower peak when
     loading big recordings), and leaves a value the user set alone."""
     code = "import intent_core, os, pyarrow; print(os.environ['MIMALLOC_PURGE_DELAY'])"
-    environment = {key: value for key, value in os.environ.items() if key != memory.MIMALLOC_PURGE_ENV_VAR}
+    environment = _environment_without(memory.MIMALLOC_PURGE_ENV_VAR)
     ours = subprocess.run([sys.executable, "-c", code], cwd=REPO_ROOT, env=environment, capture_output=True, text=True, check=True)
     theirs = subprocess.run(
         [sys.executable, "-c", code],
@@ -61,8 +66,7 @@ def test_pyarrow_returns_freed_memory_at_once_unless_the_user_chose_otherwise() 
 
 
 def _clean_env() -> dict[str, str]:
-    env = {key: value for key, value in os.environ.items() if key not in (memory.ARROW_POOL_ENV_VAR, memory.ARROW_JEMALLOC_CONF_ENV_VAR)}
-    return env | {"PYTHONPATH": str(REPO_ROOT)}
+    return _environment_without(memory.ARROW_POOL_ENV_VAR, memory.ARROW_JEMALLOC_CONF_ENV_VAR) | {"PYTHONPATH": str(REPO_ROOT)}
 
 
 def _parse_and_drop(csv_path: Path, mode: str, env: dict[str, str]) -> dict[str, float | str | int | None]:
