@@ -305,3 +305,22 @@ def test_two_datasets_of_one_workspace_keep_their_own_labels_in_one_store(
     assert status == 1 and "holds the labels of 2 datasets (ind, round): name the one to use (--dataset" in stderr
     status, stdout, _ = _run(capsys, "round", "list", "--workspace", str(workspace), "--dataset", "round")
     assert status == 0 and "no review rounds" in stdout
+
+
+def test_binned_inputs_train_save_and_evaluate_from_the_command_line(small_dataset_dir: Path, tmp_path: Path, capsys) -> None:
+    """#28: `--input-bins` needs `--normalisation quantile` (one sentence before any work); with it the
+    saved model holds the bins in both its normalisation and its architecture, and evaluates."""
+    from intent_core.model.checkpoint import IntentModel
+
+    argv = ["train", "--data", str(small_dataset_dir), "--train", "7", "--test", "8", *TINY_MODEL, "--input-bins", "4"]
+    assert main([*argv, "--out", str(tmp_path / "refused")]) == 1
+    err = capsys.readouterr().err
+    assert "Invalid training setting: input_bins needs the quantile normalisation (--normalisation quantile), got standard." in err
+    assert "Traceback" not in err and not (tmp_path / "refused").exists()
+    assert main([*argv, "--normalisation", "quantile", "--out", str(tmp_path / "binned")]) == 0
+    model = IntentModel.load(tmp_path / "binned")
+    assert model.standardiser.bins == 4 and model.architecture.input_bins == 4
+    assert model.architecture.input_size == 5 * (1 + 4) and model.network.layers[0].weight_ih.shape[1] == 25
+    capsys.readouterr()
+    assert main(["evaluate", "--model", str(tmp_path / "binned"), "--data", str(small_dataset_dir), "--test", "8", "--no-write"]) == 0
+    assert "accuracy" in capsys.readouterr().out

@@ -35,6 +35,10 @@ PREDICT_CHUNK_WINDOWS: Final[int] = 1024
 batch (network.PREDICT_BATCH). 40-frame windows of 11 inputs: about 2 MB of inputs, 4 MB on the
 way through the quantiles. At 8,192 the copies made on the way put `evaluate` of the sample's
 test recordings 24 MB higher (411-414 MB peak against 387-390 MB after its predictions)."""
+PREDICT_CHUNK_BYTES: Final[int] = 4 * 1024 * 1024
+"""A chunk's network inputs (float32) at most, which caps PREDICT_CHUNK_WINDOWS for a wide input:
+the transfer preset's 11 inputs with 8 bins each are 99, and 1,024 windows of them put `evaluate`
+at 391-395 MB against 369-370 MB for 256 windows a chunk."""
 MAX_JSON_BYTES: Final[int] = 4 * 1024 * 1024
 """The largest config, metrics or history file read (the shipped model's are 3-15 KB)."""
 
@@ -115,17 +119,24 @@ class IntentModel:
         """The network's config (architecture and input size)."""
         return self.network.config
 
+    @property
+    def chunk_windows(self) -> int:
+        """Windows prepared and run at once: PREDICT_CHUNK_WINDOWS, fewer where their inputs would
+        pass PREDICT_CHUNK_BYTES."""
+        per_window = 4 * self.window.window_frames * self.architecture.input_size
+        return max(1, min(PREDICT_CHUNK_WINDOWS, PREDICT_CHUNK_BYTES // per_window))
+
     def prepare(self, features: np.ndarray) -> np.ndarray:
         """Network inputs of raw windows (N, W, F) in dataset units: encoded, then standardised."""
         return self.standardiser.transform(self.window.encode(features))
 
     def predict_raw(self, features: np.ndarray) -> np.ndarray:
         """Probabilities (N, classes) of raw windows (N, W, F) in dataset units (an ensemble's mean),
-        PREDICT_CHUNK_WINDOWS at a time: each window's inputs are its own, and a whole recording's
+        :attr:`chunk_windows` at a time: each window's inputs are its own, and a whole recording's
         encoded and standardised copies (float64 on the way) would cost gigabytes at 4M rows."""
-        if len(features) > PREDICT_CHUNK_WINDOWS:
-            chunks = range(0, len(features), PREDICT_CHUNK_WINDOWS)
-            return np.concatenate([self.predict_raw(features[start : start + PREDICT_CHUNK_WINDOWS]) for start in chunks])
+        chunk = self.chunk_windows
+        if len(features) > chunk:
+            return np.concatenate([self.predict_raw(features[start : start + chunk]) for start in range(0, len(features), chunk)])
         # The members share the window (checked on load), so the encoding is built once for all of
         # them; each standardises it with its own statistics. The members then run one after another:
         # their weights stacked into one batched product were slower on the CPU (3 tanh LSTMs of 32
@@ -196,10 +207,15 @@ class IntentModel:
             raise ModelFileError(
                 f"Model config {folder / CONFIG_FILE} has {architecture.num_classes} output classes (expected {len(MANEUVER_CLASSES)})."
             )
-        if len(standardiser.mean) != architecture.input_size or len(window.input_names) != architecture.input_size:
+        if (
+            len(standardiser.mean) != architecture.features
+            or len(window.input_names) != architecture.features
+            or standardiser.bins != architecture.input_bins
+        ):
             raise ModelFileError(
                 f"Model config {folder / CONFIG_FILE} is inconsistent: {len(window.input_names)} inputs, "
-                f"{len(standardiser.mean)} normalisation values, input size {architecture.input_size}."
+                f"{len(standardiser.mean)} normalisation values with {standardiser.bins} bins each, input size "
+                f"{architecture.input_size} with {architecture.input_bins} bins."
             )
         if "features" in config and list(config["features"]) != list(window.columns):
             raise ModelFileError(

@@ -39,7 +39,11 @@ class ModelConfig:
     With ``exit_mask``, ``mask_inputs`` are the inputs (one per class, in MANEUVER_CLASSES' order)
     that say whether an exit road lies that way: 0 or 1, passed to the network unstandardised
     (:meth:`intent_core.model.windows.Standardiser.fit`'s ``raw_columns``). The LSTM does not read
-    them; they mask the head's logits at the window's last frame."""
+    them; they mask the head's logits at the window's last frame.
+
+    With ``input_bins`` B, the inputs are the F standardised features, then B piecewise-linear bins
+    of each in turn (:meth:`intent_core.model.windows.Standardiser.transform`): input_size is
+    F * (1 + B), and ``mask_inputs`` index the first F (their bins stay out of the LSTM too)."""
 
     input_size: int
     layers: int = 3
@@ -49,6 +53,7 @@ class ModelConfig:
     dropout: float = 0.0
     l2: float = 0.0
     exit_mask: bool = False
+    input_bins: int = 0
     num_classes: int = len(MANEUVER_CLASSES)
     mask_inputs: tuple[int, ...] = ()
 
@@ -63,12 +68,16 @@ class ModelConfig:
         ):
             raise ValueError(f"mask_inputs must be a list of input indices, got {self.mask_inputs!r}")
         object.__setattr__(self, "mask_inputs", tuple(self.mask_inputs))
+        if self.input_size % (1 + self.input_bins):
+            raise ValueError(
+                f"input_size must be the features times {1 + self.input_bins} (input_bins {self.input_bins}), got {self.input_size}"
+            )
         wanted = self.num_classes if self.exit_mask else 0
         if (
             len(self.mask_inputs) != wanted
             or len(set(self.mask_inputs)) != len(self.mask_inputs)
-            or not all(0 <= i < self.input_size for i in self.mask_inputs)
-            or self.input_size - len(self.mask_inputs) < 1
+            or not all(0 <= i < self.features for i in self.mask_inputs)
+            or self.features - len(self.mask_inputs) < 1
         ):
             raise ValueError(
                 f"mask_inputs must be {wanted} distinct indices of the {self.input_size} inputs (exit_mask {self.exit_mask}), "
@@ -89,7 +98,19 @@ class ModelConfig:
                     f"and the inputs have no {', '.join(missing)}"
                 )
             mask_inputs = tuple(input_names.index(name) for name in wanted)
-        return cls(input_size=len(input_names), **architecture.to_dict(), mask_inputs=mask_inputs)
+        return cls(input_size=len(input_names) * (1 + architecture.input_bins), **architecture.to_dict(), mask_inputs=mask_inputs)
+
+    @property
+    def features(self) -> int:
+        """The window's features F (the inputs without their bins)."""
+        return self.input_size // (1 + self.input_bins)
+
+    def kept_inputs(self) -> list[int]:
+        """The inputs the LSTM reads: all but ``mask_inputs`` and their bins."""
+        masked = set(self.mask_inputs)
+        bins = self.input_bins
+        kept = [index for index in range(self.features) if index not in masked]
+        return kept + [self.features + index * bins + step for index in kept for step in range(bins)]
 
     @property
     def architecture(self) -> ArchitectureConfig:
@@ -320,7 +341,7 @@ class IntentLSTM(nn.Module):
         self.config = config
         self.layers = nn.ModuleList()
         self.norms = nn.ModuleList()
-        kept = [index for index in range(config.input_size) if index not in config.mask_inputs]
+        kept = config.kept_inputs()
         # Buffers, not weights: they follow the network to its device and stay out of its file.
         self.register_buffer("kept_inputs", torch.tensor(kept, dtype=torch.long), persistent=False)
         self.register_buffer("mask_inputs", torch.tensor(config.mask_inputs, dtype=torch.long), persistent=False)

@@ -55,12 +55,12 @@ PRESETS: Final[dict[str, Preset]] = {
         summary=(
             "for junctions it never saw: no absolute position or heading, only the vehicle-frame motion, where the vehicle is "
             "on its entry road and which ways lead out (from the location's roadmap), through the training quantiles (values beyond "
-            "them saturate); 1.6 s windows every 0.32 s; one tanh LSTM layer of 32 units, Adam 0.002 with a cosine schedule, "
-            "batch 64, early stopping on the validation macro-F1; the mean of 3 seeds"
+            "them saturate, and each also cut into 8 bins of them); 1.6 s windows every 0.32 s; one tanh LSTM layer of 32 units, "
+            "Adam 0.002 with a cosine schedule, batch 64, early stopping on the validation macro-F1; the mean of 3 seeds"
         ),
         settings=ModelSettings(
             window=WindowConfig(feature_set="entry", encoding=ENCODING_JUNCTION, window_frames=40, stride_frames=8),
-            architecture=ArchitectureConfig(layers=1, units=32, activation="tanh", dropout=0.1),
+            architecture=ArchitectureConfig(layers=1, units=32, activation="tanh", dropout=0.1, input_bins=8),
             training=TrainConfig(
                 epochs=30,
                 batch_size=64,

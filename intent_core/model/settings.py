@@ -52,7 +52,9 @@ PAPER_FRAME_RATE_HZ: Final[float] = 25.0
 # cannot make the app allocate gigabytes before the weights are even read.
 MAX_LAYERS: Final[int] = 8
 MAX_UNITS: Final[int] = 1024
-MAX_INPUT_SIZE: Final[int] = 64
+MAX_INPUT_SIZE: Final[int] = 1024
+"""The network's inputs at most: the window's features, times 1 + ``input_bins`` with binned inputs."""
+MAX_INPUT_BINS: Final[int] = 32
 MAX_ENSEMBLE: Final[int] = 8
 MAX_FRAME_RATE_HZ: Final[float] = 1000.0
 MIN_FRAME_RATE_HZ: Final[float] = 0.1
@@ -330,6 +332,11 @@ class ArchitectureConfig:
         label="Mask maneuvers without an exit",
         help="junction inputs only: the LSTM does not read which exits there are; a maneuver with no exit road that way gets no probability",
     )
+    input_bins: int = setting(
+        0, label="Input bins (quantile inputs)", minimum=0, maximum=MAX_INPUT_BINS,
+        help="with the quantile normalisation: each input also as N piecewise-linear bins of its training quantiles, "
+        "thresholds the network reads as trees split on them (0 = off)",
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         check_bounds(self)
@@ -442,6 +449,13 @@ class ModelSettings:
     window: WindowConfig = field(default_factory=WindowConfig)
     architecture: ArchitectureConfig = field(default_factory=ArchitectureConfig)
     training: TrainConfig = field(default_factory=TrainConfig)
+
+    def __post_init__(self) -> None:
+        # The one rule across parts: the bins are cut from the quantiles the normalisation fits.
+        if self.architecture.input_bins and self.training.normalisation != NORMALISATION_QUANTILE:
+            raise ValueError(
+                f"input_bins needs the quantile normalisation (--normalisation {NORMALISATION_QUANTILE}), got {self.training.normalisation}"
+            )
 
     def with_values(self, values: dict[str, Any]) -> ModelSettings:
         """These settings with some changed by name (any part; see :func:`split_by_part`)."""

@@ -159,7 +159,9 @@ def train_model(
         raise ValueError("No training windows: the training recordings have no labelled straight/left/right tracks.")
     seed_everything(train_config.seed)
     device = resolve_device(train_config.device)
-    standardiser = Standardiser.fit(train.features, train_config.normalisation, raw_columns=model_config.mask_inputs)
+    standardiser = Standardiser.fit(
+        train.features, train_config.normalisation, raw_columns=model_config.mask_inputs, bins=model_config.input_bins
+    )
     train_inputs = standardiser.transform(train.features)
     val_inputs = standardiser.transform(val.features)
     model = IntentLSTM(model_config).to(device)

@@ -24,6 +24,7 @@ from intent_core.data.recording import Recording, track_runs
 from intent_core.errors import IntentError
 from intent_core.model.features import ENCODING_RAW, MANEUVER_CLASSES
 from intent_core.model.settings import (
+    MAX_INPUT_BINS,
     NORMALISATION_QUANTILE,
     NORMALISATION_STANDARD,
     NORMALISATIONS,
@@ -242,19 +243,30 @@ _QUANTILE_FIT_ROWS: Final[int] = 1_000_000
 class Standardiser:
     """Per-feature mean and standard deviation, fitted on training windows only; with
     ``quantiles`` (F rows of Q ascending values) each feature is first mapped onto [0, 1] through
-    them (:data:`NORMALISATION_QUANTILE`) and the mean and deviation are those of the mapped values."""
+    them (:data:`NORMALISATION_QUANTILE`) and the mean and deviation are those of the mapped values.
+    With ``bins`` B as well, each feature's level u in [0, 1] is also cut into B piecewise-linear
+    bins, ``clip(B * u - b, 0, 1)`` for b = 0..B-1 (Gorishniy et al., "On Embeddings for Numerical
+    Features in Tabular Deep Learning", NeurIPS 2022): at the training quantiles b / B, the places a
+    tree would split, each bin turns on, so a network reads a threshold without learning one from a
+    single scalar (it had learnt junction-specific mixes of the raw values instead)."""
 
     mean: tuple[float, ...]
     std: tuple[float, ...]
     quantiles: tuple[tuple[float, ...], ...] = ()
+    bins: int = 0
 
     @classmethod
-    def fit(cls, features: np.ndarray, normalisation: str = NORMALISATION_STANDARD, raw_columns: tuple[int, ...] = ()) -> Standardiser:
+    def fit(
+        cls, features: np.ndarray, normalisation: str = NORMALISATION_STANDARD, raw_columns: tuple[int, ...] = (), bins: int = 0
+    ) -> Standardiser:
         """Fit on (N, W, F) windows; a constant feature gets std 1 so it maps to 0. The features
         ``raw_columns`` (values in [0, 1], such as the exits' presence that ``exit_mask`` reads)
-        pass unchanged: mean 0, std 1 and, with quantiles, the identity's."""
+        pass unchanged: mean 0, std 1 and, with quantiles, the identity's. ``bins`` needs the
+        quantile normalisation."""
         if normalisation not in NORMALISATIONS:
             raise ValueError(f"Unknown normalisation {normalisation!r} (expected one of {', '.join(NORMALISATIONS)}).")
+        if bins and normalisation != NORMALISATION_QUANTILE:
+            raise ValueError(f"Input bins need the quantile normalisation, got {normalisation!r}.")
         raw = list(raw_columns)
         flat = features.reshape(-1, features.shape[-1]).astype(np.float64)
         quantiles: tuple[tuple[float, ...], ...] = ()
@@ -268,7 +280,12 @@ class Standardiser:
         std = flat.std(axis=0) if len(flat) else np.ones(features.shape[-1])
         std = np.where(std > 1e-9, std, 1.0)
         mean[raw], std[raw] = 0.0, 1.0
-        return cls(mean=tuple(float(m) for m in mean), std=tuple(float(s) for s in std), quantiles=quantiles)
+        return cls(mean=tuple(float(m) for m in mean), std=tuple(float(s) for s in std), quantiles=quantiles, bins=bins if quantiles else 0)
+
+    @property
+    def width(self) -> int:
+        """The inputs :meth:`transform` gives: F, times 1 + ``bins``."""
+        return len(self.mean) * (1 + self.bins)
 
     @cached_property
     def _steps(self) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -281,18 +298,38 @@ class Standardiser:
         return NORMALISATION_QUANTILE if self.quantiles else NORMALISATION_STANDARD
 
     def transform(self, features: np.ndarray) -> np.ndarray:
-        """Standardised copies (float32) of features (..., F)."""
+        """Standardised copies (float32) of features (..., F): (..., F * (1 + bins)), the F
+        standardised features and then, with ``bins``, each feature's bins in turn, centred on 0
+        (-1 off, 1 on)."""
         if self.quantiles:
             features = _through_quantiles(features, self._steps)
         mean = np.asarray(self.mean, dtype=np.float32)
         std = np.asarray(self.std, dtype=np.float32)
-        return ((features - mean) / std).astype(np.float32)
+        if not self.bins:
+            return ((features - mean) / std).astype(np.float32)
+        count = len(self.mean)
+        inputs = np.empty((*features.shape[:-1], count * (1 + self.bins)), dtype=np.float32)
+        inputs[..., :count] = (features - mean) / std
+        # 2 * clip(B*u - b, 0, 1) - 1 as clip(2B*u - (2b + 1), -1, 1), written into the output over
+        # rows of F*B values (a broadcast over rows of B was 3.5x slower: numpy's inner loops were 8 long).
+        binned = inputs[..., count:]
+        repeated = np.repeat(np.asarray(features, dtype=np.float32) * np.float32(2 * self.bins), self.bins, axis=-1)
+        np.subtract(repeated, self._bin_offsets, out=binned)
+        np.clip(binned, -1.0, 1.0, out=binned)
+        return inputs
+
+    @cached_property
+    def _bin_offsets(self) -> np.ndarray:
+        """2b + 1 for each feature's bins b = 0..B-1 in turn: (F * B,)."""
+        return np.tile(2 * np.arange(self.bins, dtype=np.float32) + 1, len(self.mean))
 
     def to_dict(self) -> dict[str, Any]:
         """config.json's ``normalisation`` (``quantiles`` only when it has them)."""
         data: dict[str, Any] = {"mean": list(self.mean), "std": list(self.std)}
         if self.quantiles:
             data["quantiles"] = [list(row) for row in self.quantiles]
+        if self.bins:
+            data["bins"] = self.bins
         return data
 
     @classmethod
@@ -320,7 +357,10 @@ class Standardiser:
                     f"normalisation's quantiles must be {len(mean)} rows (one per feature) of 2 to {MAX_QUANTILE_POINTS} "
                     "finite, ascending values"
                 )
-        return cls(mean=mean, std=std, quantiles=quantiles)
+        bins = data.get("bins", 0)
+        if isinstance(bins, bool) or not isinstance(bins, int) or not 0 <= bins <= MAX_INPUT_BINS or (bins and not quantiles):
+            raise ValueError(f"normalisation's bins must be an integer from 0 to {MAX_INPUT_BINS}, and need quantiles, got {bins!r}")
+        return cls(mean=mean, std=std, quantiles=quantiles, bins=bins)
 
 
 def _quantile_steps(table: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:

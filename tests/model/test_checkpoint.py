@@ -40,6 +40,29 @@ def test_a_quantile_normalised_model_round_trips_and_predicts_the_same(tmp_path:
     np.testing.assert_allclose(loaded.predict_raw(windows), model.predict_raw(windows), atol=1e-6)
 
 
+def test_a_model_with_binned_inputs_round_trips_and_a_mismatch_of_its_bins_is_refused(tmp_path: Path) -> None:
+    """#28: the bins live in the normalisation (cut from its quantiles) and in the architecture (its
+    input size); a config whose two disagree is refused in one sentence."""
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    train = rng.exponential(5.0, size=(50, 20, 5)).astype(np.float32)
+    network = IntentLSTM(ModelConfig(input_size=5 * 4, layers=1, units=8, input_bins=3)).eval()
+    standardiser = Standardiser.fit(train, "quantile", bins=3)
+    model = IntentModel(network=network, window=WindowConfig(feature_set="5"), standardiser=standardiser, training=TrainConfig())
+    model.save(tmp_path / "m")
+    loaded = IntentModel.load(tmp_path / "m")
+    assert loaded.standardiser.bins == 3 and loaded.architecture.input_bins == 3
+    windows = rng.exponential(8.0, size=(6, 20, 5)).astype(np.float32)
+    np.testing.assert_allclose(loaded.predict_raw(windows), model.predict_raw(windows), atol=1e-6)
+    config = json.loads((tmp_path / "m" / "config.json").read_text())
+    config["normalisation"]["bins"] = 2
+    (tmp_path / "m" / "config.json").write_text(json.dumps(config))
+    with pytest.raises(
+        ModelFileError, match=r"inconsistent: 5 inputs, 5 normalisation values with 2 bins each, input size 20 with 3 bins\."
+    ):
+        IntentModel.load(tmp_path / "m")
+
+
 def test_an_exit_masked_model_round_trips_and_masks_the_same(tmp_path: Path) -> None:
     """#28: the transfer preset's network with ``--exit-mask`` (its exits unstandardised, masking its
     head) saved and loaded."""
@@ -55,7 +78,7 @@ def test_an_exit_masked_model_round_trips_and_masks_the_same(tmp_path: Path) -> 
     raw = rng.normal(0.0, 3.0, size=(40, window.window_frames, len(window.columns))).astype(np.float32)
     for index in config.mask_inputs:  # the encoded junction columns keep their names and places
         raw[:, :, window.columns.index(names[index])] = rng.integers(0, 2, size=(40, 1))
-    standardiser = Standardiser.fit(window.encode(raw), "quantile", raw_columns=config.mask_inputs)
+    standardiser = Standardiser.fit(window.encode(raw), "quantile", raw_columns=config.mask_inputs, bins=config.input_bins)
     model = IntentModel(network=IntentLSTM(config).eval(), window=window, standardiser=standardiser, training=settings.training)
     model.save(tmp_path / "m")
     loaded = IntentModel.load(tmp_path / "m")
@@ -79,6 +102,23 @@ def test_predictions_in_chunks_are_the_predictions_at_once(tmp_path: Path, monke
     monkeypatch.setattr(checkpoint, "PREDICT_CHUNK_WINDOWS", 4)
     np.testing.assert_allclose(model.predict_raw(windows), at_once, atol=1e-6)
     assert model.predict_raw(windows[:0]).shape == (0, 3)
+    # A wide input gets fewer windows a chunk: 3 windows of 20 frames x 5 inputs in float32 are 1,200 bytes.
+    monkeypatch.setattr(checkpoint, "PREDICT_CHUNK_WINDOWS", 1024)
+    monkeypatch.setattr(checkpoint, "PREDICT_CHUNK_BYTES", 1_300)
+    assert (model.window.window_frames, model.architecture.input_size, model.chunk_windows) == (20, 5, 3)
+    calls = []
+    original = WindowConfig.encode
+    monkeypatch.setattr(WindowConfig, "encode", lambda self, features: calls.append(len(features)) or original(self, features))
+    np.testing.assert_allclose(model.predict_raw(windows), at_once, atol=1e-6)
+    assert calls == [3] * 7 + [2]
+
+
+def test_the_shipped_models_chunks_keep_its_inputs_near_the_bound() -> None:
+    """The transfer preset's 99 inputs (11 with 8 bins each) over 40 frames: 264 windows a chunk, not 1,024."""
+    from intent_core.workspace import SHIPPED_MODELS_DIR
+
+    model = IntentModel.load(SHIPPED_MODELS_DIR / "intent-base")
+    assert (model.window.window_frames, model.architecture.input_size, model.chunk_windows) == (40, 99, 4 * 1024 * 1024 // (4 * 40 * 99))
 
 
 def test_an_ensemble_encodes_its_windows_once_and_averages_its_members(tmp_path: Path, monkeypatch) -> None:

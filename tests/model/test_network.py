@@ -119,3 +119,28 @@ def test_the_exit_mask_needs_the_exits_among_the_inputs() -> None:
     with pytest.raises(ValueError, match="mask_inputs must be a list"):
         ModelConfig(input_size=5, exit_mask=True, mask_inputs=("a", 1, 2))  # type: ignore[arg-type]
     assert ModelConfig.from_dict({"input_size": 5, "exit_mask": True, "mask_inputs": [3, 1, 4]}).mask_inputs == (3, 1, 4)
+
+
+def test_binned_inputs_widen_the_network_and_the_exit_mask_keeps_their_bins_out_of_the_lstm() -> None:
+    """#28: with ``input_bins`` B the inputs are the F features and then B bins of each in turn; the
+    exits the mask reads stay out of the LSTM with their bins."""
+    from intent_core.model.settings import ArchitectureConfig, ModelSettings, TrainConfig
+
+    config = ModelConfig.of(ArchitectureConfig(layers=1, units=8, activation="tanh", input_bins=2), NAMES_WITH_EXITS)
+    assert (config.input_size, config.features, len(config.kept_inputs())) == (15, 5, 15)
+    masked = ModelConfig.of(ArchitectureConfig(layers=1, units=8, activation="tanh", exit_mask=True, input_bins=2), NAMES_WITH_EXITS)
+    # speed (0) and turn (2) and their bins: speed's at 5, 6 and turn's at 9, 10.
+    assert masked.mask_inputs == (3, 1, 4) and masked.kept_inputs() == [0, 2, 5, 6, 9, 10]
+    torch.manual_seed(0)
+    network = IntentLSTM(masked).eval()
+    inputs = torch.randn(16, 6, 15)
+    changed = inputs.clone()
+    changed[:, :-1, [1, 3, 4, 7, 8, 11, 12, 13, 14]] += 5.0  # the exits and their bins, before the last frame
+    with torch.no_grad():
+        torch.testing.assert_close(network(changed), network(inputs))
+        changed[:, :, 5] += 5.0  # a bin of speed is read
+        assert not torch.allclose(network(changed), network(inputs))
+    with pytest.raises(ValueError, match="input_size must be the features times 3"):
+        ModelConfig(input_size=7, input_bins=2)
+    with pytest.raises(ValueError, match="input_bins needs the quantile normalisation"):
+        ModelSettings(architecture=ArchitectureConfig(input_bins=4), training=TrainConfig(normalisation="standard"))

@@ -184,6 +184,35 @@ def test_quantile_normalisation_keeps_a_two_valued_feature_two_valued_and_orders
     assert constant.transform(np.full((1, 1, 1), 7.0, dtype=np.float32)).ravel().tolist() == [0.0]
 
 
+def test_input_bins_cut_each_quantile_level_into_piecewise_linear_steps() -> None:
+    """#28: with ``bins`` B each feature's level u in [0, 1] also becomes B inputs min(max(B*u - b, 0), 1),
+    centred to [-1, 1]. Training values 0..100 (uniform): the level of 30 is 0.3, so with 4 bins the
+    first is full, the second 0.2 of the way, the last two off."""
+    train = np.stack([np.linspace(0.0, 100.0, 10_001), np.linspace(-5.0, 5.0, 10_001)], axis=1).reshape(-1, 1, 2)
+    standardiser = Standardiser.fit(train, "quantile", bins=4)
+    assert standardiser.width == 10
+    probe = np.array([[30.0, -5.0], [100.0, 2.5], [250.0, 0.0]]).reshape(-1, 1, 2)
+    out = standardiser.transform(probe).reshape(3, 10)
+    levels = np.array([[0.3, 0.0], [1.0, 0.75], [1.0, 0.5]])
+    np.testing.assert_allclose(out[:, :2], (levels - 0.5) / np.sqrt(1 / 12), atol=1e-3)  # the standardised features first
+    steps = {0.3: [1, 0.2, 0, 0], 0.0: [0, 0, 0, 0], 1.0: [1, 1, 1, 1], 0.75: [1, 1, 1, 0], 0.5: [1, 1, 0, 0]}
+    expected = np.array([steps[a] + steps[b] for a, b in levels.tolist()]) * 2 - 1
+    np.testing.assert_allclose(out[:, 2:], expected, atol=1e-3)
+    assert out.dtype == np.float32
+    again = Standardiser.from_dict(standardiser.to_dict())
+    assert again == standardiser and standardiser.to_dict()["bins"] == 4
+    np.testing.assert_array_equal(again.transform(probe), standardiser.transform(probe))
+    assert "bins" not in Standardiser.fit(train, "quantile").to_dict()
+    with pytest.raises(ValueError, match="Input bins need the quantile normalisation"):
+        Standardiser.fit(train, "standard", bins=4)
+    quantiles = standardiser.to_dict()["quantiles"][:1]
+    for bins in (33, -1, "4", True):
+        with pytest.raises(ValueError, match="bins must be an integer from 0 to 32"):
+            Standardiser.from_dict({"mean": [0.0], "std": [1.0], "quantiles": quantiles, "bins": bins})
+    with pytest.raises(ValueError, match="need quantiles"):
+        Standardiser.from_dict({"mean": [0.0], "std": [1.0], "bins": 4})
+
+
 @pytest.mark.parametrize(
     ("quantiles", "message"),
     [
