@@ -80,7 +80,7 @@ class ModelConfig:
             or self.features - len(self.mask_inputs) < 1
         ):
             raise ValueError(
-                f"mask_inputs must be {wanted} distinct indices of the {self.input_size} inputs (exit_mask {self.exit_mask}), "
+                f"mask_inputs must be {wanted} distinct indices of the {self.features} features (exit_mask {self.exit_mask}), "
                 f"leaving the LSTM at least one, got {list(self.mask_inputs)}"
             )
 

@@ -282,11 +282,6 @@ class Standardiser:
         mean[raw], std[raw] = 0.0, 1.0
         return cls(mean=tuple(float(m) for m in mean), std=tuple(float(s) for s in std), quantiles=quantiles, bins=bins if quantiles else 0)
 
-    @property
-    def width(self) -> int:
-        """The inputs :meth:`transform` gives: F, times 1 + ``bins``."""
-        return len(self.mean) * (1 + self.bins)
-
     @cached_property
     def _steps(self) -> list[tuple[np.ndarray, np.ndarray]]:
         # Once per standardiser, not on every transform (playback transforms every stretch).

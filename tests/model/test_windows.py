@@ -190,9 +190,10 @@ def test_input_bins_cut_each_quantile_level_into_piecewise_linear_steps() -> Non
     first is full, the second 0.2 of the way, the last two off."""
     train = np.stack([np.linspace(0.0, 100.0, 10_001), np.linspace(-5.0, 5.0, 10_001)], axis=1).reshape(-1, 1, 2)
     standardiser = Standardiser.fit(train, "quantile", bins=4)
-    assert standardiser.width == 10
     probe = np.array([[30.0, -5.0], [100.0, 2.5], [250.0, 0.0]]).reshape(-1, 1, 2)
-    out = standardiser.transform(probe).reshape(3, 10)
+    out = standardiser.transform(probe)
+    assert out.shape == (3, 1, 2 * (1 + 4))
+    out = out.reshape(3, 10)
     levels = np.array([[0.3, 0.0], [1.0, 0.75], [1.0, 0.5]])
     np.testing.assert_allclose(out[:, :2], (levels - 0.5) / np.sqrt(1 / 12), atol=1e-3)  # the standardised features first
     steps = {0.3: [1, 0.2, 0, 0], 0.0: [0, 0, 0, 0], 1.0: [1, 1, 1, 1], 0.75: [1, 1, 1, 0], 0.5: [1, 1, 0, 0]}
