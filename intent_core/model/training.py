@@ -157,6 +157,10 @@ def train_model(
     loss; validation and early stopping keep the true labels."""
     if len(train) == 0:
         raise ValueError("No training windows: the training recordings have no labelled straight/left/right tracks.")
+    if targets is not None and targets.shape != (len(train), model_config.num_classes):
+        raise ValueError(
+            f"targets have shape {targets.shape}; expected ({len(train)}, {model_config.num_classes}), one row per training window"
+        )
     seed_everything(train_config.seed)
     device = resolve_device(train_config.device)
     standardiser = Standardiser.fit(
@@ -179,10 +183,6 @@ def train_model(
     generator = torch.Generator().manual_seed(train_config.seed)
     inputs_tensor = torch.from_numpy(train_inputs)
     labels_tensor = torch.from_numpy(train.label.astype(np.int64))
-    if targets is not None and targets.shape != (len(train), model_config.num_classes):
-        raise ValueError(
-            f"targets have shape {targets.shape}; expected ({len(train)}, {model_config.num_classes}), one row per training window"
-        )
     # CrossEntropyLoss takes class indices or, as here, class probabilities.
     targets_tensor = labels_tensor if targets is None else torch.from_numpy(targets.astype(np.float32))
     batches = math.ceil(len(train) / train_config.batch_size)
