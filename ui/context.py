@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import hashlib
 import logging
 import sqlite3
 import sys
@@ -16,7 +17,7 @@ import pandas as pd
 import streamlit as st
 
 from intent_core.data import Recording, RecordingSource, detect_dataset, find_recordings, get_adapter, load_source
-from intent_core.data.cache import file_stats
+from intent_core.data.cache import file_stats, folder_signature
 from intent_core.data.registry import dataset_names
 from intent_core.errors import IntentError
 from intent_core.labelling import LabelResult
@@ -73,25 +74,70 @@ class StudioContext:
 
     def find_source(self, key: str) -> RecordingSource:
         """The data folder's recording with file prefix ``key``."""
-        return next(s for s in find_recordings(self.data_dir, self.dataset) if s.key == key)
+        return next(s for s in folder_listing(self.data_dir, self.dataset).sources if s.key == key)
 
 
 def _mtime(path: Path | None) -> float:
     return path.stat().st_mtime if path is not None and path.exists() else 0.0
 
 
-@st.cache_data(show_spinner=False)
-def recording_list(folder: str, dataset: str | None) -> tuple[pd.DataFrame, list[str]]:
-    """One row per recording (from its small meta file only), and one message per unreadable one."""
+@dataclass(frozen=True)
+class FolderListing:
+    """What the sidebar shows of a data folder: the dataset detected in it (None when none is),
+    its recordings (``sources``, and one row each from its small meta file: key, recordingId,
+    location, duration_s), one message per unreadable recording, or the one sentence that says
+    why the folder gives none (``error``)."""
+
+    detected: str | None
+    sources: tuple[RecordingSource, ...]
+    recordings: pd.DataFrame
+    problems: tuple[str, ...]
+    error: str | None = None
+
+
+RECORDING_LIST_COLUMNS: Final[list[str]] = ["key", "recordingId", "location", "duration_s"]
+
+
+@st.cache_data(show_spinner=False, max_entries=32)
+def _folder_listing(folder: str, dataset: str | None, signature_digest: str) -> FolderListing:
+    del signature_digest  # the cache's key: the folder as it is now
+    try:
+        detected: str | None = detect_dataset(folder)
+    except (IntentError, ValueError):
+        detected = None
+    try:
+        sources = tuple(find_recordings(folder, dataset))
+    except (IntentError, ValueError) as error:
+        return FolderListing(detected, (), pd.DataFrame(columns=RECORDING_LIST_COLUMNS), (), str(error))
     rows, problems = [], []
-    for source in find_recordings(folder, dataset):
+    for source in sources:
         try:
             meta = get_adapter(source.dataset).read_meta(source)
         except IntentError as error:
             problems.append(f"Recording {source.key}: {error}")
             continue
         rows.append({"key": source.key, "recordingId": meta.recording_id, "location": meta.location_id, "duration_s": meta.duration_s})
-    return pd.DataFrame(rows, columns=["key", "recordingId", "location", "duration_s"]), problems
+    return FolderListing(detected, sources, pd.DataFrame(rows, columns=RECORDING_LIST_COLUMNS), tuple(problems))
+
+
+def folder_listing(folder: Path | str, dataset: str | None) -> FolderListing:
+    """The data folder's :class:`FolderListing` for ``dataset`` (None: the detected one), read
+    again only when the folder changed (:func:`~intent_core.data.cache.folder_signature`): a
+    recording copied in while the app runs shows up at the next run, and a run of an unchanged
+    folder costs a few stats instead of detecting and listing it again (60-80 ms of every run of
+    every page on the sample, on 2 cores)."""
+    # One string to hash: Streamlit's hasher walks a tuple element by element (5 ms a call here).
+    digest = hashlib.sha1(repr(folder_signature(folder)).encode()).hexdigest()
+    return _folder_listing(str(folder), dataset, digest)
+
+
+def recording_list(folder: str, dataset: str | None) -> tuple[pd.DataFrame, list[str]]:
+    """One row per recording (from its small meta file only), and one message per unreadable one;
+    the folder's one-sentence IntentError when it gives no recordings."""
+    listing = folder_listing(folder, dataset)
+    if listing.error is not None:
+        raise IntentError(listing.error)
+    return listing.recordings, list(listing.problems)
 
 
 def _format_recording(row: pd.Series) -> str:
@@ -106,10 +152,7 @@ def _dataset_ui(data_dir: Path) -> str | None:
     names = [AUTO_DATASET, *dataset_names()]
     if st.session_state[state.DATASET] not in names:
         state.set_kept(state.DATASET, AUTO_DATASET)
-    try:
-        detected = detect_dataset(data_dir)
-    except IntentError:
-        detected = None
+    detected = folder_listing(data_dir, None).detected
     st.selectbox(
         "Dataset", names, key=state.DATASET, on_change=state.keep, args=(state.DATASET,),
         format_func=lambda name: f"detect ({get_adapter(detected).title if detected else 'none found'})" if name == AUTO_DATASET else get_adapter(name).title,
@@ -189,7 +232,7 @@ def sidebar() -> StudioContext:
             key = st.selectbox(
                 "Recording", keys, key=state.RECORDING, format_func=labels.get, on_change=state.keep, args=(state.RECORDING,)
             )
-            source = next(s for s in find_recordings(data_dir, dataset) if s.key == key)
+            source = next(s for s in folder_listing(data_dir, dataset).sources if s.key == key)
         st.text_input(
             "Annotator", key=state.ANNOTATOR, placeholder="your name", on_change=_keep_annotator,
             help="Stored with every label decision you make, and kept in the page's address (bookmark it).",

@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,6 +30,12 @@ if TYPE_CHECKING:
     from intent_core.data.adapter import RecordingSource
 
 CACHE_COMPRESSION: Final[str] = "lz4"
+FOLDER_SIGNATURE_DEPTH: Final[int] = 2
+"""The deepest subfolder :func:`folder_signature` looks into: inD's files lie in the folder itself,
+INTERACTION's in a subfolder two levels down (``recorded_trackfiles/<scenario>/vehicle_tracks_000.csv``)."""
+FOLDER_SIGNATURE_MAX_ENTRIES: Final[int] = 4096
+"""Entries :func:`folder_signature` stats at most: a data folder pointed at a home folder costs
+milliseconds, not seconds (what lies past them goes unnoticed until the server restarts)."""
 
 
 @dataclass
@@ -61,6 +68,38 @@ def file_stats(source: RecordingSource) -> dict[str, list[int]]:
         else:
             stats[kind] = [stat.st_size, stat.st_mtime_ns]
     return stats
+
+
+def folder_signature(folder: Path | str) -> tuple[tuple[str, int, int], ...]:
+    """What changes when recordings are added to ``folder``, removed, renamed or rewritten: the
+    (relative path, size, modification time in ns) of the folder and of every entry in it and in
+    its subfolders down to :data:`FOLDER_SIGNATURE_DEPTH` levels, sorted; ``(("", -1, -1),)`` for
+    a folder that cannot be read. A cache keyed on it lists the folder again only when it changed."""
+    root = Path(folder)
+    try:
+        stat = root.stat()
+    except OSError:
+        return (("", -1, -1),)
+    entries: list[tuple[str, int, int]] = [("", stat.st_size, stat.st_mtime_ns)]
+    pending = [(str(root), 0)]
+    while pending and len(entries) < FOLDER_SIGNATURE_MAX_ENTRIES:
+        path, depth = pending.pop()
+        try:
+            with os.scandir(path) as found:
+                for entry in found:
+                    if len(entries) >= FOLDER_SIGNATURE_MAX_ENTRIES:
+                        break
+                    try:
+                        entry_stat = entry.stat()
+                        is_dir = entry.is_dir()
+                    except OSError:
+                        continue  # gone since it was listed
+                    entries.append((os.path.relpath(entry.path, root), entry_stat.st_size, entry_stat.st_mtime_ns))
+                    if is_dir and depth < FOLDER_SIGNATURE_DEPTH:
+                        pending.append((entry.path, depth + 1))
+        except OSError:
+            continue  # an unreadable subfolder: the adapter says so if it needs it
+    return tuple(sorted(entries))
 
 
 def fingerprint(source: RecordingSource, version: int) -> dict[str, object]:

@@ -8,8 +8,9 @@ from pathlib import Path
 
 import pandas as pd
 
+from intent_core.data import cache as cache_module
 from intent_core.data import find_recording, interaction
-from intent_core.data.cache import cache_paths
+from intent_core.data.cache import cache_paths, folder_signature
 from intent_core.workspace import Workspace
 
 SCENARIO_FILE = "DR_SMP_Crossing/000"
@@ -80,3 +81,43 @@ def test_a_source_file_that_is_gone_misses_the_cache_and_its_parse_names_it(inte
         assert vehicles.name in str(error)
     else:
         raise AssertionError("a recording whose file is gone loaded from the cache")
+
+
+def test_the_folder_signature_changes_when_a_recording_comes_goes_or_is_rewritten(tmp_path: Path) -> None:
+    folder = tmp_path / "data"
+    folder.mkdir()
+    (folder / "01_tracks.csv").write_text("a\n")
+    before = folder_signature(folder)
+    assert folder_signature(folder) == before  # nothing changed: the same key
+    assert {name for name, _, _ in before} == {"", "01_tracks.csv"}
+    (folder / "02_tracks.csv").write_text("b\n")
+    added = folder_signature(folder)
+    assert added != before and "02_tracks.csv" in {name for name, _, _ in added}
+    (folder / "01_tracks.csv").write_text("a longer file\n")  # rewritten in place: the folder's own time stays
+    assert folder_signature(folder) != added
+    rewritten = folder_signature(folder)
+    (folder / "02_tracks.csv").unlink()
+    assert "02_tracks.csv" not in {name for name, _, _ in folder_signature(folder)} and folder_signature(folder) != rewritten
+
+
+def test_the_folder_signature_looks_two_subfolders_down_and_no_further(tmp_path: Path) -> None:
+    scenario = tmp_path / "recorded_trackfiles" / "DR_USA"  # INTERACTION's layout
+    scenario.mkdir(parents=True)
+    before = folder_signature(tmp_path)
+    (scenario / "vehicle_tracks_000.csv").write_text("x\n")
+    inside = folder_signature(tmp_path)
+    assert os.path.join("recorded_trackfiles", "DR_USA", "vehicle_tracks_000.csv") in {name for name, _, _ in inside}
+    assert inside != before
+    (scenario / "deeper" / "still").mkdir(parents=True)
+    (scenario / "deeper" / "still" / "unlisted.csv").write_text("y\n")
+    names = {name for name, _, _ in folder_signature(tmp_path)}
+    assert os.path.join("recorded_trackfiles", "DR_USA", "deeper") in names  # its own time still counts
+    assert not any("still" in name for name in names)
+
+
+def test_a_missing_folder_has_a_signature_of_its_own_and_a_huge_one_stops_counting(tmp_path: Path, monkeypatch) -> None:
+    assert folder_signature(tmp_path / "missing") == (("", -1, -1),)
+    monkeypatch.setattr(cache_module, "FOLDER_SIGNATURE_MAX_ENTRIES", 5)
+    for index in range(10):
+        (tmp_path / f"{index:02d}_tracks.csv").write_text("z\n")
+    assert len(folder_signature(tmp_path)) == 5

@@ -4,18 +4,20 @@ pages read from."""
 from __future__ import annotations
 
 import logging
+import shutil
 from pathlib import Path
 
 import pytest
 
 from intent_core.data import find_recordings
+from intent_core.errors import IntentError
 from intent_core.roadmap import find_roadmap_path
 from intent_core.workspace import Workspace
 from ui import context
 
 
 def _clear_loaders() -> None:
-    for loader in (context.recording_list, context._load, context._labels, context._scene, context._map_background):
+    for loader in (context._folder_listing, context._load, context._labels, context._scene, context._map_background):
         loader.clear()
 
 
@@ -71,3 +73,30 @@ def test_a_broken_first_recording_is_left_to_the_page(recording_copy: Path, work
     tracks.write_text(tracks.read_text().splitlines()[0].replace("xCenter", "xCentre") + "\n1,2,3\n")
     problem = context.warm_first_recording(["--data", str(recording_copy)])
     assert problem and "07_tracks.csv" in problem
+
+
+def test_a_recording_copied_in_while_the_app_runs_is_listed_and_an_unchanged_folder_is_not_listed_again(
+    recording_copy: Path, small_dataset_dir: Path, monkeypatch: pytest.MonkeyPatch, fresh_loaders
+) -> None:
+    listing = context.folder_listing(recording_copy, None)
+    assert listing.detected == "ind" and [s.key for s in listing.sources] == ["07"]
+    assert listing.recordings["key"].tolist() == ["07"] and listing.error is None
+    listed = []
+    real_find = context.find_recordings
+    monkeypatch.setattr(context, "find_recordings", lambda *args: listed.append(args) or real_find(*args))
+    for _ in range(3):
+        assert context.recording_list(str(recording_copy), None)[0]["key"].tolist() == ["07"]
+    assert listed == []  # the same folder: from the cache
+    for path in small_dataset_dir.glob("08_*"):
+        shutil.copy(path, recording_copy / path.name)
+    recordings, problems = context.recording_list(str(recording_copy), None)
+    assert recordings["key"].tolist() == ["07", "08"] and problems == [] and len(listed) == 1
+    assert recordings.set_index("key").loc["08", "location"] == 102
+
+
+def test_a_folder_that_gives_no_recordings_keeps_its_one_sentence(tmp_path: Path, fresh_loaders) -> None:
+    missing = tmp_path / "nowhere"
+    listing = context.folder_listing(missing, None)
+    assert listing.detected is None and listing.sources == () and listing.error and str(missing) in listing.error
+    with pytest.raises(IntentError, match="nowhere"):
+        context.recording_list(str(missing), None)
