@@ -48,6 +48,8 @@ FILE_KINDS: Final[tuple[str, ...]] = ("recordingMeta", "tracksMeta", "tracks")
 BACKGROUND_KIND: Final[str] = "background"
 _FILE_PATTERN: Final[re.Pattern[str]] = re.compile(r"^(\d{2})_(recordingMeta|tracksMeta|tracks)\.csv$")
 _CACHE_FORMAT_VERSION: Final[int] = 4
+DOWNLOAD_DATA_FOLDER: Final[str] = "data"
+"""Where a levelX download (``inD-dataset-v1.0/``) keeps its recordings, beside ``maps/``."""
 """inD's entries in the shared parse cache (:mod:`intent_core.data.cache`; 4: that cache's layout)."""
 # Plausible bounds: inD records at 25 Hz with orthoPxToMeter about 0.01; INTERACTION is 10 Hz.
 MIN_FRAME_RATE_HZ: Final[float] = 1.0
@@ -262,6 +264,21 @@ def _check_against_tracks_meta(
         )  # fmt: skip
 
 
+def _recording_files(folder: Path) -> dict[str, dict[str, Path]]:
+    """The files of each recording in ``folder`` by key, then kind (``{"07": {"tracks": ...}}``);
+    an unreadable folder holds none."""
+    found: dict[str, dict[str, Path]] = {}
+    try:
+        entries = list(folder.iterdir())
+    except OSError:
+        return found
+    for entry in entries:
+        match = _FILE_PATTERN.match(entry.name)
+        if match:
+            found.setdefault(match.group(1), {})[match.group(2)] = entry
+    return found
+
+
 class IndAdapter(DatasetAdapter):
     """Reads the inD format (and levelXdata files with extra columns)."""
 
@@ -279,12 +296,14 @@ class IndAdapter(DatasetAdapter):
             raise DatasetFolderError(f"Data folder {folder} does not exist (expected a folder of inD recordings such as 07_tracks.csv).")
         if not folder.is_dir():
             raise DatasetFolderError(f"Data path {folder} is a file, not a folder of inD recordings.")
-        found: dict[str, dict[str, Path]] = {}
-        for entry in folder.iterdir():
-            match = _FILE_PATTERN.match(entry.name)
-            if match:
-                found.setdefault(match.group(1), {})[match.group(2)] = entry
+        found = _recording_files(folder)
         if not found:
+            inner = folder / DOWNLOAD_DATA_FOLDER
+            if inner.is_dir() and (count := len(_recording_files(inner))):
+                raise DatasetFolderError(
+                    f"No inD recording in {folder}, but its subfolder {DOWNLOAD_DATA_FOLDER}/ holds {count} "
+                    f"recording{'s' if count != 1 else ''} (where a download keeps them): point the data folder at {inner}."
+                )
             raise DatasetFolderError(
                 f"No inD recording in {folder} (expected files named like 07_recordingMeta.csv, 07_tracksMeta.csv, 07_tracks.csv)."
             )

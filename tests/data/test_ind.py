@@ -52,6 +52,26 @@ def test_missing_or_empty_folder_gives_clear_error(tmp_path: Path) -> None:
         find_recordings(tmp_path)
 
 
+def test_a_downloads_top_folder_points_at_its_data_subfolder(small_dataset_dir: Path, tmp_path: Path) -> None:
+    download = tmp_path / "inD-dataset-v1.0"
+    (download / "data").mkdir(parents=True)
+    (download / "maps").mkdir()
+    for path in small_dataset_dir.glob("0[78]_*"):
+        (download / "data" / path.name).symlink_to(path)
+    with pytest.raises(DatasetFolderError) as raised:
+        find_recordings(download)
+    assert str(raised.value) == (
+        f"No inD recording in {download}, but its subfolder data/ holds 2 recordings (where a download keeps them): "
+        f"point the data folder at {download / 'data'}."
+    )
+    assert [source.key for source in find_recordings(download / "data")] == ["07", "08"]
+    (download / "data" / "notes.txt").write_text("no recording")
+    for path in (download / "data").glob("0*"):
+        path.unlink()
+    with pytest.raises(DatasetFolderError, match=r"^No inD recording in .*inD-dataset-v1.0 \(expected files named like"):
+        find_recordings(download)  # an empty data/ is no hint
+
+
 def test_load_round_trip_matches_csv(small_dataset_dir: Path) -> None:
     recording = load_recording(small_dataset_dir, 7, use_cache=False)
     raw = pd.read_csv(small_dataset_dir / "07_tracks.csv")
