@@ -45,4 +45,9 @@ class RoadmapError(IntentError, ValueError):
 
 
 class DatasetFolderError(IntentError, FileNotFoundError):
-    """A dataset folder is missing or holds no recording."""
+    """A dataset folder is missing or holds no recording; ``suggested_folder``, where one is
+    known, is the folder the user most likely meant (a download's ``data/``)."""
+
+    def __init__(self, message: str, *, suggested_folder: Path | None = None) -> None:
+        super().__init__(message)
+        self.suggested_folder = suggested_folder

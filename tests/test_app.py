@@ -487,3 +487,26 @@ def test_playback_with_an_unreadable_label_store_shows_the_automatic_labels(tmp_
     assert any(w.value.endswith("showing the automatic labels.") for w in app.warning)
     _track_picker(app).set_value(3).run()
     assert any(m.value.startswith("**Track 3**") and "· automatic" in m.value for m in app.markdown)
+
+
+def test_a_downloads_top_folder_names_its_data_subfolder_and_opens_it_in_one_click(small_dataset_dir: Path, tmp_path: Path) -> None:
+    download = tmp_path / "inD-dataset-v1.0"
+    (download / "data").mkdir(parents=True)
+    for path in small_dataset_dir.glob("07_*"):
+        (download / "data" / path.name).write_bytes(path.read_bytes())
+    app = _app()
+    app.session_state["_kept_data_dir"] = str(download)
+    app.run()
+    assert not app.exception
+    assert any(
+        escape_markdown(
+            f"its subfolder data/ holds 1 recording (where a download keeps them): point the data folder at {download / 'data'}."
+        )
+        in e.value
+        for e in app.sidebar.error
+    )
+    app.sidebar.button(key="data_dir_suggested").click().run()
+    assert not app.exception and not app.sidebar.error
+    assert app.sidebar.text_input(key="data_dir").value == str(download / "data")
+    assert app.sidebar.selectbox(key="recording_key").value == "07"
+    assert player_data(app)["numFrames"] == 750

@@ -42,6 +42,8 @@ MODELS_KEPT: Final[int] = 4
 """Loaded models the server keeps (as the other caches: a few models, each a few MB)."""
 
 AUTO_DATASET = "detect"
+SUGGESTED_FOLDER_BUTTON: Final[str] = "data_dir_suggested"
+"""The sidebar's button that opens the folder a data folder's error names (a download's ``data/``)."""
 
 
 def data_dir_from_argv(argv: list[str]) -> Path:
@@ -93,6 +95,8 @@ class FolderListing:
     recordings: pd.DataFrame
     problems: tuple[str, ...]
     error: str | None = None
+    suggested_folder: str | None = None
+    """With ``error``, the folder the user most likely meant (a download's ``data/``), if known."""
 
 
 RECORDING_LIST_COLUMNS: Final[list[str]] = ["key", "recordingId", "location", "duration_s"]
@@ -108,7 +112,9 @@ def _folder_listing(folder: str, dataset: str | None, signature_digest: str) -> 
     try:
         sources = tuple(find_recordings(folder, dataset))
     except (IntentError, ValueError) as error:
-        return FolderListing(detected, (), pd.DataFrame(columns=RECORDING_LIST_COLUMNS), (), str(error))
+        suggested = getattr(error, "suggested_folder", None)
+        empty = pd.DataFrame(columns=RECORDING_LIST_COLUMNS)
+        return FolderListing(detected, (), empty, (), str(error), str(suggested) if suggested is not None else None)
     rows, problems = [], []
     for source in sources:
         try:
@@ -204,9 +210,7 @@ def sidebar() -> StudioContext:
     state.restore(state.DATA_DIR, str(data_dir_from_argv(sys.argv[1:])))
     # The name lives in the URL too (?annotator=...): a bookmark, a new tab or a refresh keeps it.
     state.restore(state.ANNOTATOR, state.clean_annotator(st.query_params.get(state.ANNOTATOR_QUERY_PARAM, "")))
-    recordings = pd.DataFrame(columns=["key", "recordingId", "location", "duration_s"])
     source = None
-    dataset = None
     with st.sidebar:
         st.text_input(
             "Data folder", key=state.DATA_DIR, on_change=state.keep, args=(state.DATA_DIR,),
@@ -214,11 +218,15 @@ def sidebar() -> StudioContext:
         )  # fmt: skip
         data_dir = Path(session[state.DATA_DIR]).expanduser()
         dataset = _dataset_ui(data_dir)
-        problems: list[str] = []
-        try:
-            recordings, problems = recording_list(str(data_dir), dataset)
-        except (IntentError, ValueError) as error:
-            st.error(state.escape_markdown(error))
+        listing = folder_listing(data_dir, dataset)
+        if listing.error is not None:
+            st.error(state.escape_markdown(listing.error))
+            if listing.suggested_folder is not None:
+                st.button(
+                    f"Open {state.escape_markdown(listing.suggested_folder)}", key=SUGGESTED_FOLDER_BUTTON,
+                    on_click=state.set_kept, args=(state.DATA_DIR, listing.suggested_folder),
+                )  # fmt: skip
+        recordings, problems = listing.recordings, listing.problems
         for problem in problems:
             st.warning(problem)
         if not recordings.empty:
@@ -232,7 +240,7 @@ def sidebar() -> StudioContext:
             key = st.selectbox(
                 "Recording", keys, key=state.RECORDING, format_func=labels.get, on_change=state.keep, args=(state.RECORDING,)
             )
-            source = next(s for s in folder_listing(data_dir, dataset).sources if s.key == key)
+            source = next(s for s in listing.sources if s.key == key)
         st.text_input(
             "Annotator", key=state.ANNOTATOR, placeholder="your name", on_change=_keep_annotator,
             help="Stored with every label decision you make, and kept in the page's address (bookmark it).",

@@ -302,7 +302,8 @@ class IndAdapter(DatasetAdapter):
             if inner.is_dir() and (count := len(_recording_files(inner))):
                 raise DatasetFolderError(
                     f"No inD recording in {folder}, but its subfolder {DOWNLOAD_DATA_FOLDER}/ holds {count} "
-                    f"recording{'s' if count != 1 else ''} (where a download keeps them): point the data folder at {inner}."
+                    f"recording{'s' if count != 1 else ''} (where a download keeps them): point the data folder at {inner}.",
+                    suggested_folder=inner,
                 )
             raise DatasetFolderError(
                 f"No inD recording in {folder} (expected files named like 07_recordingMeta.csv, 07_tracksMeta.csv, 07_tracks.csv)."
