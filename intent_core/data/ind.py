@@ -48,9 +48,9 @@ FILE_KINDS: Final[tuple[str, ...]] = ("recordingMeta", "tracksMeta", "tracks")
 BACKGROUND_KIND: Final[str] = "background"
 _FILE_PATTERN: Final[re.Pattern[str]] = re.compile(r"^(\d{2})_(recordingMeta|tracksMeta|tracks)\.csv$")
 _CACHE_FORMAT_VERSION: Final[int] = 4
+"""inD's entries in the shared parse cache (:mod:`intent_core.data.cache`; 4: that cache's layout)."""
 DOWNLOAD_DATA_FOLDER: Final[str] = "data"
 """Where a levelX download (``inD-dataset-v1.0/``) keeps its recordings, beside ``maps/``."""
-"""inD's entries in the shared parse cache (:mod:`intent_core.data.cache`; 4: that cache's layout)."""
 # Plausible bounds: inD records at 25 Hz with orthoPxToMeter about 0.01; INTERACTION is 10 Hz.
 MIN_FRAME_RATE_HZ: Final[float] = 1.0
 MAX_FRAME_RATE_HZ: Final[float] = 120.0
