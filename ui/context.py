@@ -110,7 +110,8 @@ def _folder_listing(folder: str, dataset: str | None, signature_digest: str) -> 
     except (IntentError, ValueError):
         detected = None
     try:
-        sources = tuple(find_recordings(folder, dataset))
+        # The detected name, not None: find_recordings would detect the dataset a second time.
+        sources = tuple(find_recordings(folder, dataset or detected))
     except (IntentError, ValueError) as error:
         suggested = getattr(error, "suggested_folder", None)
         empty = pd.DataFrame(columns=RECORDING_LIST_COLUMNS)
