@@ -33,9 +33,11 @@ before = anon_mb()
 table = pa_csv.read_csv(sys.argv[2], read_options=pa_csv.ReadOptions(use_threads=True, block_size=1 << 22))
 rows, with_table = table.num_rows, anon_mb()
 del table
-# The kernel's resident count can lag the release by some milliseconds: wait for it, up to 2 s.
-deadline, after = time.monotonic() + 2.0, anon_mb()
-while after - before >= (with_table - before) / 4 and time.monotonic() < deadline:
+# The kernel's resident count can lag the release by some milliseconds: wait for it, up to 0.5 s.
+# No longer: jemalloc's default decay (10 s) hands pages back gradually, and after 2 s it had
+# returned four fifths, so a longer wait would pass without the policy's purge setting.
+deadline, after = time.monotonic() + 0.5, anon_mb()
+while after - before >= (with_table - before) / 2 and time.monotonic() < deadline:
     time.sleep(0.01)
     after = anon_mb()
 print(json.dumps({"applied": applied, "backend": pa.default_memory_pool().backend_name, "rows": rows,
@@ -92,8 +94,11 @@ def test_with_the_policy_a_parsed_table_gives_its_memory_back_when_dropped(csv_p
     grown = float(report["with_table"]) - float(report["before"])  # type: ignore[arg-type]
     kept = float(report["after"]) - float(report["before"])  # type: ignore[arg-type]
     assert grown > 15, "the table itself is about 20 MB"
-    # mimalloc, pyarrow's default, keeps about 65 MB here (more than the table grew).
-    assert kept < grown / 4, f"kept {kept:.0f} MB of {grown:.0f} MB"
+    # With the policy about 0.7 MB stays (0.04 of the growth). About one run in 50 (more often
+    # with more reader threads) jemalloc keeps one extent of about 8 MB resident although its pool
+    # holds 0 bytes and malloc_trim changes nothing: 8 of 27 MB, 0.32. Without the purge setting
+    # (jemalloc's default decay) 1.00 stays after 0.5 s, with mimalloc, pyarrow's default, 0.67.
+    assert kept < grown / 2, f"kept {kept:.0f} MB of {grown:.0f} MB"
 
 
 @linux_only
