@@ -270,6 +270,7 @@ START_TOKEN_KEY = "pb_start_token"
 TRACK_PICKER_KEY = "pb_track_picker"
 MAP_SHOWN_KEY = "pb_map_shown"  # session state: the browser has drawn this session's first map (its "shown" report)
 HELD_MODEL_KEY = "pb_held_model"  # session state: the model folder whose load waits for the first map
+RUN_PAGE_KEY = "pb_run_page"  # session state: the player's report began the model's load; the whole page runs to wait for it
 if not st.session_state.get(MAP_SHOWN_KEY):
     # Until the first map is on screen, the model's load and torch's imports wait (#31).
     hold_torch_warm_up()
@@ -293,6 +294,8 @@ def _map_shown() -> None:
     held = st.session_state.pop(HELD_MODEL_KEY, None)
     if held is not None:
         context.model_loading(Path(held))  # imports torch and sets its threads itself
+        # The report reruns the player's fragment only; the poll for the load is the page's.
+        st.session_state[RUN_PAGE_KEY] = True
     else:
         warm_torch_in_background()
 
@@ -350,6 +353,8 @@ background = context.map_background_cached(recording, ctx.workspace)
 @st.fragment
 def player_ui() -> None:
     """The browser player and the selected track's details; reruns on the player's reports."""
+    if st.session_state.pop(RUN_PAGE_KEY, False):
+        st.rerun()  # the whole page, with the model's poll (the map stays on screen meanwhile)
     current = state.playback_state(source)
     selected = st.session_state.get(state.SELECTED_TRACK)
     frames = window_frames(current.frame, current.speed if current.playing else 1.0, frame_rate, num_frames)
@@ -421,13 +426,14 @@ if model_outcome.error is not None:
 if model_outcome.to_load is not None:
     st.caption(f"⏳ Loading the model {escape_markdown(model_outcome.to_load.name)}: the arrows follow.")
     # Started once the browser has drawn the map (_map_shown): torch's imports would hold the
-    # interpreter while the map is made and its widgets' scripts are served.
+    # interpreter while the map is made and its widgets' scripts are served. Its poll waits too:
+    # a fragment run every quarter second made the first map 0.1-0.2 s later.
     if st.session_state.get(MAP_SHOWN_KEY):
         st.session_state.pop(HELD_MODEL_KEY, None)
         context.model_loading(model_outcome.to_load)
+        context.rerun_when_loaded(model_outcome.to_load)
     else:
         st.session_state[HELD_MODEL_KEY] = str(model_outcome.to_load)
-    context.rerun_when_loaded(model_outcome.to_load)
 if predictions_cache is not None:
     st.html(arrow_legend_html())
 for note in model_outcome.notes:

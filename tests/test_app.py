@@ -373,6 +373,9 @@ def test_playback_draws_the_map_first_and_the_arrows_once_the_model_is_in(tmp_pa
     monkeypatch.setenv("INTENT_WORKSPACE", str(tmp_path / "ws"))
     copy = tmp_path / "ws" / "models" / "fresh"  # a folder of its own: never loaded in this process
     shutil.copytree(SHIPPED_MODELS_DIR / "intent-base", copy)
+    polls: list[Path] = []
+    real_poll = context.rerun_when_loaded
+    monkeypatch.setattr(context, "rerun_when_loaded", lambda folder: polls.append(folder) or real_poll(folder))
     app = _app()
     app.session_state[state.PLAYBACK_MODEL] = str(copy)
     app.run()
@@ -385,7 +388,9 @@ def test_playback_draws_the_map_first_and_the_arrows_once_the_model_is_in(tmp_pa
     assert context.model_load_begun(copy) is None and app.session_state["pb_held_model"] == str(copy)
     app.run()
     assert context.model_load_begun(copy) is None, "a run before the browser's report starts nothing"
+    assert polls == [], "no poll for a load that has not begun (it took the first map's time)"
     _model_loaded(app)
+    assert polls and set(polls) == {copy}, "the poll, from the run that began the load"
     assert player_data(app)["reportShown"] is False, "the map was shown: no second report"
     assert not any(caption.value.startswith("⏳ Loading the model") for caption in app.caption)
     assert set(player_data(app)["window"]["turn"]) - {NO_PREDICTION}, "the arrows, once the model is in"

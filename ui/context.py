@@ -461,8 +461,9 @@ def load_model_cached(folder: Path) -> IntentModel:
 
 
 def rerun_when_loaded(folder: Path) -> None:
-    """Rerun the page once ``folder``'s model is loaded, its load started now or later (Playback
-    starts it once the browser has drawn the map): a small fragment looks every MODEL_POLL_S."""
+    """Rerun the page once ``folder``'s model is loaded: a small fragment looks every MODEL_POLL_S.
+    Call it once the load has begun (Playback begins it once the browser has drawn the map, and
+    polls from then on)."""
 
     @st.fragment(run_every=MODEL_POLL_S)
     def model_wait() -> None:
