@@ -238,12 +238,12 @@ class FittedBaselines:
     def fit(cls, train: WindowSet, window: WindowConfig | None = None, seed: int = 0) -> FittedBaselines:
         """Fit every baseline on the (balanced) training windows; ``window`` says whether the
         windows carry junction-relative inputs (then the usual columns are the others)."""
-        from intent_core.model.junction import JUNCTION_COLUMNS
+        from intent_core.model.junction import ALL_JUNCTION_COLUMNS
 
         on_inputs = None
         if window is not None and window.needs_roadmap:
             on_inputs = _Trees.fit(train.encoded(window), seed)
-            train = _usual_columns(train, JUNCTION_COLUMNS)
+            train = _usual_columns(train, ALL_JUNCTION_COLUMNS)
         kinematic = KinematicBaseline.fit(train.features, train.label, train.columns)
         return cls(
             majority=MajorityBaseline.fit(train.label).majority,
@@ -254,11 +254,11 @@ class FittedBaselines:
 
     def metrics(self, test: WindowSet, window: WindowConfig | None = None) -> dict[str, Any]:
         """The baselines block of metrics.json for the test windows (same keys as before the file)."""
-        from intent_core.model.junction import JUNCTION_COLUMNS
+        from intent_core.model.junction import ALL_JUNCTION_COLUMNS
 
         encoded = test.encoded(window) if self.trees_on_inputs is not None and window is not None else None
         if window is not None and window.needs_roadmap:
-            test = _usual_columns(test, JUNCTION_COLUMNS)
+            test = _usual_columns(test, ALL_JUNCTION_COLUMNS)
         for trees, windows in ((self.trees, test), (self.trees_on_inputs, encoded)):
             if trees is not None and windows is not None and windows.columns != trees.columns:
                 raise BaselinesFileError(

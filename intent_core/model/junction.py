@@ -6,6 +6,12 @@ same things in terms every junction has, computed from the track and the locatio
 - the junction's centre seen from the vehicle (forward and to its left, m);
 - its entry road: how far it has turned from the road's direction (rad), how far it still is from
   the road's inner end (m, along the road) and how far left of the road's axis it drives (m);
+- how far left of where the recording's traffic on that entry road drives (m): the offset from
+  the axis minus its median over the vehicles VFA keeps (no pedestrian, bicycle or parked car),
+  moving, 30 to 80 m before the junction on that road (before they move over for their turn).
+  It is the recording's, whatever part of its tracks is computed. The axis is where
+  someone drew the polygon: 0.1 m off moves it by 0.1 m, and one polygon for both directions (as
+  the paper's boxes were) by half a road; the traffic's own line stays where the lanes are;
 - the number of arms;
 - per maneuver (straight, left, right): whether an exit road lies that way from the entry road,
   and how far the vehicle still has to turn to drive along it (rad).
@@ -40,9 +46,10 @@ import numpy as np
 import pandas as pd
 import shapely
 
-from intent_core.constants import MANEUVER_LEFT, MANEUVER_RIGHT, MANEUVER_STRAIGHT
+from intent_core.constants import EXCLUDED_NONE, MANEUVER_LEFT, MANEUVER_RIGHT, MANEUVER_STRAIGHT
 from intent_core.data.recording import track_runs
 from intent_core.labelling.rla import NO_UNIQUE_ROAD, label_roads
+from intent_core.labelling.vfa import exclusion_reasons
 from intent_core.roadmap import maneuver_from_turn, wrap_deg_signed
 
 if TYPE_CHECKING:
@@ -61,8 +68,24 @@ ARMS_COLUMNS: Final[tuple[str, ...]] = ("jArms",)
 EXIT_COLUMNS: Final[tuple[str, ...]] = tuple(f"jExit{infix}{part}" for _, infix, _ in SECTORS for part in ("", "Turn"))
 EXIT_PRESENCE_COLUMNS: Final[tuple[str, ...]] = tuple(f"jExit{infix}" for _, infix, _ in SECTORS)
 """Per maneuver, 1 where an exit road lies that way from the entry road, else 0."""
+TRAFFIC_COLUMNS: Final[tuple[str, ...]] = ("jEntryAcrossTraffic",)
+"""How far left of the traffic's median line on its entry road a vehicle drives (m)."""
 JUNCTION_COLUMNS: Final[tuple[str, ...]] = CENTRE_COLUMNS + ENTRY_COLUMNS + ARMS_COLUMNS + EXIT_COLUMNS
+"""The junction-relative columns of the ``junction`` feature set (its models' inputs)."""
+ALL_JUNCTION_COLUMNS: Final[tuple[str, ...]] = JUNCTION_COLUMNS + TRAFFIC_COLUMNS
 """Every junction-relative column, in the order :func:`junction_columns` returns them."""
+TRAFFIC_FROM_M: Final[float] = 30.0
+TRAFFIC_TO_M: Final[float] = 80.0
+"""The traffic's line on an entry road is taken from this far to this far before its inner end
+(along the road, on it or on its line beyond it): upstream of where vehicles move over for their
+turn (measured: the line over the last 50 m moved with each road's share of turns, by up to
+0.27 m; from 30 to 80 m, by 0.05 m in most roads)."""
+TRAFFIC_MAX_TURN_RAD: Final[float] = 0.5
+"""Rows heading more than this away from their entry road's direction do not count."""
+TRAFFIC_MIN_SPEED_MPS: Final[float] = 2.0
+"""Rows slower than this (waiting, parked) do not count towards the traffic's line."""
+TRAFFIC_MIN_ROWS: Final[int] = 25
+"""An entry road with fewer counted rows than this keeps its axis as the line (offset 0)."""
 AXIS_OUTLIER_M: Final[float] = 15.0
 """An axis farther than this (and than twice the median) from the fitted centre is another junction's."""
 
@@ -159,13 +182,58 @@ def entry_roads(tracks: pd.DataFrame, roadmap: Roadmap, geometry: JunctionGeomet
     return entry
 
 
-def junction_columns(tracks: pd.DataFrame, roadmap: Roadmap) -> pd.DataFrame:
-    """The junction-relative columns (:data:`JUNCTION_COLUMNS`) of every row of ``tracks``
-    (sorted by trackId then frame), float32, index kept."""
+def _traffic_lines(
+    across: np.ndarray, along: np.ndarray, turn: np.ndarray, entry: np.ndarray, counted: np.ndarray, road_count: int
+) -> np.ndarray:
+    """Per road (R,), the median offset from its axis (``across``, N) of the ``counted`` rows whose
+    entry road it is, from TRAFFIC_FROM_M to TRAFFIC_TO_M before its inner end (``along``) and
+    heading its way (``turn``); 0 for a road with fewer than TRAFFIC_MIN_ROWS of them."""
+    on_approach = counted & (entry >= 0) & (along >= TRAFFIC_FROM_M) & (along <= TRAFFIC_TO_M) & (np.abs(turn) <= TRAFFIC_MAX_TURN_RAD)
+    lines = np.zeros(road_count)
+    if not on_approach.any():
+        return lines
+    frame = pd.DataFrame({"road": entry[on_approach], "across": across[on_approach]})
+    grouped = frame.groupby("road")["across"]
+    medians, sizes = grouped.median(), grouped.size()
+    kept = sizes.index[sizes >= TRAFFIC_MIN_ROWS]
+    lines[kept.to_numpy()] = medians[kept].to_numpy()
+    return lines
+
+
+def traffic_rows(recording: Recording) -> np.ndarray:
+    """Boolean (N,) over the recording's rows: the tracks VFA keeps (no pedestrian, bicycle or
+    parked car), whose moving rows give each entry road's traffic line."""
+    reasons = exclusion_reasons(recording.tracks, recording.tracks_meta)
+    kept = reasons.index.to_numpy()[reasons.to_numpy() == EXCLUDED_NONE]
+    return np.isin(recording.tracks["trackId"].to_numpy(), kept)
+
+
+def traffic_lines(recording: Recording, roadmap: Roadmap) -> np.ndarray:
+    """Each road's traffic line (R,), m left of its axis (0 for exit roads and for entry roads
+    with too little traffic): what ``jEntryAcrossTraffic`` is measured from."""
+    keep = traffic_rows(recording)
+    tracks = recording.tracks if keep.all() else recording.tracks[keep].reset_index(drop=True)
+    return _columns_and_lines(tracks, roadmap)[1]
+
+
+def junction_columns(
+    tracks: pd.DataFrame, roadmap: Roadmap, lines_m: np.ndarray | None = None, traffic: np.ndarray | None = None
+) -> pd.DataFrame:
+    """The junction-relative columns (:data:`ALL_JUNCTION_COLUMNS`) of every row of ``tracks``
+    (sorted by trackId then frame), float32, index kept. ``jEntryAcrossTraffic`` is measured from
+    ``lines_m`` (R,: :func:`traffic_lines`) when given, else from the lines of the moving rows
+    ``traffic`` (N, bool) of these tracks (None: every row; bicycles along the kerb would pull
+    the line aside)."""
+    return _columns_and_lines(tracks, roadmap, lines_m, traffic)[0]
+
+
+def _columns_and_lines(
+    tracks: pd.DataFrame, roadmap: Roadmap, lines_m: np.ndarray | None = None, traffic: np.ndarray | None = None
+) -> tuple[pd.DataFrame, np.ndarray]:
+    """:func:`junction_columns`, and the traffic lines (R,) it measured from."""
     if not roadmap.roads:
-        return pd.DataFrame(
-            np.zeros((len(tracks), len(JUNCTION_COLUMNS)), dtype=np.float32), columns=list(JUNCTION_COLUMNS), index=tracks.index
-        )
+        empty = np.zeros((len(tracks), len(ALL_JUNCTION_COLUMNS)), dtype=np.float32)
+        return pd.DataFrame(empty, columns=list(ALL_JUNCTION_COLUMNS), index=tracks.index), np.zeros(0)
     geometry = JunctionGeometry.of(roadmap)
     x, y = tracks["xCenter"].to_numpy(dtype=float), tracks["yCenter"].to_numpy(dtype=float)
     heading_deg = tracks["heading"].to_numpy(dtype=float)
@@ -182,6 +250,15 @@ def junction_columns(tracks: pd.DataFrame, roadmap: Roadmap) -> pd.DataFrame:
     columns["jEntryTurn"] = np.where(known, np.radians(wrap_deg_signed(heading_deg - geometry.mid_heading_deg[road])), 0.0)
     columns["jEntryAlong"] = np.where(known, to_inner_x * direction[:, 0] + to_inner_y * direction[:, 1], 0.0)
     columns["jEntryAcross"] = np.where(known, -from_origin_x * direction[:, 1] + from_origin_y * direction[:, 0], 0.0)
+    if lines_m is None:
+        counted = np.ones(len(x), dtype=bool) if traffic is None else np.asarray(traffic, dtype=bool)
+        if "xVelocity" in tracks.columns and "yVelocity" in tracks.columns:
+            speed = np.hypot(tracks["xVelocity"].to_numpy(dtype=float), tracks["yVelocity"].to_numpy(dtype=float))
+            counted = counted & (speed >= TRAFFIC_MIN_SPEED_MPS)
+        lines_m = _traffic_lines(
+            columns["jEntryAcross"], columns["jEntryAlong"], columns["jEntryTurn"], entry, counted, len(geometry.inbound)
+        )
+    columns["jEntryAcrossTraffic"] = np.where(known, columns["jEntryAcross"] - np.asarray(lines_m, dtype=float)[road], 0.0)
     columns["jArms"] = np.full(len(x), float(geometry.arm_count))
 
     # Per entry road, the exit road chosen for each maneuver (the one nearest its ideal turn).
@@ -200,13 +277,17 @@ def junction_columns(tracks: pd.DataFrame, roadmap: Roadmap) -> pd.DataFrame:
         turn = np.radians(wrap_deg_signed(geometry.mid_heading_deg[exit_safe] - heading_deg))
         columns[f"jExit{infix}"] = present.astype(float)
         columns[f"jExit{infix}Turn"] = np.where(present, turn, 0.0)
-    return pd.DataFrame({name: columns[name].astype(np.float32) for name in JUNCTION_COLUMNS}, index=tracks.index)
+    frame = pd.DataFrame({name: columns[name].astype(np.float32) for name in ALL_JUNCTION_COLUMNS}, index=tracks.index)
+    return frame, np.asarray(lines_m, dtype=float)
 
 
-def with_junction_columns(recording: Recording, roadmap: Roadmap) -> Recording:
-    """The recording with :data:`JUNCTION_COLUMNS` added to its tracks (replaced if present)."""
-    tracks = recording.tracks.drop(columns=[c for c in JUNCTION_COLUMNS if c in recording.tracks.columns])
-    return replace(recording, tracks=pd.concat([tracks, junction_columns(tracks, roadmap)], axis=1))
+def with_junction_columns(recording: Recording, roadmap: Roadmap, lines_m: np.ndarray | None = None) -> Recording:
+    """The recording with :data:`ALL_JUNCTION_COLUMNS` added to its tracks (replaced if present).
+    ``lines_m``: its traffic lines when only part of its tracks is given (:func:`traffic_lines`
+    of the whole recording); None measures them on these tracks (:func:`traffic_rows`)."""
+    tracks = recording.tracks.drop(columns=[c for c in ALL_JUNCTION_COLUMNS if c in recording.tracks.columns])
+    traffic = traffic_rows(recording) if lines_m is None else None
+    return replace(recording, tracks=pd.concat([tracks, junction_columns(tracks, roadmap, lines_m, traffic)], axis=1))
 
 
 def past_exit(tracks: pd.DataFrame, roadmap: Roadmap) -> np.ndarray:

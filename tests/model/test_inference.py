@@ -97,7 +97,11 @@ def test_review_predictions_of_a_junction_model_are_those_of_the_whole_recording
     from intent_core.model import inference
 
     rows_computed: list[int] = []
-    monkeypatch.setattr(inference, "with_junction_columns", lambda r, m: rows_computed.append(len(r.tracks)) or with_junction_columns(r, m))
+    monkeypatch.setattr(
+        inference,
+        "with_junction_columns",
+        lambda r, m, lines=None: rows_computed.append(len(r.tracks)) or with_junction_columns(r, m, lines),
+    )
     result = review_predictions(model, recording, labels, roadmap)
     usable_rows = int(recording.tracks["trackId"].isin(usable_labels(labels)["trackId"]).sum())
     assert rows_computed == [usable_rows] and usable_rows < len(recording.tracks)

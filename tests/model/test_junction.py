@@ -10,9 +10,10 @@ import pandas as pd
 import pytest
 
 from intent_core.data import load_recording
+from intent_core.experiments.drawing import moved, one_polygon_per_arm
 from intent_core.labelling import label_recording
 from intent_core.model.features import ENCODING_JUNCTION, FRAME_DEPENDENT_COLUMNS
-from intent_core.model.junction import JUNCTION_COLUMNS, JunctionGeometry, junction_columns, past_exit, with_junction_columns
+from intent_core.model.junction import ALL_JUNCTION_COLUMNS, JunctionGeometry, junction_columns, past_exit, with_junction_columns
 from intent_core.model.settings import WindowConfig
 from intent_core.model.windows import build_windows
 from intent_core.roadmap import HeadingRange, Road, Roadmap
@@ -85,6 +86,61 @@ def test_the_entry_road_is_kept_through_the_junction_and_a_missing_exit_is_absen
     assert columns["jArms"].iloc[0] == 4
 
 
+def _eastbound(y: float, track_id: int, speed_mps: float = 10.0) -> pd.DataFrame:
+    """A track on W_in at ``y``, 40 frames from 45 to 6 m before the junction, at ``speed_mps``."""
+    x = np.linspace(-50.0, -11.0, 40)
+    tracks = _tracks(x.tolist(), [y] * 40, [0.0] * 40, track_id=track_id)
+    return tracks.assign(xVelocity=speed_mps, yVelocity=0.0)
+
+
+def test_the_offset_from_the_traffic_is_measured_from_the_median_line_of_the_moving_vehicles() -> None:
+    # W_in's axis is y = -2. Three cars drive at y = -2.5, -2.4 and -2.6; one more at y = -1.5.
+    # A parked car at the kerb and a cyclist beside it (not a vehicle) do not count.
+    tracks = pd.concat(
+        [_eastbound(y, track_id) for track_id, y in enumerate([-2.5, -2.4, -2.6, -1.5], start=1)]
+        + [_eastbound(-3.9, 5, speed_mps=0.0), _eastbound(-3.6, 6, speed_mps=5.0)],
+        ignore_index=True,
+    )
+    vehicles = (tracks["trackId"] != 6).to_numpy()
+    columns = junction_columns(tracks, _plus_junction(), traffic=vehicles)
+    # The median over the counted rows is y = -2.45 (half the rows at -2.5 and below): the line.
+    by_track = columns.assign(trackId=tracks["trackId"]).groupby("trackId")
+    np.testing.assert_allclose(by_track["jEntryAcross"].first().to_numpy(), [-0.5, -0.4, -0.6, 0.5, -1.9, -1.6], atol=1e-5)
+    np.testing.assert_allclose(by_track["jEntryAcrossTraffic"].first().to_numpy(), [-0.05, 0.05, -0.15, 0.95, -1.45, -1.15], atol=1e-5)
+    # Every row counted (no vehicle mask, no speeds): the parked car and the cyclist pull the line
+    # right, to y = -2.55.
+    unmasked = junction_columns(tracks.drop(columns=["xVelocity", "yVelocity"]), _plus_junction())
+    assert unmasked["jEntryAcrossTraffic"].iloc[0] == pytest.approx(0.05, abs=1e-5)
+    # A road with too few counted rows keeps its axis as the line.
+    lone = junction_columns(_eastbound(-1.5, 1).iloc[:10], _plus_junction())
+    np.testing.assert_allclose(lone["jEntryAcrossTraffic"], lone["jEntryAcross"])
+
+
+def test_the_traffic_set_reads_the_same_however_the_roads_were_drawn(small_dataset_dir) -> None:
+    """#28: one polygon per arm for both directions, or every polygon 0.3 m off, moves the entry
+    road's axis under the tracks (the entry set's offset), not the line the traffic drives."""
+    recording = load_recording(small_dataset_dir, 7)
+    drawn = CROSSING_101.roadmap()
+    labels = label_recording(recording, drawn).labels
+    traffic = WindowConfig(feature_set="traffic", encoding=ENCODING_JUNCTION, stride_frames=4)
+    entry = WindowConfig(feature_set="entry", encoding=ENCODING_JUNCTION, stride_frames=4)
+
+    def windows(config: WindowConfig, roadmap: Roadmap) -> np.ndarray:
+        return config.encode(build_windows(with_junction_columns(recording, roadmap), labels, config).features)
+
+    merged, off = one_polygon_per_arm(drawn), moved(drawn, (0.3, 0.3))
+    pd.testing.assert_frame_equal(label_recording(recording, merged).labels, labels)  # RLA tells the directions apart
+    assert len(windows(traffic, drawn)) > 100
+    np.testing.assert_allclose(windows(traffic, merged), windows(traffic, drawn), atol=0.01, rtol=0)
+    across, traffic_across = entry.input_names.index("jEntryAcross"), traffic.input_names.index("jEntryAcrossTraffic")
+    np.testing.assert_allclose(
+        windows(traffic, off)[:, :, traffic_across], windows(traffic, drawn)[:, :, traffic_across], atol=0.02, rtol=0
+    )
+    # The axis did move: by half a road with one polygon per arm, and by the shift across each road.
+    assert np.median(windows(entry, merged)[:, :, across] - windows(entry, drawn)[:, :, across]) < -1.0
+    assert np.median(np.abs(windows(entry, off)[:, :, across] - windows(entry, drawn)[:, :, across])) > 0.1
+
+
 def test_a_track_first_seen_off_every_road_takes_the_nearest_entry_road_its_heading_fits() -> None:
     # 60 m south (past S_in's far end), heading north: S_in, not W_in or the others.
     columns = junction_columns(_tracks([2.0], [-60.0], [90.0]), _plus_junction()).iloc[0]
@@ -124,7 +180,7 @@ def _rigid(recording_tracks: pd.DataFrame, roadmap: Roadmap, angle_deg: float, s
     return tracks, Roadmap(location_id=roadmap.location_id, roads=roads)
 
 
-@pytest.mark.parametrize("feature_set", ["junction", "entry"])
+@pytest.mark.parametrize("feature_set", ["junction", "entry", "traffic"])
 @pytest.mark.parametrize(("angle_deg", "shift"), [(0.0, (250.0, -80.0)), (73.0, (-40.0, 15.0)), (200.0, (1000.0, 1000.0))])
 def test_the_encoded_windows_are_the_same_when_the_junction_and_its_tracks_are_moved_and_rotated(
     small_dataset_dir, angle_deg: float, shift: tuple[float, float], feature_set: str
@@ -155,12 +211,21 @@ def test_the_entry_set_reads_the_entry_road_and_which_exits_exist_and_nothing_th
     )  # fmt: skip
 
 
+def test_the_traffic_set_is_the_entry_set_with_the_offset_from_the_traffic() -> None:
+    config = WindowConfig(feature_set="traffic", encoding=ENCODING_JUNCTION)
+    assert config.needs_roadmap
+    assert config.input_names == (
+        "lonVelocity", "latVelocity", "lonAcceleration", "latAcceleration",
+        "jEntryTurn", "jEntryAlong", "jEntryAcrossTraffic", "jExitStraight", "jExitLeft", "jExitRight", "dHeadingToLast",
+    )  # fmt: skip
+
+
 def test_every_junction_column_is_finite_on_a_whole_recording(small_dataset_dir) -> None:
     recording = load_recording(small_dataset_dir, 8)
     from intent_core.sample.geometry import T_JUNCTION_102
 
     columns = junction_columns(recording.tracks, T_JUNCTION_102.roadmap())
-    assert list(columns.columns) == list(JUNCTION_COLUMNS)
+    assert list(columns.columns) == list(ALL_JUNCTION_COLUMNS)
     assert np.isfinite(columns.to_numpy()).all()
     assert set(columns["jArms"].unique()) == {3.0}
     # A T-junction: from each arm, two of the three maneuvers have an exit.

@@ -1,0 +1,95 @@
+"""How a model's accuracy holds when the roads are drawn another way (#28): the junction is the
+same, its roadmap is not. A new user's roadmap of a new junction is never the one the model's
+training roadmaps were: a hand-drawn polygon sits a few decimetres off the lanes, and the paper
+drew one box per road for both directions.
+
+Run: ``.venv/bin/python -m benchmarks.bench_drawing [--model DIR] [--data DIR --test 3,6]``
+(about a minute). The labels come from the roadmap as drawn, for every variation (RLA gives the
+same ones anyway), so only the model's inputs change. Prints, per variation, the model and the
+trees on its inputs (saved with the model) over all windows and within 3 s of the event; the
+roadmap as drawn is the baseline of the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+from intent_core.data import load_recording
+from intent_core.experiments.drawing import moved, one_polygon_per_arm
+from intent_core.experiments.locations import NEAR_EVENT_S
+from intent_core.experiments.runs import DataSpec, evaluate_model
+from intent_core.labelling import label_recording
+from intent_core.labelling.labels_csv import write_labels_csv
+from intent_core.model.checkpoint import IntentModel
+from intent_core.model.metrics import accuracy_within
+from intent_core.roadmap import Roadmap, roadmap_filename
+from intent_core.workspace import SAMPLE_DATA_DIR, SHIPPED_MODELS_DIR
+
+VARIATIONS: dict[str, Callable[[Roadmap], Roadmap]] = {
+    "as drawn (the baseline)": lambda roadmap: roadmap,
+    "every polygon 0.1 m off (x and y)": lambda roadmap: moved(roadmap, (0.1, 0.1)),
+    "every polygon 0.3 m off": lambda roadmap: moved(roadmap, (0.3, 0.3)),
+    "every polygon 1 m off": lambda roadmap: moved(roadmap, (1.0, 1.0)),
+    "one polygon per arm, both directions": one_polygon_per_arm,
+}
+FROM_MAP: str = "started from the location's lanelet2 map"
+"""The Roads page's "Start from the map" (``roadmap-from-map``), where the data folder has maps."""
+
+
+def _from_map(data_dir: Path, location: int) -> Roadmap | None:
+    from intent_core.data.map_roadmap import location_traffic, roadmap_for_location
+    from intent_core.errors import IntentError
+
+    try:
+        return roadmap_for_location(data_dir, location, traffic=location_traffic(data_dir, location))[0]
+    except IntentError:
+        return None
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--model", type=Path, default=SHIPPED_MODELS_DIR / "intent-base")
+    parser.add_argument("--data", type=Path, default=SAMPLE_DATA_DIR)
+    parser.add_argument("--test", default="3,6")
+    args = parser.parse_args()
+    test_ids = [int(part) for part in args.test.split(",")]
+    model = IntentModel.load(args.model)
+    recordings = [load_recording(args.data, recording_id) for recording_id in test_ids]
+    drawn = {rec.location_id: Roadmap.load(args.data / roadmap_filename(rec.location_id)) for rec in recordings}
+    print(f"{args.model.name} ({model.window.feature_set} inputs) on {args.data} recordings {args.test}")
+    print(f"{'roadmap':40s} {'model':>7s} {'trees':>7s}   within {NEAR_EVENT_S:g} s: model   trees")
+    with tempfile.TemporaryDirectory() as scratch:
+        folder = Path(scratch)
+        labels_csv = folder / "labels.csv"
+        import pandas as pd
+
+        write_labels_csv(pd.concat([label_recording(rec, drawn[rec.location_id]).labels for rec in recordings]), labels_csv)
+        from_map = {location: _from_map(args.data, location) for location in drawn}
+        cases: dict[str, dict[int, Roadmap]] = {
+            name: {loc: variation(rm) for loc, rm in drawn.items()} for name, variation in VARIATIONS.items()
+        }
+        if all(roadmap is not None for roadmap in from_map.values()):
+            cases[FROM_MAP] = {loc: rm for loc, rm in from_map.items() if rm is not None}
+        for number, (name, roadmaps) in enumerate(cases.items()):
+            paths = []
+            for location, roadmap in roadmaps.items():
+                path = folder / str(number) / roadmap_filename(location)
+                path.parent.mkdir(exist_ok=True)
+                roadmap.save(path)
+                paths.append(path)
+            spec = DataSpec(args.data, roadmaps=paths, labels_csvs=[labels_csv], workspace=folder / "workspace")
+            result = evaluate_model(model, spec, test_ids, folder=args.model)
+            test, trees = result["test"], result.get("baselines", {}).get("trees_inputs", {})
+            near = accuracy_within(test["earliness"], NEAR_EVENT_S)
+            trees_near = accuracy_within(trees.get("earliness", []), NEAR_EVENT_S) if trees else None
+            print(
+                f"{name:40s} {test['accuracy']:7.3f} {trees.get('accuracy', float('nan')):7.3f}   {'':10s}{near or float('nan'):7.3f} {trees_near or float('nan'):7.3f}",
+                flush=True,
+            )
+
+
+if __name__ == "__main__":
+    main()
