@@ -17,6 +17,8 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
+import pandas as pd
+
 from intent_core.data import load_recording
 from intent_core.experiments.drawing import moved, one_polygon_per_arm
 from intent_core.experiments.locations import NEAR_EVENT_S
@@ -64,8 +66,6 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as scratch:
         folder = Path(scratch)
         labels_csv = folder / "labels.csv"
-        import pandas as pd
-
         write_labels_csv(pd.concat([label_recording(rec, drawn[rec.location_id]).labels for rec in recordings]), labels_csv)
         from_map = {location: _from_map(args.data, location) for location in drawn}
         cases: dict[str, dict[int, Roadmap]] = {
