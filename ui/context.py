@@ -76,7 +76,7 @@ class StudioContext:
 
     def find_source(self, key: str) -> RecordingSource:
         """The data folder's recording with file prefix ``key``."""
-        return next(s for s in folder_listing(self.data_dir, self.dataset).sources if s.key == key)
+        return folder_listing(self.data_dir, self.dataset).source(key)
 
 
 def _mtime(path: Path | None) -> float:
@@ -97,6 +97,10 @@ class FolderListing:
     error: str | None = None
     suggested_folder: str | None = None
     """With ``error``, the folder the user most likely meant (a download's ``data/``), if known."""
+
+    def source(self, key: str) -> RecordingSource:
+        """The listed recording with file prefix ``key``."""
+        return next(s for s in self.sources if s.key == key)
 
 
 RECORDING_LIST_COLUMNS: Final[list[str]] = ["key", "recordingId", "location", "duration_s"]
@@ -241,7 +245,7 @@ def sidebar() -> StudioContext:
             key = st.selectbox(
                 "Recording", keys, key=state.RECORDING, format_func=labels.get, on_change=state.keep, args=(state.RECORDING,)
             )
-            source = next(s for s in listing.sources if s.key == key)
+            source = listing.source(key)
         st.text_input(
             "Annotator", key=state.ANNOTATOR, placeholder="your name", on_change=_keep_annotator,
             help="Stored with every label decision you make, and kept in the page's address (bookmark it).",
