@@ -202,21 +202,16 @@ def test_the_encoded_windows_are_the_same_when_the_junction_and_its_tracks_are_m
     np.testing.assert_array_equal(past_exit(moved_tracks, moved_roadmap), past_exit(recording.tracks, roadmap))
 
 
-def test_the_entry_set_reads_the_entry_road_and_which_exits_exist_and_nothing_that_names_a_junction() -> None:
-    config = WindowConfig(feature_set="entry", encoding=ENCODING_JUNCTION)
+@pytest.mark.parametrize(("feature_set", "across"), [("entry", "jEntryAcross"), ("traffic", "jEntryAcrossTraffic")])
+def test_the_entry_and_traffic_sets_read_the_entry_road_and_which_exits_exist_and_nothing_that_names_a_junction(
+    feature_set: str, across: str
+) -> None:
+    """``traffic`` is ``entry`` with the offset across the road measured from the traffic's line."""
+    config = WindowConfig(feature_set=feature_set, encoding=ENCODING_JUNCTION)
     assert config.needs_roadmap
     assert config.input_names == (
         "lonVelocity", "latVelocity", "lonAcceleration", "latAcceleration",
-        "jEntryTurn", "jEntryAlong", "jEntryAcross", "jExitStraight", "jExitLeft", "jExitRight", "dHeadingToLast",
-    )  # fmt: skip
-
-
-def test_the_traffic_set_is_the_entry_set_with_the_offset_from_the_traffic() -> None:
-    config = WindowConfig(feature_set="traffic", encoding=ENCODING_JUNCTION)
-    assert config.needs_roadmap
-    assert config.input_names == (
-        "lonVelocity", "latVelocity", "lonAcceleration", "latAcceleration",
-        "jEntryTurn", "jEntryAlong", "jEntryAcrossTraffic", "jExitStraight", "jExitLeft", "jExitRight", "dHeadingToLast",
+        "jEntryTurn", "jEntryAlong", across, "jExitStraight", "jExitLeft", "jExitRight", "dHeadingToLast",
     )  # fmt: skip
 
 
