@@ -7,7 +7,9 @@ Run: ``.venv/bin/python -m benchmarks.bench_drawing [--model DIR] [--data DIR --
 (about a minute). The labels come from the roadmap as drawn, for every variation (RLA gives the
 same ones anyway), so only the model's inputs change. Prints, per variation, the model and the
 trees on its inputs (saved with the model) over all windows and within 3 s of the event; the
-roadmap as drawn is the baseline of the same run.
+roadmap as drawn is the baseline of the same run. On the bundled sample a last line changes the
+drivers instead: the test recordings generated again without the move over within the lane
+before a turn that the generator's drivers make (``turn_bias_scale=0``).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from intent_core.labelling.labels_csv import write_labels_csv
 from intent_core.model.checkpoint import IntentModel
 from intent_core.model.metrics import accuracy_within
 from intent_core.roadmap import Roadmap, roadmap_filename
+from intent_core.sample import generate_sample
 from intent_core.workspace import SAMPLE_DATA_DIR, SHIPPED_MODELS_DIR
 
 VARIATIONS: dict[str, Callable[[Roadmap], Roadmap]] = {
@@ -39,6 +42,10 @@ VARIATIONS: dict[str, Callable[[Roadmap], Roadmap]] = {
 }
 FROM_MAP: str = "started from the location's lanelet2 map"
 """The Roads page's "Start from the map" (``roadmap-from-map``), where the data folder has maps."""
+UNMOVED: str = "drivers not moving over before a turn"
+"""The bundled sample's recordings generated again with ``turn_bias_scale=0`` (the generator's
+drivers otherwise move 0.25-0.6 m towards the turn within their lane): what is left to read
+without that cue, as at a junction whose drivers keep to the lane's centre."""
 
 
 def _from_map(data_dir: Path, location: int) -> Roadmap | None:
@@ -82,13 +89,24 @@ def main() -> None:
                 paths.append(path)
             spec = DataSpec(args.data, roadmaps=paths, labels_csvs=[labels_csv], workspace=folder / "workspace")
             result = evaluate_model(model, spec, test_ids, folder=args.model)
-            test, trees = result["test"], result.get("baselines", {}).get("trees_inputs", {})
-            near = accuracy_within(test["earliness"], NEAR_EVENT_S)
-            trees_near = accuracy_within(trees.get("earliness", []), NEAR_EVENT_S) if trees else None
-            print(
-                f"{name:40s} {test['accuracy']:7.3f} {trees.get('accuracy', float('nan')):7.3f}   {'':10s}{near or float('nan'):7.3f} {trees_near or float('nan'):7.3f}",
-                flush=True,
-            )
+            _print_row(name, result)
+        if args.data.resolve() == SAMPLE_DATA_DIR.resolve():
+            # Not a drawing but the drivers: the same recordings generated again (same vehicles,
+            # routes and speeds), without the move over within the lane before a turn.
+            unmoved = folder / "unmoved"
+            generate_sample(unmoved, turn_bias_scale=0.0)
+            spec = DataSpec(unmoved, label_source="auto", workspace=folder / "workspace-unmoved")
+            _print_row(UNMOVED, evaluate_model(model, spec, test_ids, folder=args.model))
+
+
+def _print_row(name: str, result: dict) -> None:
+    test, trees = result["test"], result.get("baselines", {}).get("trees_inputs", {})
+    near = accuracy_within(test["earliness"], NEAR_EVENT_S)
+    trees_near = accuracy_within(trees.get("earliness", []), NEAR_EVENT_S) if trees else None
+    print(
+        f"{name:40s} {test['accuracy']:7.3f} {trees.get('accuracy', float('nan')):7.3f}   {'':10s}{near or float('nan'):7.3f} {trees_near or float('nan'):7.3f}",
+        flush=True,
+    )
 
 
 if __name__ == "__main__":

@@ -366,6 +366,10 @@ class TrafficSettings:
     bicycle_rate_per_s: float = 0.012
     truck_share: float = 0.1
     scale: float = 1.0
+    turn_bias_scale: float = 1.0
+    """How far drivers move over within their lane before a turn, as a share of the generator's
+    0.25-0.6 m (left for a left turn, right for a right one): 0 drives every turn from the lane's
+    centre. Only the distance changes, so a recording's vehicles, routes and speeds stay the same."""
 
 
 def _turn_probabilities(location: Location, entry: Arm) -> list[tuple[Arm, float]]:
@@ -430,7 +434,7 @@ def plan_vehicles(location: Location, rng: np.random.Generator, settings: Traffi
                     wander_amplitude_m=float(rng.uniform(0.05, 0.3)),
                     wander_wavelength_m=float(rng.uniform(40.0, 120.0)),
                     wander_phase_rad=float(rng.uniform(0, 2 * math.pi)),
-                    turn_bias_m=float({"left": -1.0, "right": 1.0}.get(maneuver, 0.0) * rng.uniform(0.25, 0.6)),
+                    turn_bias_m=float({"left": -1.0, "right": 1.0}.get(maneuver, 0.0) * rng.uniform(0.25, 0.6)) * settings.turn_bias_scale,
                     entry_arm=entry.name,
                     exit_arm=exit_.name,
                     maneuver=maneuver,

@@ -284,3 +284,29 @@ def test_routes_conflict_where_they_cross_or_merge() -> None:
     assert not conflict(("W", "E"), ("W", "N")) and not conflict(("W", "N"), ("W", "S")), "one entry lane: car following"
     assert conflict(("S", "E"), ("W", "E")), "two entries merging into one exit lane conflict"
     assert (conflicts == conflicts.T).all() and not conflicts.diagonal().any()
+
+
+def test_turn_bias_scale_moves_only_how_far_turning_drivers_move_over() -> None:
+    """#28: the same vehicles, routes and speeds, with the move over before a turn scaled (0: none)."""
+    from dataclasses import fields
+
+    from intent_core.sample.traffic import TrafficSettings, plan_vehicles
+
+    def kept(plan) -> tuple:
+        """Every scalar of the plan but the move over, and the path's points."""
+        values = tuple(getattr(plan, f.name) for f in fields(plan) if f.name not in ("turn_bias_m", "path", "speed_profile_mps"))
+        return (*values, plan.path.points_m.tobytes())
+
+    def plans(scale: float) -> list:
+        return plan_vehicles(CROSSING_101, np.random.default_rng(5), TrafficSettings(turn_bias_scale=scale), 60.0)
+
+    usual, none, half = plans(1.0), plans(0.0), plans(0.5)
+    assert len(usual) == len(none) == len(half) > 10
+    for plan, flat, halved in zip(usual, none, half, strict=True):
+        assert kept(flat) == kept(plan) == kept(halved)
+        assert flat.turn_bias_m == 0.0
+        assert halved.turn_bias_m == pytest.approx(plan.turn_bias_m / 2)
+    # Left turns move left (negative: towards the lane's inner edge), right ones right, by 0.25-0.6 m.
+    by_maneuver = {m: [abs(p.turn_bias_m) for p in usual if p.maneuver == m] for m in ("left", "right", "straight")}
+    assert all(0.25 <= b <= 0.6 for m in ("left", "right") for b in by_maneuver[m]) and by_maneuver["left"] and by_maneuver["right"]
+    assert all(p.turn_bias_m < 0 for p in usual if p.maneuver == "left") and set(by_maneuver["straight"]) == {0.0}
