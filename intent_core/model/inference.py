@@ -18,7 +18,7 @@ from intent_core.data.resample import resample_recording, resampled_note
 from intent_core.errors import IntentError
 from intent_core.labelling.vfa import exclusion_reasons
 from intent_core.model.features import MANEUVER_CLASSES, PROBABILITY_COLUMNS
-from intent_core.model.junction import past_exit, traffic_lines, with_junction_columns
+from intent_core.model.junction import past_exit, with_junction_columns
 from intent_core.model.windows import WindowSet, build_windows, usable_labels, window_row_index
 
 if TYPE_CHECKING:
@@ -255,15 +255,9 @@ def review_predictions(model: IntentModel, recording: Recording, labels: pd.Data
     if model.window.needs_roadmap:
         if roadmap is None:
             raise IntentError(f"This model reads the junction from the location's roadmap, and location {recording.location_id} has none.")
-        # Only the rows of the tracks that give windows: a track's junction inputs come from its own
-        # rows alone, and those of every row (parked cars and pedestrians are most of them) peaked
-        # the server at 4 GB on a recording of 4M rows.
-        # The traffic lines are the whole recording's (its vehicles' alone, so no 4 GB either).
-        lines = traffic_lines(recording, roadmap)
-        keep = recording.tracks["trackId"].isin(usable_labels(labels)["trackId"]).to_numpy()
-        if not keep.all():
-            recording = replace(recording, tracks=recording.tracks[keep].reset_index(drop=True))
-        recording = with_junction_columns(recording, roadmap, lines)
+        # Only the tracks that give windows: the junction inputs of every row (parked cars and
+        # pedestrians are most of them) peaked the server at 4 GB on a recording of 4M rows.
+        recording = with_junction_columns(recording, roadmap, usable_labels(labels)["trackId"].to_numpy())
     windows = build_windows(recording, labels, model.window)
     empty = np.zeros((0, len(MANEUVER_CLASSES)), dtype=np.float32)
     probabilities = model.predict_raw(windows.features) if len(windows) else empty

@@ -208,32 +208,14 @@ def traffic_rows(recording: Recording) -> np.ndarray:
     return np.isin(recording.tracks["trackId"].to_numpy(), kept)
 
 
-def traffic_lines(recording: Recording, roadmap: Roadmap) -> np.ndarray:
-    """Each road's traffic line (R,), m left of its axis (0 for exit roads and for entry roads
-    with too little traffic): what ``jEntryAcrossTraffic`` is measured from."""
-    keep = traffic_rows(recording)
-    tracks = recording.tracks if keep.all() else recording.tracks[keep].reset_index(drop=True)
-    return _columns_and_lines(tracks, roadmap)[1]
-
-
-def junction_columns(
-    tracks: pd.DataFrame, roadmap: Roadmap, lines_m: np.ndarray | None = None, traffic: np.ndarray | None = None
-) -> pd.DataFrame:
+def junction_columns(tracks: pd.DataFrame, roadmap: Roadmap, traffic: np.ndarray | None = None) -> pd.DataFrame:
     """The junction-relative columns (:data:`ALL_JUNCTION_COLUMNS`) of every row of ``tracks``
     (sorted by trackId then frame), float32, index kept. ``jEntryAcrossTraffic`` is measured from
-    ``lines_m`` (R,: :func:`traffic_lines`) when given, else from the lines of the moving rows
-    ``traffic`` (N, bool) of these tracks (None: every row; bicycles along the kerb would pull
-    the line aside)."""
-    return _columns_and_lines(tracks, roadmap, lines_m, traffic)[0]
-
-
-def _columns_and_lines(
-    tracks: pd.DataFrame, roadmap: Roadmap, lines_m: np.ndarray | None = None, traffic: np.ndarray | None = None
-) -> tuple[pd.DataFrame, np.ndarray]:
-    """:func:`junction_columns`, and the traffic lines (R,) it measured from."""
+    each entry road's traffic line, the median offset of the moving rows ``traffic`` (N, bool) of
+    these tracks (None: every row; bicycles along the kerb would pull the line aside)."""
     if not roadmap.roads:
         empty = np.zeros((len(tracks), len(ALL_JUNCTION_COLUMNS)), dtype=np.float32)
-        return pd.DataFrame(empty, columns=list(ALL_JUNCTION_COLUMNS), index=tracks.index), np.zeros(0)
+        return pd.DataFrame(empty, columns=list(ALL_JUNCTION_COLUMNS), index=tracks.index)
     geometry = JunctionGeometry.of(roadmap)
     x, y = tracks["xCenter"].to_numpy(dtype=float), tracks["yCenter"].to_numpy(dtype=float)
     heading_deg = tracks["heading"].to_numpy(dtype=float)
@@ -250,15 +232,12 @@ def _columns_and_lines(
     columns["jEntryTurn"] = np.where(known, np.radians(wrap_deg_signed(heading_deg - geometry.mid_heading_deg[road])), 0.0)
     columns["jEntryAlong"] = np.where(known, to_inner_x * direction[:, 0] + to_inner_y * direction[:, 1], 0.0)
     columns["jEntryAcross"] = np.where(known, -from_origin_x * direction[:, 1] + from_origin_y * direction[:, 0], 0.0)
-    if lines_m is None:
-        counted = np.ones(len(x), dtype=bool) if traffic is None else np.asarray(traffic, dtype=bool)
-        if "xVelocity" in tracks.columns and "yVelocity" in tracks.columns:
-            speed = np.hypot(tracks["xVelocity"].to_numpy(dtype=float), tracks["yVelocity"].to_numpy(dtype=float))
-            counted = counted & (speed >= TRAFFIC_MIN_SPEED_MPS)
-        lines_m = _traffic_lines(
-            columns["jEntryAcross"], columns["jEntryAlong"], columns["jEntryTurn"], entry, counted, len(geometry.inbound)
-        )
-    columns["jEntryAcrossTraffic"] = np.where(known, columns["jEntryAcross"] - np.asarray(lines_m, dtype=float)[road], 0.0)
+    counted = np.ones(len(x), dtype=bool) if traffic is None else np.asarray(traffic, dtype=bool)
+    if "xVelocity" in tracks.columns and "yVelocity" in tracks.columns:
+        speed = np.hypot(tracks["xVelocity"].to_numpy(dtype=float), tracks["yVelocity"].to_numpy(dtype=float))
+        counted = counted & (speed >= TRAFFIC_MIN_SPEED_MPS)
+    lines_m = _traffic_lines(columns["jEntryAcross"], columns["jEntryAlong"], columns["jEntryTurn"], entry, counted, len(geometry.inbound))
+    columns["jEntryAcrossTraffic"] = np.where(known, columns["jEntryAcross"] - lines_m[road], 0.0)
     columns["jArms"] = np.full(len(x), float(geometry.arm_count))
 
     # Per entry road, the exit road chosen for each maneuver (the one nearest its ideal turn).
@@ -277,17 +256,25 @@ def _columns_and_lines(
         turn = np.radians(wrap_deg_signed(geometry.mid_heading_deg[exit_safe] - heading_deg))
         columns[f"jExit{infix}"] = present.astype(float)
         columns[f"jExit{infix}Turn"] = np.where(present, turn, 0.0)
-    frame = pd.DataFrame({name: columns[name].astype(np.float32) for name in ALL_JUNCTION_COLUMNS}, index=tracks.index)
-    return frame, np.asarray(lines_m, dtype=float)
+    return pd.DataFrame({name: columns[name].astype(np.float32) for name in ALL_JUNCTION_COLUMNS}, index=tracks.index)
 
 
-def with_junction_columns(recording: Recording, roadmap: Roadmap, lines_m: np.ndarray | None = None) -> Recording:
-    """The recording with :data:`ALL_JUNCTION_COLUMNS` added to its tracks (replaced if present).
-    ``lines_m``: its traffic lines when only part of its tracks is given (:func:`traffic_lines`
-    of the whole recording); None measures them on these tracks (:func:`traffic_rows`)."""
+def with_junction_columns(recording: Recording, roadmap: Roadmap, track_ids: np.ndarray | None = None) -> Recording:
+    """The recording with :data:`ALL_JUNCTION_COLUMNS` added to its tracks (replaced if present),
+    each entry road's traffic line measured on its traffic (:func:`traffic_rows`). With
+    ``track_ids``, cut to those tracks, with the same columns as the whole recording's: only the
+    rows of these tracks and of the traffic are computed (a track's columns come from its own rows
+    and the lines), so parked cars and pedestrians, most of a recording's rows, never are."""
     tracks = recording.tracks.drop(columns=[c for c in ALL_JUNCTION_COLUMNS if c in recording.tracks.columns])
-    traffic = traffic_rows(recording) if lines_m is None else None
-    return replace(recording, tracks=pd.concat([tracks, junction_columns(tracks, roadmap, lines_m, traffic)], axis=1))
+    traffic = traffic_rows(recording)
+    wanted = np.ones(len(tracks), dtype=bool) if track_ids is None else np.isin(tracks["trackId"].to_numpy(), np.asarray(track_ids))
+    computed = traffic | wanted
+    part = tracks if computed.all() else tracks[computed].reset_index(drop=True)
+    columns = junction_columns(part, roadmap, traffic[computed])
+    keep = wanted[computed]
+    if not keep.all():
+        part, columns = part[keep].reset_index(drop=True), columns[keep].reset_index(drop=True)
+    return replace(recording, tracks=pd.concat([part, columns], axis=1))
 
 
 def past_exit(tracks: pd.DataFrame, roadmap: Roadmap) -> np.ndarray:

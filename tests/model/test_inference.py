@@ -80,11 +80,13 @@ def test_a_junction_model_reads_each_vehicles_inputs_as_from_the_whole_recording
 
 
 def test_review_predictions_of_a_junction_model_are_those_of_the_whole_recordings_inputs(monkeypatch) -> None:
-    """#31: Review builds the junction inputs of the rows of tracks that give windows only (every
-    row's peaked the server at 4 GB at 4M rows); the windows are exactly the whole recording's."""
+    """#31: Review builds the junction inputs in one pass over the rows of the tracks that give
+    windows and of the traffic (its lines), never every row's (that peaked the server at 4 GB at
+    4M rows); the windows are exactly the whole recording's."""
     from intent_core.labelling import label_recording
+    from intent_core.model import junction
     from intent_core.model.inference import review_predictions
-    from intent_core.model.junction import with_junction_columns
+    from intent_core.model.junction import junction_columns, traffic_rows, with_junction_columns
     from intent_core.model.windows import build_windows, usable_labels
     from intent_core.roadmap import Roadmap
     from intent_core.workspace import SAMPLE_DATA_DIR, SHIPPED_MODELS_DIR
@@ -94,17 +96,19 @@ def test_review_predictions_of_a_junction_model_are_those_of_the_whole_recording
     roadmap = Roadmap.load(SAMPLE_DATA_DIR / "location_101.roadmap.json")
     labels = label_recording(recording, roadmap).labels
     assert len(usable_labels(labels)) < len(labels), "tracks without windows to leave out"
-    from intent_core.model import inference
 
     rows_computed: list[int] = []
     monkeypatch.setattr(
-        inference,
-        "with_junction_columns",
-        lambda r, m, lines=None: rows_computed.append(len(r.tracks)) or with_junction_columns(r, m, lines),
+        junction,
+        "junction_columns",
+        lambda tracks, *args: rows_computed.append(len(tracks)) or junction_columns(tracks, *args),
     )
     result = review_predictions(model, recording, labels, roadmap)
-    usable_rows = int(recording.tracks["trackId"].isin(usable_labels(labels)["trackId"]).sum())
-    assert rows_computed == [usable_rows] and usable_rows < len(recording.tracks)
+    usable = recording.tracks["trackId"].isin(usable_labels(labels)["trackId"]).to_numpy()
+    needed_rows = int((usable | traffic_rows(recording)).sum())
+    assert rows_computed == [needed_rows] and needed_rows < len(recording.tracks)
+    assert len(result.windows) and set(result.windows.track_id) <= set(recording.tracks["trackId"][usable])
+    monkeypatch.undo()
     whole = build_windows(with_junction_columns(recording, roadmap), labels, model.window)
     assert len(result.windows) == len(whole) > 100
     np.testing.assert_array_equal(result.windows.features, whole.features)
