@@ -125,6 +125,18 @@ def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:
     return min(usable_cores(), XDIST_MAX_WORKERS)
 
 
+@pytest.hookimpl(trylast=True)
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The modules with the most long tests (marked slow or browser) first, each module's tests in
+    their order: the workers then share the long ones early, and the short ones fill the end. Run
+    in file order, a 40 s type check came last and one worker waited 36 s for the other."""
+    long_tests: dict[Path, int] = {}
+    for item in items:
+        heavy = item.get_closest_marker("slow") is not None or item.get_closest_marker("browser") is not None
+        long_tests[item.path] = long_tests.get(item.path, 0) + int(heavy)
+    items.sort(key=lambda item: -long_tests[item.path])  # stable: each module keeps its order
+
+
 @pytest.fixture(autouse=True, scope="session")
 def _torch_threads_of_a_worker() -> None:
     workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
