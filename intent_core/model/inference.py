@@ -52,15 +52,18 @@ class RecordingPredictor:
         all_ids = resampled.tracks["trackId"].to_numpy()
         starts, _ = track_runs(all_ids)
         kept_ids = all_ids[starts][reasons.reindex(all_ids[starts]).fillna(EXCLUDED_NONE).to_numpy() == EXCLUDED_NONE]
-        keep = np.isin(all_ids, kept_ids)
-        self.recording = resampled if keep.all() else replace(resampled, tracks=resampled.tracks[keep].reset_index(drop=True))
         if model.window.needs_roadmap:
             if roadmap is None:
                 raise IntentError(
                     f"This model reads the junction from the location's roadmap, and location {recording.location_id} has none: "
                     "draw its roads on the Roads page (or start them from its map)."
                 )
-            self.recording = with_junction_columns(self.recording, roadmap)
+            # The traffic lines are the whole recording's, as Review's are: a track excluded by
+            # hand changes no other track's inputs.
+            self.recording = with_junction_columns(resampled, roadmap, kept_ids)
+        else:
+            keep = np.isin(all_ids, kept_ids)
+            self.recording = resampled if keep.all() else replace(resampled, tracks=resampled.tracks[keep].reset_index(drop=True))
         tracks = self.recording.tracks
         # Per row: the maneuver has happened (no roadmap: never known, so never hidden).
         self.past_exit = past_exit(tracks, roadmap) if roadmap is not None else np.zeros(len(tracks), dtype=bool)

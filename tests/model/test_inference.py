@@ -54,10 +54,12 @@ def _last_windows(tracks, track_ids, frame: int, columns: list[str], length: int
     return np.stack(windows)
 
 
-def test_a_junction_model_reads_each_vehicles_inputs_as_from_the_whole_recording() -> None:
+@pytest.mark.parametrize("excluded_by_hand", [False, True])
+def test_a_junction_model_reads_each_vehicles_inputs_as_from_the_whole_recording(excluded_by_hand: bool) -> None:
     """#31: the predictor builds the junction inputs of the eligible vehicles' rows only; their
     windows hold what the whole recording's junction columns give (parked cars and pedestrians,
-    left out, never change another track's inputs)."""
+    left out, never change another track's inputs, and nor do vehicles an annotator excluded:
+    the traffic lines are the recording's, as Review's)."""
     from intent_core.labelling import label_recording
     from intent_core.model.junction import with_junction_columns
     from intent_core.roadmap import Roadmap
@@ -69,6 +71,10 @@ def test_a_junction_model_reads_each_vehicles_inputs_as_from_the_whole_recording
     roadmap = Roadmap.load(SAMPLE_DATA_DIR / "location_101.roadmap.json")
     excluded = label_recording(recording, roadmap).labels.set_index("trackId")["excluded"]
     assert (excluded != "").sum() >= 5, "parked cars or pedestrians to leave out"
+    if excluded_by_hand:  # every other vehicle: the lines from the rest would move
+        vehicles = excluded.index[excluded == ""]
+        excluded = excluded.copy()
+        excluded[vehicles[::2]] = "by hand"
     predictor = RecordingPredictor(model, recording, excluded, roadmap)
     assert len(predictor.recording.tracks) < len(recording.tracks)
     whole = with_junction_columns(recording, roadmap).tracks
