@@ -4,10 +4,12 @@ training roadmaps were: a hand-drawn polygon sits a few decimetres off the lanes
 drew one box per road for both directions.
 
 Run: ``.venv/bin/python -m benchmarks.bench_drawing [--model DIR] [--data DIR --test 3,6]``
-(about a minute). The labels come from the roadmap as drawn, for every variation (RLA gives the
+(about 30 s). The labels come from the roadmap as drawn, for every variation (RLA gives the
 same ones anyway), so only the model's inputs change. Prints, per variation, the model and the
 trees on its inputs (saved with the model) over all windows and within 3 s of the event; the
-roadmap as drawn is the baseline of the same run. On the bundled sample a last line changes the
+roadmap as drawn is the baseline of the same run. The view rows cut the test recordings to a
+circle around the junction (VIEW_RADIUS_M), so no entry road shows the 30 m its traffic's line is
+taken from, with the roadmap drawn four ways. On the bundled sample a last line changes the
 drivers instead: the test recordings generated again without the move over within the lane
 before a turn that the generator's drivers make (``turn_bias_scale=0``).
 """
@@ -22,12 +24,13 @@ from pathlib import Path
 import pandas as pd
 
 from intent_core.data import load_recording
-from intent_core.experiments.drawing import moved, one_polygon_per_arm
+from intent_core.experiments.drawing import moved, one_polygon_per_arm, write_view
 from intent_core.experiments.locations import NEAR_EVENT_S
 from intent_core.experiments.runs import DataSpec, evaluate_model
 from intent_core.labelling import label_recording
 from intent_core.labelling.labels_csv import write_labels_csv
 from intent_core.model.checkpoint import IntentModel
+from intent_core.model.junction import JunctionGeometry
 from intent_core.model.metrics import accuracy_within
 from intent_core.roadmap import Roadmap, roadmap_filename
 from intent_core.sample import generate_sample
@@ -42,6 +45,10 @@ VARIATIONS: dict[str, Callable[[Roadmap], Roadmap]] = {
 }
 FROM_MAP: str = "started from the location's lanelet2 map"
 """The Roads page's "Start from the map" (``roadmap-from-map``), where the data folder has maps."""
+VIEW_RADIUS_M: float = 28.0
+"""The view of the view rows: a circle this wide around the junction's centre, so no entry
+road shows the 30 m before its inner end from which its traffic's line is taken."""
+CROPPED: str = f"view {VIEW_RADIUS_M:g} m around the junction"
 UNMOVED: str = "drivers not moving over before a turn"
 """The bundled sample's recordings generated again with ``turn_bias_scale=0`` (the generator's
 drivers otherwise move 0.25-0.6 m towards the turn within their lane): what is left to read
@@ -69,7 +76,7 @@ def main() -> None:
     recordings = [load_recording(args.data, recording_id) for recording_id in test_ids]
     drawn = {rec.location_id: Roadmap.load(args.data / roadmap_filename(rec.location_id)) for rec in recordings}
     print(f"{args.model.name} ({model.window.feature_set} inputs) on {args.data} recordings {args.test}")
-    print(f"{'roadmap':40s} {'model':>7s} {'trees':>7s}   within {NEAR_EVENT_S:g} s: model   trees")
+    print(f"{'roadmap':66s} {'model':>7s} {'trees':>7s}   within {NEAR_EVENT_S:g} s: model   trees")
     with tempfile.TemporaryDirectory() as scratch:
         folder = Path(scratch)
         labels_csv = folder / "labels.csv"
@@ -90,6 +97,34 @@ def main() -> None:
             spec = DataSpec(args.data, roadmaps=paths, labels_csvs=[labels_csv], workspace=folder / "workspace")
             result = evaluate_model(model, spec, test_ids, folder=args.model)
             _print_row(name, result)
+        # The same recordings seen through a smaller view, with the roadmaps drawn three ways.
+        cropped = folder / "cropped"
+        write_view(
+            args.data,
+            cropped,
+            {rec.recording_id: JunctionGeometry.of(drawn[rec.location_id]).centre_m for rec in recordings},
+            VIEW_RADIUS_M,
+        )
+        cropped_recordings = [load_recording(cropped, recording_id) for recording_id in test_ids]
+        cropped_labels = folder / "cropped_labels.csv"
+        write_labels_csv(pd.concat([label_recording(rec, drawn[rec.location_id]).labels for rec in cropped_recordings]), cropped_labels)
+        cropped_cases = [
+            name
+            for name in ("as drawn (the baseline)", "every polygon 0.3 m off", "one polygon per arm, both directions", FROM_MAP)
+            if name in cases
+        ]
+        for number, name in enumerate(cropped_cases):
+            paths = []
+            for location, roadmap in cases[name].items():
+                path = folder / f"cropped{number}" / roadmap_filename(location)
+                path.parent.mkdir(exist_ok=True)
+                roadmap.save(path)
+                paths.append(path)
+            spec = DataSpec(cropped, roadmaps=paths, labels_csvs=[cropped_labels], workspace=folder / f"workspace-cropped{number}")
+            _print_row(
+                f"{CROPPED}, {name.split(' (')[0].replace('started from the', 'from the')}",
+                evaluate_model(model, spec, test_ids, folder=args.model),
+            )
         if args.data.resolve() == SAMPLE_DATA_DIR.resolve():
             # Not a drawing but the drivers: the same recordings generated again (same vehicles,
             # routes and speeds), without the move over within the lane before a turn.
@@ -104,7 +139,7 @@ def _print_row(name: str, result: dict) -> None:
     near = accuracy_within(test["earliness"], NEAR_EVENT_S)
     trees_near = accuracy_within(trees.get("earliness", []), NEAR_EVENT_S) if trees else None
     print(
-        f"{name:40s} {test['accuracy']:7.3f} {trees.get('accuracy', float('nan')):7.3f}   {'':10s}{near or float('nan'):7.3f} {trees_near or float('nan'):7.3f}",
+        f"{name:66s} {test['accuracy']:7.3f} {trees.get('accuracy', float('nan')):7.3f}   {'':10s}{near or float('nan'):7.3f} {trees_near or float('nan'):7.3f}",
         flush=True,
     )
 

@@ -4,17 +4,22 @@ apart), so only the inputs that read the roads' geometry can change.
 
 - :func:`moved`: every polygon off by a few decimetres, as a hand-drawn road is against the lanes;
 - :func:`one_polygon_per_arm`: each arm's two directions drawn as one polygon (the hull of both),
-  as the paper's boxes per road were.
+  as the paper's boxes per road were;
+- :func:`write_view`: not the roadmap but the recording, seen through a smaller view.
 """
 
 from __future__ import annotations
 
+import shutil
 from dataclasses import replace
+from pathlib import Path
 
+import numpy as np
+import pandas as pd
 import shapely
 from shapely.geometry import Polygon
 
-from intent_core.roadmap import Roadmap
+from intent_core.roadmap import Roadmap, roadmap_filename
 
 
 def moved(roadmap: Roadmap, shift_m: tuple[float, float]) -> Roadmap:
@@ -36,3 +41,29 @@ def one_polygon_per_arm(roadmap: Roadmap) -> Roadmap:
     hulls = {arm: shapely.union_all(shapes).convex_hull for arm, shapes in polygons.items()}
     roads = [replace(road, polygon=tuple(hulls[arm_of(road.id)].exterior.coords)[:-1]) for road in roadmap.roads]
     return replace(roadmap, roads=roads)
+
+
+def write_view(data_dir: Path, out: Path, centres_m: dict[int, np.ndarray], radius_m: float) -> None:
+    """The inD recordings ``centres_m`` names (recording id -> (2,) centre, m) of ``data_dir``,
+    with only their rows within ``radius_m`` of that centre, as inD files in ``out`` (with their
+    meta, background and roadmap): what a smaller view over the junction would have recorded.
+    A track whose rows in the view are not one run of frames (it left and came back) is left out."""
+    out.mkdir(parents=True, exist_ok=True)
+    for recording_id, centre in centres_m.items():
+        key = f"{recording_id:02d}"
+        tracks = pd.read_csv(data_dir / f"{key}_tracks.csv")
+        inside = tracks[np.hypot(tracks["xCenter"] - centre[0], tracks["yCenter"] - centre[1]) <= radius_m]
+        spans = inside.groupby("trackId")["frame"].agg(["min", "max", "size"])
+        whole = spans.index[spans["max"] - spans["min"] + 1 == spans["size"]]
+        meta = pd.read_csv(data_dir / f"{key}_tracksMeta.csv").set_index("trackId").loc[whole].reset_index()
+        meta["initialFrame"], meta["finalFrame"] = spans.loc[whole, "min"].to_numpy(), spans.loc[whole, "max"].to_numpy()
+        meta["numFrames"] = spans.loc[whole, "size"].to_numpy()
+        inside[inside["trackId"].isin(whole)].to_csv(out / f"{key}_tracks.csv", index=False)
+        meta.to_csv(out / f"{key}_tracksMeta.csv", index=False)
+        recording_meta = pd.read_csv(data_dir / f"{key}_recordingMeta.csv")
+        recording_meta.to_csv(out / f"{key}_recordingMeta.csv", index=False)
+        if (data_dir / f"{key}_background.png").exists():
+            shutil.copy(data_dir / f"{key}_background.png", out / f"{key}_background.png")
+        roadmap = roadmap_filename(int(recording_meta["locationId"].iloc[0]))
+        if (data_dir / roadmap).exists():
+            shutil.copy(data_dir / roadmap, out / roadmap)

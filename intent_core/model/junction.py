@@ -8,8 +8,9 @@ same things in terms every junction has, computed from the track and the locatio
   the road's inner end (m, along the road) and how far left of the road's axis it drives (m);
 - how far left of where the recording's traffic on that entry road drives (m): the offset from
   the axis minus its median over the vehicles VFA keeps (no pedestrian, bicycle or parked car),
-  moving, 30 to 80 m before the junction on that road (before they move over for their turn).
-  It is the recording's, whatever part of its tracks is computed. The axis is where
+  moving, 30 to 80 m before the junction on that road (before they move over for their turn;
+  from 10 m on where the view ends sooner). It is the recording's, whatever part of its tracks is
+  computed. The axis is where
   someone drew the polygon: 0.1 m off moves it by 0.1 m, and one polygon for both directions (as
   the paper's boxes were) by half a road; the traffic's own line stays where the lanes are;
 - the number of arms;
@@ -80,12 +81,19 @@ TRAFFIC_TO_M: Final[float] = 80.0
 (along the road, on it or on its line beyond it): upstream of where vehicles move over for their
 turn (measured: the line over the last 50 m moved with each road's share of turns, by up to
 0.27 m; from 30 to 80 m, by 0.05 m in most roads)."""
+TRAFFIC_NEAR_FROM_M: Final[float] = 10.0
+"""Where a recording's view ends less than TRAFFIC_FROM_M before an entry road's inner end (a
+smaller view, or an arm that leaves it soon), that road's line is taken from this far on instead:
+the turning traffic has begun to move over there, but against the line from 30 m on it moved by
+0.04 m rms and 0.11 m at most over the 51 entry roads of the five generated junctions, less than a
+hand-drawn polygon's axis is off the lane (its axis, the fallback, is 0.3 m or more off)."""
 TRAFFIC_MAX_TURN_RAD: Final[float] = 0.5
 """Rows heading more than this away from their entry road's direction do not count."""
 TRAFFIC_MIN_SPEED_MPS: Final[float] = 2.0
 """Rows slower than this (waiting, parked) do not count towards the traffic's line."""
 TRAFFIC_MIN_ROWS: Final[int] = 25
-"""An entry road with fewer counted rows than this keeps its axis as the line (offset 0)."""
+"""An entry road with fewer counted rows than this (from TRAFFIC_FROM_M on, else from
+TRAFFIC_NEAR_FROM_M on) keeps its axis as the line (offset 0)."""
 AXIS_OUTLIER_M: Final[float] = 15.0
 """An axis farther than this (and than twice the median) from the fitted centre is another junction's."""
 
@@ -187,16 +195,20 @@ def _traffic_lines(
 ) -> np.ndarray:
     """Per road (R,), the median offset from its axis (``across``, N) of the ``counted`` rows whose
     entry road it is, from TRAFFIC_FROM_M to TRAFFIC_TO_M before its inner end (``along``) and
-    heading its way (``turn``); 0 for a road with fewer than TRAFFIC_MIN_ROWS of them."""
-    on_approach = counted & (entry >= 0) & (along >= TRAFFIC_FROM_M) & (along <= TRAFFIC_TO_M) & (np.abs(turn) <= TRAFFIC_MAX_TURN_RAD)
+    heading its way (``turn``); from TRAFFIC_NEAR_FROM_M on for a road with fewer than
+    TRAFFIC_MIN_ROWS of them; 0 for a road with too few either way."""
+    usable = counted & (entry >= 0) & (along <= TRAFFIC_TO_M) & (np.abs(turn) <= TRAFFIC_MAX_TURN_RAD)
     lines = np.zeros(road_count)
-    if not on_approach.any():
-        return lines
-    frame = pd.DataFrame({"road": entry[on_approach], "across": across[on_approach]})
-    grouped = frame.groupby("road")["across"]
-    medians, sizes = grouped.median(), grouped.size()
-    kept = sizes.index[sizes >= TRAFFIC_MIN_ROWS]
-    lines[kept.to_numpy()] = medians[kept].to_numpy()
+    found = np.zeros(road_count, dtype=bool)
+    for from_m in (TRAFFIC_FROM_M, TRAFFIC_NEAR_FROM_M):
+        rows = usable & (along >= from_m) & ~found[np.maximum(entry, 0)]
+        if not rows.any():
+            continue
+        grouped = pd.DataFrame({"road": entry[rows], "across": across[rows]}).groupby("road")["across"]
+        medians, sizes = grouped.median(), grouped.size()
+        kept = sizes.index[sizes >= TRAFFIC_MIN_ROWS].to_numpy()
+        lines[kept] = medians[kept].to_numpy()
+        found[kept] = True
     return lines
 
 

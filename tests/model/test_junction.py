@@ -116,6 +116,38 @@ def test_the_offset_from_the_traffic_is_measured_from_the_median_line_of_the_mov
     np.testing.assert_allclose(lone["jEntryAcrossTraffic"], lone["jEntryAcross"])
 
 
+def _along_x(x_far: np.ndarray, y_far: float, x_near: np.ndarray, y_near: float, heading: float, track_id: int) -> pd.DataFrame:
+    """A moving track at ``y_far`` over ``x_far``, then at ``y_near`` over ``x_near``."""
+    x = np.concatenate([x_far, x_near]).tolist()
+    y = [y_far] * len(x_far) + [y_near] * len(x_near)
+    return _tracks(x, y, [heading] * len(x), track_id=track_id).assign(xVelocity=10.0, yVelocity=0.0)
+
+
+def test_where_the_view_ends_within_30_m_of_the_junction_the_line_comes_from_10_m_on() -> None:
+    """#28: a view that shows less than 30 m of an entry road before its inner end still gives that
+    road the traffic's line (from 10 m on), not the polygon's axis; the rows nearer than 10 m, where
+    turning traffic has moved over, stay out of it, and a road seen from 30 m on keeps that line."""
+    # W_in (inner end x = -5, axis y = -2): seen from 29 m before its end only. Four cars drive at
+    # y = -2.5, -2.4, -2.6 and -1.5 until 11 m before it, then all move over to y = -3.5.
+    near_only = [
+        _along_x(np.linspace(-34.0, -16.0, 19), y, np.linspace(-14.5, -11.0, 5), -3.5, 0.0, track_id)
+        for track_id, y in enumerate([-2.5, -2.4, -2.6, -1.5], start=1)
+    ]
+    # E_in (inner end x = 5, axis y = 2, westbound): seen from 45 m; at y = 2.5 from 30 m out,
+    # at y = 3.5 nearer (most of its rows from 10 m on).
+    seen_far = [_along_x(np.linspace(50.0, 35.5, 30), 2.5, np.linspace(34.0, 15.0, 40), 3.5, 180.0, 10 + i) for i in range(2)]
+    tracks = pd.concat(near_only + seen_far, ignore_index=True)
+    columns = junction_columns(tracks, _plus_junction()).assign(trackId=tracks["trackId"])
+    first = columns.groupby("trackId").first()
+    # W_in's line is the median of the rows from 10 m on, y = -2.45 (the axis would give -0.5, ...).
+    np.testing.assert_allclose(first.loc[[1, 2, 3, 4], "jEntryAcross"], [-0.5, -0.4, -0.6, 0.5], atol=1e-5)
+    np.testing.assert_allclose(first.loc[[1, 2, 3, 4], "jEntryAcrossTraffic"], [-0.05, 0.05, -0.15, 0.95], atol=1e-5)
+    # E_in's line is its traffic from 30 m on (y = 2.5), not the nearer rows at 3.5.
+    far = columns[columns["trackId"] >= 10]
+    np.testing.assert_allclose(far["jEntryAcrossTraffic"].iloc[:30], 0.0, atol=1e-5)
+    np.testing.assert_allclose(far["jEntryAcrossTraffic"].iloc[30:70], -1.0, atol=1e-5)
+
+
 def test_the_traffic_set_reads_the_same_however_the_roads_were_drawn(small_dataset_dir) -> None:
     """#28: one polygon per arm for both directions, or every polygon 0.3 m off, moves the entry
     road's axis under the tracks (the entry set's offset), not the line the traffic drives."""
