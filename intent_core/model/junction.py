@@ -84,9 +84,10 @@ turn (measured: the line over the last 50 m moved with each road's share of turn
 TRAFFIC_NEAR_FROM_M: Final[float] = 10.0
 """Where a recording's view ends less than TRAFFIC_FROM_M before an entry road's inner end (a
 smaller view, or an arm that leaves it soon), that road's line is taken from this far on instead:
-the turning traffic has begun to move over there, but against the line from 30 m on it moved by
-0.04 m rms and 0.11 m at most over the 51 entry roads of the five generated junctions, less than a
-hand-drawn polygon's axis is off the lane (its axis, the fallback, is 0.3 m or more off)."""
+the turning traffic has begun to move over there: over the 51 entry roads of the five generated
+junctions, the line from 10 to 28 m lies 0.15 m rms (0.32 m at most) from the one from 30 m on.
+A hand-drawn polygon's axis, the fallback before, lies 0.3 m or more off the lane, and one polygon
+for both directions half a road."""
 TRAFFIC_MAX_TURN_RAD: Final[float] = 0.5
 """Rows heading more than this away from their entry road's direction do not count."""
 TRAFFIC_MIN_SPEED_MPS: Final[float] = 2.0
