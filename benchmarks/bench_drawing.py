@@ -24,7 +24,7 @@ from pathlib import Path
 import pandas as pd
 
 from intent_core.data import load_recording
-from intent_core.experiments.drawing import moved, one_polygon_per_arm, write_view
+from intent_core.experiments.drawing import cut_back, moved, one_polygon_per_arm, write_view
 from intent_core.experiments.locations import NEAR_EVENT_S
 from intent_core.experiments.runs import DataSpec, evaluate_model
 from intent_core.labelling import label_recording
@@ -36,12 +36,17 @@ from intent_core.roadmap import Roadmap, roadmap_filename
 from intent_core.sample import generate_sample
 from intent_core.workspace import SAMPLE_DATA_DIR, SHIPPED_MODELS_DIR
 
+EDGE_M: float = 11.0
+"""Where the generated junctions' lanes end and the paths begin to turn (``junction_radius_m``): a
+roadmap drawn up to the junction's edge, as an annotator who leaves its box undrawn would draw it
+(the generator's polygons reach over its centre)."""
 VARIATIONS: dict[str, Callable[[Roadmap], Roadmap]] = {
     "as drawn (the baseline)": lambda roadmap: roadmap,
     "every polygon 0.1 m off (x and y)": lambda roadmap: moved(roadmap, (0.1, 0.1)),
     "every polygon 0.3 m off": lambda roadmap: moved(roadmap, (0.3, 0.3)),
     "every polygon 1 m off": lambda roadmap: moved(roadmap, (1.0, 1.0)),
     "one polygon per arm, both directions": one_polygon_per_arm,
+    f"every polygon ending {EDGE_M:g} m from the centre": lambda roadmap: cut_back(roadmap, JunctionGeometry.of(roadmap).centre_m, EDGE_M),
 }
 FROM_MAP: str = "started from the location's lanelet2 map"
 """The Roads page's "Start from the map" (``roadmap-from-map``), where the data folder has maps."""

@@ -5,6 +5,8 @@ apart), so only the inputs that read the roads' geometry can change.
 - :func:`moved`: every polygon off by a few decimetres, as a hand-drawn road is against the lanes;
 - :func:`one_polygon_per_arm`: each arm's two directions drawn as one polygon (the hull of both),
   as the paper's boxes per road were;
+- :func:`cut_back`: every polygon ending at the junction's edge, as an annotator who leaves the
+  junction's box undrawn draws the roads (the generator's reach over its centre);
 - :func:`write_view`: not the roadmap but the recording, seen through a smaller view.
 """
 
@@ -40,6 +42,19 @@ def one_polygon_per_arm(roadmap: Roadmap) -> Roadmap:
         polygons.setdefault(arm_of(road.id), []).append(Polygon(road.polygon))
     hulls = {arm: shapely.union_all(shapes).convex_hull for arm, shapes in polygons.items()}
     roads = [replace(road, polygon=tuple(hulls[arm_of(road.id)].exterior.coords)[:-1]) for road in roadmap.roads]
+    return replace(roadmap, roads=roads)
+
+
+def cut_back(roadmap: Roadmap, centre_m: np.ndarray, radius_m: float) -> Roadmap:
+    """``roadmap`` with the part of every polygon within ``radius_m`` of ``centre_m`` (2,) cut
+    off, the headings kept (a polygon that would fall apart keeps its largest piece)."""
+    box = shapely.Point(float(centre_m[0]), float(centre_m[1])).buffer(radius_m, quad_segs=16)
+    roads = []
+    for road in roadmap.roads:
+        rest = Polygon(road.polygon).difference(box)
+        if rest.geom_type == "MultiPolygon":
+            rest = max(rest.geoms, key=lambda part: part.area)
+        roads.append(replace(road, polygon=tuple(rest.exterior.coords)[:-1]))
     return replace(roadmap, roads=roads)
 
 

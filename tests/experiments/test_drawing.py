@@ -6,10 +6,11 @@ import shutil
 
 import numpy as np
 import pandas as pd
+import pytest
 import shapely
 
 from intent_core.data import load_recording
-from intent_core.experiments.drawing import arm_of, moved, one_polygon_per_arm, write_view
+from intent_core.experiments.drawing import arm_of, cut_back, moved, one_polygon_per_arm, write_view
 from intent_core.labelling import label_recording
 from intent_core.model.junction import JunctionGeometry
 from intent_core.sample.geometry import CROSSING_101
@@ -66,3 +67,16 @@ def test_a_smaller_view_keeps_the_rows_inside_it_and_a_track_that_leaves_and_com
     spans = kept.groupby("trackId")["frame"].agg(["min", "max"])
     assert (meta.loc[spans.index, "initialFrame"] == spans["min"]).all() and (meta.loc[spans.index, "finalFrame"] == spans["max"]).all()
     assert (tmp_path / "view" / "location_101.roadmap.json").is_file() and (tmp_path / "view" / "07_background.png").is_file()
+
+
+def test_cut_back_ends_every_polygon_at_the_junctions_edge_and_keeps_the_rest() -> None:
+    roadmap = CROSSING_101.roadmap()
+    centre = JunctionGeometry.of(roadmap).centre_m
+    cut = cut_back(roadmap, centre, 11.0)
+    assert cut.road_ids == roadmap.road_ids
+    circle = shapely.Point(*centre).buffer(11.0)
+    for before, after in zip(roadmap.roads, cut.roads, strict=True):
+        assert after.heading == before.heading
+        assert after.shape.intersection(circle).area < 0.01, "nothing left inside the edge"
+        assert after.shape.area == pytest.approx(before.shape.difference(circle).area, rel=0.01)
+        assert before.shape.intersection(circle).area > 10.0, "the generator's polygons reach into the box"
