@@ -10,9 +10,9 @@ same things in terms every junction has, computed from the track and the locatio
   the axis minus its median over the vehicles VFA keeps (no pedestrian, bicycle or parked car),
   moving, 30 to 80 m before the junction on that road (before they move over for their turn;
   from 10 m on where the view ends sooner). It is the recording's, whatever part of its tracks is
-  computed. The axis is where
-  someone drew the polygon: 0.1 m off moves it by 0.1 m, and one polygon for both directions (as
-  the paper's boxes were) by half a road; the traffic's own line stays where the lanes are;
+  computed. The axis is where someone drew the polygon: 0.1 m off moves it by 0.1 m, and one
+  polygon for both directions (as the paper's boxes were) by half a road; the traffic's own line
+  stays where the lanes are;
 - the number of arms;
 - per maneuver (straight, left, right): whether an exit road lies that way from the entry road,
   and how far the vehicle still has to turn to drive along it (rad).
@@ -84,8 +84,8 @@ turn (measured: the line over the last 50 m moved with each road's share of turn
 TRAFFIC_NEAR_FROM_M: Final[float] = 10.0
 """Where a recording's view ends less than TRAFFIC_FROM_M before an entry road's inner end (a
 smaller view, or an arm that leaves it soon), that road's line is taken from this far on instead:
-the turning traffic has begun to move over there: over the 51 entry roads of the five generated
-junctions, the line from 10 to 28 m lies 0.15 m rms (0.32 m at most) from the one from 30 m on.
+the turning traffic has begun to move over there (over the 51 entry roads of the five generated
+junctions, the line from 10 to 28 m lies 0.15 m rms (0.32 m at most) from the one from 30 m on).
 A hand-drawn polygon's axis, the fallback before, lies 0.3 m or more off the lane, and one polygon
 for both directions half a road."""
 TRAFFIC_MAX_TURN_RAD: Final[float] = 0.5
