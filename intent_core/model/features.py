@@ -7,7 +7,14 @@ from typing import Final
 import numpy as np
 
 from intent_core.constants import MANEUVER_LEFT, MANEUVER_RIGHT, MANEUVER_STRAIGHT
-from intent_core.model.junction import ALL_JUNCTION_COLUMNS, ENTRY_COLUMNS, EXIT_PRESENCE_COLUMNS, JUNCTION_COLUMNS, TRAFFIC_COLUMNS
+from intent_core.model.junction import (
+    ALL_JUNCTION_COLUMNS,
+    CENTRED_COLUMNS,
+    ENTRY_COLUMNS,
+    EXIT_PRESENCE_COLUMNS,
+    JUNCTION_COLUMNS,
+    TRAFFIC_COLUMNS,
+)
 
 MANEUVER_CLASSES: Final[tuple[str, ...]] = (MANEUVER_STRAIGHT, MANEUVER_LEFT, MANEUVER_RIGHT)
 """The maneuvers the model predicts, in output order (not the agent's type: see data.agents)."""
@@ -27,6 +34,7 @@ FEATURE_SETS: Final[dict[str, tuple[str, ...]]] = {
     "junction": _BASE_5 + _ACCEL + _LON_LAT + JUNCTION_COLUMNS,
     "entry": _BASE_5 + _ACCEL + _LON_LAT + ENTRY_COLUMNS + EXIT_PRESENCE_COLUMNS,
     "traffic": _BASE_5 + _ACCEL + _LON_LAT + ("jEntryTurn", "jEntryAlong") + TRAFFIC_COLUMNS + EXIT_PRESENCE_COLUMNS,
+    "centred": _BASE_5 + _ACCEL + _LON_LAT + ("jEntryTurn",) + CENTRED_COLUMNS + EXIT_PRESENCE_COLUMNS,
 }
 """``junction`` adds the junction-relative columns (see :mod:`intent_core.model.junction`), which
 need the location's roadmap; its own encoding keeps only what moves with the junction. ``entry``
@@ -34,12 +42,15 @@ need the location's roadmap; its own encoding keeps only what moves with the jun
 has, without the centre, arm count and exit turns that name one (README, leave-one-location-out).
 ``traffic`` (the transfer preset's since 2026-12-22) is ``entry`` with the offset across the entry
 road measured from the line its traffic drives instead of the polygon's axis, which moves with
-how the road was drawn."""
+how the road was drawn. ``centred`` (the transfer preset's since 2026-12-23) is ``traffic`` with
+the distance along the entry road (and the stretch its traffic's line is taken from) measured to
+the junction's centre instead of the polygon's inner end, which moves with where the road was
+drawn to."""
 DEFAULT_FEATURE_SET: Final[str] = "11"
 
 
 def feature_columns(feature_set: str | int) -> tuple[str, ...]:
-    """The columns of a feature set ("5", "7", "11", "13", "junction", "entry" or "traffic"), in model input order."""
+    """The columns of a feature set ("5", "7", "11", "13", "junction", "entry", "traffic" or "centred"), in model input order."""
     key = str(feature_set)
     if key not in FEATURE_SETS:
         raise ValueError(f"Unknown feature set {feature_set!r} (expected one of {', '.join(FEATURE_SETS)}).")

@@ -71,9 +71,15 @@ EXIT_PRESENCE_COLUMNS: Final[tuple[str, ...]] = tuple(f"jExit{infix}" for _, inf
 """Per maneuver, 1 where an exit road lies that way from the entry road, else 0."""
 TRAFFIC_COLUMNS: Final[tuple[str, ...]] = ("jEntryAcrossTraffic",)
 """How far left of the traffic's median line on its entry road a vehicle drives (m)."""
+CENTRED_COLUMNS: Final[tuple[str, ...]] = ("jEntryToCentre", "jEntryAcrossLine")
+"""The same two things measured from the junction's centre instead of the entry road's inner end:
+how far the vehicle still is from the centre along its entry road (m), and how far left of its
+traffic's line it drives (m), the line taken TRAFFIC_FROM_M to TRAFFIC_TO_M before the centre.
+Where a polygon ends (over the centre, as the generator draws them, or at the junction's edge, as
+a lanelet2 map's and most annotators' do) then changes neither."""
 JUNCTION_COLUMNS: Final[tuple[str, ...]] = CENTRE_COLUMNS + ENTRY_COLUMNS + ARMS_COLUMNS + EXIT_COLUMNS
 """The junction-relative columns of the ``junction`` feature set (its models' inputs)."""
-ALL_JUNCTION_COLUMNS: Final[tuple[str, ...]] = JUNCTION_COLUMNS + TRAFFIC_COLUMNS
+ALL_JUNCTION_COLUMNS: Final[tuple[str, ...]] = JUNCTION_COLUMNS + TRAFFIC_COLUMNS + CENTRED_COLUMNS
 """Every junction-relative column, in the order :func:`junction_columns` returns them."""
 TRAFFIC_FROM_M: Final[float] = 30.0
 TRAFFIC_TO_M: Final[float] = 80.0
@@ -251,6 +257,12 @@ def junction_columns(tracks: pd.DataFrame, roadmap: Roadmap, traffic: np.ndarray
         counted = counted & (speed >= TRAFFIC_MIN_SPEED_MPS)
     lines_m = _traffic_lines(columns["jEntryAcross"], columns["jEntryAlong"], columns["jEntryTurn"], entry, counted, len(geometry.inbound))
     columns["jEntryAcrossTraffic"] = np.where(known, columns["jEntryAcross"] - lines_m[road], 0.0)
+    to_centre_x, to_centre_y = geometry.centre_m[0] - x, geometry.centre_m[1] - y
+    columns["jEntryToCentre"] = np.where(known, to_centre_x * direction[:, 0] + to_centre_y * direction[:, 1], 0.0)
+    centred_lines_m = _traffic_lines(
+        columns["jEntryAcross"], columns["jEntryToCentre"], columns["jEntryTurn"], entry, counted, len(geometry.inbound)
+    )
+    columns["jEntryAcrossLine"] = np.where(known, columns["jEntryAcross"] - centred_lines_m[road], 0.0)
     columns["jArms"] = np.full(len(x), float(geometry.arm_count))
 
     # Per entry road, the exit road chosen for each maneuver (the one nearest its ideal turn).

@@ -54,13 +54,14 @@ PRESETS: Final[dict[str, Preset]] = {
         name="transfer",
         summary=(
             "for junctions it never saw: no absolute position or heading, only the vehicle-frame motion, where the vehicle is "
-            "on its entry road (across it, from the line its traffic drives, not from the polygon as drawn) and which ways lead out "
+            "on its entry road (how far from the junction's centre, and across it from the line its traffic drives, not from the "
+            "polygon as drawn) and which ways lead out "
             "(from the location's roadmap), through the training quantiles (values beyond "
             "them saturate, and each also cut into 8 bins of them); 1.6 s windows every 0.32 s; one tanh LSTM layer of 32 units, "
             "Adam 0.002 with a cosine schedule, batch 64, early stopping on the validation macro-F1; the mean of 3 seeds"
         ),
         settings=ModelSettings(
-            window=WindowConfig(feature_set="traffic", encoding=ENCODING_JUNCTION, window_frames=40, stride_frames=8),
+            window=WindowConfig(feature_set="centred", encoding=ENCODING_JUNCTION, window_frames=40, stride_frames=8),
             architecture=ArchitectureConfig(layers=1, units=32, activation="tanh", dropout=0.1, input_bins=8),
             training=TrainConfig(
                 epochs=30,

@@ -199,7 +199,7 @@ class WindowConfig:
     """
 
     feature_set: str = setting(
-        DEFAULT_FEATURE_SET, label="Feature set", help="which inD columns the model reads (paper: 11; junction adds the junction-relative columns, entry the entry road and which exits exist, traffic the same with the offset from the entry road's traffic; all three need the roadmap)",
+        DEFAULT_FEATURE_SET, label="Feature set", help="which inD columns the model reads (paper: 11; junction adds the junction-relative columns, entry the entry road and which exits exist, traffic the same with the offset from the entry road's traffic, centred that with the distances from the junction's centre; all four need the roadmap)",
         flag="--features",
         choices=tuple(FEATURE_SETS),
     )  # fmt: skip

@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from intent_core.data import load_recording
-from intent_core.experiments.drawing import moved, one_polygon_per_arm
+from intent_core.experiments.drawing import cut_back, moved, one_polygon_per_arm
 from intent_core.labelling import label_recording
 from intent_core.model.features import ENCODING_JUNCTION, FRAME_DEPENDENT_COLUMNS
 from intent_core.model.junction import ALL_JUNCTION_COLUMNS, JunctionGeometry, junction_columns, past_exit, with_junction_columns
@@ -173,6 +173,26 @@ def test_the_traffic_set_reads_the_same_however_the_roads_were_drawn(small_datas
     assert np.median(np.abs(windows(entry, off)[:, :, across] - windows(entry, drawn)[:, :, across])) > 0.1
 
 
+def test_the_centred_set_reads_the_same_wherever_the_roads_end(small_dataset_dir) -> None:
+    """#28: roads drawn up to the junction's edge (a lanelet2 map's, most annotators') instead of
+    over its centre (the generator's) move the inner end the traffic set measures along from, by
+    the junction's radius, not the centre the centred set measures from."""
+    recording = load_recording(small_dataset_dir, 7)
+    drawn = CROSSING_101.roadmap()
+    labels = label_recording(recording, drawn).labels
+    centred = WindowConfig(feature_set="centred", encoding=ENCODING_JUNCTION, stride_frames=4)
+    traffic = WindowConfig(feature_set="traffic", encoding=ENCODING_JUNCTION, stride_frames=4)
+    edge = cut_back(drawn, JunctionGeometry.of(drawn).centre_m, CROSSING_101.junction_radius_m)
+
+    def windows(config: WindowConfig, roadmap: Roadmap) -> np.ndarray:
+        return config.encode(build_windows(with_junction_columns(recording, roadmap), labels, config).features)
+
+    assert len(windows(centred, drawn)) > 100
+    np.testing.assert_allclose(windows(centred, edge), windows(centred, drawn), atol=0.05, rtol=0)
+    along = traffic.input_names.index("jEntryAlong")
+    assert np.median(windows(traffic, drawn)[:, :, along] - windows(traffic, edge)[:, :, along]) > 8.0
+
+
 def test_a_track_first_seen_off_every_road_takes_the_nearest_entry_road_its_heading_fits() -> None:
     # 60 m south (past S_in's far end), heading north: S_in, not W_in or the others.
     columns = junction_columns(_tracks([2.0], [-60.0], [90.0]), _plus_junction()).iloc[0]
@@ -212,7 +232,7 @@ def _rigid(recording_tracks: pd.DataFrame, roadmap: Roadmap, angle_deg: float, s
     return tracks, Roadmap(location_id=roadmap.location_id, roads=roads)
 
 
-@pytest.mark.parametrize("feature_set", ["junction", "entry", "traffic"])
+@pytest.mark.parametrize("feature_set", ["junction", "entry", "traffic", "centred"])
 @pytest.mark.parametrize(("angle_deg", "shift"), [(0.0, (250.0, -80.0)), (73.0, (-40.0, 15.0)), (200.0, (1000.0, 1000.0))])
 def test_the_encoded_windows_are_the_same_when_the_junction_and_its_tracks_are_moved_and_rotated(
     small_dataset_dir, angle_deg: float, shift: tuple[float, float], feature_set: str
@@ -234,16 +254,24 @@ def test_the_encoded_windows_are_the_same_when_the_junction_and_its_tracks_are_m
     np.testing.assert_array_equal(past_exit(moved_tracks, moved_roadmap), past_exit(recording.tracks, roadmap))
 
 
-@pytest.mark.parametrize(("feature_set", "across"), [("entry", "jEntryAcross"), ("traffic", "jEntryAcrossTraffic")])
-def test_the_entry_and_traffic_sets_read_the_entry_road_and_which_exits_exist_and_nothing_that_names_a_junction(
-    feature_set: str, across: str
+@pytest.mark.parametrize(
+    ("feature_set", "along", "across"),
+    [
+        ("entry", "jEntryAlong", "jEntryAcross"),
+        ("traffic", "jEntryAlong", "jEntryAcrossTraffic"),
+        ("centred", "jEntryToCentre", "jEntryAcrossLine"),
+    ],
+)
+def test_the_entry_traffic_and_centred_sets_read_the_entry_road_and_which_exits_exist_and_nothing_that_names_a_junction(
+    feature_set: str, along: str, across: str
 ) -> None:
-    """``traffic`` is ``entry`` with the offset across the road measured from the traffic's line."""
+    """``traffic`` is ``entry`` with the offset across the road measured from the traffic's line,
+    ``centred`` is ``traffic`` measured from the junction's centre."""
     config = WindowConfig(feature_set=feature_set, encoding=ENCODING_JUNCTION)
     assert config.needs_roadmap
     assert config.input_names == (
         "lonVelocity", "latVelocity", "lonAcceleration", "latAcceleration",
-        "jEntryTurn", "jEntryAlong", across, "jExitStraight", "jExitLeft", "jExitRight", "dHeadingToLast",
+        "jEntryTurn", along, across, "jExitStraight", "jExitLeft", "jExitRight", "dHeadingToLast",
     )  # fmt: skip
 
 
