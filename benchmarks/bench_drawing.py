@@ -84,8 +84,7 @@ def main() -> None:
     print(f"{'roadmap':66s} {'model':>7s} {'trees':>7s}   within {NEAR_EVENT_S:g} s: model   trees")
     with tempfile.TemporaryDirectory() as scratch:
         folder = Path(scratch)
-        labels_csv = folder / "labels.csv"
-        write_labels_csv(pd.concat([label_recording(rec, drawn[rec.location_id]).labels for rec in recordings]), labels_csv)
+        labels_csv = _labels_csv(recordings, drawn, folder / "labels.csv")
         from_map = {location: _from_map(args.data, location) for location in drawn}
         cases: dict[str, dict[int, Roadmap]] = {
             name: {loc: variation(rm) for loc, rm in drawn.items()} for name, variation in VARIATIONS.items()
@@ -93,16 +92,11 @@ def main() -> None:
         if all(roadmap is not None for roadmap in from_map.values()):
             cases[FROM_MAP] = {loc: rm for loc, rm in from_map.items() if rm is not None}
         for number, (name, roadmaps) in enumerate(cases.items()):
-            paths = []
-            for location, roadmap in roadmaps.items():
-                path = folder / str(number) / roadmap_filename(location)
-                path.parent.mkdir(exist_ok=True)
-                roadmap.save(path)
-                paths.append(path)
+            paths = _saved(roadmaps, folder / str(number))
             spec = DataSpec(args.data, roadmaps=paths, labels_csvs=[labels_csv], workspace=folder / "workspace")
             result = evaluate_model(model, spec, test_ids, folder=args.model)
             _print_row(name, result)
-        # The same recordings seen through a smaller view, with the roadmaps drawn three ways.
+        # The same recordings seen through a smaller view, with the roadmap drawn four ways.
         cropped = folder / "cropped"
         write_view(
             args.data,
@@ -111,20 +105,14 @@ def main() -> None:
             VIEW_RADIUS_M,
         )
         cropped_recordings = [load_recording(cropped, recording_id) for recording_id in test_ids]
-        cropped_labels = folder / "cropped_labels.csv"
-        write_labels_csv(pd.concat([label_recording(rec, drawn[rec.location_id]).labels for rec in cropped_recordings]), cropped_labels)
+        cropped_labels = _labels_csv(cropped_recordings, drawn, folder / "cropped_labels.csv")
         cropped_cases = [
             name
             for name in ("as drawn (the baseline)", "every polygon 0.3 m off", "one polygon per arm, both directions", FROM_MAP)
             if name in cases
         ]
         for number, name in enumerate(cropped_cases):
-            paths = []
-            for location, roadmap in cases[name].items():
-                path = folder / f"cropped{number}" / roadmap_filename(location)
-                path.parent.mkdir(exist_ok=True)
-                roadmap.save(path)
-                paths.append(path)
+            paths = _saved(cases[name], folder / f"cropped{number}")
             spec = DataSpec(cropped, roadmaps=paths, labels_csvs=[cropped_labels], workspace=folder / f"workspace-cropped{number}")
             _print_row(
                 f"{CROPPED}, {name.split(' (')[0].replace('started from the', 'from the')}",
@@ -137,6 +125,21 @@ def main() -> None:
             generate_sample(unmoved, turn_bias_scale=0.0)
             spec = DataSpec(unmoved, label_source="auto", workspace=folder / "workspace-unmoved")
             _print_row(UNMOVED, evaluate_model(model, spec, test_ids, folder=args.model))
+
+
+def _labels_csv(recordings: list, roadmaps: dict[int, Roadmap], path: Path) -> Path:
+    """The recordings' labels from their location's roadmap as drawn, written to ``path``."""
+    write_labels_csv(pd.concat([label_recording(rec, roadmaps[rec.location_id]).labels for rec in recordings]), path)
+    return path
+
+
+def _saved(roadmaps: dict[int, Roadmap], folder: Path) -> list[Path]:
+    """Each location's roadmap saved under its usual name in ``folder``."""
+    folder.mkdir()
+    paths = [folder / roadmap_filename(location) for location in roadmaps]
+    for path, roadmap in zip(paths, roadmaps.values(), strict=True):
+        roadmap.save(path)
+    return paths
 
 
 def _print_row(name: str, result: dict) -> None:

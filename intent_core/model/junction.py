@@ -201,7 +201,8 @@ def _traffic_lines(
     across: np.ndarray, along: np.ndarray, turn: np.ndarray, entry: np.ndarray, counted: np.ndarray, road_count: int
 ) -> np.ndarray:
     """Per road (R,), the median offset from its axis (``across``, N) of the ``counted`` rows whose
-    entry road it is, from TRAFFIC_FROM_M to TRAFFIC_TO_M before its inner end (``along``) and
+    entry road it is, from TRAFFIC_FROM_M to TRAFFIC_TO_M before the point ``along`` measures to
+    (the road's inner end for ``traffic``, the junction's centre for ``centred``) and
     heading its way (``turn``); from TRAFFIC_NEAR_FROM_M on for a road with fewer than
     TRAFFIC_MIN_ROWS of them; 0 for a road with too few either way."""
     usable = counted & (entry >= 0) & (along <= TRAFFIC_TO_M) & (np.abs(turn) <= TRAFFIC_MAX_TURN_RAD)
