@@ -66,6 +66,16 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _share(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a share from 0 to 1, found {text!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a share from 0 to 1, found {text!r}")
+    return value
+
+
 def _heading_margin_deg(text: str) -> float:
     try:
         value = float(text)
@@ -125,6 +135,7 @@ def _cmd_sample(args: argparse.Namespace) -> int:
         locations=locations,
         recordings_per_location=args.recordings_per_location,
         progress=report,
+        turn_move_share=args.turn_move_share,
     )
     if args.format != "ind":
         from intent_core.data import get_adapter
@@ -778,6 +789,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="comma-separated location ids: the sample's 101,102 (default) and the generated layouts 103 (skewed crossing), "
         "104 (Y-junction), 105 (narrow T-junction)",
     )
+    sample.add_argument(
+        "--turn-move-share", type=_share, default=1.0,
+        help="share of turning drivers who move over within their lane before the turn, 0 to 1 (default 1: every one)",
+    )  # fmt: skip
     sample.add_argument(
         "--format", choices=("ind", "round", "unid", "interaction"), default="ind",
         help="the dataset layout to write: inD (the bundled sample), rounD or uniD (inD's layout, their classes), INTERACTION",

@@ -324,3 +324,23 @@ def test_binned_inputs_train_save_and_evaluate_from_the_command_line(small_datas
     capsys.readouterr()
     assert main(["evaluate", "--model", str(tmp_path / "binned"), "--data", str(small_dataset_dir), "--test", "8", "--no-write"]) == 0
     assert "accuracy" in capsys.readouterr().out
+
+
+def test_sample_turn_move_share_moves_only_turning_tracks_and_refuses_a_share_past_1(tmp_path: Path, capsys) -> None:
+    """#28: the same recording with no turning driver moving over: the same tracks and frames, only
+    turning vehicles' positions differ; a share outside 0 to 1 is refused in one sentence."""
+    common = ("--duration-s", "40", "--locations", "101", "--recordings-per-location", "1")
+    assert _run(capsys, "sample", "--out", str(tmp_path / "usual"), *common)[0] == 0
+    assert _run(capsys, "sample", "--out", str(tmp_path / "flat"), *common, "--turn-move-share", "0")[0] == 0
+    usual, flat = (pd.read_csv(tmp_path / name / "01_tracks.csv") for name in ("usual", "flat"))
+    truth = pd.read_csv(tmp_path / "usual" / "01_truth.csv", keep_default_na=False).set_index("trackId")
+    assert usual[["trackId", "frame"]].equals(flat[["trackId", "frame"]])
+    moved = (np.hypot(usual["xCenter"] - flat["xCenter"], usual["yCenter"] - flat["yCenter"]) > 0.05).groupby(usual["trackId"]).any()
+    maneuver = truth.loc[moved.index, "maneuver"]
+    assert moved[maneuver.isin(["left", "right"])].any()
+    assert not moved[~maneuver.isin(["left", "right"])].any()
+
+    with pytest.raises(SystemExit):
+        main(["sample", "--out", str(tmp_path / "bad"), "--turn-move-share", "1.5"])
+    assert "expected a share from 0 to 1, found '1.5'" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()

@@ -260,15 +260,17 @@ def generate_sample(
     recordings_per_location: int = RECORDINGS_PER_LOCATION,
     progress: object = None,
     turn_bias_scale: float = 1.0,
+    turn_move_share: float = 1.0,
 ) -> list[int]:
     """Write the sample dataset into ``out_dir``; returns the recording ids written.
 
     Per location, all but the last recording are for training and the last is held out; the
-    split is written to ``splits.json``. ``turn_bias_scale``: see :class:`TrafficSettings`.
+    split is written to ``splits.json``. ``turn_bias_scale`` and ``turn_move_share``: see
+    :class:`TrafficSettings`.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    settings = TrafficSettings(scale=traffic_scale, turn_bias_scale=turn_bias_scale)
+    settings = TrafficSettings(scale=traffic_scale, turn_bias_scale=turn_bias_scale, turn_move_share=turn_move_share)
     written: list[int] = []
     splits: dict[str, list[int]] = {"train": [], "test": []}
     recording_id = 1

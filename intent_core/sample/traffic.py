@@ -370,6 +370,10 @@ class TrafficSettings:
     """How far drivers move over within their lane before a turn, as a share of the generator's
     0.25-0.6 m (left for a left turn, right for a right one): 0 drives every turn from the lane's
     centre. Only the distance changes, so a recording's vehicles, routes and speeds stay the same."""
+    turn_move_share: float = 1.0
+    """The share of turning drivers who move over at all; the others turn from the lane's centre.
+    Who moves is drawn from a stream of its own, so at 1 a recording is the same as without it, and
+    at any share its vehicles, routes and speeds stay the same."""
 
 
 def _turn_probabilities(location: Location, entry: Arm) -> list[tuple[Arm, float]]:
@@ -391,6 +395,8 @@ def plan_vehicles(location: Location, rng: np.random.Generator, settings: Traffi
     """Arrivals, routes and speeds of the cars and trucks of one recording."""
     plans: list[AgentPlan] = []
     long_wait_assigned = False
+    # Spawned from the seed, not drawn from ``rng``: the vehicles drawn below must not change with it.
+    mover_rng = np.random.default_rng(rng.bit_generator.seed_seq.spawn(1)[0]) if settings.turn_move_share < 1.0 else None  # type: ignore[attr-defined]
     for arm_index, entry in enumerate(location.arms):
         rate = (settings.minor_rate_per_s if entry.minor else settings.major_rate_per_s) * settings.scale
         options = _turn_probabilities(location, entry)
@@ -413,6 +419,8 @@ def plan_vehicles(location: Location, rng: np.random.Generator, settings: Traffi
                 stop, dwell = rng.random() < 0.35, rng.uniform(1.0, 5.0)
             else:
                 stop, dwell = False, 0.0
+            moves_over = mover_rng is None or bool(mover_rng.random() < settings.turn_move_share)
+            bias_scale = settings.turn_bias_scale if moves_over else 0.0
             if entry.minor:
                 priority = PRIORITY_MINOR_RIGHT if maneuver == "right" else PRIORITY_MINOR
             else:
@@ -434,7 +442,7 @@ def plan_vehicles(location: Location, rng: np.random.Generator, settings: Traffi
                     wander_amplitude_m=float(rng.uniform(0.05, 0.3)),
                     wander_wavelength_m=float(rng.uniform(40.0, 120.0)),
                     wander_phase_rad=float(rng.uniform(0, 2 * math.pi)),
-                    turn_bias_m=float({"left": -1.0, "right": 1.0}.get(maneuver, 0.0) * rng.uniform(0.25, 0.6)) * settings.turn_bias_scale,
+                    turn_bias_m=float({"left": -1.0, "right": 1.0}.get(maneuver, 0.0) * rng.uniform(0.25, 0.6)) * bias_scale,
                     entry_arm=entry.name,
                     exit_arm=exit_.name,
                     maneuver=maneuver,

@@ -310,3 +310,29 @@ def test_turn_bias_scale_moves_only_how_far_turning_drivers_move_over() -> None:
     by_maneuver = {m: [abs(p.turn_bias_m) for p in usual if p.maneuver == m] for m in ("left", "right", "straight")}
     assert all(0.25 <= b <= 0.6 for m in ("left", "right") for b in by_maneuver[m]) and by_maneuver["left"] and by_maneuver["right"]
     assert all(p.turn_bias_m < 0 for p in usual if p.maneuver == "left") and set(by_maneuver["straight"]) == {0.0}
+
+
+def test_turn_move_share_keeps_the_move_for_that_share_of_turning_drivers_only() -> None:
+    """#28: at a share, that many turning drivers move over as before and the rest not at all; the
+    vehicles, routes and speeds stay the same, and so do the movers' distances."""
+    from dataclasses import fields
+
+    from intent_core.sample.traffic import TrafficSettings, plan_vehicles
+
+    def kept(plan) -> tuple:
+        values = tuple(getattr(plan, f.name) for f in fields(plan) if f.name not in ("turn_bias_m", "path", "speed_profile_mps"))
+        return (*values, plan.path.points_m.tobytes())
+
+    def plans(share: float) -> list:
+        return plan_vehicles(CROSSING_101, np.random.default_rng(5), TrafficSettings(turn_move_share=share), 600.0)
+
+    usual, half, none = plans(1.0), plans(0.5), plans(0.0)
+    assert [kept(p) for p in usual] == [kept(p) for p in half] == [kept(p) for p in none]
+    turning = [index for index, plan in enumerate(usual) if plan.maneuver in ("left", "right")]
+    assert len(turning) > 100
+    assert all(none[index].turn_bias_m == 0.0 for index in turning)
+    moved = [index for index in turning if half[index].turn_bias_m != 0.0]
+    assert all(half[index].turn_bias_m == usual[index].turn_bias_m for index in moved)
+    # Binomial(n, 0.5): within 4 standard deviations of half.
+    assert abs(len(moved) - len(turning) / 2) < 4 * (len(turning) * 0.25) ** 0.5
+    assert 0 < len(moved) < len(turning)
