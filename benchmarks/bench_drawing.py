@@ -9,9 +9,10 @@ same ones anyway), so only the model's inputs change. Prints, per variation, the
 trees on its inputs (saved with the model) over all windows and within 3 s of the event; the
 roadmap as drawn is the baseline of the same run. The view rows cut the test recordings to a
 circle around the junction (VIEW_RADIUS_M), so no entry road shows the 30 m its traffic's line is
-taken from, with the roadmap drawn four ways. On the bundled sample a last line changes the
-drivers instead: the test recordings generated again without the move over within the lane
-before a turn that the generator's drivers make (``turn_bias_scale=0``).
+taken from, with the roadmap drawn four ways. On the bundled sample the last two lines change
+the drivers instead: the test recordings generated again with only half the turning drivers
+making the move over within the lane before a turn that the generator's drivers make
+(``turn_move_share=0.5``), and with none making it (``turn_bias_scale=0``).
 """
 
 from __future__ import annotations
@@ -25,13 +26,12 @@ import pandas as pd
 
 from intent_core.data import load_recording
 from intent_core.experiments.drawing import cut_back, moved, one_polygon_per_arm, write_view
-from intent_core.experiments.locations import NEAR_EVENT_S
 from intent_core.experiments.runs import DataSpec, evaluate_model
 from intent_core.labelling import label_recording
 from intent_core.labelling.labels_csv import write_labels_csv
 from intent_core.model.checkpoint import IntentModel
 from intent_core.model.junction import JunctionGeometry
-from intent_core.model.metrics import accuracy_within
+from intent_core.model.metrics import NEAR_EVENT_S, accuracy_within
 from intent_core.roadmap import Roadmap, roadmap_filename
 from intent_core.sample import generate_sample
 from intent_core.workspace import SAMPLE_DATA_DIR, SHIPPED_MODELS_DIR
@@ -54,6 +54,8 @@ VIEW_RADIUS_M: float = 28.0
 """The view of the view rows: a circle this wide around the junction's centre, so no entry
 road shows the 30 m before its inner end from which its traffic's line is taken."""
 CROPPED: str = f"view {VIEW_RADIUS_M:g} m around the junction"
+HALF_MOVED: str = "half the turning drivers moving over"
+"""The same, generated with ``turn_move_share=0.5``: the others turn from the lane's centre."""
 UNMOVED: str = "drivers not moving over before a turn"
 """The bundled sample's recordings generated again with ``turn_bias_scale=0`` (the generator's
 drivers otherwise move 0.25-0.6 m towards the turn within their lane): what is left to read
@@ -121,10 +123,11 @@ def main() -> None:
         if args.data.resolve() == SAMPLE_DATA_DIR.resolve():
             # Not a drawing but the drivers: the same recordings generated again (same vehicles,
             # routes and speeds), without the move over within the lane before a turn.
-            unmoved = folder / "unmoved"
-            generate_sample(unmoved, turn_bias_scale=0.0)
-            spec = DataSpec(unmoved, label_source="auto", workspace=folder / "workspace-unmoved")
-            _print_row(UNMOVED, evaluate_model(model, spec, test_ids, folder=args.model))
+            for name, drivers in ((HALF_MOVED, {"turn_move_share": 0.5}), (UNMOVED, {"turn_bias_scale": 0.0})):
+                regenerated = folder / name.split()[0]
+                generate_sample(regenerated, **drivers)
+                spec = DataSpec(regenerated, label_source="auto", workspace=folder / f"workspace-{name.split()[0]}")
+                _print_row(name, evaluate_model(model, spec, test_ids, folder=args.model))
 
 
 def _labels_csv(recordings: list, roadmaps: dict[int, Roadmap], path: Path) -> Path:

@@ -22,9 +22,9 @@ import time
 from pathlib import Path
 
 from intent_core.experiments import DataSpec, train_and_evaluate
-from intent_core.experiments.locations import MODELS, NEAR_EVENT_S, display_table, run_location_split, summary_table
+from intent_core.experiments.locations import MODELS, display_table, run_location_split, summary_table
 from intent_core.model.fitted_baselines import TREES_ON_INPUTS
-from intent_core.model.metrics import accuracy_within
+from intent_core.model.metrics import NEAR_EVENT_S, accuracy_within
 from intent_core.model.presets import PRESETS
 from intent_core.sample import generate_sample
 from intent_core.sample.geometry import ALL_LOCATIONS

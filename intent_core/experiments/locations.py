@@ -26,7 +26,7 @@ from intent_core.errors import IntentError
 from intent_core.experiments.runs import DataSpec, train_and_evaluate
 from intent_core.fileio import atomic_write_text, require_empty_folder
 from intent_core.model.fitted_baselines import TREES_ON_INPUTS
-from intent_core.model.metrics import accuracy_within, baselines_of
+from intent_core.model.metrics import NEAR_EVENT_S, accuracy_within, baselines_of
 from intent_core.model.presets import PRESETS, get_preset
 from intent_core.threads import configure_torch, usable_cores
 from intent_core.workspace import LOCATION_RESULTS_FILE
@@ -34,8 +34,6 @@ from intent_core.workspace import LOCATION_RESULTS_FILE
 LOCATIONS_CSV: Final[str] = LOCATION_RESULTS_FILE
 LOCATIONS_MD: Final[str] = "locations.md"
 LOCATIONS_JSON: Final[str] = "locations.json"
-NEAR_EVENT_S: Final[float] = 3.0
-"""The "within 3 s of the event" columns: windows ending at most this long before it."""
 DEFAULT_PRESETS: Final[tuple[str, ...]] = ("best", "transfer")
 MODELS: Final[tuple[str, ...]] = ("lstm", "trees", TREES_ON_INPUTS, "kinematic", "majority")
 """The scored models of a row: the preset's network, then the baselines on its windows."""

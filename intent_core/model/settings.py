@@ -401,6 +401,10 @@ class TrainConfig:
         0.0, label="Learn from the trees (share)", minimum=0.0, maximum=0.9, step=0.05,
         help="share of each training window's target taken from trees fitted on the other training locations (0 = off; see model/distill.py)",
     )  # fmt: skip
+    near_event_weight: float = setting(
+        1.0, label="Weight of the windows near the event", minimum=1.0, maximum=20.0, step=0.5,
+        help="each training window ending within 3 s of its event counts this many times in the loss (default 1: all alike)",
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         check_bounds(self)

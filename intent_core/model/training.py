@@ -22,6 +22,7 @@ import torch
 from torch import nn
 
 from intent_core.errors import IntentError
+from intent_core.model.metrics import NEAR_EVENT_S
 from intent_core.model.network import IntentLSTM, ModelConfig, predict_proba
 from intent_core.model.settings import MONITOR_VAL_LOSS, SCHEDULE_COSINE, TrainConfig
 from intent_core.model.windows import Standardiser, WindowSet
@@ -129,6 +130,18 @@ def _evaluate(model: IntentLSTM, inputs: np.ndarray, labels: np.ndarray, device:
     return float(metrics["loss"]), float(metrics["accuracy"]), float(metrics["macro_f1"] or 0.0)
 
 
+def near_event_weights(time_to_event_s: np.ndarray, near_event_weight: float) -> torch.Tensor | None:
+    """(N,) loss weights of training windows: ``near_event_weight`` for a window ending within
+    NEAR_EVENT_S of its event, 1 for the rest (and for one whose event is unknown); None at 1.
+
+    A window far from the junction of a driver who gives no sign yet is a coin toss the network
+    can only learn by heart; the windows near the event are where the cues are (#28)."""
+    if near_event_weight == 1.0:
+        return None
+    before = np.nan_to_num(np.asarray(time_to_event_s, dtype=np.float64), nan=np.inf)
+    return torch.from_numpy(np.where(before <= NEAR_EVENT_S, near_event_weight, 1.0).astype(np.float32))
+
+
 @dataclass
 class TrainedModel:
     """The network and standardiser after training, with its history and how it ended."""
@@ -179,7 +192,11 @@ def train_model(
     if train_config.class_weights:
         counts = np.bincount(train.label, minlength=model_config.num_classes).astype(np.float64)
         weight = torch.tensor(np.where(counts > 0, counts.sum() / np.maximum(counts, 1) / (counts > 0).sum(), 0.0), dtype=torch.float32)
-    loss_function = nn.CrossEntropyLoss(weight=weight.to(device) if weight is not None else None)
+    window_weight = near_event_weights(train.time_to_event_s, train_config.near_event_weight)
+    # Unweighted windows keep the mean reduction, so a run without the weight is what it was to the bit.
+    loss_function = nn.CrossEntropyLoss(
+        weight=weight.to(device) if weight is not None else None, reduction="mean" if window_weight is None else "none"
+    )
     generator = torch.Generator().manual_seed(train_config.seed)
     inputs_tensor = torch.from_numpy(train_inputs)
     labels_tensor = torch.from_numpy(train.label.astype(np.int64))
@@ -213,6 +230,9 @@ def train_model(
             optimiser.zero_grad()
             logits = model(inputs)
             loss = loss_function(logits, targets_tensor[rows].to(device))
+            if window_weight is not None:
+                weights = window_weight[rows].to(device)
+                loss = (loss * weights).sum() / weights.sum()
             if model_config.l2 > 0:
                 loss = loss + model.l2_penalty()
             loss.backward()
@@ -267,6 +287,7 @@ __all__ = [
     "EpochRecord",
     "ThreadChooser",
     "TrainedModel",
+    "near_event_weights",
     "resolve_device",
     "seed_everything",
     "train_model",

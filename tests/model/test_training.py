@@ -157,3 +157,35 @@ def test_an_epochs_training_loss_and_accuracy_are_over_every_batch() -> None:
     record = trained.history[0]
     assert record.train_accuracy == pytest.approx(float(np.mean(probabilities.argmax(axis=1) == train.label)), abs=1e-12)
     assert record.train_loss == pytest.approx(float(-np.mean(np.log(probabilities[np.arange(len(train)), train.label]))), rel=1e-4)
+
+
+def test_windows_near_the_event_outweigh_the_rest_by_the_near_event_weight() -> None:
+    """Three far windows for each near one, with the opposite rule: unweighted the network learns
+    the far rule, and with the near windows weighted 10 it learns theirs (10 against 3)."""
+    from intent_core.model.metrics import NEAR_EVENT_S
+    from intent_core.model.network import predict_proba
+    from intent_core.model.training import near_event_weights
+
+    rng = np.random.default_rng(0)
+    count = 800
+    side = rng.integers(0, 2, count)
+    features = rng.normal(size=(count, 8, 2)).astype(np.float32) * 0.3
+    features[:, :, 0] += np.where(side == 1, 1.0, -1.0)[:, None]
+    near = np.arange(count) % 4 == 0
+    label = np.where(near, side, 1 - side).astype(np.int64)
+    before_s = np.where(near, NEAR_EVENT_S, NEAR_EVENT_S + 0.04)  # the edge counts as near
+    zeros = np.zeros(count, dtype=np.int64)
+    train = WindowSet(features, label, zeros, np.arange(count), zeros, before_s, zeros, ("a", "b"))
+    config = ModelConfig(input_size=2, layers=1, units=8, num_classes=2)
+
+    def near_accuracy(weight: float) -> float:
+        settings = TrainConfig(epochs=6, seed=0, learning_rate=0.01, balance=False, val_fraction=0.0, near_event_weight=weight)
+        trained = train_model(train, train.subset(np.arange(0)), config, settings)
+        predicted = predict_proba(trained.model, trained.standardiser.transform(features)).argmax(axis=1)
+        return float(np.mean(predicted[near] == label[near]))
+
+    assert near_accuracy(1.0) < 0.1
+    assert near_accuracy(10.0) > 0.9
+    weights = near_event_weights(np.array([0.0, NEAR_EVENT_S, NEAR_EVENT_S + 0.01, np.nan]), 4.0)
+    assert weights is not None and weights.tolist() == [4.0, 4.0, 1.0, 1.0]
+    assert near_event_weights(np.array([0.0]), 1.0) is None
