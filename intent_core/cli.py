@@ -66,24 +66,23 @@ def _positive_float(text: str) -> float:
     return value
 
 
-def _share(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a share from 0 to 1, found {text!r}") from None
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"expected a share from 0 to 1, found {text!r}")
-    return value
+def _number_from(low: float, high: float, expected: str) -> Callable[[str], float]:
+    """An argparse type: a number from ``low`` to ``high``, else "expected <expected>, found ..."."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {expected}, found {text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"expected {expected}, found {text!r}")
+        return value
+
+    return parse
 
 
-def _heading_margin_deg(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected degrees from 0 to 80, found {text!r}") from None
-    if not 0.0 <= value <= 80.0:
-        raise argparse.ArgumentTypeError(f"expected degrees from 0 to 80, found {text!r}")
-    return value
+_share = _number_from(0.0, 1.0, "a share from 0 to 1")
+_heading_margin_deg = _number_from(0.0, 80.0, "degrees from 0 to 80")
 
 
 def _recording_ref(text: str) -> int | str:

@@ -286,16 +286,17 @@ def test_routes_conflict_where_they_cross_or_merge() -> None:
     assert (conflicts == conflicts.T).all() and not conflicts.diagonal().any()
 
 
-def test_turn_bias_scale_moves_only_how_far_turning_drivers_move_over() -> None:
-    """#28: the same vehicles, routes and speeds, with the move over before a turn scaled (0: none)."""
+def _all_but_the_move(plan) -> tuple:
+    """Every scalar of a vehicle's plan but its move over before a turn, and its path's points."""
     from dataclasses import fields
 
-    from intent_core.sample.traffic import TrafficSettings, plan_vehicles
+    values = tuple(getattr(plan, f.name) for f in fields(plan) if f.name not in ("turn_bias_m", "path", "speed_profile_mps"))
+    return (*values, plan.path.points_m.tobytes())
 
-    def kept(plan) -> tuple:
-        """Every scalar of the plan but the move over, and the path's points."""
-        values = tuple(getattr(plan, f.name) for f in fields(plan) if f.name not in ("turn_bias_m", "path", "speed_profile_mps"))
-        return (*values, plan.path.points_m.tobytes())
+
+def test_turn_bias_scale_moves_only_how_far_turning_drivers_move_over() -> None:
+    """#28: the same vehicles, routes and speeds, with the move over before a turn scaled (0: none)."""
+    from intent_core.sample.traffic import TrafficSettings, plan_vehicles
 
     def plans(scale: float) -> list:
         return plan_vehicles(CROSSING_101, np.random.default_rng(5), TrafficSettings(turn_bias_scale=scale), 60.0)
@@ -303,7 +304,7 @@ def test_turn_bias_scale_moves_only_how_far_turning_drivers_move_over() -> None:
     usual, none, half = plans(1.0), plans(0.0), plans(0.5)
     assert len(usual) == len(none) == len(half) > 10
     for plan, flat, halved in zip(usual, none, half, strict=True):
-        assert kept(flat) == kept(plan) == kept(halved)
+        assert _all_but_the_move(flat) == _all_but_the_move(plan) == _all_but_the_move(halved)
         assert flat.turn_bias_m == 0.0
         assert halved.turn_bias_m == pytest.approx(plan.turn_bias_m / 2)
     # Left turns move left (negative: towards the lane's inner edge), right ones right, by 0.25-0.6 m.
@@ -315,19 +316,13 @@ def test_turn_bias_scale_moves_only_how_far_turning_drivers_move_over() -> None:
 def test_turn_move_share_keeps_the_move_for_that_share_of_turning_drivers_only() -> None:
     """#28: at a share, that many turning drivers move over as before and the rest not at all; the
     vehicles, routes and speeds stay the same, and so do the movers' distances."""
-    from dataclasses import fields
-
     from intent_core.sample.traffic import TrafficSettings, plan_vehicles
-
-    def kept(plan) -> tuple:
-        values = tuple(getattr(plan, f.name) for f in fields(plan) if f.name not in ("turn_bias_m", "path", "speed_profile_mps"))
-        return (*values, plan.path.points_m.tobytes())
 
     def plans(share: float) -> list:
         return plan_vehicles(CROSSING_101, np.random.default_rng(5), TrafficSettings(turn_move_share=share), 600.0)
 
     usual, half, none = plans(1.0), plans(0.5), plans(0.0)
-    assert [kept(p) for p in usual] == [kept(p) for p in half] == [kept(p) for p in none]
+    assert [_all_but_the_move(p) for p in usual] == [_all_but_the_move(p) for p in half] == [_all_but_the_move(p) for p in none]
     turning = [index for index, plan in enumerate(usual) if plan.maneuver in ("left", "right")]
     assert len(turning) > 100
     assert all(none[index].turn_bias_m == 0.0 for index in turning)
