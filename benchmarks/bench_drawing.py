@@ -122,11 +122,11 @@ def main() -> None:
             )
         if args.data.resolve() == SAMPLE_DATA_DIR.resolve():
             # Not a drawing but the drivers: the same recordings generated again (same vehicles,
-            # routes and speeds), without the move over within the lane before a turn.
-            for name, drivers in ((HALF_MOVED, {"turn_move_share": 0.5}), (UNMOVED, {"turn_bias_scale": 0.0})):
-                regenerated = folder / name.split()[0]
+            # routes and speeds), with half or none of them moving over within the lane before a turn.
+            for name, slug, drivers in ((HALF_MOVED, "half", {"turn_move_share": 0.5}), (UNMOVED, "unmoved", {"turn_bias_scale": 0.0})):
+                regenerated = folder / slug
                 generate_sample(regenerated, **drivers)
-                spec = DataSpec(regenerated, label_source="auto", workspace=folder / f"workspace-{name.split()[0]}")
+                spec = DataSpec(regenerated, label_source="auto", workspace=folder / f"workspace-{slug}")
                 _print_row(name, evaluate_model(model, spec, test_ids, folder=args.model))
 
 

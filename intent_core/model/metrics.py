@@ -13,10 +13,10 @@ from intent_core.model.features import MANEUVER_CLASSES
 from intent_core.roadmap import wrap_deg_signed
 
 EARLINESS_EDGES_S: Final[tuple[float, ...]] = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 6.0)
+"""Bin edges of time-to-event (seconds); the last bin is open (``to_s`` null)."""
 NEAR_EVENT_S: Final[float] = 3.0
 """The "within 3 s of the event" columns (and the windows ``near_event_weight`` weights): windows
 ending at most this long before it."""
-"""Bin edges of time-to-event (seconds); the last bin is open (``to_s`` null)."""
 _EPSILON: Final[float] = 1e-12
 LATERAL_GAIN_DEG_PER_MPS: Final[float] = 10.0
 """Weight of the mean lateral velocity in the kinematic baseline's turn signal."""

@@ -26,6 +26,7 @@ from intent_core.model.features import (
     feature_columns,
     needs_roadmap,
 )
+from intent_core.model.metrics import NEAR_EVENT_S
 
 ACTIVATIONS: Final[tuple[str, ...]] = ("relu", "tanh", "sigmoid")
 MONITOR_VAL_LOSS: Final[str] = "val_loss"
@@ -403,7 +404,7 @@ class TrainConfig:
     )  # fmt: skip
     near_event_weight: float = setting(
         1.0, label="Weight of the windows near the event", minimum=1.0, maximum=20.0, step=0.5,
-        help="each training window ending within 3 s of its event counts this many times in the loss (default 1: all alike)",
+        help=f"each training window ending within {NEAR_EVENT_S:g} s of its event counts this many times in the loss (default 1: all alike)",
     )  # fmt: skip
 
     def __post_init__(self) -> None:
