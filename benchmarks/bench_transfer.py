@@ -27,7 +27,7 @@ from intent_core.model.fitted_baselines import TREES_ON_INPUTS
 from intent_core.model.metrics import NEAR_EVENT_S, accuracy_within
 from intent_core.model.presets import PRESETS
 from intent_core.sample import generate_sample
-from intent_core.sample.geometry import ALL_LOCATIONS
+from intent_core.sample.geometry import INTERSECTION_LOCATIONS
 
 NEAR_BAR = 0.85
 ALL_BAR = 0.70
@@ -40,7 +40,7 @@ def junction_folder(out: Path) -> Path:
     folder = out / "junctions"
     if not (folder / "splits.json").is_file():
         started = time.perf_counter()
-        generate_sample(folder, locations=ALL_LOCATIONS)
+        generate_sample(folder, locations=INTERSECTION_LOCATIONS)
         print(f"generated {folder} in {time.perf_counter() - started:.0f} s", flush=True)
     return folder
 
@@ -59,7 +59,7 @@ def main() -> None:
     args = parser.parse_args()
     folder = junction_folder(args.out)
     data = DataSpec(folder, label_source="auto", workspace=args.out / "workspace")
-    ids = list(range(1, 3 * len(ALL_LOCATIONS) + 1))
+    ids = list(range(1, 3 * len(INTERSECTION_LOCATIONS) + 1))
     started = time.perf_counter()
 
     def done(row: dict, finished: int, total: int) -> None:

@@ -786,7 +786,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=_parse_ids,
         default=None,
         help="comma-separated location ids: the sample's 101,102 (default) and the generated layouts 103 (skewed crossing), "
-        "104 (Y-junction), 105 (narrow T-junction)",
+        "104 (Y-junction), 105 (narrow T-junction) and the roundabouts 106 (4 arms), 107 (3 arms, wide), 108 (5 arms), "
+        "109 (mini, 3 arms), 110 (4 arms, skewed)",
     )
     sample.add_argument(
         "--turn-move-share", type=_share, default=1.0,

@@ -48,7 +48,7 @@ def test_sample_writes_one_short_recording_in_the_ind_format_that_validates(tmp_
     assert status == 0 and stdout.splitlines()[-1] == f"all 1 recordings in {out} are valid (inD format, detected)"
 
     status, _, stderr = _run(capsys, "sample", "--out", str(tmp_path / "other"), "--locations", "999")
-    assert status == 1 and stderr == "error: Unknown sample location 999 (known: 101, 102, 103, 104, 105).\n"
+    assert status == 1 and stderr == "error: Unknown sample location 999 (known: 101, 102, 103, 104, 105, 106, 107, 108, 109, 110).\n"
     assert not (tmp_path / "other").exists()
 
 

@@ -4,7 +4,8 @@ A location is a junction centre plus arms. Each arm carries one lane per directi
 traffic: the inbound lane (towards the centre) lies on the arm's left-normal side, the outbound lane
 on its right-normal side. Vehicle paths are the inbound lane, a cubic Bezier through the junction
 that approximates a circular arc (so right turns are tight and left turns wide), and the outbound
-lane.
+lane. At a roundabout (``ring_radius_m``) the path between the lanes is a curve onto the ring, the
+ring counter-clockwise to the exit, and a curve off it.
 """
 
 from __future__ import annotations
@@ -29,6 +30,11 @@ ROADMAP_LANE_MARGIN_M: Final[float] = 0.6
 """How far a lane polygon reaches past the lane's outer edge and over the centre line."""
 ROADMAP_JUNCTION_OVERRUN_M: Final[float] = 2.0
 """Lane polygons reach this far past the junction centre, so opposite roads overlap there."""
+RING_BEND_DEG: Final[float] = 32.0
+"""A roundabout's entry joins the ring this far (counter-clockwise) past its arm, an exit leaves this far before."""
+ROADMAP_RING_CLEARANCE_M: Final[float] = 1.0
+"""At a roundabout the lane polygons end this far outside the ring lane's outer edge, so that no
+circulating vehicle is on an arm's road."""
 
 
 def unit(angle_deg: float) -> np.ndarray:
@@ -65,10 +71,33 @@ class Location:
     lane_width_m: float = 3.5
     junction_radius_m: float = 11.0
     """Distance from the centre to where the lanes end and the paths start to turn."""
+    ring_radius_m: float = 0.0
+    """0: an intersection. Otherwise a roundabout: the radius of its one ring lane's centre line,
+    driven counter-clockwise (right-hand traffic); ``junction_radius_m`` must then reach past the
+    ring's outer edge, where the curves onto and off the ring begin."""
     ortho_px_to_meter: float = 0.00814
     speed_limit_mps: float = 50.0 / 3.6
     lat_location: float = 50.78
     lon_location: float = 6.06
+
+    def __post_init__(self) -> None:
+        if not self.ring_radius_m:
+            return
+        if self.junction_radius_m <= self.ring_radius_m + self.lane_width_m:
+            raise ValueError(
+                f"{self.name}: the arms' lanes must end outside the ring "
+                f"(junction_radius_m {self.junction_radius_m} <= ring {self.ring_radius_m} + lane {self.lane_width_m})"
+            )
+        angles = sorted(arm.angle_deg % 360.0 for arm in self.arms)
+        gaps = np.diff([*angles, angles[0] + 360.0])
+        if gaps.min() <= 2 * RING_BEND_DEG:
+            raise ValueError(
+                f"{self.name}: neighbouring arms of a roundabout must lie more than {2 * RING_BEND_DEG:g} degrees apart, found {gaps.min():g}"
+            )
+
+    @property
+    def is_roundabout(self) -> bool:
+        return self.ring_radius_m > 0.0
 
     @property
     def utm_origin_m(self) -> tuple[float, float]:
@@ -138,7 +167,9 @@ class Location:
         half = ROADMAP_HEADING_HALF_WIDTH_DEG
         for arm in self.arms:
             far = self.arm_length_m(arm) + 3.0
-            near = -ROADMAP_JUNCTION_OVERRUN_M
+            near = (
+                self.ring_radius_m + self.lane_width_m / 2 + ROADMAP_RING_CLEARANCE_M if self.is_roundabout else -ROADMAP_JUNCTION_OVERRUN_M
+            )
             for inbound, suffix in ((True, "in"), (False, "out")):
                 inner = -self.lane_width_m / 2 - ROADMAP_LANE_MARGIN_M  # just over the centre line
                 outer = self.lane_width_m / 2 + ROADMAP_LANE_MARGIN_M
@@ -171,6 +202,20 @@ class Path:
     """Arc length of the stop line (vehicles) or of the kerb before crossing (pedestrians)."""
     exit_start_m: float
     """Arc length where the outbound lane begins."""
+    ring_join_m: float = math.nan
+    """Arc length where the path joins a roundabout's ring (NaN: no ring)."""
+    ring_leave_m: float = math.nan
+    """Arc length where it leaves the ring."""
+    ring_origin_m: float = math.nan
+    """Where it joins, along the ring counter-clockwise from the ring's east point (m), so that
+    vehicles of every route share one coordinate while circulating."""
+    ring_length_m: float = math.nan
+    """The ring's circumference at the path's lateral offset (m)."""
+
+    def ring_coordinate_m(self, arc_m: np.ndarray) -> np.ndarray:
+        """Position along the ring (m, counter-clockwise from its east point, modulo its length) at
+        arc lengths ``arc_m`` (N,) between joining and leaving it."""
+        return np.asarray((self.ring_origin_m + arc_m - self.ring_join_m) % self.ring_length_m)
 
     @cached_property
     def arc_m(self) -> np.ndarray:
@@ -215,6 +260,34 @@ def _arc_bezier(start: np.ndarray, start_dir: np.ndarray, end: np.ndarray, end_d
     return np.asarray((1 - t) ** 3 * start + 3 * (1 - t) ** 2 * t * p1 + 3 * (1 - t) * t**2 * p2 + t**3 * end)
 
 
+def _ring_route(
+    location: Location, entry: Arm, exit_: Arm, stop: np.ndarray, exit_begin: np.ndarray, lateral_m: float
+) -> tuple[np.ndarray, int, int]:
+    """From the end of the entry lane ``stop`` (2,) onto the ring, counter-clockwise round it and off
+    it to the start of the exit lane ``exit_begin`` (2,): points (K, 2), and the indices of the points
+    where it joins and leaves the ring. ``lateral_m`` moves the ring towards its outer edge, as it
+    moves the lanes."""
+    radius = location.ring_radius_m + lateral_m
+    joins_deg = entry.angle_deg + RING_BEND_DEG
+    leaves_deg = exit_.angle_deg - RING_BEND_DEG
+    span_deg = (leaves_deg - joins_deg) % 360.0
+    angles = np.radians(joins_deg + np.linspace(0.0, span_deg, max(2, int(math.radians(span_deg) * radius / PATH_SAMPLE_SPACING_M) + 1)))
+    ring = location.center + radius * np.stack([np.cos(angles), np.sin(angles)], axis=-1)
+    onto = _arc_bezier(stop, -unit(entry.angle_deg), ring[0], unit(joins_deg + 90.0))
+    off = _arc_bezier(ring[-1], unit(leaves_deg + 90.0), exit_begin, unit(exit_.angle_deg))
+    return np.concatenate([onto[:-1], ring, off[1:]]), len(onto) - 1, len(onto) - 2 + len(ring)
+
+
+def junction_route(location: Location, entry: Arm, exit_: Arm, lateral_m: float = 0.0) -> tuple[np.ndarray, int, int]:
+    """The route through the junction from the end of the entry lane to the start of the exit lane:
+    points (K, 2), and at a roundabout the indices where it joins and leaves the ring (else 0, 0)."""
+    stop = location.lane_point(entry, location.junction_radius_m, True, lateral_m)
+    exit_begin = location.lane_point(exit_, location.junction_radius_m, False, lateral_m)
+    if location.is_roundabout:
+        return _ring_route(location, entry, exit_, stop, exit_begin, lateral_m)
+    return _arc_bezier(stop, -unit(entry.angle_deg), exit_begin, unit(exit_.angle_deg)), 0, 0
+
+
 def vehicle_path(location: Location, entry: Arm, exit_: Arm, lateral_m: float = 0.0, extra_length_m: float = 0.0) -> Path:
     """The path from the view edge on ``entry`` through the junction to the view edge on ``exit_``.
 
@@ -226,14 +299,24 @@ def vehicle_path(location: Location, entry: Arm, exit_: Arm, lateral_m: float = 
     exit_begin = location.lane_point(exit_, radius, False, lateral_m)
     end = location.lane_point(exit_, location.arm_length_m(exit_) + extra_length_m, False, lateral_m)
     inbound = _segment(start, stop)
-    turn = _arc_bezier(stop, -unit(entry.angle_deg), exit_begin, unit(exit_.angle_deg))
+    turn, ring_join_index, ring_leave_index = junction_route(location, entry, exit_, lateral_m)
     outbound = _segment(exit_begin, end)
     points = np.concatenate([inbound, turn[1:-1], outbound])
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    ring: dict[str, float] = {}
+    if location.is_roundabout:
+        ring_m = location.ring_radius_m + lateral_m
+        ring = {
+            "ring_join_m": float(arc[len(inbound) - 1 + ring_join_index]),
+            "ring_leave_m": float(arc[len(inbound) - 1 + ring_leave_index]),
+            "ring_origin_m": ring_m * math.radians((entry.angle_deg + RING_BEND_DEG) % 360.0),
+            "ring_length_m": 2 * math.pi * ring_m,
+        }
     return Path(
         points_m=points,
         entry_end_m=float(arc[len(inbound) - 1]) - (location.stop_line_m - radius),
         exit_start_m=float(arc[len(inbound) + len(turn) - 2]),
+        **ring,
     )
 
 
@@ -305,8 +388,67 @@ T_JUNCTION_105: Final[Location] = Location(
     lane_width_m=3.0,
     junction_radius_m=9.0,
 )
+ROUNDABOUT_106: Final[Location] = Location(
+    location_id=106,
+    name="Generated roundabout",
+    arms=(Arm("A", 15.0), Arm("B", 100.0), Arm("C", 190.0), Arm("D", 280.0)),
+    view_width_m=132.0,
+    view_height_m=104.0,
+    center_offset_m=(3.0, -2.0),
+    lane_width_m=3.5,
+    junction_radius_m=24.0,
+    ring_radius_m=14.0,
+)
+ROUNDABOUT_107: Final[Location] = Location(
+    location_id=107,
+    name="Generated roundabout (3 arms, wide)",
+    arms=(Arm("A", 30.0), Arm("B", 150.0), Arm("C", 265.0)),
+    view_width_m=140.0,
+    view_height_m=110.0,
+    center_offset_m=(-4.0, 3.0),
+    lane_width_m=3.25,
+    junction_radius_m=30.0,
+    ring_radius_m=18.0,
+)
+ROUNDABOUT_108: Final[Location] = Location(
+    location_id=108,
+    name="Generated roundabout (5 arms)",
+    arms=(Arm("A", 0.0), Arm("B", 72.0), Arm("C", 144.0), Arm("D", 216.0), Arm("E", 288.0)),
+    view_width_m=150.0,
+    view_height_m=120.0,
+    center_offset_m=(2.0, 4.0),
+    lane_width_m=3.5,
+    junction_radius_m=32.0,
+    ring_radius_m=20.0,
+)
+ROUNDABOUT_109: Final[Location] = Location(
+    location_id=109,
+    name="Generated mini roundabout (3 arms)",
+    arms=(Arm("A", 90.0), Arm("B", 200.0), Arm("C", 340.0)),
+    view_width_m=120.0,
+    view_height_m=92.0,
+    center_offset_m=(-3.0, -2.0),
+    lane_width_m=3.25,
+    junction_radius_m=20.0,
+    ring_radius_m=11.0,
+)
+ROUNDABOUT_110: Final[Location] = Location(
+    location_id=110,
+    name="Generated roundabout (4 arms, skewed)",
+    arms=(Arm("A", 40.0), Arm("B", 120.0), Arm("C", 225.0), Arm("D", 300.0)),
+    view_width_m=130.0,
+    view_height_m=104.0,
+    lane_width_m=3.5,
+    junction_radius_m=26.0,
+    ring_radius_m=16.0,
+)
 LAYOUT_LOCATIONS: Final[tuple[Location, ...]] = (SKEWED_CROSSING_103, Y_JUNCTION_104, T_JUNCTION_105)
-ALL_LOCATIONS: Final[tuple[Location, ...]] = SAMPLE_LOCATIONS + LAYOUT_LOCATIONS
+INTERSECTION_LOCATIONS: Final[tuple[Location, ...]] = SAMPLE_LOCATIONS + LAYOUT_LOCATIONS
+"""The junctions the shipped model is trained on and leave-one-location-out holds out in turn."""
+ROUNDABOUT_LOCATIONS: Final[tuple[Location, ...]] = (ROUNDABOUT_106, ROUNDABOUT_107, ROUNDABOUT_108, ROUNDABOUT_109, ROUNDABOUT_110)
+"""Roundabouts, for measuring the model where the 2 s horizon meets a ring (``benchmarks/bench_roundabouts``):
+not in the shipped model's training (README, "At a roundabout")."""
+ALL_LOCATIONS: Final[tuple[Location, ...]] = INTERSECTION_LOCATIONS + ROUNDABOUT_LOCATIONS
 
 
 def locations_by_id(location_ids: Sequence[int] | None) -> tuple[Location, ...]:

@@ -2,7 +2,7 @@
 
 Per arm: an inbound and an outbound lanelet sharing the dashed centre line (kerbs outside), a
 zebra crossing; per route through the junction, a lanelet with virtual bounds along the route's
-arc. One unknown tag (``intent:arm``) rides along on every road lanelet, so readers can show that
+arc (at a roundabout onto the ring, round it and off). One unknown tag (``intent:arm``) rides along on every road lanelet, so readers can show that
 unknown tags survive.
 """
 
@@ -13,7 +13,7 @@ from typing import Final
 import numpy as np
 
 from intent_core.maps.lanelet_writer import LaneletDraft, LineDraft
-from intent_core.sample.geometry import Location, _arc_bezier, unit
+from intent_core.sample.geometry import Location, _arc_bezier, junction_route, unit
 
 MAP_OVERRUN_M: Final[float] = 3.0
 """The arm lanelets reach this far past the view's edge, as a real map reaches past the video's."""
@@ -70,7 +70,10 @@ def location_lanelets(location: Location) -> tuple[list[LineDraft], list[Lanelet
         for lateral in (0.0, width):
             start = _along(location, entry.angle_deg, np.array([radius]), lateral)[0]
             end = _along(location, exit_.angle_deg, np.array([radius]), -lateral)[0]
-            arc = _arc_bezier(start, -unit(entry.angle_deg), end, unit(exit_.angle_deg))
+            if location.is_roundabout:  # onto the ring, round it and off, as the traffic drives
+                arc = junction_route(location, entry, exit_, lateral - width / 2)[0]
+            else:
+                arc = _arc_bezier(start, -unit(entry.angle_deg), end, unit(exit_.angle_deg))
             bounds.append(np.concatenate([arc[:-1:ARC_POINT_STEP], arc[-1:]]))
         key = f"{entry.name}{exit_.name}"
         lines += [LineDraft(f"{key}_left", bounds[0], {"type": "virtual"}), LineDraft(f"{key}_right", bounds[1], {"type": "virtual"})]

@@ -104,6 +104,12 @@ def render_background(location: Location) -> Image.Image:
         far = location.arm_length_m(arm) + 10.0
         canvas.strip(edge(arm.angle_deg, radius - 1.0, 0.0), edge(arm.angle_deg, far, 0.0), 2 * half_road, ASPHALT_RGB)
     canvas.polygon(junction_outline(half_road), ASPHALT_RGB)
+    if location.is_roundabout:
+        # The central island: a kerb ring round grass, inside the ring lane's inner edge.
+        island_m = location.ring_radius_m - location.lane_width_m / 2 - 0.3
+        canvas.disk(center, island_m, SIDEWALK_RGB)
+        canvas.disk(center, island_m - 1.0, GRASS_RGB)
+        canvas.disk(center, min(3.0, island_m / 3), TREE_RGB)
 
     crossing = location.crosswalk_m
     stop_line = location.stop_line_m

@@ -42,6 +42,13 @@ JUNCTION_CLEAR_M: Final[float] = 2.0
 SPAWN_MIN_ROOM_M: Final[float] = 8.0
 COMMIT_MARGIN_M: Final[float] = 2.0
 """Added to the comfortable stopping distance: closer than that to its line, a vehicle is committed."""
+RING_LANE: Final[int] = 2000
+"""The lane key of every vehicle circulating on a roundabout's ring."""
+RING_MERGE_VISIBLE_M: Final[float] = 8.0
+"""Circulating traffic sees a committed vehicle this far before it joins the ring."""
+RING_GAP_S: Final[float] = 3.0
+"""At a roundabout a vehicle joins the ring only when no circulating vehicle is within this time of
+its joining point (or still on it)."""
 PRIORITY_MAJOR: Final[int] = 3
 PRIORITY_MAJOR_LEFT: Final[int] = 2
 PRIORITY_MINOR_RIGHT: Final[int] = 1
@@ -160,6 +167,33 @@ def route_conflicts(plans: list[AgentPlan]) -> np.ndarray:
     return conflicts
 
 
+def ring_merge_arcs(plans: list[AgentPlan]) -> np.ndarray | None:
+    """Where each agent's path passes each other agent's joining point on a roundabout's ring:
+    ``[i, j]`` is the arc length on j's path nearest i's joining point, NaN where j's path does not
+    come within CONFLICT_DISTANCE_M of it; shape (A, A). None where no path joins a ring."""
+    if not any(math.isfinite(p.path.ring_join_m) for p in plans):
+        return None
+    routes = [(p.entry_lane, p.exit_lane) if p.entry_lane != NO_LANE else None for p in plans]
+    unique = sorted({route for route in routes if route is not None})
+    path_of = {route: next(p.path for p, r in zip(plans, routes, strict=True) if r == route) for route in unique}
+    merge = np.full((len(unique), len(unique)), np.nan)
+    for i, joining in enumerate(unique):
+        join_point, _, _ = path_of[joining].at(np.array([path_of[joining].ring_join_m]))
+        for j, passing in enumerate(unique):
+            if passing[0] == joining[0]:
+                continue  # the same entry lane: car following keeps them apart
+            path = path_of[passing]
+            inside = (path.arc_m >= path.entry_end_m) & (path.arc_m <= path.exit_start_m)
+            distance = np.linalg.norm(path.points_m[inside] - join_point, axis=1)
+            if distance.size and float(distance.min()) < CONFLICT_DISTANCE_M:
+                merge[i, j] = float(path.arc_m[inside][np.argmin(distance)])
+    index = np.array([unique.index(route) if route is not None else -1 for route in routes], dtype=np.int64)
+    arcs = np.full((len(plans), len(plans)), np.nan)
+    laned = np.flatnonzero(index >= 0)
+    arcs[np.ix_(laned, laned)] = merge[np.ix_(index[laned], index[laned])]
+    return arcs
+
+
 def simulate(plans: list[AgentPlan], start_s: float, end_s: float, dt_s: float) -> SimulationResult:
     """Step all agents from ``start_s`` to ``end_s`` (exclusive)."""
     count = len(plans)
@@ -176,11 +210,20 @@ def simulate(plans: list[AgentPlan], start_s: float, end_s: float, dt_s: float) 
     exit_lane = np.array([p.exit_lane for p in plans])
     entry_end = np.array([p.path.entry_end_m for p in plans])
     exit_start = np.array([p.path.exit_start_m for p in plans])
+    ring_join = np.array([p.path.ring_join_m for p in plans])
+    ring_leave = np.array([p.path.ring_leave_m for p in plans])
+    ring_origin = np.array([p.path.ring_origin_m for p in plans])
+    ring_length = np.array([p.path.ring_length_m for p in plans])
+    # At a roundabout the curve off the ring already belongs to the exit lane (its coordinate
+    # negative there): every route to one exit leaves the ring along the same curve.
+    exit_from = np.where(np.isfinite(ring_leave), ring_leave, exit_start)
+    has_ring = bool(np.isfinite(ring_join).any())
     must_stop = np.array([p.stop_at_line for p in plans])
     dwell = np.array([p.dwell_s for p in plans])
     cruise = np.array([p.cruise_mps for p in plans])
     priority = np.array([p.priority for p in plans], dtype=np.int64)
     conflicts = route_conflicts(plans)
+    merge_arcs = ring_merge_arcs(plans)
     laned = entry_lane != NO_LANE
     # Speed profiles on a common uniform arc grid, so the step can look them up without a loop.
     grid_step_m = 0.25
@@ -235,11 +278,20 @@ def simulate(plans: list[AgentPlan], start_s: float, end_s: float, dt_s: float) 
             leader_speed = np.zeros(idx.size)
             # Lanes: until the junction is cleared, an agent belongs to its entry lane (coordinate:
             # arc length); afterwards to its exit lane (coordinate: distance past the lane start).
-            on_exit = arc[idx] >= exit_start[idx]
+            on_exit = arc[idx] >= exit_from[idx]
             lane_key = np.where(on_exit, 1000 + exit_lane[idx], entry_lane[idx])
             laneless = (on_exit & (exit_lane[idx] == NO_LANE)) | (~on_exit & (entry_lane[idx] == NO_LANE))
             lane_key = np.where(laneless, NO_LANE, lane_key)
             coord = np.where(on_exit, arc[idx] - exit_start[idx], arc[idx])
+            circulating = np.zeros(idx.size, dtype=bool)
+            if has_ring:
+                # On the ring every route shares one lane, its coordinate the position round it.
+                # A committed vehicle about to join already counts, so that circulating traffic
+                # sees it merge in ahead and slows down instead of driving into it.
+                circulating = ~laneless & ~on_exit & committed[idx] & (arc[idx] >= ring_join[idx] - RING_MERGE_VISIBLE_M)
+                lane_key = np.where(circulating, RING_LANE, lane_key)
+                ring_coord = (ring_origin[idx] + arc[idx] - ring_join[idx]) % ring_length[idx]  # Path.ring_coordinate_m
+                coord = np.where(circulating, ring_coord, coord)
             ranked = np.lexsort((coord, lane_key))
             follower, leader = ranked[:-1], ranked[1:]
             pair = (lane_key[follower] == lane_key[leader]) & (lane_key[follower] != NO_LANE)
@@ -248,9 +300,21 @@ def simulate(plans: list[AgentPlan], start_s: float, end_s: float, dt_s: float) 
             leader_speed[follower] = speed[idx[leader]]
             lane_leader = np.full(idx.size, -1)
             lane_leader[follower] = idx[leader]
+            ring_order = ranked[circulating[ranked]]
+            if ring_order.size > 1:
+                # The ring closes on itself: the front-most vehicle follows the rearmost, a lap ahead.
+                last, first = ring_order[-1], ring_order[0]
+                lap_m = ring_length[idx[last]]
+                gap[last] = coord[first] + lap_m - coord[last] - (length[idx[first]] + length[idx[last]]) / 2
+                leader_speed[last] = speed[idx[first]]
+                lane_leader[last] = idx[first]
             # The same route is one path: a follower still in the junction keeps seeing the leader
             # that has already reached the exit lane.
             route_key = np.where(laned[idx], entry_lane[idx] * 1000 + exit_lane[idx], NO_LANE)
+            if has_ring:
+                # Every route from one entry drives the same curve onto the ring and round it: until
+                # the curve off it, their arc lengths are one coordinate.
+                route_key = np.where(laned[idx] & ~on_exit, entry_lane[idx] * 1000 + RING_LANE, route_key)
             by_route = np.lexsort((arc[idx], route_key))
             route_follower, route_leader = by_route[:-1], by_route[1:]
             same_route = (route_key[route_follower] == route_key[route_leader]) & (route_key[route_follower] != NO_LANE)
@@ -265,7 +329,7 @@ def simulate(plans: list[AgentPlan], start_s: float, end_s: float, dt_s: float) 
             line_gap = entry_end[idx] - arc[idx] - length[idx] / 2 - 0.3
             committed[idx[~committed[idx] & (line_gap < -0.5)]] = True  # past the line: in the junction already
             permitted = _junction_permissions(
-                idx, line_gap, v, lane_leader, released, committed, priority, conflicts, arc, length, exit_start
+                idx, line_gap, v, lane_leader, released, committed, priority, conflicts, arc, length, exit_start, merge_arcs, ring_join
             )
 
             waiting = ~released[idx] | ~permitted
@@ -320,6 +384,8 @@ def _junction_permissions(
     arc: np.ndarray,
     length: np.ndarray,
     exit_start: np.ndarray,
+    merge_arcs: np.ndarray | None = None,
+    ring_join: np.ndarray | None = None,
 ) -> np.ndarray:
     """Which active vehicles may pass their line this step, shape (N,) like ``idx``.
 
@@ -327,6 +393,9 @@ def _junction_permissions(
     (``committed`` is updated in place) and then always may; the others are decided afresh each
     step, highest priority first: not while a conflicting vehicle is committed and still in the
     junction, nor while a conflicting one of higher priority is within GAP_ACCEPT_S of its line.
+    At a roundabout (``merge_arcs``, see :func:`ring_merge_arcs`) a committed vehicle holds up only
+    those whose joining point (``ring_join``, arc lengths (A,)) it reaches less than RING_GAP_S after
+    they would, or is still on.
     """
     permitted = committed[idx].copy()
     front = (lane_leader < 0) | committed[np.maximum(lane_leader, 0)]
@@ -345,6 +414,13 @@ def _junction_permissions(
     position[rank] = np.arange(idx.size)
     for local in np.flatnonzero(deciding)[np.argsort(-position[deciding])]:  # highest rank first
         conflicting = conflicts[idx[local], idx]
+        if merge_arcs is not None and ring_join is not None:
+            # Who reaches this vehicle's joining point less than RING_GAP_S after it would (NaN where a
+            # path does not pass there), or is still on it.
+            to_join_m = merge_arcs[idx[local], idx] - arc[idx]
+            own_time_s = max(ring_join[idx[local]] - arc[idx[local]], 0.0) / max(speed[local], 2.0)
+            their_time_s = (to_join_m - length[idx] / 2) / np.maximum(speed, 2.0)
+            occupying = committed[idx] & (to_join_m > -(length[idx] / 2 + JUNCTION_CLEAR_M)) & (their_time_s < own_time_s + RING_GAP_S)
         if np.any(conflicting & occupying) or np.any(conflicting & approaching & (position > position[local])):
             approaching[local] = False  # it waits this step, so it does not hold up anyone below it
             continue
@@ -410,7 +486,10 @@ def plan_vehicles(location: Location, rng: np.random.Generator, settings: Traffi
             else:
                 length, width = rng.uniform(3.9, 5.1), rng.uniform(1.7, 2.0)
                 cruise, lateral, accel = np.clip(rng.normal(11.5, 1.5), 8.0, 14.5), rng.uniform(2.0, 3.0), rng.uniform(1.2, 2.0)
-            if entry.minor:
+            if location.is_roundabout:
+                # Everyone gives way to the ring: most slow down and go, some stop for a gap.
+                stop, dwell = rng.random() < 0.3, rng.uniform(0.5, 3.0)
+            elif entry.minor:
                 stop, dwell = rng.random() < 0.75, rng.uniform(0.5, 6.0)
                 if stop and not long_wait_assigned and 15.0 < spawn_time < duration_s - 60.0:
                     # One driver per recording waits half a minute: a long wait must not look parked.
@@ -420,8 +499,11 @@ def plan_vehicles(location: Location, rng: np.random.Generator, settings: Traffi
             else:
                 stop, dwell = False, 0.0
             moves_over = mover_rng is None or bool(mover_rng.random() < settings.turn_move_share)
-            bias_scale = settings.turn_bias_scale if moves_over else 0.0
-            if entry.minor:
+            # At a roundabout every route turns right onto the ring: there is no side to move over to.
+            bias_scale = settings.turn_bias_scale if moves_over and not location.is_roundabout else 0.0
+            if location.is_roundabout:
+                priority = PRIORITY_MAJOR
+            elif entry.minor:
                 priority = PRIORITY_MINOR_RIGHT if maneuver == "right" else PRIORITY_MINOR
             else:
                 priority = PRIORITY_MAJOR_LEFT if maneuver == "left" else PRIORITY_MAJOR

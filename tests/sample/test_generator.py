@@ -331,3 +331,30 @@ def test_turn_move_share_keeps_the_move_for_that_share_of_turning_drivers_only()
     # Binomial(n, 0.5): within 4 standard deviations of half.
     assert abs(len(moved) - len(turning) / 2) < 4 * (len(turning) * 0.25) ** 0.5
     assert 0 < len(moved) < len(turning)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("location_id", [106, 107])
+def test_a_roundabouts_traffic_labels_as_its_truth_and_no_two_cars_drive_through_each_other(location_id: int, tmp_path: Path) -> None:
+    """#28's generated roundabouts: drivers give way to the ring and follow each other round it,
+    and the automatic labels of the roadmap the generator ships agree with the routes driven."""
+    from intent_core.labelling.pipeline import label_recording
+    from intent_core.sample.geometry import locations_by_id
+
+    (location,) = locations_by_id([location_id])
+    generate_sample(tmp_path, locations=(location,), recordings_per_location=1)
+    recording = load_recording(tmp_path, 1, use_cache=False)
+    meta = recording.tracks_meta
+    cars = set(meta.loc[meta["class"] == "car", "trackId"].astype(int))
+    overlaps = _overlapping_pairs(recording.tracks, cars)
+    assert overlaps == [], f"{len({(a, b) for _, a, b in overlaps})} pairs of cars overlap, e.g. {overlaps[:3]}"
+
+    labels = label_recording(recording, location.roadmap()).labels.set_index("trackId")
+    truth = load_truth(tmp_path, 1).set_index("trackId")
+    crossing = truth[(truth["crossesJunction"] == 1) & truth["class"].isin(MOTOR_VEHICLE_CLASSES)]
+    assert len(crossing) >= 20
+    assert set(crossing["maneuver"]) == {location.true_maneuver(a, b) for a, b in location.routes()}
+    assert (labels.loc[crossing.index, "maneuver"] == crossing["maneuver"]).all()
+    # Some wait for a gap in the ring, and nobody stands for good.
+    assert (crossing["maxWaitS"] > 1.0).sum() >= 3
+    assert crossing["maxWaitS"].max() < 90.0
