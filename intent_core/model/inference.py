@@ -18,7 +18,7 @@ from intent_core.data.resample import resample_recording, resampled_note
 from intent_core.errors import IntentError
 from intent_core.labelling.vfa import exclusion_reasons
 from intent_core.model.features import MANEUVER_CLASSES, PROBABILITY_COLUMNS
-from intent_core.model.junction import past_exit, with_junction_columns
+from intent_core.model.junction import model_junction_columns, past_exit, with_junction_columns
 from intent_core.model.windows import WindowSet, build_windows, usable_labels, window_row_index
 
 if TYPE_CHECKING:
@@ -60,7 +60,7 @@ class RecordingPredictor:
                 )
             # The traffic lines are the whole recording's, as Review's are: a track excluded by
             # hand changes no other track's inputs.
-            self.recording = with_junction_columns(resampled, roadmap, kept_ids)
+            self.recording = with_junction_columns(resampled, roadmap, kept_ids, model_junction_columns(model.window.columns))
         else:
             keep = np.isin(all_ids, kept_ids)
             self.recording = resampled if keep.all() else replace(resampled, tracks=resampled.tracks[keep].reset_index(drop=True))
@@ -260,7 +260,9 @@ def review_predictions(model: IntentModel, recording: Recording, labels: pd.Data
             raise IntentError(f"This model reads the junction from the location's roadmap, and location {recording.location_id} has none.")
         # Only the tracks that give windows: the junction inputs of every row (parked cars and
         # pedestrians are most of them) peaked the server at 4 GB on a recording of 4M rows.
-        recording = with_junction_columns(recording, roadmap, usable_labels(labels)["trackId"].to_numpy())
+        recording = with_junction_columns(
+            recording, roadmap, usable_labels(labels)["trackId"].to_numpy(), model_junction_columns(model.window.columns)
+        )
     windows = build_windows(recording, labels, model.window)
     empty = np.zeros((0, len(MANEUVER_CLASSES)), dtype=np.float32)
     probabilities = model.predict_raw(windows.features) if len(windows) else empty

@@ -40,6 +40,7 @@ it whose heading range holds its heading (any entry road when none does).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Final
 
@@ -228,79 +229,110 @@ def traffic_rows(recording: Recording) -> np.ndarray:
     return np.isin(recording.tracks["trackId"].to_numpy(), kept)
 
 
-def junction_columns(tracks: pd.DataFrame, roadmap: Roadmap, traffic: np.ndarray | None = None) -> pd.DataFrame:
-    """The junction-relative columns (:data:`ALL_JUNCTION_COLUMNS`) of every row of ``tracks``
-    (sorted by trackId then frame), float32, index kept. ``jEntryAcrossTraffic`` is measured from
-    each entry road's traffic line, the median offset of the moving rows ``traffic`` (N, bool) of
-    these tracks (None: every row; bicycles along the kerb would pull the line aside)."""
+def junction_columns(
+    tracks: pd.DataFrame, roadmap: Roadmap, traffic: np.ndarray | None = None, columns: Sequence[str] | None = None
+) -> pd.DataFrame:
+    """The junction-relative columns ``columns`` (default :data:`ALL_JUNCTION_COLUMNS`, in that
+    order) of every row of ``tracks`` (sorted by trackId then frame), float32, index kept.
+    ``jEntryAcrossTraffic`` is measured from each entry road's traffic line, the median offset of
+    the moving rows ``traffic`` (N, bool) of these tracks (None: every row; bicycles along the kerb
+    would pull the line aside). Only what the wanted columns need is computed: a model reads a
+    few of them, and at 4M rows each is 32 MB while it is made."""
+    wanted = [name for name in ALL_JUNCTION_COLUMNS if columns is None or name in set(columns)]
+    unknown = sorted(set(columns or ()) - set(ALL_JUNCTION_COLUMNS))
+    if unknown:
+        raise ValueError(f"Unknown junction column {', '.join(unknown)} (expected some of {', '.join(ALL_JUNCTION_COLUMNS)}).")
     if not roadmap.roads:
-        empty = np.zeros((len(tracks), len(ALL_JUNCTION_COLUMNS)), dtype=np.float32)
-        return pd.DataFrame(empty, columns=list(ALL_JUNCTION_COLUMNS), index=tracks.index)
+        empty = np.zeros((len(tracks), len(wanted)), dtype=np.float32)
+        return pd.DataFrame(empty, columns=wanted, index=tracks.index)
+    want = set(wanted)
     geometry = JunctionGeometry.of(roadmap)
     x, y = tracks["xCenter"].to_numpy(dtype=float), tracks["yCenter"].to_numpy(dtype=float)
     heading_deg = tracks["heading"].to_numpy(dtype=float)
-    radians = np.radians(heading_deg)
-    cos_h, sin_h = np.cos(radians), np.sin(radians)
-    columns: dict[str, np.ndarray] = {}
-    columns["jCentreFwd"], columns["jCentreLat"] = _in_vehicle_frame(geometry.centre_m[0] - x, geometry.centre_m[1] - y, cos_h, sin_h)
+    out: dict[str, np.ndarray] = {}
+    if want & set(CENTRE_COLUMNS):
+        radians = np.radians(heading_deg)
+        out["jCentreFwd"], out["jCentreLat"] = _in_vehicle_frame(
+            geometry.centre_m[0] - x, geometry.centre_m[1] - y, np.cos(radians), np.sin(radians)
+        )
     entry = entry_roads(tracks, roadmap, geometry)
     known = entry >= 0
     road = np.maximum(entry, 0)
     direction = geometry.direction[road]
-    from_origin_x, from_origin_y = x - geometry.origin_m[road, 0], y - geometry.origin_m[road, 1]
-    to_inner_x, to_inner_y = geometry.inner_m[road, 0] - x, geometry.inner_m[road, 1] - y
-    columns["jEntryTurn"] = np.where(known, np.radians(wrap_deg_signed(heading_deg - geometry.mid_heading_deg[road])), 0.0)
-    columns["jEntryAlong"] = np.where(known, to_inner_x * direction[:, 0] + to_inner_y * direction[:, 1], 0.0)
-    columns["jEntryAcross"] = np.where(known, -from_origin_x * direction[:, 1] + from_origin_y * direction[:, 0], 0.0)
-    counted = np.ones(len(x), dtype=bool) if traffic is None else np.asarray(traffic, dtype=bool)
-    if "xVelocity" in tracks.columns and "yVelocity" in tracks.columns:
-        speed = np.hypot(tracks["xVelocity"].to_numpy(dtype=float), tracks["yVelocity"].to_numpy(dtype=float))
-        counted = counted & (speed >= TRAFFIC_MIN_SPEED_MPS)
-    lines_m = _traffic_lines(columns["jEntryAcross"], columns["jEntryAlong"], columns["jEntryTurn"], entry, counted, len(geometry.inbound))
-    columns["jEntryAcrossTraffic"] = np.where(known, columns["jEntryAcross"] - lines_m[road], 0.0)
-    to_centre_x, to_centre_y = geometry.centre_m[0] - x, geometry.centre_m[1] - y
-    columns["jEntryToCentre"] = np.where(known, to_centre_x * direction[:, 0] + to_centre_y * direction[:, 1], 0.0)
-    centred_lines_m = _traffic_lines(
-        columns["jEntryAcross"], columns["jEntryToCentre"], columns["jEntryTurn"], entry, counted, len(geometry.inbound)
-    )
-    columns["jEntryAcrossLine"] = np.where(known, columns["jEntryAcross"] - centred_lines_m[road], 0.0)
-    columns["jArms"] = np.full(len(x), float(geometry.arm_count))
+    lined = want & {"jEntryAcrossTraffic", "jEntryAcrossLine"}
+    turn = np.where(known, np.radians(wrap_deg_signed(heading_deg - geometry.mid_heading_deg[road])), 0.0)
+    out["jEntryTurn"] = turn
+    if want & {"jEntryAlong", "jEntryAcrossTraffic"}:
+        to_inner_x, to_inner_y = geometry.inner_m[road, 0] - x, geometry.inner_m[road, 1] - y
+        out["jEntryAlong"] = np.where(known, to_inner_x * direction[:, 0] + to_inner_y * direction[:, 1], 0.0)
+        del to_inner_x, to_inner_y
+    if want & {"jEntryAcross"} or lined:
+        from_origin_x, from_origin_y = x - geometry.origin_m[road, 0], y - geometry.origin_m[road, 1]
+        out["jEntryAcross"] = np.where(known, -from_origin_x * direction[:, 1] + from_origin_y * direction[:, 0], 0.0)
+        del from_origin_x, from_origin_y
+    if lined:
+        counted = np.ones(len(x), dtype=bool) if traffic is None else np.asarray(traffic, dtype=bool)
+        if "xVelocity" in tracks.columns and "yVelocity" in tracks.columns:
+            speed = np.hypot(tracks["xVelocity"].to_numpy(dtype=float), tracks["yVelocity"].to_numpy(dtype=float))
+            counted = counted & (speed >= TRAFFIC_MIN_SPEED_MPS)
+    if "jEntryAcrossTraffic" in want:
+        lines_m = _traffic_lines(out["jEntryAcross"], out["jEntryAlong"], turn, entry, counted, len(geometry.inbound))
+        out["jEntryAcrossTraffic"] = np.where(known, out["jEntryAcross"] - lines_m[road], 0.0)
+    if want & {"jEntryToCentre", "jEntryAcrossLine"}:
+        to_centre_x, to_centre_y = geometry.centre_m[0] - x, geometry.centre_m[1] - y
+        out["jEntryToCentre"] = np.where(known, to_centre_x * direction[:, 0] + to_centre_y * direction[:, 1], 0.0)
+        del to_centre_x, to_centre_y
+    if "jEntryAcrossLine" in want:
+        centred_lines_m = _traffic_lines(out["jEntryAcross"], out["jEntryToCentre"], turn, entry, counted, len(geometry.inbound))
+        out["jEntryAcrossLine"] = np.where(known, out["jEntryAcross"] - centred_lines_m[road], 0.0)
+    if "jArms" in want:
+        out["jArms"] = np.full(len(x), float(geometry.arm_count))
 
-    # Per entry road, the exit road chosen for each maneuver (the one nearest its ideal turn).
-    road_count = len(geometry.inbound)
-    chosen = np.full((road_count, len(SECTORS)), -1, dtype=np.int64)
-    for entry_index in np.flatnonzero(geometry.inbound):
-        turns = np.asarray(wrap_deg_signed(geometry.mid_heading_deg - geometry.mid_heading_deg[entry_index]), dtype=float)
-        for sector, (maneuver, _, ideal_deg) in enumerate(SECTORS):
-            candidates = [i for i in np.flatnonzero(~geometry.inbound) if maneuver_from_turn(float(turns[i])) == maneuver]
-            if candidates:
-                chosen[entry_index, sector] = min(candidates, key=lambda i: abs(float(turns[i]) - ideal_deg))
-    for sector, (_, infix, _) in enumerate(SECTORS):
-        exit_road = np.where(known, chosen[road, sector], -1)
-        present = exit_road >= 0
-        exit_safe = np.maximum(exit_road, 0)
-        turn = np.radians(wrap_deg_signed(geometry.mid_heading_deg[exit_safe] - heading_deg))
-        columns[f"jExit{infix}"] = present.astype(float)
-        columns[f"jExit{infix}Turn"] = np.where(present, turn, 0.0)
-    return pd.DataFrame({name: columns[name].astype(np.float32) for name in ALL_JUNCTION_COLUMNS}, index=tracks.index)
+    if want & set(EXIT_COLUMNS):
+        # Per entry road, the exit road chosen for each maneuver (the one nearest its ideal turn).
+        road_count = len(geometry.inbound)
+        chosen = np.full((road_count, len(SECTORS)), -1, dtype=np.int64)
+        for entry_index in np.flatnonzero(geometry.inbound):
+            turns = np.asarray(wrap_deg_signed(geometry.mid_heading_deg - geometry.mid_heading_deg[entry_index]), dtype=float)
+            for sector, (maneuver, _, ideal_deg) in enumerate(SECTORS):
+                candidates = [i for i in np.flatnonzero(~geometry.inbound) if maneuver_from_turn(float(turns[i])) == maneuver]
+                if candidates:
+                    chosen[entry_index, sector] = min(candidates, key=lambda i: abs(float(turns[i]) - ideal_deg))
+        for sector, (_, infix, _) in enumerate(SECTORS):
+            exit_road = np.where(known, chosen[road, sector], -1)
+            present = exit_road >= 0
+            out[f"jExit{infix}"] = present.astype(float)
+            if f"jExit{infix}Turn" in want:
+                exit_turn = np.radians(wrap_deg_signed(geometry.mid_heading_deg[np.maximum(exit_road, 0)] - heading_deg))
+                out[f"jExit{infix}Turn"] = np.where(present, exit_turn, 0.0)
+    return pd.DataFrame({name: out[name].astype(np.float32) for name in wanted}, index=tracks.index)
 
 
-def with_junction_columns(recording: Recording, roadmap: Roadmap, track_ids: np.ndarray | None = None) -> Recording:
-    """The recording with :data:`ALL_JUNCTION_COLUMNS` added to its tracks (replaced if present),
-    each entry road's traffic line measured on its traffic (:func:`traffic_rows`). With
-    ``track_ids``, cut to those tracks, with the same columns as the whole recording's: only the
-    rows of these tracks and of the traffic are computed (a track's columns come from its own rows
-    and the lines), so parked cars and pedestrians, most of a recording's rows, never are."""
+def with_junction_columns(
+    recording: Recording, roadmap: Roadmap, track_ids: np.ndarray | None = None, columns: Sequence[str] | None = None
+) -> Recording:
+    """The recording with the junction columns ``columns`` (default :data:`ALL_JUNCTION_COLUMNS`;
+    a model's own, :func:`model_junction_columns`, where only it reads them) added to its tracks
+    (every junction column already there is replaced), each entry road's traffic line measured on
+    its traffic (:func:`traffic_rows`). With ``track_ids``, cut to those tracks, with the same
+    values as the whole recording's: only the rows of these tracks and of the traffic are computed
+    (a track's columns come from its own rows and the lines), so parked cars and pedestrians, most
+    of a recording's rows, never are."""
     tracks = recording.tracks.drop(columns=[c for c in ALL_JUNCTION_COLUMNS if c in recording.tracks.columns])
     traffic = traffic_rows(recording)
     wanted = np.ones(len(tracks), dtype=bool) if track_ids is None else np.isin(tracks["trackId"].to_numpy(), np.asarray(track_ids))
     computed = traffic | wanted
     part = tracks if computed.all() else tracks[computed].reset_index(drop=True)
-    columns = junction_columns(part, roadmap, traffic[computed])
+    added = junction_columns(part, roadmap, traffic[computed], columns)
     keep = wanted[computed]
     if not keep.all():
-        part, columns = part[keep].reset_index(drop=True), columns[keep].reset_index(drop=True)
-    return replace(recording, tracks=pd.concat([part, columns], axis=1))
+        part, added = part[keep].reset_index(drop=True), added[keep].reset_index(drop=True)
+    return replace(recording, tracks=pd.concat([part, added], axis=1))
+
+
+def model_junction_columns(input_columns: Sequence[str]) -> tuple[str, ...]:
+    """The junction columns among a model's input columns, in ALL_JUNCTION_COLUMNS order."""
+    return tuple(name for name in ALL_JUNCTION_COLUMNS if name in set(input_columns))
 
 
 def past_exit(tracks: pd.DataFrame, roadmap: Roadmap) -> np.ndarray:

@@ -10,6 +10,10 @@ vehicle on a conflicting route is in the junction and no conflicting vehicle of 
 reaches its line within GAP_ACCEPT_S. Priority: the major road's straight and right traffic, then
 its left turns (they wait for oncoming traffic), then the minor arms. Routes conflict where their
 paths through the junction come closer than CONFLICT_DISTANCE_M, or where they join one exit.
+At a roundabout everyone gives way to the ring: a vehicle joins only when no circulating vehicle
+reaches its joining point less than RING_GAP_S after it would, and on the ring every route shares
+one lane, so vehicles follow each other round it whichever arm they came from.
+
 The simulation steps all agents at once, vectorised; its loop is over time steps.
 """
 
@@ -142,6 +146,16 @@ def _junction_points(path: Path) -> np.ndarray:
     return path.points_m[inside]
 
 
+def _routes(plans: list[AgentPlan]) -> tuple[list[tuple[int, int]], np.ndarray, dict[tuple[int, int], Path]]:
+    """The distinct (entry lane, exit lane) routes of the laned agents, each agent's index into them
+    (A,) (-1 without a lane), and each route's path."""
+    routes = [(p.entry_lane, p.exit_lane) if p.entry_lane != NO_LANE else None for p in plans]
+    unique = sorted({route for route in routes if route is not None})
+    path_of = {route: next(p.path for p, r in zip(plans, routes, strict=True) if r == route) for route in unique}
+    index = np.array([unique.index(route) if route is not None else -1 for route in routes], dtype=np.int64)
+    return unique, index, path_of
+
+
 def route_conflicts(plans: list[AgentPlan]) -> np.ndarray:
     """Which agents' routes conflict in the junction, shape (A, A) boolean.
 
@@ -149,9 +163,8 @@ def route_conflicts(plans: list[AgentPlan]) -> np.ndarray:
     lane never conflict (car following keeps them apart).
     """
     count = len(plans)
-    routes = [(p.entry_lane, p.exit_lane) if p.entry_lane != NO_LANE else None for p in plans]
-    unique = sorted({route for route in routes if route is not None})
-    points = {route: _junction_points(next(p.path for p, r in zip(plans, routes, strict=True) if r == route)) for route in unique}
+    unique, index, path_of = _routes(plans)
+    points = {route: _junction_points(path_of[route]) for route in unique}
     route_conflict = np.zeros((len(unique), len(unique)), dtype=bool)
     for i, first in enumerate(unique):
         for j, second in enumerate(unique):
@@ -160,7 +173,6 @@ def route_conflicts(plans: list[AgentPlan]) -> np.ndarray:
             a, b = points[first], points[second]
             near = len(a) and len(b) and float(np.min(np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2))) < CONFLICT_DISTANCE_M
             route_conflict[i, j] = route_conflict[j, i] = bool(near) or first[1] == second[1]
-    index = np.array([unique.index(route) if route is not None else -1 for route in routes], dtype=np.int64)
     conflicts = np.zeros((count, count), dtype=bool)
     laned = np.flatnonzero(index >= 0)
     conflicts[np.ix_(laned, laned)] = route_conflict[np.ix_(index[laned], index[laned])]
@@ -173,9 +185,7 @@ def ring_merge_arcs(plans: list[AgentPlan]) -> np.ndarray | None:
     come within CONFLICT_DISTANCE_M of it; shape (A, A). None where no path joins a ring."""
     if not any(math.isfinite(p.path.ring_join_m) for p in plans):
         return None
-    routes = [(p.entry_lane, p.exit_lane) if p.entry_lane != NO_LANE else None for p in plans]
-    unique = sorted({route for route in routes if route is not None})
-    path_of = {route: next(p.path for p, r in zip(plans, routes, strict=True) if r == route) for route in unique}
+    unique, index, path_of = _routes(plans)
     merge = np.full((len(unique), len(unique)), np.nan)
     for i, joining in enumerate(unique):
         join_point, _, _ = path_of[joining].at(np.array([path_of[joining].ring_join_m]))
@@ -187,7 +197,6 @@ def ring_merge_arcs(plans: list[AgentPlan]) -> np.ndarray | None:
             distance = np.linalg.norm(path.points_m[inside] - join_point, axis=1)
             if distance.size and float(distance.min()) < CONFLICT_DISTANCE_M:
                 merge[i, j] = float(path.arc_m[inside][np.argmin(distance)])
-    index = np.array([unique.index(route) if route is not None else -1 for route in routes], dtype=np.int64)
     arcs = np.full((len(plans), len(plans)), np.nan)
     laned = np.flatnonzero(index >= 0)
     arcs[np.ix_(laned, laned)] = merge[np.ix_(index[laned], index[laned])]

@@ -285,3 +285,20 @@ def test_every_junction_column_is_finite_on_a_whole_recording(small_dataset_dir)
     assert set(columns["jArms"].unique()) == {3.0}
     # A T-junction: from each arm, two of the three maneuvers have an exit.
     assert (columns[["jExitStraight", "jExitLeft", "jExitRight"]].sum(axis=1) == 2).all()
+
+
+def test_only_the_wanted_junction_columns_are_computed_and_each_is_the_full_computations(small_dataset_dir) -> None:
+    """A model reads a few of the columns: asked for those, the function makes them alone, each the
+    same as in the whole set (the traffic lines included), in ALL_JUNCTION_COLUMNS order."""
+    from intent_core.model.junction import model_junction_columns
+
+    recording = load_recording(small_dataset_dir, 7)
+    roadmap = CROSSING_101.roadmap()
+    everything = junction_columns(recording.tracks, roadmap)
+    for wanted in (("jEntryAcrossLine", "jEntryTurn"), ("jExitLeftTurn",), ("jEntryAcrossTraffic", "jCentreLat", "jArms")):
+        some = junction_columns(recording.tracks, roadmap, columns=wanted)
+        assert list(some.columns) == [name for name in ALL_JUNCTION_COLUMNS if name in wanted]
+        pd.testing.assert_frame_equal(some, everything[list(some.columns)])
+    assert model_junction_columns(("xCenter", "jExitRight", "jEntryTurn")) == ("jEntryTurn", "jExitRight")
+    with pytest.raises(ValueError, match="Unknown junction column jNowhere"):
+        junction_columns(recording.tracks, roadmap, columns=("jNowhere",))
