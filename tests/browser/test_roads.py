@@ -111,7 +111,9 @@ def test_download_and_upload_a_roadmap_and_a_bad_upload_changes_nothing(page, ap
     def upload(name: str, content: str) -> None:
         path = tmp_path / name
         path.write_text(content)
-        before = script_runs(page)
+        # The page shows the last upload's caption while that run still labels below it: a file
+        # set then can be lost to the run it interrupts, so wait until nothing runs, as a user would.
+        before = wait_for_app(page)
         page.locator("[class*='st-key-rd_upload_'] input[type=file]").first.set_input_files(str(path))  # hidden: no :visible
         wait_for_app(page, since=before)
 
