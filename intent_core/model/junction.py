@@ -238,8 +238,9 @@ def junction_columns(
     the moving rows ``traffic`` (N, bool) of these tracks (None: every row; bicycles along the kerb
     would pull the line aside). Only what the wanted columns need is computed: a model reads a
     few of them, and at 4M rows each is 32 MB while it is made."""
-    wanted = [name for name in ALL_JUNCTION_COLUMNS if columns is None or name in set(columns)]
-    unknown = sorted(set(columns or ()) - set(ALL_JUNCTION_COLUMNS))
+    asked = set(ALL_JUNCTION_COLUMNS if columns is None else columns)
+    wanted = [name for name in ALL_JUNCTION_COLUMNS if name in asked]
+    unknown = sorted(asked - set(ALL_JUNCTION_COLUMNS))
     if unknown:
         raise ValueError(f"Unknown junction column {', '.join(unknown)} (expected some of {', '.join(ALL_JUNCTION_COLUMNS)}).")
     if not roadmap.roads:
@@ -332,7 +333,8 @@ def with_junction_columns(
 
 def model_junction_columns(input_columns: Sequence[str]) -> tuple[str, ...]:
     """The junction columns among a model's input columns, in ALL_JUNCTION_COLUMNS order."""
-    return tuple(name for name in ALL_JUNCTION_COLUMNS if name in set(input_columns))
+    inputs = set(input_columns)
+    return tuple(name for name in ALL_JUNCTION_COLUMNS if name in inputs)
 
 
 def past_exit(tracks: pd.DataFrame, roadmap: Roadmap) -> np.ndarray:

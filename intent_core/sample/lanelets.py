@@ -13,7 +13,7 @@ from typing import Final
 import numpy as np
 
 from intent_core.maps.lanelet_writer import LaneletDraft, LineDraft
-from intent_core.sample.geometry import Location, _arc_bezier, junction_route, unit
+from intent_core.sample.geometry import Location, junction_route, unit
 
 MAP_OVERRUN_M: Final[float] = 3.0
 """The arm lanelets reach this far past the view's edge, as a real map reaches past the video's."""
@@ -68,12 +68,8 @@ def location_lanelets(location: Location) -> tuple[list[LineDraft], list[Lanelet
     for entry, exit_ in location.routes():
         bounds = []
         for lateral in (0.0, width):
-            start = _along(location, entry.angle_deg, np.array([radius]), lateral)[0]
-            end = _along(location, exit_.angle_deg, np.array([radius]), -lateral)[0]
-            if location.is_roundabout:  # onto the ring, round it and off, as the traffic drives
-                arc = junction_route(location, entry, exit_, lateral - width / 2)[0]
-            else:
-                arc = _arc_bezier(start, -unit(entry.angle_deg), end, unit(exit_.angle_deg))
+            # The traffic's own route, its lane's centre line and kerb (at a roundabout onto the ring, round it and off).
+            arc = junction_route(location, entry, exit_, lateral - width / 2)[0]
             bounds.append(np.concatenate([arc[:-1:ARC_POINT_STEP], arc[-1:]]))
         key = f"{entry.name}{exit_.name}"
         lines += [LineDraft(f"{key}_left", bounds[0], {"type": "virtual"}), LineDraft(f"{key}_right", bounds[1], {"type": "virtual"})]
