@@ -3,7 +3,8 @@ the generated layouts (a skewed crossing, a Y-junction, a narrow T-junction), an
 preset against the best one at locations seen in training.
 
 Run: ``.venv/bin/python -m benchmarks.bench_transfer [--presets transfer] [--seeds 3] [--out DIR]``
-(about 15 minutes on 2 cores for the transfer preset's 15 runs, one network each; ``--as-shipped``
+(about 15 minutes on 2 cores for the transfer preset's 15 runs, one network each; ``--turn-move-share
+0.5`` on junctions where only half the turning drivers move over before their turn; ``--as-shipped``
 trains the preset's own 3 networks per run instead, about 35 minutes; ``--seen
 best,transfer`` adds the sample's own split, about 20 and 3 minutes: both presets as they ship,
 3 networks each). The junction folder is generated once into
@@ -35,12 +36,14 @@ SEEN_TOLERANCE = 0.02
 SAMPLE_TRAIN, SAMPLE_TEST = [1, 2, 4, 5], [3, 6]
 
 
-def junction_folder(out: Path) -> Path:
-    """The sample's locations and the generated layouts, 3 recordings each (generated once)."""
-    folder = out / "junctions"
+def junction_folder(out: Path, turn_move_share: float = 1.0) -> Path:
+    """The sample's locations and the generated layouts, 3 recordings each (generated once); with
+    ``turn_move_share`` below 1, the same vehicles with only that share of the turning drivers
+    moving over before their turn (``junctions-move<share>``)."""
+    folder = out / ("junctions" if turn_move_share == 1.0 else f"junctions-move{turn_move_share:g}")
     if not (folder / "splits.json").is_file():
         started = time.perf_counter()
-        generate_sample(folder, locations=INTERSECTION_LOCATIONS)
+        generate_sample(folder, locations=INTERSECTION_LOCATIONS, turn_move_share=turn_move_share)
         print(f"generated {folder} in {time.perf_counter() - started:.0f} s", flush=True)
     return folder
 
@@ -56,8 +59,14 @@ def main() -> None:
         default="",
         help="also train these presets (e.g. best,transfer) on the sample's split 1,2,4,5 / 3,6: locations seen in training",
     )
+    parser.add_argument(
+        "--turn-move-share",
+        type=float,
+        default=1.0,
+        help="the share of turning drivers who move over before their turn (default 1, every one; real drivers do not all)",
+    )
     args = parser.parse_args()
-    folder = junction_folder(args.out)
+    folder = junction_folder(args.out, args.turn_move_share)
     data = DataSpec(folder, label_source="auto", workspace=args.out / "workspace")
     ids = list(range(1, 3 * len(INTERSECTION_LOCATIONS) + 1))
     started = time.perf_counter()
@@ -69,7 +78,7 @@ def main() -> None:
     results = run_location_split(
         data,
         ids,
-        args.out / "locations",
+        args.out / ("locations" if args.turn_move_share == 1.0 else f"locations-move{args.turn_move_share:g}"),
         presets=args.presets.split(","),
         seeds=args.seeds,
         jobs=1,

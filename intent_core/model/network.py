@@ -51,6 +51,7 @@ class ModelConfig:
     activation: str = "relu"
     bidirectional_first: bool = False
     dropout: float = 0.0
+    input_dropout: float = 0.0
     l2: float = 0.0
     exit_mask: bool = False
     input_bins: int = 0
@@ -367,6 +368,8 @@ class IntentLSTM(nn.Module):
         if self.config.mask_inputs:
             absent = inputs[:, -1].index_select(1, self.mask_inputs) <= 0.5
             inputs = inputs.index_select(2, self.kept_inputs)
+        if self.training and self.config.input_dropout > 0:
+            inputs = self._hide_inputs(inputs)
         hidden = inputs.transpose(0, 1).contiguous()
         for index, layer in enumerate(self.layers):
             hidden = layer(hidden)
@@ -380,6 +383,18 @@ class IntentLSTM(nn.Module):
         if absent is not None:
             logits = logits - EXIT_MASK_LOGIT * absent.to(logits.dtype)
         return logits
+
+    def _hide_inputs(self, inputs: torch.Tensor) -> torch.Tensor:
+        """(N, T, I) LSTM inputs with each window's inputs hidden at ``input_dropout``: an input is
+        hidden for the whole window, its bins with it, by setting it to 0 (after the standardiser,
+        about its training median), not scaled up as dropout is. At a junction it never saw one input
+        can read unlike any training junction's (a traffic line drawn elsewhere, another junction's
+        speeds); a network that learnt to do without each one in turn leans on none alone (#28)."""
+        batch = inputs.shape[0]
+        features = len(self.kept_inputs) // (1 + self.config.input_bins)
+        kept = (torch.rand(batch, 1, features, device=inputs.device) >= self.config.input_dropout).to(inputs.dtype)
+        # The LSTM's inputs are its features, then each feature's bins in the same order (kept_inputs).
+        return inputs * torch.cat([kept, kept.repeat_interleave(self.config.input_bins, dim=2)], dim=2)
 
     def l2_penalty(self) -> torch.Tensor:
         """Keras-style L2 on the kernels: l2 * sum of squared weights (biases and norms excluded)."""

@@ -58,11 +58,12 @@ PRESETS: Final[dict[str, Preset]] = {
             "polygon as drawn) and which ways lead out "
             "(from the location's roadmap), through the training quantiles (values beyond "
             "them saturate, and each also cut into 8 bins of them); 1.6 s windows every 0.32 s; one tanh LSTM layer of 32 units, "
+            "30% of each training window's inputs hidden, the windows within 3 s of their event weighted 5; "
             "Adam 0.002 with a cosine schedule, batch 64, early stopping on the validation macro-F1; the mean of 3 seeds"
         ),
         settings=ModelSettings(
             window=WindowConfig(feature_set="centred", encoding=ENCODING_JUNCTION, window_frames=40, stride_frames=8),
-            architecture=ArchitectureConfig(layers=1, units=32, activation="tanh", dropout=0.1, input_bins=8),
+            architecture=ArchitectureConfig(layers=1, units=32, activation="tanh", dropout=0.1, input_bins=8, input_dropout=0.3),
             training=TrainConfig(
                 epochs=30,
                 batch_size=64,
@@ -72,6 +73,7 @@ PRESETS: Final[dict[str, Preset]] = {
                 monitor=MONITOR_VAL_MACRO_F1,
                 ensemble=3,
                 normalisation=NORMALISATION_QUANTILE,
+                near_event_weight=5.0,
             ),
         ),
     ),

@@ -327,6 +327,11 @@ class ArchitectureConfig:
     activation: str = setting("relu", label="Activation", help="cell activation (paper: relu)", choices=ACTIVATIONS)
     bidirectional_first: bool = setting(False, label="Bidirectional first layer", help="bidirectional first layer", flag="--bidirectional")
     dropout: float = setting(0.0, label="Dropout", help="dropout between layers (paper: 0)", minimum=0.0, maximum=0.9, step=0.05)
+    input_dropout: float = setting(
+        0.0, label="Input dropout", minimum=0.0, maximum=0.9, step=0.05,
+        help="in training, the share of a window's inputs hidden (each input for the whole window, with its bins), "
+        "so the network cannot lean on one alone (0 = off)",
+    )  # fmt: skip
     l2: float = setting(0.0, label="L2", help="L2 regularisation factor on the kernels (paper: 0)", minimum=0.0, maximum=1.0)
     exit_mask: bool = setting(
         False,

@@ -144,3 +144,40 @@ def test_binned_inputs_widen_the_network_and_the_exit_mask_keeps_their_bins_out_
         ModelConfig(input_size=7, input_bins=2)
     with pytest.raises(ValueError, match="input_bins needs the quantile normalisation"):
         ModelSettings(architecture=ArchitectureConfig(input_bins=4), training=TrainConfig(normalisation="standard"))
+
+
+def test_input_dropout_hides_whole_inputs_with_their_bins_in_training_only() -> None:
+    """#28: in training each window hides about ``input_dropout`` of its LSTM inputs, each for the
+    whole window and with its bins (set to 0, not scaled); the exits the mask reads are never hidden;
+    in eval mode nothing is, and without it training draws no random numbers for it."""
+    from intent_core.model.settings import ArchitectureConfig
+
+    config = ModelConfig.of(
+        ArchitectureConfig(layers=1, units=8, activation="tanh", exit_mask=True, input_bins=2, input_dropout=0.3), NAMES_WITH_EXITS
+    )
+    torch.manual_seed(0)
+    network = IntentLSTM(config)
+    seen: list[torch.Tensor] = []
+    network.layers[0].register_forward_hook(lambda module, args, output: seen.append(args[0].transpose(0, 1)))
+    inputs = torch.rand(4000, 6, 15) + 1.0  # never 0 of itself
+    network.train()
+    network(inputs)
+    read = seen[-1]  # (N, T, 6): speed, turn, then speed's two bins and turn's two bins
+    assert read.shape == (4000, 6, 6)
+    hidden = read[:, 0, :] == 0
+    assert bool(((read == 0) == hidden[:, None, :]).all()), "an input is hidden for the whole window or not at all"
+    assert torch.equal(hidden[:, 2], hidden[:, 0]) and torch.equal(hidden[:, 3], hidden[:, 0]), "speed's bins go with it"
+    assert torch.equal(hidden[:, 4], hidden[:, 1]) and torch.equal(hidden[:, 5], hidden[:, 1]), "turn's bins go with it"
+    assert abs(float(hidden[:, :2].float().mean()) - 0.3) < 0.02
+    kept = ~hidden[:, 0]
+    torch.testing.assert_close(read[kept][:, :, 0], inputs[kept][:, :, 0], msg="a kept input is not scaled")
+
+    network.eval()
+    plain = IntentLSTM(ModelConfig.from_dict({**config.to_dict(), "input_dropout": 0.0})).eval()
+    plain.load_state_dict(network.state_dict())
+    with torch.no_grad():
+        torch.testing.assert_close(network(inputs[:64]), plain(inputs[:64]))
+    plain.train()
+    state = torch.random.get_rng_state()
+    plain(inputs[:64])
+    assert torch.equal(torch.random.get_rng_state(), state), "without input dropout the forward pass draws nothing"
