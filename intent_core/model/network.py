@@ -388,8 +388,8 @@ class IntentLSTM(nn.Module):
         """(N, T, I) LSTM inputs with each window's inputs hidden at ``input_dropout``: an input is
         hidden for the whole window, its bins with it, by setting it to 0 (after the standardiser,
         about its training median), not scaled up as dropout is. At a junction it never saw one input
-        can read unlike any training junction's (a traffic line drawn elsewhere, another junction's
-        speeds); a network that learnt to do without each one in turn leans on none alone (#28)."""
+        can read unlike at any training junction (its drivers brake elsewhere, keep to another part
+        of the lane); a network that learnt to do without each one in turn leans on none alone (#28)."""
         batch = inputs.shape[0]
         features = len(self.kept_inputs) // (1 + self.config.input_bins)
         kept = (torch.rand(batch, 1, features, device=inputs.device) >= self.config.input_dropout).to(inputs.dtype)
