@@ -36,11 +36,16 @@ SEEN_TOLERANCE = 0.02
 SAMPLE_TRAIN, SAMPLE_TEST = [1, 2, 4, 5], [3, 6]
 
 
+def move_suffix(turn_move_share: float) -> str:
+    """What the folders of junctions with only ``turn_move_share`` of the turners moving over add to their names."""
+    return "" if turn_move_share == 1.0 else f"-move{turn_move_share:g}"
+
+
 def junction_folder(out: Path, turn_move_share: float = 1.0) -> Path:
     """The sample's locations and the generated layouts, 3 recordings each (generated once); with
     ``turn_move_share`` below 1, the same vehicles with only that share of the turning drivers
     moving over before their turn (``junctions-move<share>``)."""
-    folder = out / ("junctions" if turn_move_share == 1.0 else f"junctions-move{turn_move_share:g}")
+    folder = out / f"junctions{move_suffix(turn_move_share)}"
     if not (folder / "splits.json").is_file():
         started = time.perf_counter()
         generate_sample(folder, locations=INTERSECTION_LOCATIONS, turn_move_share=turn_move_share)
@@ -78,7 +83,7 @@ def main() -> None:
     results = run_location_split(
         data,
         ids,
-        args.out / ("locations" if args.turn_move_share == 1.0 else f"locations-move{args.turn_move_share:g}"),
+        args.out / f"locations{move_suffix(args.turn_move_share)}",
         presets=args.presets.split(","),
         seeds=args.seeds,
         jobs=1,
