@@ -83,8 +83,10 @@ def dense_inference(model: IntentModel, peak_gflops: float) -> None:
 
     recording = tiled_recording(1_000_000)
     counts_by_model = {"model": model}
-    if model.members:
-        counts_by_model["one network"] = dataclasses.replace(model, members=[])
+    if model.trees is not None:
+        counts_by_model["its networks alone"] = dataclasses.replace(model, trees=None)
+    if model.members or model.trees is not None:
+        counts_by_model["one network"] = dataclasses.replace(model, members=[], trees=None)
     for name, candidate in counts_by_model.items():
         predictor = RecordingPredictor(candidate, recording, roadmap=_roadmap(recording))
         sampled = np.arange(0, recording.num_frames, 5)
@@ -101,8 +103,9 @@ def dense_inference(model: IntentModel, peak_gflops: float) -> None:
         networks = 1 + len(candidate.members)
         flops = networks * vehicles * flops_per_window(candidate.network.config, candidate.window.window_frames) / 3  # forward only
         goal_ms = 40 if networks > 1 else 15
+        trees = " and its trees" if candidate.trees is not None else ""
         print(
-            f"per-frame inference, {vehicles} vehicles, {name} ({networks} network{'s' if networks > 1 else ''}): "
+            f"per-frame inference, {vehicles} vehicles, {name} ({networks} network{'s' if networks > 1 else ''}{trees}): "
             f"{statistics.median(latencies) * 1000:6.1f} ms median  (goal <= {goal_ms} ms; {flops / 1e9:.2f} GFLOP, "
             f"at least {flops / peak_gflops / 1e6:.1f} ms at the measured matmul rate)"
         )

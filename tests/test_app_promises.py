@@ -310,9 +310,10 @@ def test_models_ablation_tab_shows_a_leave_one_location_out_folder_as_mean_and_s
     app.text_input(key="ablation_folder_typed").set_value(str(folder)).run()
     assert not app.exception and not app.error
     # The first table is the accuracy over all windows (the second, within 3 s of the event).
-    overall = next(frame.value for frame in app.dataframe if "network" in frame.value.columns)
+    overall = next(frame.value for frame in app.dataframe if "model" in frame.value.columns)
     transfer_102 = results[(results["preset"] == "transfer") & (results["held_out"] == 102)]["lstm_accuracy"].astype(float)
     shown = overall[(overall["preset"] == "transfer") & (overall["held-out location"] == 102)].iloc[0]
-    assert shown["network"] == f"{transfer_102.mean():.3f} ± {transfer_102.std(ddof=0):.3f}"
+    assert shown["model"] == f"{transfer_102.mean():.3f} ± {transfer_102.std(ddof=0):.3f}"
+    assert shown["its networks alone"] == "–", "a table written before the models had trees has no such column"
     assert shown["runs"] == len(transfer_102) == 3
     assert {"trees (inD columns)", "trees (the network's inputs)", "kinematic rule"} <= set(overall.columns)

@@ -20,12 +20,13 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, Final
 
+import numpy as np
 import pandas as pd
 
 from intent_core.errors import IntentError
 from intent_core.experiments.runs import DataSpec, train_and_evaluate
 from intent_core.fileio import atomic_write_text, require_empty_folder
-from intent_core.model.fitted_baselines import TREES_ON_INPUTS
+from intent_core.model.fitted_baselines import NETWORKS_ALONE, TREES_ON_INPUTS
 from intent_core.model.metrics import NEAR_EVENT_S, accuracy_within, baselines_of
 from intent_core.model.presets import PRESETS, get_preset
 from intent_core.threads import configure_torch, usable_cores
@@ -35,10 +36,12 @@ LOCATIONS_CSV: Final[str] = LOCATION_RESULTS_FILE
 LOCATIONS_MD: Final[str] = "locations.md"
 LOCATIONS_JSON: Final[str] = "locations.json"
 DEFAULT_PRESETS: Final[tuple[str, ...]] = ("best", "transfer")
-MODELS: Final[tuple[str, ...]] = ("lstm", "trees", TREES_ON_INPUTS, "kinematic", "majority")
-"""The scored models of a row: the preset's network, then the baselines on its windows."""
+MODELS: Final[tuple[str, ...]] = ("lstm", NETWORKS_ALONE, "trees", TREES_ON_INPUTS, "kinematic", "majority")
+"""The scored models of a row: the preset's model, its networks without its trees (a preset with
+``trees_weight``), then the baselines on its windows."""
 MODEL_TITLES: Final[dict[str, str]] = {
-    "lstm": "network",
+    "lstm": "model",
+    NETWORKS_ALONE: "its networks alone",
     "trees": "trees (inD columns)",
     TREES_ON_INPUTS: "trees (the network's inputs)",
     "kinematic": "kinematic rule",
@@ -274,5 +277,8 @@ def read_location_results(folder: Path | str) -> pd.DataFrame | None:
         return None
     if not {"held_out", "preset", "seed", "error"} <= set(results.columns):
         return None
+    for column in LOCATION_COLUMNS:  # a file written before a column was added has it empty
+        if column not in results.columns:
+            results[column] = np.nan
     results["error"] = results["error"].astype(object).fillna("").astype(str)
     return results

@@ -28,9 +28,9 @@ from intent_core.errors import IntentError
 from intent_core.fileio import atomic_write_text, check_output_name, require_empty_folder, staged_folder
 from intent_core.labelling import read_labels_csv
 from intent_core.labelling.cache import label_recording_cached
-from intent_core.model.checkpoint import CURVES_FILE, METRICS_FILE, IntentModel
+from intent_core.model.checkpoint import CURVES_FILE, METRICS_FILE, IntentModel, with_trees
 from intent_core.model.distill import distilled_targets
-from intent_core.model.fitted_baselines import BaselinesFileError, FittedBaselines
+from intent_core.model.fitted_baselines import NETWORKS_ALONE, BaselinesFileError, FittedBaselines, FittedTrees
 from intent_core.model.junction import with_junction_columns
 from intent_core.model.metrics import classification_metrics
 from intent_core.model.network import ModelConfig
@@ -241,6 +241,16 @@ def _evaluation(model: IntentModel, windows: WindowSet) -> dict[str, Any]:
     return classification_metrics(windows.label, model.predict_raw(windows.features), windows.time_to_event_s)
 
 
+def _evaluations(model: IntentModel, windows: WindowSet) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+    """The model's metrics on ``windows`` and, for a model with trees, a baselines entry
+    ``networks``: its networks alone (what the trees add is the difference)."""
+    networks, trees = model.predict_parts(windows.features)
+    blended = classification_metrics(windows.label, model.blend(networks, trees), windows.time_to_event_s)
+    if trees is None:
+        return blended, {}
+    return blended, {NETWORKS_ALONE: classification_metrics(windows.label, networks, windows.time_to_event_s)}
+
+
 def train_and_evaluate(
     spec: DataSpec,
     train_ids: Sequence[int],
@@ -276,7 +286,7 @@ def train_and_evaluate(
     members: list[IntentModel] = []
     cancelled = False
     for offset in range(training.ensemble):
-        member_training = replace(training, seed=training.seed + offset, ensemble=1)
+        member_training = replace(training, seed=training.seed + offset, ensemble=1, trees_weight=0.0)
         train_index, val_index = split_train_val(all_train, training.val_fraction, member_training.seed, training.split)
         member_train, member_val = all_train.subset(train_index), all_train.subset(val_index)
         if training.balance:
@@ -319,16 +329,29 @@ def train_and_evaluate(
         "created": datetime.now(UTC).isoformat(timespec="seconds"),
         "project_version": __version__,
     }
-    model = IntentModel(
-        network=trained.model, window=window, standardiser=trained.standardiser, training=training, info=info, members=members[1:]
-    )
-    single = members[0] if model.members else model  # the first member alone, on its own split
     baselines = FittedBaselines.fit(train, window, training.seed)  # kept with the model: evaluate scores them again
+    trees = None
+    if training.trees_weight > 0:
+        # The model's own trees are its trees baseline where it has one on its inputs (the same fit):
+        # the table's "trees on its inputs" is then exactly what the networks are blended with.
+        trees = baselines.trees_on_inputs or FittedTrees.fit(train.encoded(window), training.seed)
+    model = IntentModel(
+        network=trained.model,
+        window=window,
+        standardiser=trained.standardiser,
+        training=training,
+        info=info,
+        members=members[1:],
+        trees=trees,
+    )
+    # The first member alone on its own split (with the trees, fitted on that split's training part).
+    single = with_trees(members[0], trees, training.trees_weight) if model.members else model
+    test_metrics, networks_metrics = _evaluations(model, test)
     metrics = {
-        "test": _evaluation(model, test),
+        "test": test_metrics,
         "val": _evaluation(single, val),
         "train": {key: value for key, value in _evaluation(single, train).items() if key in ("n", "accuracy", "macro_f1", "loss")},
-        "baselines": baselines.metrics(test, window),
+        "baselines": {**baselines.metrics(test, window), **networks_metrics},
         "epochs_run": len(trained.history),
         "stopped_early": trained.stopped_early,
         "cancelled": cancelled,
@@ -399,9 +422,12 @@ def evaluate_model(
     notes = model_data_notes(model, spec.data_dir, [recording for recording, _ in test_labelled])
     del test_labelled  # the windows hold what is left to do: the recordings' rows go before the model runs
     stage(f"predicting {len(test):,} test windows")
-    result: dict[str, Any] = {"test": {**_evaluation(model, test), "recordings": list(map(int, test_ids)), "notes": notes}}
+    test_metrics, networks_metrics = _evaluations(model, test)
+    result: dict[str, Any] = {"test": {**test_metrics, "recordings": list(map(int, test_ids)), "notes": notes}}
     if not len(test):
         return result
+    if networks_metrics:
+        result["baselines"] = networks_metrics
     baselines = None
     if folder is not None:
         try:
@@ -415,7 +441,7 @@ def evaluate_model(
     if baselines is not None:
         stage("scoring the baselines (majority, kinematic, trees) fitted on the model's training windows")
         try:
-            result["baselines"] = baselines.metrics(test, model.window)
+            result["baselines"] = {**baselines.metrics(test, model.window), **networks_metrics}
         except BaselinesFileError as error:
             stage(str(error))  # the baselines are context; the model's own metrics stand without them
     return result

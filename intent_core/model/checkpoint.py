@@ -1,14 +1,15 @@
 """A trained intention model on disk: its folder's files, loading and saving, and their errors.
 
 A model folder holds config.json (window, architecture, normalisation, training, provenance),
-weights.safetensors (no code is executed on load), and optionally metrics.json, history.json and
-an ensemble's further members under ``members/<k>``.
+weights.safetensors (no code is executed on load), and optionally metrics.json, history.json,
+an ensemble's further members under ``members/<k>`` and, for a model whose training gives trees a
+weight (``trees_weight``), its trees as ``trees.safetensors`` (node arrays, no pickle).
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, Final
@@ -18,7 +19,8 @@ import torch
 
 from intent_core.errors import IntentError
 from intent_core.model.features import MANEUVER_CLASSES
-from intent_core.model.network import IntentLSTM, ModelConfig, predict_proba
+from intent_core.model.fitted_baselines import TREES_FILE, BaselinesFileError, FittedTrees
+from intent_core.model.network import EXIT_MASK_LOGIT, IntentLSTM, ModelConfig, predict_proba
 from intent_core.model.settings import MAX_ENSEMBLE, TrainConfig, WindowConfig
 from intent_core.model.windows import Standardiser
 from intent_core.workspace import MODEL_CONFIG_FILE, MODEL_WEIGHTS_FILE
@@ -113,6 +115,16 @@ class IntentModel:
     members: list[IntentModel] = field(default_factory=list)
     """Further models of a seed ensemble: their probabilities are averaged with this one's. Each
     keeps its own standardiser (it was trained on its own split of the training tracks)."""
+    trees: FittedTrees | None = None
+    """Gradient-boosted trees fitted on the model's own inputs (the first member's training split),
+    which give ``training.trees_weight`` of its probabilities. At a junction it never saw, trees
+    read the cues of the last moments before a turn (braking, the lane's side) better than the
+    networks, and the networks read the approach better (the README's #28 section)."""
+
+    @property
+    def trees_weight(self) -> float:
+        """The share of the probabilities the trees give (0 for a model without trees)."""
+        return self.training.trees_weight if self.training is not None and self.trees is not None else 0.0
 
     @property
     def architecture(self) -> ModelConfig:
@@ -131,12 +143,26 @@ class IntentModel:
         return self.standardiser.transform(self.window.encode(features))
 
     def predict_raw(self, features: np.ndarray) -> np.ndarray:
-        """Probabilities (N, classes) of raw windows (N, W, F) in dataset units (an ensemble's mean),
-        :attr:`chunk_windows` at a time: each window's inputs are its own, and a whole recording's
-        encoded and standardised copies (float64 on the way) would cost gigabytes at 4M rows."""
+        """Probabilities (N, classes) of raw windows (N, W, F) in dataset units: the networks'
+        mean, blended with the trees' probabilities where the model has trees."""
+        return self.blend(*self.predict_parts(features))
+
+    def blend(self, networks: np.ndarray, trees: np.ndarray | None) -> np.ndarray:
+        """The model's probabilities from its networks' mean and its trees' (None: no trees)."""
+        if trees is None:
+            return networks
+        return (1.0 - self.trees_weight) * networks + self.trees_weight * trees
+
+    def predict_parts(self, features: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """The networks' mean probabilities (N, classes) of raw windows (N, W, F) in dataset units,
+        and the trees' (None without trees), :attr:`chunk_windows` at a time: each window's inputs
+        are its own, and a whole recording's encoded and standardised copies (float64 on the way)
+        would cost gigabytes at 4M rows."""
         chunk = self.chunk_windows
         if len(features) > chunk:
-            return np.concatenate([self.predict_raw(features[start : start + chunk]) for start in range(0, len(features), chunk)])
+            parts = [self.predict_parts(features[start : start + chunk]) for start in range(0, len(features), chunk)]
+            networks = np.concatenate([part[0] for part in parts])
+            return networks, None if self.trees_weight == 0 else np.concatenate([part[1] for part in parts])
         # The members share the window (checked on load), so the encoding is built once for all of
         # them; each standardises it with its own statistics. The members then run one after another:
         # their weights stacked into one batched product were slower on the CPU (3 tanh LSTMs of 32
@@ -146,7 +172,16 @@ class IntentModel:
         probabilities = predict_proba(self.network, self.standardiser.transform(encoded))
         for member in self.members:
             probabilities = probabilities + predict_proba(member.network, member.standardiser.transform(encoded))
-        return probabilities / (1 + len(self.members))
+        networks = probabilities / (1 + len(self.members))
+        if self.trees is None or self.trees_weight == 0:
+            return networks, None
+        trees = self.trees.predict_proba(encoded)
+        if self.architecture.mask_inputs:
+            # The trees know nothing of the exits: the networks' exit mask applies to theirs too.
+            absent = encoded[:, -1, list(self.architecture.mask_inputs)] <= 0.5
+            trees = trees * np.exp(-EXIT_MASK_LOGIT * absent)
+            trees /= trees.sum(axis=1, keepdims=True)
+        return networks, trees
 
     def config_dict(self) -> dict[str, Any]:
         """The config.json content (without the save time)."""
@@ -158,7 +193,8 @@ class IntentModel:
             "window": self.window.to_dict(),
             "architecture": self.architecture.to_dict(),
             "normalisation": self.standardiser.to_dict(),
-            "training": self.training.to_dict() if self.training else None,
+            # The weight the trees have in what this model predicts (none without trees).
+            "training": replace(self.training, trees_weight=self.trees_weight).to_dict() if self.training else None,
             **self.info,
         }
 
@@ -178,6 +214,8 @@ class IntentModel:
             (folder / HISTORY_FILE).write_text(json.dumps(history, indent=2) + "\n")
         for index, member in enumerate(self.members, start=1):
             member.save(folder / MEMBERS_DIR / str(index))
+        if self.trees is not None:
+            self.trees.save(folder / TREES_FILE)
         return folder
 
     @classmethod
@@ -259,7 +297,34 @@ class IntentModel:
             training=training,
             info={k: v for k, v in config.items() if k not in known},
             members=members,
+            trees=None if _nested or training is None or training.trees_weight == 0 else _load_trees(folder, window, training),
         )
+
+
+def _load_trees(folder: Path, window: WindowConfig, training: TrainConfig) -> FittedTrees:
+    """The trees a model's training gives a weight, read from its folder and checked against its inputs."""
+    path = folder / TREES_FILE
+    if not path.is_file():
+        raise ModelFileError(
+            f"Model {folder} gives trees {training.trees_weight:g} of its probabilities, but {path} is missing "
+            "(expected the trees saved by train beside its weights)."
+        )
+    try:
+        trees = FittedTrees.load(path)
+    except BaselinesFileError as error:
+        raise ModelFileError(str(error)) from None
+    if trees.columns != window.input_names:
+        raise ModelFileError(
+            f"Trees file {path} reads inputs {', '.join(trees.columns)}; the model's window has {', '.join(window.input_names)}."
+        )
+    return trees
+
+
+def with_trees(model: IntentModel, trees: FittedTrees | None, trees_weight: float) -> IntentModel:
+    """``model`` (a plain network, an ensemble's member) with ``trees`` given ``trees_weight`` of its probabilities."""
+    if model.training is None:
+        raise ValueError("a model without its training settings cannot record a trees weight")
+    return replace(model, trees=trees, training=replace(model.training, trees_weight=trees_weight))
 
 
 def _member_folder(folder: Path, relative: object) -> Path:

@@ -7,6 +7,10 @@ the sample); the fit happens once, when the model is trained, and is saved besid
 trees as node arrays (never a pickle: loading runs no code). The trees predict here, vectorised
 over windows and trees, with scikit-learn's own rule (``x <= threshold`` goes left, a missing value
 goes where training sent it), so a loaded baseline gives what the fitted one gave.
+
+A model trained with ``trees_weight`` keeps the trees on its inputs a second time, as its own
+``trees.safetensors`` (:class:`FittedTrees`): part of what it predicts, not a baseline that an
+evaluation may fit again.
 """
 
 from __future__ import annotations
@@ -35,8 +39,13 @@ if TYPE_CHECKING:
 
 BASELINES_FILE: Final[str] = "baselines.safetensors"
 BASELINES_FORMAT: Final[str] = "intent-baselines/1"
+TREES_FILE: Final[str] = "trees.safetensors"
+"""A model's own trees (``trees_weight`` above 0): part of its predictions, unlike its baselines."""
+TREES_FORMAT: Final[str] = "intent-trees/1"
 TREES_ON_INPUTS: Final[str] = "trees_inputs"
 """The baseline name of the trees fitted on a junction-relative model's own inputs."""
+NETWORKS_ALONE: Final[str] = "networks"
+"""The baseline name of a model's networks without its trees (a model with ``trees_weight``)."""
 MAX_TREE_NODES: Final[int] = 2_000_000
 """More nodes than any fit here makes (200 iterations x 3 classes x 61 nodes is 36,600): a file
 claiming more is refused before it is read into memory."""
@@ -108,22 +117,33 @@ class TreeArrays:
         """(N, K) raw scores of window summaries (N, input_width): the start plus every tree's leaf.
 
         Every (window, tree) pair walks down at once; a pair leaves the walk at its leaf, so the
-        work is the sum of the paths, not windows x trees x the deepest tree."""
-        summary = np.asarray(summary, dtype=np.float64)
-        trees = len(self.root)
+        work is the sum of the paths, not windows x trees x the deepest tree. The walking pairs are
+        kept as compact arrays (their node, their row's start in the flat summaries) and a step is
+        one gather per array, with intp indices: a frame of 144 real windows takes 9.2-9.4 ms against 12.8-13.2 ms for the
+        walk indexed through a mask and two-dimensional gathers (the shipped model's 534 trees)."""
+        summary = np.ascontiguousarray(summary, dtype=np.float64)
+        trees, width = len(self.root), summary.shape[1]
         scores = np.tile(self.start, (len(summary), 1))
+        # Indices as intp: numpy converts any other index array on every gather.
+        children = np.stack([self.right, self.left], axis=1).ravel().astype(np.intp)  # [2 * node + goes left]
+        feature = self.feature.astype(np.intp)
         rows_at_once = max(1, _PREDICT_CELLS // max(1, trees))
         for first in range(0, len(summary), rows_at_once):
             part = summary[first : first + rows_at_once]
-            row = np.repeat(np.arange(len(part), dtype=np.int32), trees)
-            node = np.tile(self.root, len(part))
-            walking = np.flatnonzero(~self.leaf[node])
-            while walking.size:
-                at = node[walking]
-                value = part[row[walking], self.feature[at]]
-                go_left = np.where(np.isnan(value), self.missing_left[at], value <= self.threshold[at])
-                node[walking] = after = np.where(go_left, self.left[at], self.right[at])
-                walking = walking[~self.leaf[after]]
+            flat, missing = part.ravel(), bool(np.isnan(part).any())
+            node = np.tile(self.root, len(part)).astype(np.intp)  # each pair's node, row-major
+            pair = np.flatnonzero(~self.leaf[node])
+            at, row_start = node[pair], (pair // trees) * width
+            while pair.size:
+                value = flat[row_start + feature[at]]
+                go_left = value <= self.threshold[at]
+                if missing:  # the rule for a missing value only where one is
+                    go_left = np.where(np.isnan(value), self.missing_left[at], go_left)
+                at = children[2 * at + go_left]
+                walking = ~self.leaf[at]
+                if not walking.all():
+                    node[pair] = at
+                    pair, at, row_start = pair[walking], at[walking], row_start[walking]
             leaf_values = self.value[node].reshape(len(part), trees)
             for column in range(len(self.start)):
                 scores[first : first + len(part), column] += leaf_values[:, self.output == column].sum(axis=1)
@@ -147,37 +167,39 @@ class TreeArrays:
 
     @classmethod
     def from_tensors(
-        cls, tensors: dict[str, np.ndarray], prefix: str, classes: tuple[int, ...], input_width: int, where: Path
+        cls,
+        tensors: dict[str, np.ndarray],
+        prefix: str,
+        classes: tuple[int, ...],
+        input_width: int,
+        where: Path,
+        what: str = "Baselines file",
     ) -> TreeArrays:
-        """Arrays read back, checked so a walk always ends at a leaf inside the arrays."""
+        """Arrays read back, checked so a walk always ends at a leaf inside the arrays (``what`` names the file in errors)."""
 
         def take(name: str) -> np.ndarray:
             array = tensors.get(f"{prefix}.{name}")
             if array is None or array.ndim != 1:
-                raise BaselinesFileError(f"Baselines file {where}: {prefix}.{name} is missing or not a flat array.")
+                raise BaselinesFileError(f"{what} {where}: {prefix}.{name} is missing or not a flat array.")
             return array.astype(_LOADED[name])
 
         arrays = {name: take(name) for name in _STORED}
         nodes = len(arrays["value"])
         if nodes > MAX_TREE_NODES or any(len(arrays[name]) != nodes for name in _NODE_ARRAYS):
-            raise BaselinesFileError(
-                f"Baselines file {where}: the node arrays of {prefix} differ in length or exceed {MAX_TREE_NODES:,} nodes."
-            )
+            raise BaselinesFileError(f"{what} {where}: the node arrays of {prefix} differ in length or exceed {MAX_TREE_NODES:,} nodes.")
         index = np.arange(nodes)
         inner = ~arrays["leaf"]
         children_ahead = (arrays["left"][inner] > index[inner]).all() and (arrays["right"][inner] > index[inner]).all()
         in_range = (arrays["left"] < nodes).all() and (arrays["right"] < nodes).all() and (arrays["root"] < nodes).all()
         if not (children_ahead and in_range and (arrays["root"] >= 0).all()):
             raise BaselinesFileError(
-                f"Baselines file {where}: the trees of {prefix} point outside themselves (expected children after their parent)."
+                f"{what} {where}: the trees of {prefix} point outside themselves (expected children after their parent)."
             )
         if ((arrays["feature"][inner] < 0) | (arrays["feature"][inner] >= input_width)).any():
-            raise BaselinesFileError(
-                f"Baselines file {where}: a tree of {prefix} reads an input beyond the {input_width} it was fitted on."
-            )
+            raise BaselinesFileError(f"{what} {where}: a tree of {prefix} reads an input beyond the {input_width} it was fitted on.")
         width = len(arrays["start"])
         if width != (1 if len(classes) == 2 else len(classes)) or ((arrays["output"] < 0) | (arrays["output"] >= width)).any():
-            raise BaselinesFileError(f"Baselines file {where}: the scores of {prefix} do not match its {len(classes)} classes.")
+            raise BaselinesFileError(f"{what} {where}: the scores of {prefix} do not match its {len(classes)} classes.")
         # A leaf points at itself, whatever the file says, so a walk stops there.
         arrays["left"] = np.where(arrays["leaf"], index, arrays["left"]).astype(np.int32)
         arrays["right"] = np.where(arrays["leaf"], index, arrays["right"]).astype(np.int32)
@@ -201,14 +223,16 @@ _NODE_ARRAYS: Final[tuple[str, ...]] = ("feature", "threshold", "missing_left", 
 
 
 @dataclass(frozen=True)
-class _Trees:
-    """A trees baseline either fitted one-class (sure of ``only``) or as arrays."""
+class FittedTrees:
+    """Trees fitted on window summaries, either one-class (sure of ``only``) or as arrays: a
+    baseline, or a model's own trees beside its networks."""
 
     arrays: TreeArrays | None
     only: int | None
     columns: tuple[str, ...]
 
     def predict_proba(self, features: np.ndarray) -> np.ndarray:
+        """(N, len(MANEUVER_CLASSES)) probabilities of windows (N, W, len(columns))."""
         if self.arrays is None:
             probabilities = np.zeros((len(features), len(MANEUVER_CLASSES)))
             probabilities[:, self.only] = 1.0
@@ -218,10 +242,34 @@ class _Trees:
         return self.arrays.predict_proba(window_summary(features, self.columns))
 
     @classmethod
-    def fit(cls, windows: WindowSet, seed: int) -> _Trees:
+    def fit(cls, windows: WindowSet, seed: int) -> FittedTrees:
+        """Trees on the summaries of ``windows`` (their features as they are: encode them first to fit on a model's inputs)."""
         trees = TreesBaseline.fit(windows.features, windows.label, windows.columns, seed=seed)
         width = 3 * len(windows.columns)
         return cls(arrays=TreeArrays.of(trees, width), only=trees.classes[0] if trees.model is None else None, columns=windows.columns)
+
+    def header(self) -> dict[str, Any]:
+        """What a file says of these trees beside their arrays."""
+        return {"columns": list(self.columns), "only": self.only, "classes": list(self.arrays.classes) if self.arrays else None}
+
+    def tensors(self, name: str) -> dict[str, np.ndarray]:
+        """The arrays under ``name.`` (none for one-class trees)."""
+        return self.arrays.tensors(name) if self.arrays is not None else {}
+
+    def save(self, path: Path) -> Path:
+        """Write these trees alone as ``path`` (a model's ``trees.safetensors``)."""
+        return _write_file(Path(path), self.tensors("trees"), "trees", {"format": TREES_FORMAT, **self.header()})
+
+    @classmethod
+    def load(cls, path: Path) -> FittedTrees:
+        """Trees written by :meth:`save`; a damaged file is one BaselinesFileError sentence."""
+        header, tensors = _read_file(Path(path), "trees", "Trees file")
+        try:
+            if not isinstance(header, dict) or header.get("format") != TREES_FORMAT:
+                raise KeyError("format")
+            return _trees_from(header, tensors, "trees", Path(path), "Trees file")
+        except (KeyError, TypeError, ValueError) as error:
+            raise BaselinesFileError(f"Trees file {path}: its header is not {TREES_FORMAT} ({error}).") from None
 
 
 @dataclass(frozen=True)
@@ -231,8 +279,8 @@ class FittedBaselines:
 
     majority: int
     threshold_deg: float
-    trees: _Trees
-    trees_on_inputs: _Trees | None
+    trees: FittedTrees
+    trees_on_inputs: FittedTrees | None
 
     @classmethod
     def fit(cls, train: WindowSet, window: WindowConfig | None = None, seed: int = 0) -> FittedBaselines:
@@ -242,13 +290,13 @@ class FittedBaselines:
 
         on_inputs = None
         if window is not None and window.needs_roadmap:
-            on_inputs = _Trees.fit(train.encoded(window), seed)
+            on_inputs = FittedTrees.fit(train.encoded(window), seed)
             train = _usual_columns(train, ALL_JUNCTION_COLUMNS)
         kinematic = KinematicBaseline.fit(train.features, train.label, train.columns)
         return cls(
             majority=MajorityBaseline.fit(train.label).majority,
             threshold_deg=kinematic.threshold_deg,
-            trees=_Trees.fit(train, seed),
+            trees=FittedTrees.fit(train, seed),
             trees_on_inputs=on_inputs,
         )
 
@@ -284,43 +332,23 @@ class FittedBaselines:
 
     def save(self, folder: Path) -> Path:
         """Write ``baselines.safetensors`` into a model folder."""
-        from safetensors.numpy import save_file
-
         tensors: dict[str, np.ndarray] = {}
         header: dict[str, Any] = {"format": BASELINES_FORMAT, "majority": self.majority, "threshold_deg": self.threshold_deg, "trees": {}}
         for name, trees in (("trees", self.trees), (TREES_ON_INPUTS, self.trees_on_inputs)):
             if trees is None:
                 continue
-            header["trees"][name] = {
-                "columns": list(trees.columns),
-                "only": trees.only,
-                "classes": list(trees.arrays.classes) if trees.arrays else None,
-            }
-            if trees.arrays is not None:
-                tensors.update(trees.arrays.tensors(name))
-        if not tensors:
-            tensors["none"] = np.zeros(0, dtype=np.uint8)  # safetensors writes no file without a tensor
-        path = Path(folder) / BASELINES_FILE
-        save_file(tensors, str(path), metadata={"baselines": json.dumps(header)})
-        return path
+            header["trees"][name] = trees.header()
+            tensors.update(trees.tensors(name))
+        return _write_file(Path(folder) / BASELINES_FILE, tensors, "baselines", header)
 
     @classmethod
     def load(cls, folder: Path) -> FittedBaselines | None:
         """The baselines saved in a model folder; None when it has none. A damaged file is one
         BaselinesFileError sentence."""
-        from safetensors import SafetensorError, safe_open
-
         path = Path(folder) / BASELINES_FILE
         if not path.is_file():
             return None
-        try:
-            with safe_open(str(path), framework="numpy") as handle:
-                header = json.loads((handle.metadata() or {}).get("baselines", "null"))
-                tensors = {name: handle.get_tensor(name) for name in handle.keys()}  # noqa: SIM118 (a safe_open handle is not a dict)
-        except (SafetensorError, OSError, ValueError) as error:
-            raise BaselinesFileError(
-                f"Baselines file {path} cannot be read ({error}); expected a safetensors file written by train."
-            ) from None
+        header, tensors = _read_file(path, "baselines", "Baselines file")
         try:
             if not isinstance(header, dict) or header.get("format") != BASELINES_FORMAT:
                 raise KeyError("format")
@@ -335,17 +363,39 @@ class FittedBaselines:
         return cls(majority=majority, threshold_deg=threshold, trees=parts["trees"], trees_on_inputs=parts.get(TREES_ON_INPUTS))
 
 
-def _trees_from(entry: dict[str, Any], tensors: dict[str, np.ndarray], name: str, where: Path) -> _Trees:
+def _write_file(path: Path, tensors: dict[str, np.ndarray], key: str, header: dict[str, Any]) -> Path:
+    from safetensors.numpy import save_file
+
+    if not tensors:
+        tensors = {"none": np.zeros(0, dtype=np.uint8)}  # safetensors writes no file without a tensor
+    save_file(tensors, str(path), metadata={key: json.dumps(header)})
+    return path
+
+
+def _read_file(path: Path, key: str, what: str) -> tuple[Any, dict[str, np.ndarray]]:
+    """The JSON header under ``key`` and every tensor of a safetensors file; one sentence if unreadable."""
+    from safetensors import SafetensorError, safe_open
+
+    try:
+        with safe_open(str(path), framework="numpy") as handle:
+            header = json.loads((handle.metadata() or {}).get(key, "null"))
+            tensors = {name: handle.get_tensor(name) for name in handle.keys()}  # noqa: SIM118 (a safe_open handle is not a dict)
+    except (SafetensorError, OSError, ValueError) as error:
+        raise BaselinesFileError(f"{what} {path} cannot be read ({error}); expected a safetensors file written by train.") from None
+    return header, tensors
+
+
+def _trees_from(entry: dict[str, Any], tensors: dict[str, np.ndarray], name: str, where: Path, what: str = "Baselines file") -> FittedTrees:
     columns = tuple(str(column) for column in entry["columns"])
     if entry.get("only") is not None:
         only = int(entry["only"])
         if not 0 <= only < len(MANEUVER_CLASSES):
             raise ValueError(f"{name} is sure of class {only}")
-        return _Trees(arrays=None, only=only, columns=columns)
+        return FittedTrees(arrays=None, only=only, columns=columns)
     classes = tuple(int(c) for c in entry["classes"])
     if len(classes) < 2 or len(set(classes)) != len(classes) or not all(0 <= c < len(MANEUVER_CLASSES) for c in classes):
         raise ValueError(f"{name} classes {classes}")
-    return _Trees(arrays=TreeArrays.from_tensors(tensors, name, classes, 3 * len(columns), where), only=None, columns=columns)
+    return FittedTrees(arrays=TreeArrays.from_tensors(tensors, name, classes, 3 * len(columns), where, what), only=None, columns=columns)
 
 
 def _usual_columns(windows: WindowSet, junction_columns: tuple[str, ...] | frozenset[str]) -> WindowSet:

@@ -411,6 +411,11 @@ class TrainConfig:
         1.0, label="Weight of the windows near the event", minimum=1.0, maximum=20.0, step=0.5,
         help=f"each training window ending within {NEAR_EVENT_S:g} s of its event counts this many times in the loss (default 1: all alike)",
     )  # fmt: skip
+    trees_weight: float = setting(
+        0.0, label="Trees in the ensemble (weight)", minimum=0.0, maximum=0.9, step=0.05,
+        help="the share of the model's probabilities given by gradient-boosted trees fitted on its own inputs, "
+        "beside its networks' mean (0 = the networks alone)",
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         check_bounds(self)

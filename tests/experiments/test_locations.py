@@ -59,7 +59,7 @@ def test_the_summary_is_the_mean_and_population_sd_over_seeds_and_leaves_failed_
     assert table["lstm_accuracy_sd"] == pytest.approx(0.1)  # |0.8 - 0.7| = |0.6 - 0.7|
     assert table["trees_near_accuracy_mean"] == pytest.approx(0.6)
     shown = display_table(results, "accuracy")
-    assert shown.iloc[0]["network"] == "0.700 ± 0.100"
+    assert shown.iloc[0]["model"] == "0.700 ± 0.100"
     assert shown.iloc[0]["trees (inD columns)"] == "0.600 ± 0.100"
     assert "| 101 | transfer | 2 | 0.700 ± 0.100 |" in locations_markdown(results)
 

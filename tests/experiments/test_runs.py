@@ -295,3 +295,40 @@ def test_a_distilled_run_trains_on_targets_cross_fitted_over_its_training_locati
     np.testing.assert_allclose(targets.sum(axis=1), 1.0, atol=1e-5)
     assert (targets[np.arange(len(labels)), labels] >= 0.6 - 1e-6).all(), "the true maneuver keeps 1 - 0.4"
     assert (targets.max(axis=1) < 1.0 - 1e-6).mean() > 0.5, "most windows get some of the trees' doubt"
+
+
+def test_a_model_with_trees_is_its_networks_and_its_trees_baseline_blended(tmp_path: Path) -> None:
+    """#28 (``trees_weight``): the model's trees are the trees baseline on its inputs (the same fit),
+    its test score is the blend of its networks' mean and those trees, and the networks alone are
+    a baselines entry beside them; evaluate scores the saved folder the same."""
+    from dataclasses import replace
+
+    from intent_core.experiments import runs
+    from intent_core.model.fitted_baselines import NETWORKS_ALONE, TREES_ON_INPUTS, FittedBaselines
+    from intent_core.model.presets import PRESETS
+    from intent_core.workspace import SAMPLE_DATA_DIR
+
+    spec = DataSpec(SAMPLE_DATA_DIR, workspace=tmp_path / "ws", label_source=LABELS_AUTO)
+    settings = PRESETS["transfer"].settings.with_values({"epochs": 1, "ensemble": 2, "patience": 0, "trees_weight": 0.4})
+    metrics = runs.train_and_evaluate(spec, [1, 2, 4, 5], [3], settings, out_dir=tmp_path / "m").metrics
+    model = IntentModel.load(tmp_path / "m")
+    assert model.trees_weight == pytest.approx(0.4) and len(model.members) == 1
+    saved_trees = FittedBaselines.load(tmp_path / "m").trees_on_inputs  # type: ignore[union-attr]
+    assert saved_trees is not None and model.trees is not None
+    np.testing.assert_array_equal(model.trees.arrays.threshold, saved_trees.arrays.threshold)  # type: ignore[union-attr]
+
+    test = windows_of(
+        DataSpec(SAMPLE_DATA_DIR, workspace=tmp_path / "other", label_source=LABELS_AUTO).labelled([3], junction=True), model.window
+    )
+    networks = replace(model, trees=None).predict_raw(test.features)
+    trees = saved_trees.predict_proba(test.encoded(model.window).features)
+    blended = (0.6 * networks + 0.4 * trees).argmax(axis=1)
+    assert metrics["test"]["accuracy"] == pytest.approx(float(np.mean(blended == test.label)), abs=1e-12)
+    alone = metrics["baselines"][NETWORKS_ALONE]
+    assert alone["accuracy"] == pytest.approx(float(np.mean(networks.argmax(axis=1) == test.label)), abs=1e-12)
+    assert metrics["baselines"][TREES_ON_INPUTS]["accuracy"] == pytest.approx(float(np.mean(trees.argmax(axis=1) == test.label)), abs=1e-12)
+    assert (blended != networks.argmax(axis=1)).any(), "the trees change some predictions, so the blend is seen"
+
+    evaluated = evaluate_saved(tmp_path / "m", spec, [3], write=False)
+    assert evaluated["test"]["accuracy"] == pytest.approx(metrics["test"]["accuracy"], abs=1e-12)
+    assert evaluated["baselines"][NETWORKS_ALONE]["accuracy"] == pytest.approx(alone["accuracy"], abs=1e-12)

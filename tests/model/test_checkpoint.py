@@ -273,3 +273,58 @@ def test_a_model_with_nan_weights_is_refused_not_scored(tmp_path: Path) -> None:
     save_file(state, str(weights))
     with pytest.raises(ModelFileError, match=f"broken: {name} holds NaN"):
         IntentModel.load(folder)
+
+
+def _model_with_trees(folder: Path, trees_weight: float) -> tuple[IntentModel, np.ndarray, object]:
+    """A 5-input model whose own trees (scikit-learn's, fitted on its windows) take ``trees_weight``; the
+    windows, and the fitted scikit-learn trees to compare with."""
+    from intent_core.model.fitted_baselines import FittedTrees
+    from intent_core.model.metrics import TreesBaseline
+    from intent_core.model.windows import WindowSet
+
+    rng = np.random.default_rng(3)
+    window = WindowConfig(feature_set="5")
+    features = rng.normal(size=(300, window.window_frames, 5)).astype(np.float32)
+    label = rng.integers(0, 3, size=300)
+    features[:, :, 2] += label[:, None] * 1.5  # the third input tells the class, noisily
+    windows = WindowSet(
+        features=features, label=label, recording_id=np.ones(300, dtype=np.int64), track_id=np.arange(300), end_frame=np.arange(300),
+        time_to_event_s=np.zeros(300), padded_frames=np.zeros(300, dtype=np.int64), columns=window.columns,
+    )  # fmt: skip
+    first = _saved_model(folder.parent / f"{folder.name}-network")
+    training = TrainConfig(trees_weight=trees_weight)
+    model = IntentModel(first.network, window, first.standardiser, training=training, trees=FittedTrees.fit(windows, seed=0))
+    model.save(folder)
+    return model, features, TreesBaseline.fit(features, label, window.columns, seed=0)
+
+
+def test_a_model_with_trees_blends_their_probabilities_and_round_trips(tmp_path: Path) -> None:
+    """#28: the trees take ``trees_weight`` of the probabilities, the networks the rest; the trees
+    travel in the model's own trees.safetensors and predict as scikit-learn's after a reload."""
+    model, features, fitted = _model_with_trees(tmp_path / "m", trees_weight=0.3)
+    plain = IntentModel.load(tmp_path / "m-network")
+    networks = plain.predict_raw(features)
+    trees = fitted.predict_proba(features, model.window.columns)  # type: ignore[attr-defined]
+    assert not np.allclose(trees, networks, atol=0.1), "the two parts differ, so the blend shows"
+    loaded = IntentModel.load(tmp_path / "m")
+    assert (tmp_path / "m" / "trees.safetensors").is_file() and loaded.trees_weight == pytest.approx(0.3)
+    np.testing.assert_allclose(loaded.predict_raw(features), 0.7 * networks + 0.3 * trees, atol=1e-5)
+    parts = loaded.predict_parts(features)
+    np.testing.assert_allclose(parts[0], networks, atol=1e-6)
+    assert parts[1] is not None
+    np.testing.assert_allclose(parts[1], trees, atol=1e-9)
+    # Without its trees a model predicts with its networks alone, and says so in its config.
+    IntentModel(plain.network, plain.window, plain.standardiser, training=TrainConfig(trees_weight=0.3)).save(tmp_path / "none")
+    assert json.loads((tmp_path / "none" / "config.json").read_text())["training"]["trees_weight"] == 0.0
+    np.testing.assert_allclose(IntentModel.load(tmp_path / "none").predict_raw(features), networks, atol=1e-6)
+
+
+def test_a_model_whose_trees_are_missing_or_damaged_is_one_sentence(tmp_path: Path) -> None:
+    _model_with_trees(tmp_path / "m", trees_weight=0.5)
+    trees = tmp_path / "m" / "trees.safetensors"
+    trees.write_bytes(b"not a safetensors file")
+    with pytest.raises(ModelFileError, match=r"^Trees file .*trees\.safetensors cannot be read \(.*\); expected a safetensors file"):
+        IntentModel.load(tmp_path / "m")
+    trees.unlink()
+    with pytest.raises(ModelFileError, match=r"gives trees 0\.5 of its probabilities, but .*trees\.safetensors is missing"):
+        IntentModel.load(tmp_path / "m")

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from safetensors.numpy import load_file, save_file
 
-from intent_core.model.fitted_baselines import BASELINES_FILE, BaselinesFileError, FittedBaselines, TreeArrays
+from intent_core.model.fitted_baselines import BASELINES_FILE, BaselinesFileError, FittedBaselines, FittedTrees, TreeArrays
 from intent_core.model.metrics import KinematicBaseline, MajorityBaseline, TreesBaseline, classification_metrics, window_summary
 from intent_core.model.windows import WindowSet
 
@@ -94,3 +94,26 @@ def test_no_file_is_none_and_a_damaged_one_is_one_sentence(tmp_path: Path) -> No
     path.write_bytes(b"not a safetensors file")
     with pytest.raises(BaselinesFileError, match="cannot be read"):
         FittedBaselines.load(tmp_path)
+
+
+def test_trees_saved_alone_predict_as_fitted_and_a_damaged_file_names_itself(tmp_path: Path) -> None:
+    """A model's own trees (``trees.safetensors``): what scikit-learn's fit predicts, after a round
+    trip; a file of another format or with a tree reading beyond its inputs is one "Trees file" sentence."""
+    train, test = _windows(400, (0, 1, 2), 9), _windows(100, (0, 1, 2), 10)
+    path = FittedTrees.fit(train, seed=2).save(tmp_path / "trees.safetensors")
+    expected = TreesBaseline.fit(train.features, train.label, COLUMNS, seed=2).predict_proba(test.features, COLUMNS)
+    loaded = FittedTrees.load(path)
+    assert loaded.columns == COLUMNS
+    np.testing.assert_allclose(loaded.predict_proba(test.features), expected, rtol=0, atol=1e-12)
+    tensors = load_file(str(path))
+    save_file(tensors, str(path), metadata={"trees": json.dumps({"format": "intent-baselines/1"})})
+    with pytest.raises(BaselinesFileError, match=r"^Trees file .* its header is not intent-trees/1"):
+        FittedTrees.load(path)
+    FittedTrees.fit(train, seed=2).save(path)
+    with open(path, "rb") as handle:
+        metadata = json.loads(handle.read(int.from_bytes(handle.read(8), "little")))["__metadata__"]
+    wide = dict(tensors)
+    wide["trees.feature"] = np.where(tensors["trees.leaf"] == 0, 99, 0).astype(np.int32)
+    save_file(wide, str(path), metadata=metadata)
+    with pytest.raises(BaselinesFileError, match=r"^Trees file .*: a tree of trees reads an input beyond the 15 it was fitted on"):
+        FittedTrees.load(path)
