@@ -88,6 +88,28 @@ def test_an_exit_masked_model_round_trips_and_masks_the_same(tmp_path: Path) -> 
     absent = np.stack([raw[:, -1, window.columns.index(names[index])] == 0 for index in config.mask_inputs], axis=1)
     absent &= ~absent.all(axis=1, keepdims=True)  # with no exit at all, nothing to prefer
     assert absent.any() and probabilities[absent].max() < 0.01
+    # The model's trees know nothing of the exits: the mask applies to their share too.
+    from intent_core.model.fitted_baselines import FittedTrees
+    from intent_core.model.windows import WindowSet
+
+    encoded = window.encode(raw)
+    count = len(raw)
+    windows = WindowSet(
+        features=encoded, label=np.arange(count) % 3, recording_id=np.ones(count, dtype=np.int64), track_id=np.arange(count),
+        end_frame=np.arange(count), time_to_event_s=np.zeros(count), padded_frames=np.zeros(count, dtype=np.int64),
+        columns=window.input_names,
+    )  # fmt: skip
+    trees = FittedTrees.fit(windows, seed=0)
+    with_trees = IntentModel(loaded.network, window, standardiser, training=settings.training, trees=trees)
+    weight = with_trees.trees_weight
+    assert weight > 0
+    blended = with_trees.predict_raw(raw)
+    assert not np.allclose(blended, probabilities, atol=1e-3), "the trees take part"
+    # Each maneuver without its exit loses e^-8 of the trees' odds, as it does of the network's.
+    no_exit = np.stack([raw[:, -1, window.columns.index(names[index])] == 0 for index in config.mask_inputs], axis=1)
+    masked = trees.predict_proba(encoded) * np.exp(-8.0 * no_exit)
+    masked /= masked.sum(axis=1, keepdims=True)
+    np.testing.assert_allclose(blended, (1 - weight) * probabilities + weight * masked, atol=1e-6)
 
 
 def test_predictions_in_chunks_are_the_predictions_at_once(tmp_path: Path, monkeypatch) -> None:
