@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, replace
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Final
 
@@ -113,6 +114,13 @@ class TreeArrays:
             input_width=input_width,
         )
 
+    @cached_property
+    def _walk_indices(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each node's children as ``[2 * node + goes left]`` and its feature, as intp (numpy
+        converts any other index array on every gather): built once, not on every frame."""
+        children = np.stack([self.right, self.left], axis=1).ravel().astype(np.intp)
+        return children, self.feature.astype(np.intp)
+
     def raw_scores(self, summary: np.ndarray) -> np.ndarray:
         """(N, K) raw scores of window summaries (N, input_width): the start plus every tree's leaf.
 
@@ -124,9 +132,7 @@ class TreeArrays:
         summary = np.ascontiguousarray(summary, dtype=np.float64)
         trees, width = len(self.root), summary.shape[1]
         scores = np.tile(self.start, (len(summary), 1))
-        # Indices as intp: numpy converts any other index array on every gather.
-        children = np.stack([self.right, self.left], axis=1).ravel().astype(np.intp)  # [2 * node + goes left]
-        feature = self.feature.astype(np.intp)
+        children, feature = self._walk_indices
         rows_at_once = max(1, _PREDICT_CELLS // max(1, trees))
         for first in range(0, len(summary), rows_at_once):
             part = summary[first : first + rows_at_once]
