@@ -20,7 +20,7 @@ import torch
 from intent_core.errors import IntentError
 from intent_core.model.features import MANEUVER_CLASSES
 from intent_core.model.fitted_baselines import TREES_FILE, BaselinesFileError, FittedTrees
-from intent_core.model.network import EXIT_MASK_LOGIT, IntentLSTM, ModelConfig, predict_proba
+from intent_core.model.network import EXIT_ABSENT_AT_MOST, EXIT_MASK_LOGIT, IntentLSTM, ModelConfig, predict_proba
 from intent_core.model.settings import MAX_ENSEMBLE, TrainConfig, WindowConfig
 from intent_core.model.windows import Standardiser
 from intent_core.workspace import MODEL_CONFIG_FILE, MODEL_WEIGHTS_FILE
@@ -178,7 +178,7 @@ class IntentModel:
         trees = self.trees.predict_proba(encoded)
         if self.architecture.mask_inputs:
             # The trees know nothing of the exits: the networks' exit mask applies to theirs too.
-            absent = encoded[:, -1, list(self.architecture.mask_inputs)] <= 0.5
+            absent = encoded[:, -1, list(self.architecture.mask_inputs)] <= EXIT_ABSENT_AT_MOST
             trees = trees * np.exp(-EXIT_MASK_LOGIT * absent)
             trees /= trees.sum(axis=1, keepdims=True)
         return networks, trees

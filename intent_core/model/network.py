@@ -28,6 +28,9 @@ EXIT_MASK_LOGIT: Final[float] = 8.0
 """What a maneuver with no exit road that way loses from its logit (``exit_mask``): e^-8, about
 0.03% of its probability. Not minus infinity: a label may name a maneuver for which the roadmap's
 geometry places no exit (its transitions decide the label), and that loss must stay finite."""
+EXIT_ABSENT_AT_MOST: Final[float] = 0.5
+"""An exit-presence input (0 or 1, never standardised) at or below this at a window's last frame
+means no exit road lies that maneuver's way: the networks' mask and the model's trees read it alike."""
 PRESENCE_OF_CLASS: Final[dict[str, str]] = {maneuver: f"jExit{infix}" for maneuver, infix, _ in SECTORS}
 """The junction input that says whether an exit road lies each maneuver's way."""
 
@@ -366,7 +369,7 @@ class IntentLSTM(nn.Module):
         With ``exit_mask`` a class whose exit is absent at the last frame loses EXIT_MASK_LOGIT."""
         absent = None
         if self.config.mask_inputs:
-            absent = inputs[:, -1].index_select(1, self.mask_inputs) <= 0.5
+            absent = inputs[:, -1].index_select(1, self.mask_inputs) <= EXIT_ABSENT_AT_MOST
             inputs = inputs.index_select(2, self.kept_inputs)
         if self.training and self.config.input_dropout > 0:
             inputs = self._hide_inputs(inputs)
