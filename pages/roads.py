@@ -96,13 +96,20 @@ def _save() -> None:
         state.flash("rd", "error", f"Not saved: {error}")
         return
     st.session_state[saved_key] = copy.deepcopy(work)
+    _forget_upload()  # what it loaded is saved now: its "save to keep it" is done
     state.flash("rd", "success", f"Saved to {target_path}" + (f" (the previous version is in {backup.name})." if backup else "."))
+
+
+def _forget_upload() -> None:
+    """The uploader forgets its file, and its note with it (a fresh uploader under a new key)."""
+    st.session_state["rd_upload_round"] = st.session_state.get("rd_upload_round", 0) + 1
+    st.session_state.pop("rd_upload_note", None)
 
 
 def _revert() -> None:
     """Back to the saved roadmap; the uploader forgets its file (a fresh one under a new key)."""
     _set_work(copy.deepcopy(st.session_state[saved_key]))
-    st.session_state["rd_upload_round"] = st.session_state.get("rd_upload_round", 0) + 1
+    _forget_upload()
 
 
 def _start_from_map() -> None:
@@ -117,6 +124,7 @@ def _start_from_map() -> None:
         state.flash("rd", "error", f"Cannot start from the map: {error}")
         return
     _set_work(roadmap.to_dict())
+    _forget_upload()  # a refused upload's "unchanged" would no longer be true
     state.flash("rd", "success", f"Started from {map_path.name}: {len(roadmap.roads)} regions, one per arm and direction (not saved yet).")
 
 
@@ -154,10 +162,17 @@ if upload is not None and st.session_state.get("rd_uploaded") != upload.file_id:
         if uploaded.location_id != location:
             raise RoadmapError(f"{upload.name} is for location {uploaded.location_id}, not {location}.")
         _set_work(uploaded.to_dict())
-        state.flash("rd", "success", f"Loaded {upload.name}; save to keep it.")
+        note = ("success", f"Loaded {upload.name}; save to keep it.")
     except IntentError as error:  # every project error of an upload, not only a bad roadmap
-        state.flash("rd", "error", f"Upload refused, the current roadmap is unchanged: {error}")
+        note = ("error", f"Upload refused, the current roadmap is unchanged: {error}")
+    st.session_state["rd_upload_note"] = (upload.file_id, *note)
     st.rerun()
+# The upload's outcome stays beside its file for as long as the uploader holds it, not for one
+# run: a rerun of any other cause (the map redrawn, a pick) would otherwise take the refusal's
+# reason away before it was read.
+upload_note = st.session_state.get("rd_upload_note")
+if upload is not None and upload_note is not None and upload_note[0] == upload.file_id:
+    getattr(st, upload_note[1])(escape_markdown(upload_note[2]))
 
 # Live labels of this recording with the working roadmap, against the saved one. They are kept by
 # the roadmap's content: a rerun that changed no region (a pick, a toggle) does not relabel.

@@ -115,6 +115,7 @@ def test_download_and_upload_a_roadmap_and_a_bad_upload_changes_nothing(page, ap
         # set then can be lost to the run it interrupts, so wait until nothing runs, as a user would.
         before = wait_for_app(page)
         page.locator("[class*='st-key-rd_upload_'] input[type=file]").first.set_input_files(str(path))  # hidden: no :visible
+        page.locator('[data-testid="stFileChip"]:visible', has_text=name).wait_for(timeout=30_000)
         wait_for_app(page, since=before)
 
     smaller = {**downloaded, "roads": downloaded["roads"][:5]}
@@ -127,8 +128,12 @@ def test_download_and_upload_a_roadmap_and_a_bad_upload_changes_nothing(page, ap
         timeout=30_000
     )
     upload("broken.roadmap.json", '{"format": "intent-roadmap/1", "roads": [')
-    page.get_by_text("Upload refused, the current roadmap is unchanged", exact=False).first.wait_for(timeout=30_000)
+    refused = page.get_by_text("Upload refused, the current roadmap is unchanged: broken.roadmap.json", exact=False).first
+    refused.wait_for(timeout=30_000)
     page.get_by_text("Location 101 · 5 regions").first.wait_for(timeout=30_000)
+    # The reason stays beside the refused file through a rerun of another cause (a region picked).
+    _choose(page, "rd_region", downloaded["roads"][1]["id"])
+    assert refused.is_visible()
     assert_no_exception(page)
 
 
