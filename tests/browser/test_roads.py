@@ -221,5 +221,16 @@ def test_start_from_the_map_gives_the_region_form_the_maps_values(browser, tmp_p
         page.get_by_text("Location 101 · 8 regions").first.wait_for(timeout=30_000)
         wait_for_app(page, since=before)
         page.wait_for_function("() => !document.querySelector('[data-testid=\"stFileChip\"]')", timeout=30_000)
+        # Uploaded again and saved: the uploader lets go of the file, and of its note.
+        before = script_runs(page)
+        page.locator("[class*='st-key-rd_upload_'] input[type=file]").first.set_input_files(str(upload))
+        page.get_by_text("Location 101 · 5 regions").first.wait_for(timeout=30_000)
+        page.get_by_text("Loaded five.roadmap.json; save to keep it.").wait_for(timeout=30_000)
+        before = wait_for_app(page, since=before)
+        by_key(page, "rd_save", "button").click()
+        wait_for_app(page, since=before)  # the run drawn after the save, not a moment within it
+        page.wait_for_function("() => !document.querySelector('[data-testid=\"stFileChip\"]')", timeout=30_000)
+        assert page.get_by_text("Loaded five.roadmap.json; save to keep it.").count() == 0
+        assert [road["id"] for road in json.loads(saved_file.read_text())["roads"]] == [road["id"] for road in saved["roads"][:5]]
         assert_no_exception(page)
         page.close()
