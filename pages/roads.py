@@ -47,6 +47,17 @@ if work_key not in st.session_state:
 work: dict = st.session_state[work_key]
 
 
+def _shown() -> tuple[int, str]:
+    """What the page's messages speak of: the working roadmap's version and the saved roadmap."""
+    return st.session_state.get(version_key, 0), json.dumps(st.session_state[saved_key], sort_keys=True)
+
+
+def _flash(kind: str, text: str) -> None:
+    """A message that stays up until the roadmaps change (an edit, a save, a revert, an upload),
+    not for one run only."""
+    state.flash("rd", kind, text, until=_shown())
+
+
 def _set_work(data: dict) -> None:
     st.session_state[work_key] = data
     st.session_state[version_key] = st.session_state.get(version_key, 0) + 1
@@ -56,9 +67,9 @@ def _apply(edit: Callable[[Roadmap], Roadmap]) -> None:
     """Run one edit (a Roadmap method) on the working roadmap; a rejected edit leaves it untouched."""
     try:
         _set_work(edit(Roadmap.from_dict(copy.deepcopy(st.session_state[work_key]), source="the edited roadmap")).to_dict())
-        state.flash("rd", "success", "Roadmap updated (not saved yet).")
+        _flash("success", "Roadmap updated (not saved yet).")
     except (RoadmapError, ValueError) as error:
-        state.flash("rd", "error", str(error))
+        _flash("error", str(error))
 
 
 def _add_pending() -> None:
@@ -66,7 +77,7 @@ def _add_pending() -> None:
     # Checked here, not by disabling the button: a name typed and not yet sent (no Enter, no blur)
     # reaches the server with the click, so one click adds the region.
     if not str(session.get("rd_name", "")).strip():
-        state.flash("rd", "error", "Name the region first (for example N_in).")
+        _flash("error", "Name the region first (for example N_in).")
         return
     heading = HeadingRange(float(session["rd_lo"]), float(session["rd_hi"]))
     _apply(lambda roadmap: roadmap.with_road(session["rd_name"], session["rd_pending"], heading))
@@ -93,11 +104,11 @@ def _save() -> None:
     try:
         _, backup = save_workspace_roadmap(Roadmap.from_dict(copy.deepcopy(work), source=target_path.name), ctx.workspace, ctx.dataset_name)
     except (RoadmapError, OSError) as error:
-        state.flash("rd", "error", f"Not saved: {error}")
+        _flash("error", f"Not saved: {error}")
         return
     st.session_state[saved_key] = copy.deepcopy(work)
     _forget_upload()  # what it loaded is saved now: its "save to keep it" is done
-    state.flash("rd", "success", f"Saved to {target_path}" + (f" (the previous version is in {backup.name})." if backup else "."))
+    _flash("success", f"Saved to {target_path}" + (f" (the previous version is in {backup.name})." if backup else "."))
 
 
 def _forget_upload() -> None:
@@ -116,16 +127,16 @@ def _start_from_map() -> None:
     """Replace the working roadmap with one made from the location's lanelet2 map (not saved yet);
     refused while there are unsaved edits, so none is lost."""
     if st.session_state[work_key] != st.session_state[saved_key]:
-        state.flash("rd", "error", "You have unsaved changes: save or revert them first, then start from the map.")
+        _flash("error", "You have unsaved changes: save or revert them first, then start from the map.")
         return
     try:
         roadmap, map_path = roadmap_for_location(ctx.data_dir, location, dataset=ctx.dataset_name, traffic=recording)
     except IntentError as error:
-        state.flash("rd", "error", f"Cannot start from the map: {error}")
+        _flash("error", f"Cannot start from the map: {error}")
         return
     _set_work(roadmap.to_dict())
     _forget_upload()  # a refused upload's "unchanged" would no longer be true
-    state.flash("rd", "success", f"Started from {map_path.name}: {len(roadmap.roads)} regions, one per arm and direction (not saved yet).")
+    _flash("success", f"Started from {map_path.name}: {len(roadmap.roads)} regions, one per arm and direction (not saved yet).")
 
 
 def _set_transition() -> None:
@@ -140,7 +151,7 @@ st.caption(
     + (f"saved in `{saved_path}`" if saved_path else "no roadmap saved yet: draw one from nothing")
     + (" · **unsaved changes**" if work != st.session_state[saved_key] else "")
 )
-state.show_flash("rd")
+state.show_flash("rd", token=_shown())
 
 files = st.columns([1, 1, 1, 1.3, 2])
 files[0].button("Save", type="primary", key="rd_save", on_click=_save)

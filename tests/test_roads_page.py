@@ -91,3 +91,31 @@ def test_one_click_adds_a_named_region_and_a_nameless_one_is_refused(tmp_path: P
     assert not app.exception
     assert _road(app, "parking_in") == {"id": "parking_in", "polygon": SQUARE, "heading": [10.0, 50.0]}
     assert "rd_pending" not in app.session_state and "rd_name" not in app.session_state
+
+
+def test_a_message_stays_up_through_a_pick_and_goes_with_the_next_change(tmp_path: Path, monkeypatch) -> None:
+    """A save's "Saved to" is still there after a rerun of another cause (another region picked),
+    and gives way to the next change's message (an applied edit)."""
+    workspace = tmp_path / "ws"
+    monkeypatch.setenv("INTENT_WORKSPACE", str(workspace))
+    app = open_page("pages/roads.py")
+    app.button(key="rd_save").click().run()
+    saved_text = escape_markdown(f"Saved to {workspace / 'roadmaps' / 'ind' / roadmap_filename(101)}")
+
+    def saved_shown() -> bool:
+        return any(message.value.startswith(saved_text) for message in app.success)
+
+    assert saved_shown()
+    ids = [road["id"] for road in app.session_state["rd_work_101"]["roads"]]
+    other = next(road_id for road_id in ids if road_id != app.selectbox(key="rd_region").value)
+    app.selectbox(key="rd_region").set_value(other).run()
+    assert saved_shown(), "a pick changes no roadmap: the save's message stays"
+    app.number_input(key=f"rd_lo_{_form(app, other)}").set_value(7.0)
+    app.button(key="rd_apply").click().run()
+    assert not saved_shown()
+    assert [message.value for message in app.success] == [escape_markdown("Roadmap updated (not saved yet).")]
+    app.run()
+    assert [message.value for message in app.success] == [escape_markdown("Roadmap updated (not saved yet).")]
+    app.button(key="rd_revert").click().run()  # a change that says nothing: what was said is past
+    assert not app.success
+    assert not app.exception

@@ -8,7 +8,7 @@ page reads back later or another page writes, so they are spelled once.
 from __future__ import annotations
 
 import unicodedata
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Hashable, Mapping
 from pathlib import Path
 from typing import Any, Final, TypeVar
 
@@ -144,21 +144,30 @@ def open_in_playback(source: RecordingSource, frame: int, track: int | None = No
     st.switch_page(PLAYBACK_PAGE)
 
 
-def flash(page: str, kind: str, text: str) -> None:
-    """A message (``kind`` success, info, warning or error) to show once on ``page``'s next run."""
-    st.session_state[f"{page}_message"] = (kind, escape_markdown(text))  # names and errors in it are text
+def flash(page: str, kind: str, text: str, until: Hashable | None = None) -> None:
+    """A message (``kind`` success, info, warning or error) to show on ``page``'s next run: once,
+    or with ``until`` (a token of what the page shows) on every run while the page's token is still
+    that one, so a rerun of another cause (a pick, the map redrawn) does not take it away before it
+    was read."""
+    st.session_state[f"{page}_message"] = (kind, escape_markdown(text), until)  # names and errors in it are text
 
 
 TOAST_ICONS: Final[dict[str, str]] = {"success": "✅", "info": "ℹ️", "warning": "⚠️", "error": "⚠️"}
 
 
-def show_flash(page: str, *, toast: bool = False) -> None:
-    """Show and forget ``page``'s pending message, if any: as a box, or with ``toast`` as a toast
-    that leaves the layout alone (errors stay up longer)."""
-    message = st.session_state.pop(f"{page}_message", None)
+def show_flash(page: str, *, toast: bool = False, token: Hashable | None = None) -> None:
+    """Show ``page``'s pending message, if any, as a box, or with ``toast`` as a toast that leaves
+    the layout alone (errors stay up longer); then forget it, unless it was flashed ``until`` this
+    run's ``token``. One flashed until another token is forgotten unseen: what it said is past."""
+    key = f"{page}_message"
+    message = st.session_state.get(key)
     if not message:
         return
-    kind, text = message
+    kind, text, until = (*message, None)[:3]
+    if until is None or until != token:
+        st.session_state.pop(key, None)
+        if until is not None:
+            return
     if toast:
         st.toast(text, icon=TOAST_ICONS.get(kind), duration="long" if kind in ("warning", "error") else "short")
     else:
