@@ -12,7 +12,7 @@ give long before a turn. Real drivers give it more or less; a model trained wher
 gives it may lean on it. Per training share and held-out location, the transfer preset (its one
 network and its trees), its network alone and its trees alone, over all windows and within 3 s
 of the event, on each test share; then the means over the held-out locations. Each run's rows
-are also written to ``DIR/behaviour.jsonl``.
+are also written to ``DIR/behaviour-train<shares>.jsonl`` (begun anew by each run).
 """
 
 from __future__ import annotations
@@ -63,7 +63,9 @@ def main() -> None:
     }
     ids = list(range(1, 3 * len(INTERSECTION_LOCATIONS) + 1))
     rows: list[dict] = []
-    log = args.out / "behaviour.jsonl"
+    # One file per set of training shares, begun anew: two shares can run side by side.
+    log = args.out / f"behaviour-train{'-'.join(f'{share:g}' for share in args.train_move_shares)}.jsonl"
+    log.write_text("")
     started = time.perf_counter()
     for train_share in args.train_move_shares:
         for run in plan_runs(specs[train_share], ids, ["transfer"], args.seeds):
