@@ -21,7 +21,6 @@ import argparse
 import json
 import math
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -71,15 +70,15 @@ def main() -> None:
         for run in plan_runs(specs[train_share], ids, ["transfer"], args.seeds):
             settings = PRESETS["transfer"].settings.with_values({"seed": run.seed, "ensemble": 1})
             model = train_and_evaluate(run.data, run.train_ids, run.test_ids, settings, preset="transfer").model
-            window, network = model.window, replace(model, trees=None)
+            window = model.window
             row: dict = {"train_move_share": train_share, "held_out": run.held_out, "seed": run.seed}
             for test_share, spec in specs.items():
                 if test_share not in args.test_move_shares:
                     continue
                 test = windows_of(spec.labelled(run.test_ids, window.frame_rate_hz, junction=True), window)
-                row[f"{test_share:g}:model"] = _scores(test.label, model.predict_raw(test.features), test.time_to_event_s)
-                row[f"{test_share:g}:network"] = _scores(test.label, network.predict_raw(test.features), test.time_to_event_s)
-                trees = model.trees.predict_proba(window.encode(test.features)) if model.trees is not None else None
+                networks, trees = model.predict_parts(test.features)  # each part once; the model is their blend
+                row[f"{test_share:g}:model"] = _scores(test.label, model.blend(networks, trees), test.time_to_event_s)
+                row[f"{test_share:g}:network"] = _scores(test.label, networks, test.time_to_event_s)
                 row[f"{test_share:g}:trees"] = (math.nan, math.nan) if trees is None else _scores(test.label, trees, test.time_to_event_s)
             rows.append(row)
             with log.open("a") as handle:
