@@ -112,9 +112,9 @@ def _save() -> None:
 
 
 def _forget_upload() -> None:
-    """The uploader forgets its file, and its note with it (a fresh uploader under a new key)."""
+    """The uploader forgets its file (a fresh uploader under a new key); what the upload said goes
+    with the roadmaps' change (:func:`_flash`)."""
     st.session_state["rd_upload_round"] = st.session_state.get("rd_upload_round", 0) + 1
-    st.session_state.pop("rd_upload_note", None)
 
 
 def _revert() -> None:
@@ -135,7 +135,7 @@ def _start_from_map() -> None:
         _flash("error", f"Cannot start from the map: {error}")
         return
     _set_work(roadmap.to_dict())
-    _forget_upload()  # a refused upload's "unchanged" would no longer be true
+    _forget_upload()
     _flash("success", f"Started from {map_path.name}: {len(roadmap.roads)} regions, one per arm and direction (not saved yet).")
 
 
@@ -173,17 +173,10 @@ if upload is not None and st.session_state.get("rd_uploaded") != upload.file_id:
         if uploaded.location_id != location:
             raise RoadmapError(f"{upload.name} is for location {uploaded.location_id}, not {location}.")
         _set_work(uploaded.to_dict())
-        note = ("success", f"Loaded {upload.name}; save to keep it.")
+        _flash("success", f"Loaded {upload.name}; save to keep it.")
     except IntentError as error:  # every project error of an upload, not only a bad roadmap
-        note = ("error", f"Upload refused, the current roadmap is unchanged: {error}")
-    st.session_state["rd_upload_note"] = (upload.file_id, *note)
+        _flash("error", f"Upload refused, the current roadmap is unchanged: {error}")
     st.rerun()
-# The upload's outcome stays beside its file for as long as the uploader holds it, not for one
-# run: a rerun of any other cause (the map redrawn, a pick) would otherwise take the refusal's
-# reason away before it was read.
-upload_note = st.session_state.get("rd_upload_note")
-if upload is not None and upload_note is not None and upload_note[0] == upload.file_id:
-    getattr(st, upload_note[1])(escape_markdown(upload_note[2]))
 
 # Live labels of this recording with the working roadmap, against the saved one. They are kept by
 # the roadmap's content: a rerun that changed no region (a pick, a toggle) does not relabel.
