@@ -29,6 +29,7 @@ def test_train_a_tiny_model_in_the_browser(page, app_url: str) -> None:
     _fill(page, "train_epochs", "2")
     _fill(page, "train_layers", "1")
     _fill(page, "train_units", "8")
+    _fill(page, "train_ensemble", "1")  # one network, not the preset's three: the job is what is under test
     by_key(page, "train_submit", "button").click()
     # The job runs niced (a background job leaves the cores to the app); beside the suite's other
     # worker at normal priority it took 85-91 s in three clean-clone runs and over 180 s in one.

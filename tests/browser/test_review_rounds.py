@@ -62,8 +62,9 @@ def _press(page, key: str, expected: str) -> None:
     page.keyboard.press(key)
     try:
         page.get_by_text(expected).first.wait_for(timeout=30_000)
-    finally:
-        screenshot(page, "review-round-after-key")
+    except Exception:
+        screenshot(page, "review-round-after-key")  # what the page showed instead
+        raise
     wait_for_app(page, since=before)
 
 

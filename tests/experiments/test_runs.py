@@ -278,17 +278,20 @@ def test_a_distilled_run_trains_on_targets_cross_fitted_over_its_training_locati
     from intent_core.workspace import SAMPLE_DATA_DIR
 
     seen: list[tuple[np.ndarray, np.ndarray | None]] = []
-    real_train_model = runs.train_model
+
+    class Captured(Exception):
+        """Raised once the training's inputs are seen: the training itself is not under test here."""
 
     def recording(train, val, model_config, training, **kwargs):  # type: ignore[no-untyped-def]
         seen.append((train.label.copy(), kwargs.get("targets")))
-        return real_train_model(train, val, model_config, training, **kwargs)
+        raise Captured
 
     monkeypatch.setattr(runs, "train_model", recording)
     spec = DataSpec(SAMPLE_DATA_DIR, workspace=tmp_path / "ws", label_source=LABELS_AUTO)
     base = PRESETS["transfer"].settings.with_values({"epochs": 1, "ensemble": 1, "patience": 0})
-    runs.train_and_evaluate(spec, [1, 2, 4, 5], [3], base.with_values({"distill": 0.4}))
-    runs.train_and_evaluate(spec, [1, 2, 4, 5], [3], base)
+    for settings in (base.with_values({"distill": 0.4}), base):
+        with pytest.raises(Captured):
+            runs.train_and_evaluate(spec, [1, 2, 4, 5], [3], settings)
     (labels, targets), (_, plain) = seen
     assert plain is None
     assert targets is not None and targets.shape == (len(labels), 3)
