@@ -21,7 +21,9 @@ headless Chromium:
 - **server memory**: the server process's resident memory and its peak after visiting every page
   with the recording open (goal at 4M rows: at most 1.2 GB).
 
-The baseline printed beside the open times: ``pandas.read_csv`` of the tracks file alone.
+The baselines printed beside the open times: ``pandas.read_csv`` of the tracks file alone, and
+Streamlit's empty page (a one-line app on a server of its own, opened in new tabs: what any
+Streamlit page costs on the machine, so the open times also read as multiples of it).
 """
 
 from __future__ import annotations
@@ -75,6 +77,32 @@ def _open_playback(browser, url: str, context=None) -> tuple[float, float, float
     return shell_s, seconds, arrows_s
 
 
+EMPTY_PAGE_TEXT = "An empty Streamlit page."
+EMPTY_PAGE_OPENS = 5
+
+
+def _empty_page_seconds(browser, scratch: Path) -> list[float]:
+    """Seconds from asking for a one-line Streamlit app until its line shows, one new tab each
+    time on one new server: what any Streamlit page costs on this machine, the baseline."""
+    from tests.browser.conftest import start_streamlit, stop
+
+    script = scratch / "empty_page.py"
+    script.write_text(f"import streamlit as st\n\nst.write({EMPTY_PAGE_TEXT!r})\n")
+    process, url = start_streamlit(scratch, script=script)
+    seconds = []
+    try:
+        for _ in range(EMPTY_PAGE_OPENS):
+            page = browser.new_page(viewport=VIEWPORT)
+            started = time.perf_counter()
+            page.goto(url)
+            page.get_by_text(EMPTY_PAGE_TEXT).wait_for(timeout=300_000)
+            seconds.append(time.perf_counter() - started)
+            page.close()
+    finally:
+        stop(process)
+    return seconds
+
+
 def _visit_pages(browser, url: str, pid: int) -> list[tuple[str, float, float]]:
     from tests.browser.conftest import assert_no_exception, wait_for_app
 
@@ -122,6 +150,7 @@ def main() -> None:
         workspace.mkdir()
         with sync_playwright() as playwright:
             browser = playwright.chromium.launch(executable_path="/usr/bin/chromium", args=CHROMIUM_FLAGS)
+            empty_s = sorted(_empty_page_seconds(browser, Path(scratch)))
             process, url = start_streamlit(workspace, ["--data", str(data)])
             try:
                 cold_s = _open_playback(browser, url)
@@ -145,6 +174,11 @@ def main() -> None:
             browser.close()
     size_mb = (data / "01_tracks.csv").stat().st_size / 1e6 if args.data else float("nan")
     print(f"{rows:,} rows{f', tracks.csv {size_mb:.0f} MB' if args.data else ''}; baseline pandas.read_csv of the tracks: {pandas_s:.2f} s")
+    median_empty_s = empty_s[len(empty_s) // 2]
+    print(
+        f"  Streamlit's empty page (a one-line app on its own server), to its line: median {median_empty_s:.2f} s "
+        f"({empty_s[0]:.2f}-{empty_s[-1]:.2f} s, {len(empty_s)} new tabs): the baseline"
+    )
     print("  Playback, to the first map (of which Streamlit's own page shell, the baseline):")
     small = rows < 1_000_000
     for name, (shell_s, total_s, arrows_s), goal in (
@@ -154,7 +188,8 @@ def main() -> None:
         ("new server, cache, returning browser", returning_s, ""),
     ):
         print(
-            f"    {name:38s} {total_s:6.2f} s  (shell {shell_s:5.2f} s, the app {total_s - shell_s:5.2f} s; arrows at {arrows_s:5.2f} s)  {goal}"
+            f"    {name:38s} {total_s:6.2f} s  (shell {shell_s:5.2f} s, the app {total_s - shell_s:5.2f} s; arrows at {arrows_s:5.2f} s; "
+            f"{total_s / median_empty_s:4.2f}x the empty page)  {goal}"
         )
     print("  server memory after each page (resident / peak):")
     for name, rss_mb, peak_mb in memory:

@@ -39,8 +39,11 @@ def free_port() -> int:
         return probe.getsockname()[1]
 
 
-def start_streamlit(workspace: Path, extra_args: list[str] | None = None, port: int | None = None) -> tuple[subprocess.Popen, str]:
-    """A new app server on ``workspace`` (on ``port``, or a free one): the process and its URL."""
+def start_streamlit(
+    workspace: Path, extra_args: list[str] | None = None, port: int | None = None, script: Path | None = None
+) -> tuple[subprocess.Popen, str]:
+    """A new app server on ``workspace`` (on ``port``, or a free one): the process and its URL.
+    ``script`` serves another Streamlit script than the app (a benchmark's empty page)."""
     port = port or free_port()
     env = {**os.environ, "INTENT_WORKSPACE": str(workspace)}
     command = [
@@ -48,7 +51,7 @@ def start_streamlit(workspace: Path, extra_args: list[str] | None = None, port: 
         "-m",
         "streamlit",
         "run",
-        str(REPO_ROOT / "app.py"),
+        str(script or REPO_ROOT / "app.py"),
         "--server.port",
         str(port),
         "--server.address",
