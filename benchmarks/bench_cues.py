@@ -25,6 +25,7 @@ from benchmarks.bench_behaviour import _shares
 from benchmarks.bench_transfer import junction_folder
 from intent_core.experiments import DataSpec
 from intent_core.model.presets import PRESETS
+from intent_core.model.settings import WindowConfig
 from intent_core.roadmap import wrap_deg_signed
 from intent_core.sample.geometry import INTERSECTION_LOCATIONS
 
@@ -33,7 +34,7 @@ MANEUVERS: Final[tuple[str, ...]] = ("straight", "left", "right")
 ACROSS_LINE: Final[str] = "jEntryAcrossLine"
 
 
-def cue_rows(spec: DataSpec, recording_ids: list[int], window_s: float) -> pd.DataFrame:
+def cue_rows(spec: DataSpec, recording_ids: list[int], window: WindowConfig) -> pd.DataFrame:
     """One row per (track, lead time): maneuver, lead_s, heading_turn_deg (over the window before
     that frame), speed_mps and across_line_m at the frame ``lead_s`` before the event."""
     tables = []
@@ -42,7 +43,7 @@ def cue_rows(spec: DataSpec, recording_ids: list[int], window_s: float) -> pd.Da
         usable = labels[labels["maneuver"].isin(MANEUVERS) & labels["eventFrame"].notna() & (labels["excluded"] == "")]
         tracks = recording.tracks[["trackId", "frame", "heading", "xVelocity", "yVelocity", ACROSS_LINE]]
         by_key = tracks.set_index(["trackId", "frame"])
-        window_frames = round(window_s * rate_hz)
+        window_frames = window.at_frame_rate(rate_hz).window_frames
         for lead_s in LEAD_TIMES_S:
             at = usable["eventFrame"].astype(int).to_numpy() - round(lead_s * rate_hz)
             ends = pd.MultiIndex.from_arrays([usable["trackId"].to_numpy(), at])
@@ -73,11 +74,10 @@ def main() -> None:
     parser.add_argument("--move-shares", type=_shares, default=[1.0, 0.0])
     parser.add_argument("--out", type=Path, default=Path("data/workspace/bench_transfer"))
     args = parser.parse_args()
-    window_s = PRESETS["transfer"].settings.window.window_frames / 25.0
     ids = list(range(1, 3 * len(INTERSECTION_LOCATIONS) + 1))
     for share in args.move_shares:
         spec = DataSpec(junction_folder(args.out, share), label_source="auto", workspace=args.out / "workspace")
-        rows = cue_rows(spec, ids, window_s)
+        rows = cue_rows(spec, ids, PRESETS["transfer"].settings.window)
         print(f"Turning drivers who move over: {share:g}; median (10% to 90%) over the tracks of {len(ids)} recordings")
         print(f"  {'lead':>5s} {'maneuver':9s} {'tracks':>6s}  {'heading turned (deg)':26s} {'speed (m/s)':26s} across the line (m)")
         for (lead_s, maneuver), group in rows.groupby(["lead_s", "maneuver"]):
