@@ -163,11 +163,11 @@ def show_flash(page: str, *, toast: bool = False, token: Hashable | None = None)
     message = st.session_state.get(key)
     if not message:
         return
-    kind, text, until = (*message, None)[:3]
+    kind, text, until = message  # the one shape flash writes
     if until is None or until != token:
         st.session_state.pop(key, None)
         if until is not None:
-            return
+            return  # flashed until another token: what it said is past
     if toast:
         st.toast(text, icon=TOAST_ICONS.get(kind), duration="long" if kind in ("warning", "error") else "short")
     else:
