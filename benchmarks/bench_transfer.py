@@ -4,7 +4,9 @@ preset against the best one at locations seen in training.
 
 Run: ``.venv/bin/python -m benchmarks.bench_transfer [--presets transfer] [--seeds 3] [--out DIR]``
 (about 15 minutes on 2 cores for the transfer preset's 15 runs, one network each; ``--turn-move-share
-0.5`` on junctions where only half the turning drivers move over before their turn; ``--as-shipped``
+0.5`` on junctions where only half the turning drivers move over before their turn; ``--measured 1``
+trains and tests on the same recordings with a tracker's errors, ``--set measurement_noise=0``
+trains the preset without its own errors in training; ``--as-shipped``
 trains the preset's own 3 networks per run instead, about 35 minutes; ``--seen
 best,transfer`` adds the sample's own split, about 20 and 3 minutes: both presets as they ship,
 3 networks each). The junction folder is generated once into
@@ -24,6 +26,7 @@ from pathlib import Path
 
 from intent_core.experiments import DataSpec, train_and_evaluate
 from intent_core.experiments.locations import MODELS, display_table, run_location_split, summary_table
+from intent_core.experiments.measured import write_measured
 from intent_core.model.fitted_baselines import TREES_ON_INPUTS
 from intent_core.model.metrics import NEAR_EVENT_S, accuracy_within
 from intent_core.model.presets import PRESETS
@@ -65,6 +68,20 @@ def main() -> None:
         help="also train these presets (e.g. best,transfer) on the sample's split 1,2,4,5 / 3,6: locations seen in training",
     )
     parser.add_argument(
+        "--measured",
+        type=float,
+        default=0.0,
+        help="train and test on the junctions' recordings with a tracker's errors at this level for every track "
+        "(intent_core.model.noise; default 0, the exact recordings)",
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a setting that replaces the preset's in every run, e.g. measurement_noise=0 (repeatable)",
+    )
+    parser.add_argument(
         "--turn-move-share",
         type=float,
         default=1.0,
@@ -72,6 +89,14 @@ def main() -> None:
     )
     args = parser.parse_args()
     folder = junction_folder(args.out, args.turn_move_share)
+    suffix = move_suffix(args.turn_move_share)
+    if args.measured:
+        exact, folder = folder, folder.with_name(f"{folder.name}-measured{args.measured:g}")
+        suffix += f"-measured{args.measured:g}"
+        if not folder.is_dir():
+            write_measured(exact, folder, args.measured)
+    overrides = {name: float(value) for name, value in (item.split("=", 1) for item in args.set)}
+    suffix += "".join(f"-{name}{value:g}" for name, value in sorted(overrides.items()))
     data = DataSpec(folder, label_source="auto", workspace=args.out / "workspace")
     ids = list(range(1, 3 * len(INTERSECTION_LOCATIONS) + 1))
     started = time.perf_counter()
@@ -83,13 +108,14 @@ def main() -> None:
     results = run_location_split(
         data,
         ids,
-        args.out / f"locations{move_suffix(args.turn_move_share)}",
+        args.out / f"locations{suffix}",
         presets=args.presets.split(","),
         seeds=args.seeds,
         jobs=1,
         force=True,
         on_done=done,
         as_shipped=args.as_shipped,
+        overrides=overrides,
     )
     for score in ("accuracy", "near_accuracy"):
         print(f"\n{score} (mean ± sd over {args.seeds} seeds)")

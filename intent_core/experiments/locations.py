@@ -69,6 +69,8 @@ class LocationRun:
     threads: int
     as_shipped: bool = False
     """Train the preset's own ensemble (3 networks for best and transfer) instead of one network."""
+    overrides: tuple[tuple[str, Any], ...] = ()
+    """Settings by name that replace the preset's in every run (e.g. ``(("measurement_noise", 0.0),)``)."""
 
 
 def location_groups(data: DataSpec, recording_ids: Sequence[int]) -> dict[int, list[int]]:
@@ -90,6 +92,7 @@ def plan_runs(
     epochs: int | None = None,
     threads: int = 1,
     as_shipped: bool = False,
+    overrides: dict[str, Any] | None = None,
 ) -> list[LocationRun]:
     """Every held-out location x preset x seed (presets checked by name first)."""
     for name in presets:
@@ -106,6 +109,7 @@ def plan_runs(
             epochs=epochs,
             threads=threads,
             as_shipped=as_shipped,
+            overrides=tuple(sorted((overrides or {}).items())),
         )
         for location, test_ids in groups.items()
         for preset in presets
@@ -126,7 +130,7 @@ def run_one(run: LocationRun) -> dict[str, Any]:
     # One network per seed by default: the seeds are the repeats whose spread the table reports.
     # As shipped, seed s trains the preset's members s*E .. s*E+E-1, so no two runs share a member.
     ensemble = settings.training.ensemble if run.as_shipped else 1
-    values: dict[str, Any] = {"seed": run.seed * ensemble, "ensemble": ensemble}
+    values: dict[str, Any] = {**dict(run.overrides), "seed": run.seed * ensemble, "ensemble": ensemble}
     if run.epochs is not None:
         values["epochs"] = run.epochs
     result = train_and_evaluate(run.data, run.train_ids, run.test_ids, settings.with_values(values), preset=run.preset)
@@ -224,6 +228,7 @@ def run_location_split(
     force: bool = False,
     on_done: Callable[[dict[str, Any], int, int], None] | None = None,
     as_shipped: bool = False,
+    overrides: dict[str, Any] | None = None,
 ) -> pd.DataFrame:
     """Every held-out location x preset x seed, in parallel processes; the results files are
     rewritten as runs finish (a stopped sweep leaves a readable partial table)."""
@@ -231,7 +236,9 @@ def run_location_split(
     require_empty_folder(out_dir, force, "leave-one-location-out results")
     cores = usable_cores()
     workers = max(1, min(jobs or cores, cores))
-    runs = plan_runs(data, recording_ids, presets, seeds, epochs, threads=max(1, cores // workers), as_shipped=as_shipped)
+    runs = plan_runs(
+        data, recording_ids, presets, seeds, epochs, threads=max(1, cores // workers), as_shipped=as_shipped, overrides=overrides
+    )
     out_dir.mkdir(parents=True, exist_ok=True)
     rows: list[dict[str, Any]] = []
     started = time.perf_counter()

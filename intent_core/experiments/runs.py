@@ -34,6 +34,7 @@ from intent_core.model.fitted_baselines import NETWORKS_ALONE, BaselinesFileErro
 from intent_core.model.junction import with_junction_columns
 from intent_core.model.metrics import classification_metrics
 from intent_core.model.network import ModelConfig
+from intent_core.model.noise import with_measurement_noise
 from intent_core.model.settings import ModelSettings, TrainConfig, WindowConfig
 from intent_core.model.training import BatchCallback, EpochCallback, train_model
 from intent_core.model.windows import WindowSet, build_windows, split_train_val, undersample_majority
@@ -143,11 +144,19 @@ class DataSpec:
         return self.meta_of(recording_id).frame_rate_hz
 
     def labelled(
-        self, recording_ids: Sequence[int], frame_rate_hz: float | None = None, junction: bool = False
+        self,
+        recording_ids: Sequence[int],
+        frame_rate_hz: float | None = None,
+        junction: bool = False,
+        measurement_noise: float = 0.0,
+        seed: int = 0,
     ) -> list[tuple[Recording, pd.DataFrame]]:
         """Each recording with its labels table (from a labels CSV when one covers it), resampled
         to ``frame_rate_hz`` when given and different (the labels' frames follow); with
-        ``junction``, its tracks get the junction-relative columns of its location's roadmap."""
+        ``measurement_noise``, its tracks get a tracker's errors up to that level
+        (:func:`~intent_core.model.noise.with_measurement_noise`, drawn from ``seed``) after the
+        labels and before the junction columns, which are measured on them too; with ``junction``,
+        its tracks get the junction-relative columns of its location's roadmap."""
         from intent_core.store import overlay_decisions
 
         from_csv = self.csv_labels()
@@ -169,10 +178,25 @@ class DataSpec:
             if frame_rate_hz is not None and recording.meta.frame_rate_hz != frame_rate_hz:
                 labels = resample_labels(labels, recording.meta.frame_rate_hz, frame_rate_hz)
                 recording = resample_recording(recording, frame_rate_hz)
+            recording = with_measurement_noise(recording, measurement_noise, seed)
             if junction:
                 recording = with_junction_columns(recording, self.junction_roadmap_for(recording))
             result.append((recording, labels))
         return result
+
+    def training_labelled(
+        self, recording_ids: Sequence[int], frame_rate_hz: float, junction: bool, training: TrainConfig
+    ) -> list[tuple[Recording, pd.DataFrame]]:
+        """The training recordings as :meth:`labelled` gives them and, with the training's
+        ``measurement_noise``, each a second time as a tracker would have measured it (its
+        errors drawn from the training's seed; same tracks, same labels). A model trained on
+        both reads exact recordings as well as one trained on them alone, and measured ones
+        (every real recording) as well as one trained on measured ones (README, "Measured tracks,
+        not exact ones")."""
+        labelled = self.labelled(recording_ids, frame_rate_hz, junction)
+        if training.measurement_noise <= 0:
+            return labelled
+        return labelled + self.labelled(recording_ids, frame_rate_hz, junction, training.measurement_noise, training.seed)
 
     def provenance(self, labelled: list[tuple[Recording, pd.DataFrame]]) -> dict[str, Any]:
         """Where the labelled recordings came from: folder, locations, roadmaps (sha256), labels."""
@@ -272,7 +296,7 @@ def train_and_evaluate(
         require_empty_folder(out_dir, force, "model")
     # The model's rate is its first training recording's; every other recording is resampled to it.
     window = settings.window.at_frame_rate(spec.frame_rate_of(train_ids[0]))
-    train_labelled = spec.labelled(train_ids, window.frame_rate_hz, junction=window.needs_roadmap)
+    train_labelled = spec.training_labelled(train_ids, window.frame_rate_hz, window.needs_roadmap, training)
     all_train = windows_of(train_labelled, window)
     test = windows_of(spec.labelled(test_ids, window.frame_rate_hz, junction=window.needs_roadmap), window)
     if len(all_train) == 0:
@@ -316,7 +340,7 @@ def train_and_evaluate(
             break
     info = {
         "data": {
-            **spec.provenance(train_labelled),
+            **spec.provenance(train_labelled[: len(train_ids)]),
             "train_recordings": list(map(int, train_ids)),
             "val": f"{training.val_fraction:.0%} of the training recordings' tracks (split {training.split}, seed {training.seed})",
             "test_recordings": list(map(int, test_ids)),
@@ -457,12 +481,12 @@ def _refit_baselines(model: IntentModel, spec: DataSpec, stage: Callable[[str], 
     try:
         stage(f"labelling training recordings {', '.join(map(str, train_ids))} for the baselines")
         train_spec = DataSpec(Path(train_dir), spec.roadmaps, spec.labels_csvs, spec.workspace, data.get("dataset"), spec.label_source)
-        train_labelled = train_spec.labelled(train_ids, model.window.frame_rate_hz, junction=model.window.needs_roadmap)
+        # The training procedure's own errors, split and balancing, so the baselines match train's.
+        procedure = model.training or TrainConfig()
+        train_labelled = train_spec.training_labelled(train_ids, model.window.frame_rate_hz, model.window.needs_roadmap, procedure)
         train = windows_of(train_labelled, model.window)
         if not len(train):
             return None
-        # The training procedure's own split and balancing, so the baselines match train's.
-        procedure = model.training or TrainConfig()
         train = train.subset(split_train_val(train, procedure.val_fraction, procedure.seed, procedure.split)[0])
         if procedure.balance:
             train = train.subset(undersample_majority(train.label, procedure.seed))

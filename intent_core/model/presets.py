@@ -60,7 +60,8 @@ PRESETS: Final[dict[str, Preset]] = {
             "them saturate, and each also cut into 8 bins of them); 1.6 s windows every 0.32 s; one tanh LSTM layer of 32 units, "
             "30% of each training window's inputs hidden, the windows within 3 s of their event weighted 5; "
             "Adam 0.002 with a cosine schedule, batch 64, early stopping on the validation macro-F1; the mean of 3 seeds, "
-            "with gradient-boosted trees fitted on the same inputs giving 30% of the probabilities"
+            "with gradient-boosted trees fitted on the same inputs giving 30% of the probabilities; each training recording "
+            "read twice, as recorded and with a tracker's errors added (measurement noise 1), so it reads measured tracks too"
         ),
         settings=ModelSettings(
             window=WindowConfig(feature_set="centred", encoding=ENCODING_JUNCTION, window_frames=40, stride_frames=8),
@@ -76,6 +77,7 @@ PRESETS: Final[dict[str, Preset]] = {
                 normalisation=NORMALISATION_QUANTILE,
                 near_event_weight=5.0,
                 trees_weight=0.3,
+                measurement_noise=1.0,
             ),
         ),
     ),

@@ -416,6 +416,12 @@ class TrainConfig:
         help="the share of the model's probabilities given by gradient-boosted trees fitted on its own inputs, "
         "beside its networks' mean (0 = the networks alone)",
     )  # fmt: skip
+    measurement_noise: float = setting(
+        0.0, label="Measurement noise (level)", minimum=0.0, maximum=3.0, step=0.25,
+        help="in training, each recording also a second time with a tracker's errors on every track's positions, heading, "
+        "velocities and accelerations, at a level drawn per track up to this (1: a position within a decimetre, a heading "
+        "within a degree or two; see model/noise.py), so a model of exact recordings also reads measured ones (0 = off)",
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         check_bounds(self)

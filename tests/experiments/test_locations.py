@@ -98,3 +98,25 @@ def test_a_folder_without_a_locations_table_or_with_a_foreign_one_reads_as_none(
     assert read_location_results(tmp_path) is None
     (tmp_path / "locations.csv").write_text("a,b\n1,2\n")
     assert read_location_results(tmp_path) is None
+
+
+def test_a_sweeps_overrides_replace_the_presets_settings_in_every_run(small_dataset_dir: Path, tmp_path: Path, monkeypatch) -> None:
+    import intent_core.experiments.locations as locations
+
+    class Captured(Exception):
+        pass
+
+    seen: list = []
+
+    def capture(data, train_ids, test_ids, settings, **kwargs):
+        seen.append(settings)
+        raise Captured
+
+    monkeypatch.setattr(locations, "train_and_evaluate", capture)
+    data = DataSpec(small_dataset_dir, workspace=tmp_path)
+    for overrides in ({"measurement_noise": 0.0}, None):
+        for run in plan_runs(data, [7, 8], ["transfer"], seeds=1, overrides=overrides):
+            with pytest.raises(Captured):
+                locations.run_one(run)
+    assert [settings.training.measurement_noise for settings in seen] == [0.0, 0.0, 1.0, 1.0]  # then the preset's own
+    assert {settings.training.ensemble for settings in seen} == {1}

@@ -65,3 +65,26 @@ def test_the_shipped_models_epochs_come_from_its_metrics_or_else_its_history(tmp
     (assembled / "metrics.json").write_text(json.dumps(metrics))
     assert epochs_trained(assembled) == len(history)
     assert epochs_trained(assembled, {"epochs_run": 7}) == 7
+
+
+@pytest.mark.slow
+def test_the_shipped_model_reads_measured_tracks_as_well_as_exact_ones(tmp_path) -> None:
+    """A real recording is measured: its heading and velocity never agree exactly, so a moving
+    car's latVelocity is tenths of a m/s where a generated one's is 0. The sample's test
+    recordings with a tracker's errors (every track at level 1): within 3 s of the event the
+    shipped model stays at the bar of #28 (a model trained on exact recordings alone fell to
+    0.44 there, below the majority class)."""
+    from intent_core.model.junction import with_junction_columns
+    from intent_core.model.noise import with_measurement_noise
+
+    model = IntentModel.load(SHIPPED_MODELS_DIR / "intent-base")
+    spec = DataSpec(SAMPLE_DATA_DIR, workspace=tmp_path)
+    labelled = [
+        (with_junction_columns(with_measurement_noise(recording, 1.0, seed=5, spread=False), spec.junction_roadmap_for(recording)), labels)
+        for recording, labels in spec.labelled(model.info["data"]["test_recordings"])
+    ]
+    test = windows_of(labelled, model.window)
+    near = test.time_to_event_s < NEAR_EVENT_S
+    predicted = model.predict_raw(test.features).argmax(axis=1)
+    assert float(np.mean(predicted[near] == test.label[near])) >= 0.85
+    assert float(np.mean(predicted == test.label)) >= 0.70
