@@ -60,7 +60,8 @@ VERSIONS: dict[str, Callable[[Recording], Recording]] = {
 }
 
 
-def _cell(metrics: dict | None) -> str:
+def score_cell(metrics: dict | None) -> str:
+    """ "all windows / within 3 s" of a metrics block, "-" for none."""
     if not metrics:
         return "-"
     near = accuracy_within(metrics.get("earliness", []), NEAR_EVENT_S)
@@ -101,10 +102,10 @@ def main() -> None:
             }
             fitted = baselines.metrics(windows, model.window) if baselines is not None else {}
             cells = [
-                _cell(scores["model"]),
-                _cell(scores[NETWORKS_ALONE]),
-                _cell(fitted.get(TREES_ON_INPUTS)),
-                _cell(fitted.get("kinematic")),
+                score_cell(scores["model"]),
+                score_cell(scores[NETWORKS_ALONE]),
+                score_cell(fitted.get(TREES_ON_INPUTS)),
+                score_cell(fitted.get("kinematic")),
             ]
             print(f"{name:40s} {len(windows):8,d} " + " ".join(f"{cell:>14s}" for cell in cells), flush=True)
 

@@ -20,10 +20,11 @@ import tempfile
 from dataclasses import replace
 from pathlib import Path
 
+from benchmarks.bench_noise import score_cell
 from intent_core.experiments.runs import DataSpec, evaluate_model
 from intent_core.model.checkpoint import IntentModel
 from intent_core.model.fitted_baselines import NETWORKS_ALONE, TREES_ON_INPUTS
-from intent_core.model.metrics import NEAR_EVENT_S, accuracy_within
+from intent_core.model.metrics import NEAR_EVENT_S
 from intent_core.sample import generate_sample
 from intent_core.sample.geometry import SAMPLE_LOCATIONS, Location
 from intent_core.workspace import SHIPPED_MODELS_DIR
@@ -43,13 +44,6 @@ def scaled(location: Location, size: float, location_id: int) -> Location:
         view_width_m=location.view_width_m + 2 * grown_m,
         view_height_m=location.view_height_m + 2 * grown_m,
     )
-
-
-def _cell(metrics: dict | None) -> str:
-    if not metrics:
-        return "-"
-    near = accuracy_within(metrics.get("earliness", []), NEAR_EVENT_S)
-    return f"{metrics['accuracy']:.3f} / {float('nan') if near is None else near:.3f}"
 
 
 def main() -> None:
@@ -74,7 +68,7 @@ def main() -> None:
         for number, location in enumerate(locations):
             result = evaluate_model(model, spec, [3 * number + 1, 3 * number + 2, 3 * number + 3], folder=args.model)
             test, baselines = result["test"], result.get("baselines", {})
-            cells = [_cell(test), *(_cell(baselines.get(name)) for name in (NETWORKS_ALONE, TREES_ON_INPUTS, "kinematic"))]
+            cells = [score_cell(test), *(score_cell(baselines.get(name)) for name in (NETWORKS_ALONE, TREES_ON_INPUTS, "kinematic"))]
             majority = baselines.get("majority", {}).get("accuracy", float("nan"))
             print(
                 f"{location.name:40s} {location.junction_radius_m:5.1f} m {test['n']:8,d} "
