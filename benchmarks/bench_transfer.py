@@ -3,7 +3,8 @@ the generated layouts (a skewed crossing, a Y-junction, a narrow T-junction), an
 preset against the best one at locations seen in training.
 
 Run: ``.venv/bin/python -m benchmarks.bench_transfer [--presets transfer] [--seeds 3] [--out DIR]``
-(about 15 minutes on 2 cores for the transfer preset's 15 runs, one network each; ``--turn-move-share
+(about 30 minutes on 2 cores for the transfer preset's 15 runs, one network each, each training
+recording read twice; ``--turn-move-share
 0.5`` on junctions where only half the turning drivers move over before their turn; ``--measured 1``
 trains and tests on the same recordings with a tracker's errors, ``--set measurement_noise=0``
 trains the preset without its own errors in training; ``--as-shipped``

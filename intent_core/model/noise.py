@@ -31,7 +31,7 @@ import numpy as np
 from intent_core.data.recording import Recording, track_runs
 
 POSITION_WANDER_M: Final[float] = 0.10
-"""Amplitude of the slow wander of a track's position at level 1, per axis (m)."""
+"""Deviation of the slow wander of a track's position at level 1, per axis (m)."""
 WANDER_PERIOD_S: Final[tuple[float, float]] = (2.0, 8.0)
 """The range of the wander's periods (s): two sines a track and axis, each its own period and phase."""
 POSITION_WHITE_M: Final[float] = 0.02
