@@ -148,15 +148,10 @@ class DataSpec:
         recording_ids: Sequence[int],
         frame_rate_hz: float | None = None,
         junction: bool = False,
-        measurement_noise: float = 0.0,
-        seed: int = 0,
     ) -> list[tuple[Recording, pd.DataFrame]]:
         """Each recording with its labels table (from a labels CSV when one covers it), resampled
         to ``frame_rate_hz`` when given and different (the labels' frames follow); with
-        ``measurement_noise``, its tracks get a tracker's errors up to that level
-        (:func:`~intent_core.model.noise.with_measurement_noise`, drawn from ``seed``) after the
-        labels and before the junction columns, which are measured on them too; with ``junction``,
-        its tracks get the junction-relative columns of its location's roadmap."""
+        ``junction``, its tracks get the junction-relative columns of its location's roadmap."""
         from intent_core.store import overlay_decisions
 
         from_csv = self.csv_labels()
@@ -178,7 +173,6 @@ class DataSpec:
             if frame_rate_hz is not None and recording.meta.frame_rate_hz != frame_rate_hz:
                 labels = resample_labels(labels, recording.meta.frame_rate_hz, frame_rate_hz)
                 recording = resample_recording(recording, frame_rate_hz)
-            recording = with_measurement_noise(recording, measurement_noise, seed)
             if junction:
                 recording = with_junction_columns(recording, self.junction_roadmap_for(recording))
             result.append((recording, labels))
@@ -189,14 +183,22 @@ class DataSpec:
     ) -> list[tuple[Recording, pd.DataFrame]]:
         """The training recordings as :meth:`labelled` gives them and, with the training's
         ``measurement_noise``, each a second time as a tracker would have measured it (its
-        errors drawn from the training's seed; same tracks, same labels). A model trained on
-        both reads exact recordings as well as one trained on them alone, and measured ones
-        (every real recording) as well as one trained on measured ones (README, "Measured tracks,
-        not exact ones")."""
-        labelled = self.labelled(recording_ids, frame_rate_hz, junction)
+        errors drawn from the training's seed; same tracks, same labels), its junction columns
+        measured on the measured tracks. Each recording is read and labelled once for both. A
+        model trained on both reads exact recordings as well as one trained on them alone, and
+        measured ones (every real recording) as well as one trained on measured ones (README,
+        "Measured tracks, not exact ones")."""
         if training.measurement_noise <= 0:
-            return labelled
-        return labelled + self.labelled(recording_ids, frame_rate_hz, junction, training.measurement_noise, training.seed)
+            return self.labelled(recording_ids, frame_rate_hz, junction)
+        recorded = self.labelled(recording_ids, frame_rate_hz)
+        measured = [
+            (with_measurement_noise(recording, training.measurement_noise, training.seed), labels) for recording, labels in recorded
+        ]
+        if not junction:
+            return recorded + measured
+        return [
+            (with_junction_columns(recording, self.junction_roadmap_for(recording)), labels) for recording, labels in recorded + measured
+        ]
 
     def provenance(self, labelled: list[tuple[Recording, pd.DataFrame]]) -> dict[str, Any]:
         """Where the labelled recordings came from: folder, locations, roadmaps (sha256), labels."""

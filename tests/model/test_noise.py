@@ -96,7 +96,7 @@ def test_spread_levels_leave_some_tracks_nearly_exact(recording) -> None:
 def test_training_reads_measured_tracks_with_the_exact_labels(sample_dir: Path, tmp_path: Path) -> None:
     spec = DataSpec(sample_dir, label_source="auto", workspace=tmp_path / "workspace")
     [(exact, exact_labels)] = spec.labelled([1], junction=True)
-    [(measured, labels)] = spec.labelled([1], junction=True, measurement_noise=1.0, seed=3)
+    [_, (measured, labels)] = spec.training_labelled([1], 25.0, True, TrainConfig(measurement_noise=1.0, seed=3))
     assert labels.equals(exact_labels)
     # The junction columns are measured on the measured positions, not copied from the exact ones.
     offset = measured.tracks["jEntryAcrossLine"].to_numpy() - exact.tracks["jEntryAcrossLine"].to_numpy()
